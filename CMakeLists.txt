@@ -1,0 +1,38 @@
+cmake_minimum_required(VERSION 3.18)
+project(${SKBUILD_PROJECT_NAME} VERSION ${SKBUILD_PROJECT_VERSION} LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+find_package(Eigen3 3.3 NO_MODULE QUIET)
+if(NOT Eigen3_FOUND)
+  message(FATAL_ERROR "Eigen 3 not found: install it with `apt-get install libeigen3-dev`.")
+endif()
+find_package(Ceres QUIET)
+if(NOT Ceres_FOUND)
+  message(FATAL_ERROR "Ceres Solver not found: install it with `apt-get install libceres-dev`.")
+endif()
+
+set(PYBIND11_FINDPYTHON ON)
+find_package(pybind11 CONFIG REQUIRED)
+
+add_library(clasp_core STATIC
+  cpp/src/chain.cpp
+  cpp/src/kinematics.cpp
+  cpp/src/shoulder.cpp
+  cpp/src/so3.cpp
+  cpp/src/ik.cpp)
+target_include_directories(clasp_core PUBLIC cpp/include)
+# TinySolver is header-only; only its headers (and Eigen) are needed, not libceres itself.
+target_include_directories(clasp_core SYSTEM PUBLIC $<TARGET_PROPERTY:Ceres::ceres,INTERFACE_INCLUDE_DIRECTORIES>)
+target_link_libraries(clasp_core PUBLIC Eigen3::Eigen)
+set_target_properties(clasp_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
+target_compile_options(clasp_core PRIVATE -Wall -Wextra)
+
+find_package(Threads REQUIRED)
+pybind11_add_module(_native cpp/python/bindings.cpp)
+target_link_libraries(_native PRIVATE clasp_core Threads::Threads)
+install(TARGETS _native DESTINATION clasp_cli)

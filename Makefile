@@ -1,0 +1,44 @@
+# The README's two commands: `make run` (the main job) and `make test`. Both set up
+# everything on a fresh Debian machine first (Debian packages, .venv, the package) and reuse
+# what is already there on a second run.
+
+VENV        := .venv
+PY          := $(VENV)/bin/python
+PIP         := $(VENV)/bin/pip
+STAMP       := $(VENV)/.clasp-installed
+SUDO        := $(shell [ "$$(id -u)" -eq 0 ] || echo sudo)
+DEB_PACKAGES := build-essential cmake libeigen3-dev libceres-dev python3 python3-venv
+SOURCES     := $(shell find cpp python -type f -not -name '*.pyc' 2>/dev/null) CMakeLists.txt pyproject.toml
+
+.PHONY: setup run test bench debian-packages
+
+setup: $(STAMP)
+
+debian-packages:
+	@missing=""; for p in $(DEB_PACKAGES); do \
+	  dpkg-query -W -f='$${Status}' $$p 2>/dev/null | grep -q "install ok installed" || missing="$$missing $$p"; \
+	done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  $(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq $$missing; \
+	fi
+
+$(VENV)/bin/python:
+	python3 -m venv $(VENV)
+
+# Build requirements go into the venv so that rebuilds reuse build/ (no isolated env).
+$(STAMP): $(SOURCES) | debian-packages $(VENV)/bin/python
+	$(PIP) install -q --upgrade pip
+	$(PIP) install -q "scikit-build-core>=0.10" "pybind11>=2.12"
+	$(PIP) install -q --no-build-isolation ".[test]"
+	touch $@
+
+run: setup
+	$(VENV)/bin/clasp ik 900 0 700 --approach 1 0 0 --roll 0
+
+test: setup
+	$(PY) -m pytest -q
+
+bench: setup
+	$(PIP) install -q ".[bench]" --no-build-isolation
+	$(PY) bench/ik.py

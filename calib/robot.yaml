@@ -1,0 +1,26 @@
+# The CLASP arm (SPEC 1.1): nominal CAD values. Edit this file for a real robot's measured
+# table; no DH value lives in code.
+#
+# Standard DH: T_i = Rz(theta) Tz(d) Tx(a) Rx(alpha).
+#   revolute joint:  theta = theta_offset_deg + sign * q,  d = d_mm (fixed)
+#   prismatic joint: d = d_mm + sign * q,                  theta = theta_offset_deg (fixed)
+# Limits are in the joint variable q: *_deg for revolute joints, *_mm for prismatic ones.
+# The last frame is the tool frame {T}: origin at the tool centre point, z_T the approach
+# axis, x_T the finger closure axis, y_T the band transport axis.
+name: clasp-6dof
+joints:
+  - {name: azimuth,     type: revolute,  theta_offset_deg: 0,   sign: 1,  d_mm: 232.78, a_mm: 0,      alpha_deg: -90, lower_deg: -90, upper_deg: 65}
+  - {name: elevation,   type: revolute,  theta_offset_deg: 0,   sign: 1,  d_mm: 0,      a_mm: -36.69, alpha_deg: 90,  lower_deg: -15, upper_deg: 90}
+  - {name: extension,   type: prismatic, theta_offset_deg: 90,  sign: 1,  d_mm: 764.25, a_mm: 0,      alpha_deg: 90,  lower_mm: 0,    upper_mm: 396}
+  - {name: wrist_roll,  type: revolute,  theta_offset_deg: -90, sign: 1,  d_mm: 0,      a_mm: -24,    alpha_deg: 90,  lower_deg: -30, upper_deg: 30}
+  - {name: wrist_pitch, type: revolute,  theta_offset_deg: -90, sign: -1, d_mm: 0,      a_mm: 0,      alpha_deg: 90,  lower_deg: -60, upper_deg: 20}
+  - {name: wrist_yaw,   type: revolute,  theta_offset_deg: 180, sign: 1,  d_mm: 148,    a_mm: 0,      alpha_deg: 0,   lower_deg: -45, upper_deg: 45}
+
+# Inverse kinematics (SPEC 2.1).
+ik:
+  travel_joint: extension          # u(q) = direction of dp/d(this joint), aligned with z_T in task mode
+  straight_wrist_joint: wrist_pitch  # pulled weakly towards 0 in task mode
+  scale_position_mm: 5             # eps_p
+  scale_orientation_deg: 10        # eps_R
+  scale_travel_axis_deg: 5         # eps_u
+  scale_straight_wrist_deg: 33     # eps_theta

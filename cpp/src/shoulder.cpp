@@ -1,0 +1,83 @@
+#include "clasp/shoulder.hpp"
+
+#include <cmath>
+
+namespace clasp {
+
+namespace {
+
+Mat3 rot_x(double a) {
+  const double c = std::cos(a), s = std::sin(a);
+  Mat3 R;
+  R << 1, 0, 0, 0, c, -s, 0, s, c;
+  return R;
+}
+
+Mat3 rot_z(double a) {
+  const double c = std::cos(a), s = std::sin(a);
+  Mat3 R;
+  R << c, -s, 0, s, c, 0, 0, 0, 1;
+  return R;
+}
+
+// Joint variable for an angle theta of row i; shifted by whole turns to sit inside the limits
+// when some representative does, else to the representative closest to them.
+double revolute_variable(const DHRow& row, double theta) {
+  double q = (theta - row.theta) / row.sign;
+  const double mid = 0.5 * (row.lower + row.upper);
+  q = mid + std::remainder(q - mid, 2.0 * M_PI);
+  return q;
+}
+
+}  // namespace
+
+Vec3 wrist_point_in_frame3(const Chain& chain, const Vec3& q_wrist) {
+  Pose T;
+  for (int i = 3; i < kDof; ++i) T = T * chain.link(i, q_wrist[i - 3]);
+  return T.p;
+}
+
+ShoulderSolutions solve_shoulder(const Chain& chain, const Vec3& p_base, const Vec3& q_wrist) {
+  const DHRow& r1 = chain.row(0);
+  const DHRow& r2 = chain.row(1);
+  const DHRow& r3 = chain.row(2);
+  const Vec3 w = wrist_point_in_frame3(chain, q_wrist);
+
+  // Frame 2 position of the TCP: v + d e_z, with d = r3.d + r3.sign * q3.
+  const Vec3 v = rot_z(r3.theta) * (Vec3(r3.a, 0, 0) + rot_x(r3.alpha) * w);
+  const Mat3 Rx2 = rot_x(r2.alpha);
+  const Vec3 c = Vec3(r2.a, 0, r2.d) + Rx2 * v;
+  const Vec3 b = Rx2.col(2);
+  const Vec3 t = p_base - Vec3(0, 0, r1.d);
+
+  ShoulderSolutions out;
+  const double cb = c.dot(b);
+  const double disc = cb * cb - c.squaredNorm() + t.squaredNorm();
+  if (disc < 0) return out;
+  const double sq = std::sqrt(disc);
+  const double sa1 = std::sin(r1.alpha), ca1 = std::cos(r1.alpha);
+  const Mat3 Rx1 = rot_x(r1.alpha);
+
+  for (double d : {-cb + sq, -cb - sq}) {
+    const Vec3 m = c + d * b;
+    const double A = sa1 * m.x(), B = sa1 * m.y(), C = t.z() - ca1 * m.z();
+    const double rho = std::hypot(A, B);
+    if (rho < 1e-12 || std::abs(C) > rho) continue;
+    const double phi = std::atan2(A, B);
+    const double delta = std::acos(std::clamp(C / rho, -1.0, 1.0));
+    for (double th2 : {phi + delta, phi - delta}) {
+      const Vec3 n = Rx1 * (rot_z(th2) * m);
+      // On the base axis the azimuth is free; keep it at 0 there.
+      const double th1 = (std::hypot(t.x(), t.y()) < 1e-12)
+                             ? r1.theta
+                             : std::atan2(t.y(), t.x()) - std::atan2(n.y(), n.x());
+      Vec3& q = out.q[out.count++];
+      q << revolute_variable(r1, th1), revolute_variable(r2, th2), (d - r3.d) / r3.sign;
+      if (sq == 0.0 && delta == 0.0) break;  // a double root: one configuration only
+    }
+    if (sq == 0.0) break;
+  }
+  return out;
+}
+
+}  // namespace clasp

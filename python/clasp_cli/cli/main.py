@@ -1,0 +1,39 @@
+"""The `clasp` group: wires the subcommands and turns every ClaspError into one line."""
+
+from __future__ import annotations
+
+import sys
+
+import click
+
+from .. import __version__
+from ..errors import ClaspError
+from .kinematics import fk_command, ik_command
+from .robot import robot_group
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"]})
+@click.version_option(__version__, prog_name="clasp")
+def cli() -> None:
+    """CLASP: the toolkit of a cluster-level selective blueberry-picking robot."""
+
+
+cli.add_command(fk_command)
+cli.add_command(ik_command)
+cli.add_command(robot_group)
+
+
+def main(argv: list[str] | None = None) -> None:
+    try:
+        cli.main(args=argv, standalone_mode=False)
+    except ClaspError as exc:
+        click.echo(f"error: {exc}", err=True)
+        sys.exit(2)
+    except click.exceptions.Abort:
+        click.echo("aborted", err=True)
+        sys.exit(130)
+    except click.ClickException as exc:
+        exc.show()
+        sys.exit(exc.exit_code)
+    except click.exceptions.Exit as exc:
+        sys.exit(exc.exit_code)

@@ -1,0 +1,65 @@
+"""calib/robot.yaml validation: every fault names the file, the row and the field."""
+
+import copy
+
+import pytest
+import yaml
+
+from clasp_cli.errors import ConfigError
+from clasp_cli.robot import load_robot
+from conftest import ROOT
+
+GOOD = yaml.safe_load((ROOT / "calib" / "robot.yaml").read_text())
+
+
+def write(tmp_path, doc):
+    path = tmp_path / "robot.yaml"
+    path.write_text(doc if isinstance(doc, str) else yaml.safe_dump(doc))
+    return path
+
+
+def broken(change):
+    doc = copy.deepcopy(GOOD)
+    change(doc)
+    return doc
+
+
+@pytest.mark.parametrize("change, expected", [
+    (lambda d: d["joints"][2].pop("d_mm"), ["joints[2] (extension)", "missing key 'd_mm'"]),
+    (lambda d: d["joints"][0].__setitem__("a_mm", "zero"), ["joints[0] (azimuth)", "'a_mm' must be a finite number"]),
+    (lambda d: d["joints"][4].__setitem__("lower_deg", 30), ["joints[4] (wrist_pitch)", "'lower_deg' (30) is greater than 'upper_deg' (20)"]),
+    (lambda d: d["joints"][1].__setitem__("type", "helical"), ["joints[1] (elevation)", "'type' must be one of"]),
+    (lambda d: d["joints"][3].__setitem__("alpah_deg", 90), ["joints[3] (wrist_roll)", "unknown key 'alpah_deg'", "did you mean 'alpha_deg'"]),
+    (lambda d: d["joints"][2].__setitem__("lower_deg", 0), ["joints[2] (extension)", "unknown key 'lower_deg'"]),
+    (lambda d: d["joints"][5].__setitem__("sign", 2), ["joints[5] (wrist_yaw)", "'sign' must be 1 or -1"]),
+    (lambda d: d["joints"].pop(), ["joints", "6 joints, found 5"]),
+    (lambda d: d["ik"].__setitem__("travel_joint", "wrist_yaw"), ["ik", "must be a prismatic joint"]),
+    (lambda d: d["ik"].__setitem__("travel_joint", "elbow"), ["ik", "names no joint"]),
+    (lambda d: d["ik"].__setitem__("scale_position_mm", -1), ["ik", "must be positive"]),
+    (lambda d: d.pop("ik"), ["missing key 'ik'"]),
+])
+def test_malformed_robot_file_names_file_row_and_field(tmp_path, change, expected):
+    path = write(tmp_path, broken(change))
+    with pytest.raises(ConfigError) as err:
+        load_robot(path)
+    message = str(err.value)
+    assert str(path) in message
+    for part in expected:
+        assert part in message
+
+
+def test_not_yaml_and_missing_file(tmp_path):
+    with pytest.raises(ConfigError, match="not valid YAML"):
+        load_robot(write(tmp_path, "joints: [unclosed"))
+    with pytest.raises(ConfigError, match="not found"):
+        load_robot(tmp_path / "nope.yaml")
+
+
+def test_a_variant_robot_file_changes_the_kinematics(tmp_path):
+    # No DH value is hard-coded: a longer extension reaches further.
+    doc = copy.deepcopy(GOOD)
+    doc["joints"][2]["upper_mm"] = 600
+    longer = load_robot(write(tmp_path, doc))
+    lo, hi = longer.limits
+    assert hi[2] == pytest.approx(0.6)
+    assert longer.fk([0, 0, 0.6, 0, 0, 0])[2, 3] == pytest.approx(1.16903 + 0.6, abs=1e-6)
