@@ -154,20 +154,24 @@ def bench_rtb(robot, family, Q, T, out):
     q_check = Q[0]
     assert np.allclose(arm.fkine(q_check).A, robot.fk(q_check), atol=1e-9), "RTB model differs from the robot file"
     lo, hi = robot.limits
-    times, sols = [], []
-    for t in T:
-        t0 = time.perf_counter()
-        sol = arm.ik_LM(t, ilimit=100, slimit=20, tol=1e-13, joint_limits=True)
-        times.append(time.perf_counter() - t0)
-        sols.append(sol)
-    ok = []
-    for t, sol in zip(T, sols):
-        q, success = np.asarray(sol.q), sol.success
-        inside = np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
-        Tq = robot.fk(np.clip(q, lo, hi))
-        ang = np.linalg.norm(Rotation.from_matrix(t[:3, :3].T @ Tq[:3, :3]).as_rotvec())
-        ok.append(bool(success) and inside and np.linalg.norm(Tq[:3, 3] - t[:3, 3]) <= 1e-6 and ang <= math.radians(1e-3))
-    out.append(row("roboticstoolbox ik_LM (C++)", family, ok, np.array(times), "joint_limits=True, 20 searches"))
+    for joint_limits in (True, False):
+        times, sols = [], []
+        for t in T:
+            t0 = time.perf_counter()
+            sol = arm.ik_LM(t, ilimit=100, slimit=20, tol=1e-13, joint_limits=joint_limits)
+            times.append(time.perf_counter() - t0)
+            sols.append(sol)
+        # Judged as ours: converged, inside the limits, within 1e-3 mm and 1e-3 deg.
+        ok = []
+        for t, sol in zip(T, sols):
+            q = np.asarray(sol.q)
+            inside = np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
+            Tq = robot.fk(np.clip(q, lo, hi))
+            ang = np.linalg.norm(Rotation.from_matrix(t[:3, :3].T @ Tq[:3, :3]).as_rotvec())
+            ok.append(bool(sol.success) and inside and np.linalg.norm(Tq[:3, 3] - t[:3, 3]) <= 1e-6
+                      and ang <= math.radians(1e-3))
+        out.append(row("roboticstoolbox ik_LM (C++)", family, ok, np.array(times),
+                       f"joint_limits={joint_limits}, up to 20 searches"))
 
 
 def main():

@@ -30,6 +30,8 @@ Chain::Chain(const std::vector<DHRow>& rows, int travel_joint, int straight_wris
     rows_[i] = r;
     sin_alpha_[i] = std::sin(r.alpha);
     cos_alpha_[i] = std::cos(r.alpha);
+    sin_theta_[i] = std::sin(r.theta);
+    cos_theta_[i] = std::cos(r.theta);
     lower_[i] = r.lower;
     upper_[i] = r.upper;
   }
@@ -46,9 +48,11 @@ Chain::Chain(const std::vector<DHRow>& rows, int travel_joint, int straight_wris
 
 Pose Chain::link(int i, double q) const {
   const DHRow& r = rows_[i];
-  const double theta = r.type == JointType::Revolute ? r.theta + r.sign * q : r.theta;
-  const double d = r.type == JointType::Prismatic ? r.d + r.sign * q : r.d;
-  const double ct = std::cos(theta), st = std::sin(theta);
+  const bool revolute = r.type == JointType::Revolute;
+  const double theta = r.theta + r.sign * q;
+  const double d = revolute ? r.d : r.d + r.sign * q;
+  const double ct = revolute ? std::cos(theta) : cos_theta_[i];
+  const double st = revolute ? std::sin(theta) : sin_theta_[i];
   const double ca = cos_alpha_[i], sa = sin_alpha_[i];
   Pose T;
   T.R << ct, -st * ca, st * sa,

@@ -38,7 +38,7 @@ class BoxLevenbergMarquardt {
     Vec& x = *x_io;
     x = x.cwiseMax(lower).cwiseMin(upper);
     Eigen::Matrix<double, R, 1> r, r_new;
-    Eigen::Matrix<double, R, P> J;
+    Eigen::Matrix<double, R, P> J, J_new;
     Summary s;
     f(x.data(), r.data(), J.data());
     double cost = 0.5 * r.squaredNorm();
@@ -68,14 +68,15 @@ class BoxLevenbergMarquardt {
           A(i, i) += mu * std::max(H(i, i), 1e-12);
         }
       }
-      const Vec step = A.ldlt().solve(b);
+      const Vec step = A.llt().solve(b);  // A is positive definite: damped, held rows decoupled
       const Vec x_new = (x + step).cwiseMax(lower).cwiseMin(upper);
       const Vec dx = x_new - x;
       if (dx.norm() < options.step_tolerance * (x.norm() + options.step_tolerance)) {
         s.converged = true;
         break;
       }
-      f(x_new.data(), r_new.data(), nullptr);
+      // Most steps are accepted: evaluating the Jacobian with the trial saves a second pass.
+      f(x_new.data(), r_new.data(), J_new.data());
       const double cost_new = 0.5 * r_new.squaredNorm();
       const double predicted = -(g.dot(dx) + 0.5 * dx.dot(H * dx));
       const double actual = cost - cost_new;
@@ -89,8 +90,9 @@ class BoxLevenbergMarquardt {
           s.converged = true;
           break;
         }
-        f(x.data(), r.data(), J.data());
-        cost = 0.5 * r.squaredNorm();
+        r = r_new;
+        J = J_new;
+        cost = cost_new;
       } else {
         mu *= nu;
         nu *= 2.0;

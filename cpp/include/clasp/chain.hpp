@@ -64,6 +64,7 @@ class Chain {
  private:
   std::array<DHRow, kDof> rows_;
   std::array<double, kDof> sin_alpha_{}, cos_alpha_{};
+  std::array<double, kDof> sin_theta_{}, cos_theta_{};  // of the fixed theta of non-revolute rows
   Vec6 lower_, upper_;
   int travel_joint_;
   int straight_wrist_joint_;
