@@ -34,7 +34,7 @@ $(STAMP): $(SOURCES) | debian-packages $(VENV)/bin/python
 	touch $@
 
 run: setup
-	$(VENV)/bin/clasp ik 900 0 700 --approach 1 0 0 --roll 0
+	$(VENV)/bin/clasp ik 982.1 173.2 662.2 --approach 0.853 0.15 0.5 --roll -90
 
 test: setup
 	$(PY) -m pytest -q

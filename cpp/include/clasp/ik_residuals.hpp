@@ -30,8 +30,23 @@ struct BoundedJoints {
   }
 };
 
-// Pose mode: r = [(p - p_d) / scale_p ; phi(R_d^T R) / scale_R], scales chosen so that the
-// success tolerances sit at the same residual size.
+// The position and orientation rows both modes share: [(p - p_d) * inv_p ; phi(R_d^T R) * inv_R],
+// and, when J is given, their Jacobian. Orientation: a left perturbation of E = R_d^T R by
+// R_d^T omega changes phi by Jl^-1(phi) R_d^T omega.
+template <typename Rows, typename JacobianRows>
+void pose_rows(const Chain& chain, const Frames& F, const Pose& target, double inv_p, double inv_R, Rows r,
+               JacobianRows* J) {
+  const Vec3 phi = rotation_log(target.R.transpose() * F.tool().R);
+  r.template head<3>() = (F.tool().p - target.p) * inv_p;
+  r.template tail<3>() = phi * inv_R;
+  if (J) {
+    const Jacobian Jg = jacobian(chain, F);
+    J->template topRows<3>() = Jg.template topRows<3>() * inv_p;
+    J->template bottomRows<3>() = left_jacobian_inverse(phi) * target.R.transpose() * Jg.template bottomRows<3>() * inv_R;
+  }
+}
+
+// Pose mode: the pose rows alone, scaled so that one success tolerance is one unit.
 struct PoseResidual {
   using Scalar = double;
   enum { NUM_RESIDUALS = 6, NUM_PARAMETERS = kDof };
@@ -41,26 +56,17 @@ struct PoseResidual {
   double inv_scale_p, inv_scale_R;
 
   bool operator()(const double* q_ptr, double* r_ptr, double* J_ptr) const {
-    const Eigen::Map<const Vec6> q(q_ptr);
     Frames F;
-    forward(chain, q, F);
-    const Vec3 phi = rotation_log(target.R.transpose() * F.tool().R);
-    Eigen::Map<Eigen::Matrix<double, 6, 1>> r(r_ptr);
-    r.head<3>() = (F.tool().p - target.p) * inv_scale_p;
-    r.tail<3>() = phi * inv_scale_R;
-    if (J_ptr) {
-      const Jacobian Jg = jacobian(chain, F);
-      Eigen::Map<Eigen::Matrix<double, 6, kDof>> J(J_ptr);
-      J.topRows<3>() = Jg.topRows<3>() * inv_scale_p;
-      // Left perturbation of E = R_d^T R by R_d^T omega: d phi = Jl^-1(phi) R_d^T omega.
-      J.bottomRows<3>() = left_jacobian_inverse(phi) * target.R.transpose() * Jg.bottomRows<3>() * inv_scale_R;
-    }
+    forward(chain, Eigen::Map<const Vec6>(q_ptr), F);
+    Eigen::Map<Eigen::Matrix<double, 6, kDof>> J(J_ptr);
+    pose_rows(chain, F, target, inv_scale_p, inv_scale_R, Eigen::Map<Eigen::Matrix<double, 6, 1>>(r_ptr),
+              J_ptr ? &J : nullptr);
     return true;
   }
 };
 
-// Task mode, SPEC 2.1:
-//   r = [ (p_d - p) / eps_p ; phi(R_d^T R) / eps_R ; (u(q) - z_T) / eps_u ; q_w / eps_theta ]
+// Task mode, SPEC 2.1 (the sign of the position block does not change the objective):
+//   r = [ (p - p_d) / eps_p ; phi(R_d^T R) / eps_R ; (u(q) - z_T) / eps_u ; q_w / eps_theta ]
 // u(q) is the travel joint's axis; only the revolute joints before it turn it:
 //   du/dq_j = omega_j x u.
 struct TaskResidual {
@@ -75,20 +81,16 @@ struct TaskResidual {
     const Eigen::Map<const Vec6> q(q_ptr);
     Frames F;
     forward(chain, q, F);
-    const Vec3 phi = rotation_log(target.R.transpose() * F.tool().R);
+    Eigen::Map<Eigen::Matrix<double, 10, 1>> r(r_ptr);
+    Eigen::Map<Eigen::Matrix<double, 10, kDof>> J(J_ptr);
+    auto J_pose = J.topRows<6>();
+    pose_rows(chain, F, target, inv_eps_p, inv_eps_R, r.head<6>(), J_ptr ? &J_pose : nullptr);
     const Vec3 u = travel_axis(chain, F);
     const int w = chain.straight_wrist_joint();
-    Eigen::Map<Eigen::Matrix<double, 10, 1>> r(r_ptr);
-    r.segment<3>(0) = (target.p - F.tool().p) * inv_eps_p;
-    r.segment<3>(3) = phi * inv_eps_R;
     r.segment<3>(6) = (u - target.R.col(2)) * inv_eps_u;
     r[9] = q[w] * inv_eps_theta;
     if (J_ptr) {
-      const Jacobian Jg = jacobian(chain, F);
-      Eigen::Map<Eigen::Matrix<double, 10, kDof>> J(J_ptr);
-      J.setZero();
-      J.middleRows<3>(0) = -Jg.topRows<3>() * inv_eps_p;
-      J.middleRows<3>(3) = left_jacobian_inverse(phi) * target.R.transpose() * Jg.bottomRows<3>() * inv_eps_R;
+      J.bottomRows<4>().setZero();
       for (int j = 0; j < chain.travel_joint(); ++j) {
         if (chain.row(j).type == JointType::Revolute) {
           J.block<3, 1>(6, j) = joint_axis(chain, F, j).cross(u) * inv_eps_u;
