@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "clasp/chain.hpp"
+#include "clasp/dexterity.hpp"
 #include "clasp/ik.hpp"
 #include "clasp/kinematics.hpp"
 #include "clasp/shoulder.hpp"
@@ -45,6 +46,18 @@ void write_pose(const Pose& P, double* out) {
 Array pose_array(const Pose& P) {
   Array out({4, 4});
   write_pose(P, out.mutable_data());
+  return out;
+}
+
+std::vector<Vec3> as_directions(const Array& a) {
+  if (a.ndim() != 2 || a.shape(1) != 3) throw py::value_error("directions must be (N, 3)");
+  std::vector<Vec3> out(a.shape(0));
+  for (py::ssize_t i = 0; i < a.shape(0); ++i) {
+    out[i] = Eigen::Map<const Vec3>(a.data() + 3 * i);
+    const double n = out[i].norm();
+    if (!(n > 0) || !std::isfinite(n)) throw py::value_error("directions must be finite and non-zero");
+    out[i] /= n;
+  }
   return out;
 }
 
@@ -149,8 +162,10 @@ PYBIND11_MODULE(_native, m) {
           if (p.size() != 3 || q_wrist.size() != 3) throw py::value_error("p and q_wrist must have 3 entries");
           const ShoulderSolutions s = solve_shoulder(c, Eigen::Map<const Vec3>(p.data()),
                                                      Eigen::Map<const Vec3>(q_wrist.data()));
-          Array out({s.count, 3});
-          for (int k = 0; k < s.count; ++k) Eigen::Map<Vec3>(out.mutable_data() + 3 * k) = s.q[k];
+          Array out({s.count(), 3});
+          for (int k = 0, row = 0; k < 4; ++k) {
+            if (s.valid[k]) Eigen::Map<Vec3>(out.mutable_data() + 3 * row++) = s.q[k];
+          }
           return out;
         },
         py::arg("chain"), py::arg("p"), py::arg("q_wrist"),
@@ -223,6 +238,66 @@ PYBIND11_MODULE(_native, m) {
         },
         py::arg("chain"), py::arg("T"), py::arg("q0") = py::none(),
         "The starts task mode solves from, (k, 6): closed-form shoulder, fixed seeds, warm start.");
+
+  py::class_<DexterityOptions>(m, "DexterityOptions")
+      .def(py::init<>())
+      .def_readwrite("wrist_step", &DexterityOptions::wrist_step, "rad: grid spacing of q4 and q5 (at most)")
+      .def_readwrite("threads", &DexterityOptions::threads, "0: all hardware threads");
+
+  m.def("fibonacci_hemisphere",
+        [](int n) {
+          const std::vector<Vec3> d = fibonacci_hemisphere(n);
+          Array out({static_cast<py::ssize_t>(n), static_cast<py::ssize_t>(3)});
+          for (int i = 0; i < n; ++i) Eigen::Map<Vec3>(out.mutable_data() + 3 * i) = d[i];
+          return out;
+        },
+        py::arg("n"), "n uniform unit vectors over the upper hemisphere (Fibonacci lattice), (n, 3).");
+
+  m.def("dexterity_cells",
+        [](const Chain& c, const Array& rz, const Array& dirs, const DexterityOptions& o) {
+          if (rz.ndim() != 2 || rz.shape(1) != 2) throw py::value_error("positions must be (K, 2): R, Z in m");
+          std::vector<Eigen::Vector2d> pos(rz.shape(0));
+          for (py::ssize_t i = 0; i < rz.shape(0); ++i) pos[i] = Eigen::Map<const Eigen::Vector2d>(rz.data() + 2 * i);
+          const std::vector<Vec3> d = as_directions(dirs);
+          std::vector<CellResult> res;
+          {
+            py::gil_scoped_release release;
+            res = dexterity_cells(c, pos, d, o);
+          }
+          py::array_t<bool> reachable(res.size());
+          Array rho(res.size());
+          for (std::size_t i = 0; i < res.size(); ++i) {
+            reachable.mutable_data()[i] = res[i].reachable;
+            rho.mutable_data()[i] = res[i].rho;
+          }
+          return py::make_tuple(reachable, rho);
+        },
+        py::arg("chain"), py::arg("positions"), py::arg("directions"), py::arg("options") = DexterityOptions(),
+        "(reachable (K,), rho (K,)) at cross-section positions (R, Z), GIL released, threaded over positions.");
+
+  m.def("achievable_directions",
+        [](const Chain& c, double R, double Z, const Array& dirs, const DexterityOptions& o) {
+          const std::vector<Vec3> d = as_directions(dirs);
+          std::vector<std::uint8_t> mask;
+          {
+            py::gil_scoped_release release;
+            mask = achievable_directions(c, Eigen::Vector2d(R, Z), d, o);
+          }
+          py::array_t<bool> out(mask.size());
+          std::copy(mask.begin(), mask.end(), out.mutable_data());
+          return out;
+        },
+        py::arg("chain"), py::arg("R"), py::arg("Z"), py::arg("directions"), py::arg("options") = DexterityOptions(),
+        "Which cluster-axis directions some configuration reaching (R, 0, Z) aligns y_T with, (N,) bool.");
+
+  m.def("reach_range",
+        [](const Chain& c, const DexterityOptions& o) {
+          const ReachRange r = reach_range(c, o);
+          return py::dict(py::arg("neutral_min_m") = r.neutral_min, py::arg("neutral_max_m") = r.neutral_max,
+                          py::arg("min_m") = r.min, py::arg("max_m") = r.max);
+        },
+        py::arg("chain"), py::arg("options") = DexterityOptions(),
+        "TCP distance from the elevation pivot: neutral wrist, and over all wrist postures.");
 
   m.def("task_objective",
         [](const Chain& c, const Array& T, const Array& q, const IkOptions& o) {

@@ -67,7 +67,8 @@ void push_shoulder_starts(const Chain& chain, const Pose& target, const Vec3& wr
                           StartList& out) {
   if (!chain.has_shoulder_closed_form()) return;
   const ShoulderSolutions sol = solve_shoulder(chain, target.p, wrist);
-  for (int k = 0; k < sol.count; ++k) {
+  for (int k = 0; k < 4; ++k) {
+    if (!sol.valid[k]) continue;
     Vec6 q;
     q << sol.q[k], wrist;
     if (within_only && !chain.within_limits(q, 1e-9)) continue;
@@ -166,7 +167,8 @@ IkStatus failure_reason(const Chain& chain, const Pose& target, const Attempt& b
   for (const auto& s : kWristSeeds) {
     const Vec3 wrist = wrist_seed(chain, s);
     const ShoulderSolutions sol = solve_shoulder(chain, target.p, wrist);
-    for (int k = 0; k < sol.count; ++k) {
+    for (int k = 0; k < 4; ++k) {
+      if (!sol.valid[k]) continue;
       Vec6 q;
       q << sol.q[k], wrist;
       if (chain.within_limits(q, 1e-9)) return IkStatus::OrientationUnreachable;

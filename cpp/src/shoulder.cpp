@@ -1,5 +1,6 @@
 #include "clasp/shoulder.hpp"
 
+#include <algorithm>
 #include <cmath>
 
 namespace clasp {
@@ -37,17 +38,37 @@ Vec3 wrist_point_in_frame3(const Chain& chain, const Vec3& q_wrist) {
   return T.p;
 }
 
+ShoulderGeometry shoulder_geometry(const Chain& chain, const Vec3& q_wrist) {
+  const DHRow& r2 = chain.row(1);
+  const DHRow& r3 = chain.row(2);
+  const Vec3 w = wrist_point_in_frame3(chain, q_wrist);
+  // Frame 2 position of the TCP: v + d e_z.
+  const Vec3 v = rot_z(r3.theta) * (Vec3(r3.a, 0, 0) + rot_x(r3.alpha) * w);
+  const Mat3 Rx2 = rot_x(r2.alpha);
+  ShoulderGeometry g;
+  g.c = Vec3(r2.a, 0, r2.d) + Rx2 * v;
+  g.b = Rx2.col(2);
+  const double d0 = r3.d + r3.sign * r3.lower, d1 = r3.d + r3.sign * r3.upper;
+  g.d_lower = std::min(d0, d1);
+  g.d_upper = std::max(d0, d1);
+  return g;
+}
+
+std::pair<double, double> pivot_distance_range(const ShoulderGeometry& g) {
+  // |c + d b| with |b| = 1 is convex in d: its maximum sits at an end, its minimum at an end
+  // or at d = -c.b.
+  const double at_lower = (g.c + g.d_lower * g.b).norm(), at_upper = (g.c + g.d_upper * g.b).norm();
+  const double d_star = std::clamp(-g.c.dot(g.b), g.d_lower, g.d_upper);
+  return {(g.c + d_star * g.b).norm(), std::max(at_lower, at_upper)};
+}
+
 ShoulderSolutions solve_shoulder(const Chain& chain, const Vec3& p_base, const Vec3& q_wrist) {
   const DHRow& r1 = chain.row(0);
   const DHRow& r2 = chain.row(1);
   const DHRow& r3 = chain.row(2);
-  const Vec3 w = wrist_point_in_frame3(chain, q_wrist);
-
-  // Frame 2 position of the TCP: v + d e_z, with d = r3.d + r3.sign * q3.
-  const Vec3 v = rot_z(r3.theta) * (Vec3(r3.a, 0, 0) + rot_x(r3.alpha) * w);
-  const Mat3 Rx2 = rot_x(r2.alpha);
-  const Vec3 c = Vec3(r2.a, 0, r2.d) + Rx2 * v;
-  const Vec3 b = Rx2.col(2);
+  const ShoulderGeometry g = shoulder_geometry(chain, q_wrist);
+  const Vec3& c = g.c;
+  const Vec3& b = g.b;
   const Vec3 t = p_base - Vec3(0, 0, r1.d);
 
   ShoulderSolutions out;
@@ -58,24 +79,29 @@ ShoulderSolutions solve_shoulder(const Chain& chain, const Vec3& p_base, const V
   const double sa1 = std::sin(r1.alpha), ca1 = std::cos(r1.alpha);
   const Mat3 Rx1 = rot_x(r1.alpha);
 
-  for (double d : {-cb + sq, -cb - sq}) {
+  const double roots_d[2] = {-cb + sq, -cb - sq};
+  for (int i = 0; i < 2; ++i) {
+    if (i == 1 && sq == 0.0) break;  // a double root: one extension only
+    const double d = roots_d[i];
     const Vec3 m = c + d * b;
     const double A = sa1 * m.x(), B = sa1 * m.y(), C = t.z() - ca1 * m.z();
     const double rho = std::hypot(A, B);
     if (rho < 1e-12 || std::abs(C) > rho) continue;
     const double phi = std::atan2(A, B);
     const double delta = std::acos(std::clamp(C / rho, -1.0, 1.0));
-    for (double th2 : {phi + delta, phi - delta}) {
+    const double roots_th2[2] = {phi + delta, phi - delta};
+    for (int j = 0; j < 2; ++j) {
+      if (j == 1 && delta == 0.0) break;
+      const double th2 = roots_th2[j];
       const Vec3 n = Rx1 * (rot_z(th2) * m);
       // On the base axis the azimuth is free; keep it at 0 there.
       const double th1 = (std::hypot(t.x(), t.y()) < 1e-12)
                              ? r1.theta
                              : std::atan2(t.y(), t.x()) - std::atan2(n.y(), n.x());
-      Vec3& q = out.q[out.count++];
-      q << revolute_variable(r1, th1), revolute_variable(r2, th2), (d - r3.d) / r3.sign;
-      if (sq == 0.0 && delta == 0.0) break;  // a double root: one configuration only
+      const int slot = 2 * i + j;
+      out.q[slot] << revolute_variable(r1, th1), revolute_variable(r2, th2), (d - r3.d) / r3.sign;
+      out.valid[slot] = true;
     }
-    if (sq == 0.0) break;
   }
   return out;
 }

@@ -8,6 +8,7 @@ import click
 
 from .. import __version__
 from ..errors import ClaspError
+from .dexterity import dexterity_group
 from .kinematics import fk_command, ik_command
 from .robot import robot_group
 
@@ -21,6 +22,7 @@ def cli() -> None:
 cli.add_command(fk_command)
 cli.add_command(ik_command)
 cli.add_command(robot_group)
+cli.add_command(dexterity_group)
 
 
 def main(argv: list[str] | None = None) -> None:
