@@ -33,8 +33,9 @@ $(STAMP): $(SOURCES) | debian-packages $(VENV)/bin/python
 	$(PIP) install -q --no-build-isolation ".[test]"
 	touch $@
 
+# The main job until the harvest loop lands: the most complete command there is.
 run: setup
-	$(VENV)/bin/clasp ik 982.1 173.2 662.2 --approach 0.853 0.15 0.5 --roll -90
+	$(VENV)/bin/clasp dexterity
 
 test: setup
 	$(PY) -m pytest -q
@@ -42,3 +43,4 @@ test: setup
 bench: setup
 	$(PIP) install -q ".[bench]" --no-build-isolation
 	$(PY) bench/ik.py
+	$(PY) bench/dexterity.py

@@ -95,6 +95,17 @@ def test_rho_converges_as_the_sampling_grows(robot):
     assert np.all((rhos >= 0) & (rhos <= 1))
 
 
+def test_deterministic_whatever_the_threads(robot):
+    dirs = _native.fibonacci_hemisphere(800)
+    cells = np.array([[r, z] for r in (0.5, 0.8, 1.1) for z in (0.4, 0.8, 1.2)])
+    results = []
+    for threads in (1, 2, 2):
+        s = DexteritySettings(directions=800, wrist_step_rad=math.radians(3), threads=threads)
+        results.append(_native.dexterity_cells(robot.chain, cells, dirs, s.native()))
+    for ok, rho in results[1:]:
+        assert np.array_equal(ok, results[0][0]) and np.array_equal(rho, results[0][1])
+
+
 def test_map_cells_are_in_range_and_inside_the_shell(robot):
     s = DexteritySettings(grid_m=0.1, directions=500, wrist_step_rad=math.radians(3))
     m = compute_map(robot, s)

@@ -15,7 +15,7 @@ from ..errors import InputError
 from ..report.dexterity_figure import disc_figure, disc_raster, dexterity_figure
 from ..robot import load_robot
 from ..robot.dexterity import (DexteritySettings, achievable, compute_map, convergence_uncertainty_pp,
-                               default_marks, lambert_disc_inverse, neutral_axis, summarise)
+                               default_marks, lambert_disc, lambert_disc_inverse, neutral_axis, summarise)
 from .kinematics import NUMBERS_MAY_BE_NEGATIVE, robot_option
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
@@ -67,10 +67,14 @@ def run_map(robot, settings, label: str, quiet: bool):
     return m, seconds
 
 
-def disc_for(robot, settings, r_m, z_m, pixels=None):
-    xy, inside = disc_raster(pixels) if pixels else disc_raster()
-    dirs = lambert_disc_inverse(xy[inside], neutral_axis(robot, r_m, z_m))
-    return achievable(robot, r_m, z_m, dirs, settings), inside
+def disc_for(robot, settings, r_m, z_m):
+    """S(P) rasterised on the disc, and where the vertical and the radial direction land on it."""
+    xy, inside = disc_raster()
+    centre = neutral_axis(robot, r_m, z_m)
+    dirs = lambert_disc_inverse(xy[inside], centre)
+    marks = lambert_disc(np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0]]), centre)
+    landmarks = {name: tuple(p) for name, p in zip(("vertical", "radial"), marks) if np.hypot(*p) > 0.05}
+    return achievable(robot, r_m, z_m, dirs, settings), inside, landmarks
 
 
 def rho_at(robot, settings, r_m, z_m) -> float:
@@ -151,8 +155,8 @@ def dexterity_group(ctx, grid_mm, directions, wrist_step_deg, threads, robot_fil
     mark_list = parse_marks(marks) or default_marks(first_map)
     discs = []
     for r_m, z_m in mark_list[:3]:
-        raster, inside = disc_for(first_robot, settings, r_m, z_m)
-        discs.append((raster, inside, rho_at(first_robot, settings, r_m, z_m)))
+        raster, inside, landmarks = disc_for(first_robot, settings, r_m, z_m)
+        discs.append((raster, inside, rho_at(first_robot, settings, r_m, z_m), landmarks))
     dexterity_figure(folder / "dexterity.png", maps, mark_list[:3], discs)
     result = dict(summaries[0][1])
     result["marks_mm"] = [[r * 1000, z * 1000] for r, z in mark_list[:3]]
@@ -189,8 +193,8 @@ def at(ctx, r_mm, z_mm, grid_mm, directions, wrist_step_deg, threads, robot_file
     rho_fine = rho_at(robot, fine, r_m, z_m)
     rho = float(mask.mean())
     folder = new_run_dir("dexterity", out, name or "at", ctx.params)
-    raster, inside = disc_for(robot, settings, r_m, z_m)
-    disc_figure(folder / "disc.png", raster, inside, rho, (r_mm, z_mm))
+    raster, inside, landmarks = disc_for(robot, settings, r_m, z_m)
+    disc_figure(folder / "disc.png", raster, inside, rho, (r_mm, z_mm), landmarks)
     result = {"R_mm": r_mm, "Z_mm": z_mm, "reachable": bool(reachable[0]), "rho": rho,
               "rho_uncertainty_pp": abs(rho - rho_fine) * 100, "rho_fine": rho_fine,
               "uncertainty_method": f"|rho - rho at {fine.directions} directions and half the wrist step|",

@@ -50,7 +50,9 @@ def draw_map(ax, m: DexterityMap, marks, title: str, vmax: float | None = None):
     return image
 
 
-def draw_disc(ax, achievable_raster: np.ndarray, inside: np.ndarray, label: str, rho: float, pos_mm) -> None:
+def draw_disc(ax, achievable_raster: np.ndarray, inside: np.ndarray, label: str, rho: float, pos_mm,
+              landmarks: dict | None = None) -> None:
+    """landmarks: name -> (x, y) on the disc of reference directions (the vertical, the radial)."""
     n = int(round(np.sqrt(inside.size)))
     img = np.full(inside.size, np.nan)
     img[inside] = achievable_raster.astype(float)
@@ -59,6 +61,9 @@ def draw_disc(ax, achievable_raster: np.ndarray, inside: np.ndarray, label: str,
               vmin=0, vmax=1, interpolation="nearest")
     ax.add_patch(Circle((0, 0), 1.0, fill=False, lw=1.0, color="k"))
     ax.plot(0, 0, "k+", ms=6)
+    for name, (x, y) in (landmarks or {}).items():
+        ax.plot(x, y, "k.", ms=5)
+        ax.annotate(name, (x, y), xytext=(3, 3), textcoords="offset points", fontsize=7)
     shaded = float(achievable_raster.mean())
     ax.set_title(f"{label}: R={pos_mm[0]:.0f}, Z={pos_mm[1]:.0f} mm\nrho={rho:.3f} (shaded share {shaded:.3f})", fontsize=9)
     ax.set_xlim(-1.05, 1.05)
@@ -68,8 +73,8 @@ def draw_disc(ax, achievable_raster: np.ndarray, inside: np.ndarray, label: str,
 
 
 def dexterity_figure(path: Path, maps: list[tuple[str, DexterityMap]], marks, discs) -> None:
-    """maps: (title, map) pairs side by side; discs: per mark (achievable raster, inside mask, rho),
-    drawn for the first map."""
+    """maps: (title, map) pairs side by side; discs: per mark (achievable raster, inside mask, rho,
+    landmarks), drawn for the first map."""
     n_maps = len(maps)
     fig = plt.figure(figsize=(5.2 * n_maps + 3.6, 6.4), constrained_layout=True)
     grid = fig.add_gridspec(3, n_maps + 1, width_ratios=[3] * n_maps + [1.6])
@@ -80,8 +85,8 @@ def dexterity_figure(path: Path, maps: list[tuple[str, DexterityMap]], marks, di
         tag = "(a)" if n_maps == 1 else f"(a{k + 1})"
         image = draw_map(ax, m, marks, f"{tag} {title}", vmax=vmax)
     fig.colorbar(image, ax=fig.axes, location="left", shrink=0.7, label="orientation dexterity rho")
-    for i, ((raster, inside, rho), (r, z)) in enumerate(zip(discs, marks)):
-        draw_disc(fig.add_subplot(grid[i, n_maps]), raster, inside, MARK_LABELS[i], rho, (r * 1000, z * 1000))
+    for i, ((raster, inside, rho, landmarks), (r, z)) in enumerate(zip(discs, marks)):
+        draw_disc(fig.add_subplot(grid[i, n_maps]), raster, inside, MARK_LABELS[i], rho, (r * 1000, z * 1000), landmarks)
     fig.suptitle("(b) S(P): achievable cluster axes, Lambert equal-area about the neutral gripper axis "
                  "(centre: along it, rim: perpendicular)", fontsize=9, x=0.99, ha="right")
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -89,8 +94,8 @@ def dexterity_figure(path: Path, maps: list[tuple[str, DexterityMap]], marks, di
     plt.close(fig)
 
 
-def disc_figure(path: Path, raster: np.ndarray, inside: np.ndarray, rho: float, pos_mm) -> None:
+def disc_figure(path: Path, raster: np.ndarray, inside: np.ndarray, rho: float, pos_mm, landmarks=None) -> None:
     fig, ax = plt.subplots(figsize=(4, 4.3), constrained_layout=True)
-    draw_disc(ax, raster, inside, "P", rho, pos_mm)
+    draw_disc(ax, raster, inside, "P", rho, pos_mm, landmarks)
     fig.savefig(path, dpi=130)
     plt.close(fig)

@@ -116,4 +116,9 @@ class Robot:
 
 def load_robot(path: str | Path | None = None) -> Robot:
     """The robot of a robot file (default: calib/robot.yaml of this project)."""
-    return Robot(read_robot_model(Path(path) if path else default_robot_file()))
+    if path is None:
+        path = default_robot_file()
+        if not path.is_file():
+            raise ConfigError(f"{path}: robot file not found (run from the project folder, set CLASP_ROOT "
+                              "to it, or pass --robot FILE)")
+    return Robot(read_robot_model(Path(path)))
