@@ -180,3 +180,19 @@ def test_tool_target_frame():
     assert np.allclose(R[:, 2], [0, 1, 0])
     # roll 0 puts x_T horizontal; 30 deg turns it out of the horizontal by 30 deg
     assert math.degrees(math.asin(abs(R[2, 0]))) == pytest.approx(30)
+
+
+def test_residual_jacobian_matches_finite_differences(robot, random_q):
+    # The analytic derivative of the axis-angle block (left Jacobian inverse) and of the
+    # travel-axis block, against central differences of the residual itself.
+    options = robot.ik_options("task")
+    targets = [robot.fk(q) for q in random_q(10, seed=12)]
+    for q, T in zip(random_q(10, seed=13), targets):
+        r, J = _native.task_residual(robot.chain, T, q, options)
+        assert np.isclose(np.sum(r ** 2), robot.task_objective(T, q))
+        h = 1e-6
+        for i in range(6):
+            dq = np.zeros(6); dq[i] = h
+            fd = (_native.task_residual(robot.chain, T, q + dq, options)[0]
+                  - _native.task_residual(robot.chain, T, q - dq, options)[0]) / (2 * h)
+            assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-5), (i, J[:, i], fd)

@@ -299,6 +299,15 @@ PYBIND11_MODULE(_native, m) {
         py::arg("chain"), py::arg("options") = DexterityOptions(),
         "TCP distance from the elevation pivot: neutral wrist, and over all wrist postures.");
 
+  m.def("task_residual",
+        [](const Chain& c, const Array& T, const Array& q, const IkOptions& o) {
+          Array r(10), J({10, kDof});
+          task_residual(c, as_pose(T.data()), as_q(q), o, r.mutable_data(), J.mutable_data());
+          return py::make_tuple(r, J);
+        },
+        py::arg("chain"), py::arg("T"), py::arg("q"), py::arg("options") = IkOptions(),
+        "SPEC 2.1's residual r(q) (10,) and its analytic Jacobian (10, 6).");
+
   m.def("task_objective",
         [](const Chain& c, const Array& T, const Array& q, const IkOptions& o) {
           return task_objective(c, as_pose(T.data()), as_q(q), o);

@@ -322,6 +322,14 @@ double task_objective(const Chain& chain, const Pose& target, const Vec6& q, con
   return r.squaredNorm();
 }
 
+void task_residual(const Chain& chain, const Pose& target, const Vec6& q, const IkOptions& o, double* residual,
+                   double* jacobian_row_major) {
+  Eigen::Matrix<double, TaskResidual::NUM_RESIDUALS, kDof> J;
+  make_task_residual(chain, target, o)(q.data(), residual, J.data());
+  Eigen::Map<Eigen::Matrix<double, TaskResidual::NUM_RESIDUALS, kDof, Eigen::RowMajor>> out(jacobian_row_major);
+  out = J;
+}
+
 std::vector<Vec6> task_starts(const Chain& chain, const Pose& target, const Vec6* q0) {
   const StartList list = task_start_list(chain, target, q0);
   return std::vector<Vec6>(list.q.begin(), list.q.begin() + list.n);

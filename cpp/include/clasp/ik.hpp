@@ -59,6 +59,10 @@ std::vector<IkResult> solve_ik_batch(const Chain& chain, const std::vector<Pose>
 // SPEC 2.1's objective ||r(q)||^2 for a configuration (the reference implementations compare on it).
 double task_objective(const Chain& chain, const Pose& target, const Vec6& q, const IkOptions& options);
 
+// SPEC 2.1's residual vector r(q) (10) and its analytic Jacobian (10 x 6, row-major), for tests.
+void task_residual(const Chain& chain, const Pose& target, const Vec6& q, const IkOptions& options,
+                   double* residual, double* jacobian_row_major);
+
 // The starts task mode solves from (SPEC 2.1), for reference implementations to share.
 std::vector<Vec6> task_starts(const Chain& chain, const Pose& target, const Vec6* q0);
 
