@@ -16,6 +16,27 @@ joints:
   - {name: wrist_pitch, type: revolute,  theta_offset_deg: -90, sign: -1, d_mm: 0,      a_mm: 0,      alpha_deg: 90,  lower_deg: -60, upper_deg: 20}
   - {name: wrist_yaw,   type: revolute,  theta_offset_deg: 180, sign: 1,  d_mm: 148,    a_mm: 0,      alpha_deg: 0,   lower_deg: -45, upper_deg: 45}
 
+# Actuators (SPEC 1.2), in joint order. Speed and acceleration limits are the joint-space
+# profile each actuator follows (steppers: the firmware's trapezoid; Dynamixels: their profile
+# velocity and acceleration). They are estimates for this arm; set the real robot's here.
+actuators:
+  azimuth:     {kind: stepper,   model: NEMA23-47:1-belt, max_speed_deg_s: 30,  max_accel_deg_s2: 60}
+  elevation:   {kind: stepper,   model: NEMA23-40:1-worm, max_speed_deg_s: 20,  max_accel_deg_s2: 40}
+  extension:   {kind: dynamixel, model: XC430-W150,       max_speed_mm_s: 150,  max_accel_mm_s2: 400}
+  wrist_roll:  {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400}
+  wrist_pitch: {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400}
+  wrist_yaw:   {kind: dynamixel, model: XC430-W150,       max_speed_deg_s: 120, max_accel_deg_s2: 400}
+
+# The rolling-band gripper at the tool frame (SPEC 1.2): fingers close along x_T, the bands
+# transport along y_T; detached berries drop into the net beyond the band end.
+gripper:
+  opening_mm: 100               # g: maximum finger opening
+  band_contact_length_mm: 100   # c: effective band contact length
+  finger_height_mm: 45          # band surface extent along z_T
+  finger_model: XC330-M288
+  band_model: XC330-M288
+  band_gearing: 0.6
+
 # Inverse kinematics (SPEC 2.1).
 ik:
   travel_joint: extension          # u(q) = direction of dp/d(this joint), aligned with z_T in task mode

@@ -37,6 +37,10 @@ def broken(change):
     (lambda d: d["ik"].__setitem__("travel_joint", "elbow"), ["ik", "names no joint"]),
     (lambda d: d["ik"].__setitem__("scale_position_mm", -1), ["ik", "must be positive"]),
     (lambda d: d.pop("ik"), ["missing key 'ik'"]),
+    (lambda d: d["actuators"].pop("elevation"), ["actuators", "missing actuator for joint 'elevation'"]),
+    (lambda d: d["actuators"]["extension"].__setitem__("max_speed_deg_s", 5), ["actuators.extension", "unknown key 'max_speed_deg_s'"]),
+    (lambda d: d["actuators"]["azimuth"].__setitem__("kind", "hydraulic"), ["actuators.azimuth", "'kind' must be one of"]),
+    (lambda d: d["gripper"].__setitem__("opening_mm", -5), ["gripper", "'opening_mm' = -5 is outside"]),
 ])
 def test_malformed_robot_file_names_file_row_and_field(tmp_path, change, expected):
     path = write(tmp_path, broken(change))

@@ -2,14 +2,11 @@
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass
 from pathlib import Path
 
-import yaml
-
-from ..errors import ConfigError
+from ..config import fail, number, read_yaml_mapping, text, unknown_keys
 
 JOINT_TYPES = ("revolute", "prismatic")
 ROW_KEYS = ("name", "type", "theta_offset_deg", "sign", "d_mm", "a_mm", "alpha_deg")
@@ -50,63 +47,64 @@ class IKScales:
 
 
 @dataclass(frozen=True)
+class ActuatorSpec:
+    """How a joint is driven; speed and acceleration in the joint variable (rad or m per s)."""
+
+    kind: str  # stepper | dynamixel
+    model: str
+    max_speed: float
+    max_accel: float
+
+
+@dataclass(frozen=True)
+class GripperSpec:
+    opening_m: float
+    band_contact_length_m: float
+    finger_height_m: float
+    finger_model: str
+    band_model: str
+    band_gearing: float
+
+
+@dataclass(frozen=True)
 class RobotModel:
     name: str
     joints: tuple[JointSpec, ...]
     ik: IKScales
+    actuators: tuple[ActuatorSpec, ...]
+    gripper: GripperSpec
     source: Path
-
-
-def _fail(path: Path, where: str, message: str) -> ConfigError:
-    return ConfigError(f"{path}: {where}: {message}")
-
-
-def _unknown_keys(path: Path, where: str, given: dict, allowed) -> None:
-    for key in given:
-        if key not in allowed:
-            near = difflib.get_close_matches(str(key), list(allowed), n=1)
-            hint = f" (did you mean '{near[0]}'?)" if near else ""
-            raise _fail(path, where, f"unknown key '{key}'{hint}")
-
-
-def _number(path: Path, where: str, mapping: dict, key: str) -> float:
-    if key not in mapping:
-        raise _fail(path, where, f"missing key '{key}'")
-    value = mapping[key]
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise _fail(path, where, f"'{key}' must be a finite number, got {value!r}")
-    return float(value)
 
 
 def _joint(path: Path, index: int, row) -> JointSpec:
     where = f"joints[{index}]"
     if not isinstance(row, dict):
-        raise _fail(path, where, "each joint must be a mapping")
+        raise fail(path, where, "each joint must be a mapping")
     name = row.get("name")
     if not isinstance(name, str) or not name:
-        raise _fail(path, where, "'name' must be a non-empty string")
+        raise fail(path, where, "'name' must be a non-empty string")
     where = f"joints[{index}] ({name})"
     jtype = row.get("type")
     if jtype not in JOINT_TYPES:
-        raise _fail(path, where, f"'type' must be one of {', '.join(JOINT_TYPES)}, got {jtype!r}")
+        raise fail(path, where, f"'type' must be one of {', '.join(JOINT_TYPES)}, got {jtype!r}")
     lower_key, upper_key = LIMIT_KEYS[jtype]
-    _unknown_keys(path, where, row, (*ROW_KEYS, lower_key, upper_key))
-    sign = _number(path, where, row, "sign")
+    unknown_keys(path, where, row, (*ROW_KEYS, lower_key, upper_key))
+    sign = number(path, where, row, "sign")
     if sign not in (1.0, -1.0):
-        raise _fail(path, where, f"'sign' must be 1 or -1, got {row['sign']!r}")
-    lower = _number(path, where, row, lower_key)
-    upper = _number(path, where, row, upper_key)
+        raise fail(path, where, f"'sign' must be 1 or -1, got {row['sign']!r}")
+    lower = number(path, where, row, lower_key)
+    upper = number(path, where, row, upper_key)
     if lower > upper:
-        raise _fail(path, where, f"'{lower_key}' ({lower:g}) is greater than '{upper_key}' ({upper:g})")
+        raise fail(path, where, f"'{lower_key}' ({lower:g}) is greater than '{upper_key}' ({upper:g})")
     to_si = math.radians if jtype == "revolute" else (lambda mm: mm / 1000.0)
     return JointSpec(
         name=name,
         type=jtype,
-        theta=math.radians(_number(path, where, row, "theta_offset_deg")),
+        theta=math.radians(number(path, where, row, "theta_offset_deg")),
         sign=sign,
-        d=_number(path, where, row, "d_mm") / 1000.0,
-        a=_number(path, where, row, "a_mm") / 1000.0,
-        alpha=math.radians(_number(path, where, row, "alpha_deg")),
+        d=number(path, where, row, "d_mm") / 1000.0,
+        a=number(path, where, row, "a_mm") / 1000.0,
+        alpha=math.radians(number(path, where, row, "alpha_deg")),
         lower=to_si(lower),
         upper=to_si(upper),
     )
@@ -114,25 +112,25 @@ def _joint(path: Path, index: int, row) -> JointSpec:
 
 def _ik(path: Path, section, joints: tuple[JointSpec, ...]) -> IKScales:
     if not isinstance(section, dict):
-        raise _fail(path, "ik", "must be a mapping")
-    _unknown_keys(path, "ik", section, IK_KEYS)
+        raise fail(path, "ik", "must be a mapping")
+    unknown_keys(path, "ik", section, IK_KEYS)
     names = [j.name for j in joints]
 
     def joint_index(key: str) -> int:
         if key not in section:
-            raise _fail(path, "ik", f"missing key '{key}'")
+            raise fail(path, "ik", f"missing key '{key}'")
         if section[key] not in names:
-            raise _fail(path, "ik", f"'{key}' names no joint: {section[key]!r} (joints: {', '.join(names)})")
+            raise fail(path, "ik", f"'{key}' names no joint: {section[key]!r} (joints: {', '.join(names)})")
         return names.index(section[key])
 
     travel = joint_index("travel_joint")
     if joints[travel].type != "prismatic":
-        raise _fail(path, "ik", f"'travel_joint' must be a prismatic joint, '{joints[travel].name}' is not")
+        raise fail(path, "ik", f"'travel_joint' must be a prismatic joint, '{joints[travel].name}' is not")
     scales = {}
     for key in ("scale_position_mm", "scale_orientation_deg", "scale_travel_axis_deg", "scale_straight_wrist_deg"):
-        value = _number(path, "ik", section, key)
+        value = number(path, "ik", section, key)
         if value <= 0:
-            raise _fail(path, "ik", f"'{key}' must be positive, got {value:g}")
+            raise fail(path, "ik", f"'{key}' must be positive, got {value:g}")
         scales[key] = value
     return IKScales(
         travel_joint=travel,
@@ -144,26 +142,60 @@ def _ik(path: Path, section, joints: tuple[JointSpec, ...]) -> IKScales:
     )
 
 
+ACTUATOR_KINDS = ("stepper", "dynamixel")
+
+
+def _actuators(path: Path, section, joints: tuple[JointSpec, ...]) -> tuple[ActuatorSpec, ...]:
+    if not isinstance(section, dict):
+        raise fail(path, "actuators", "must be a mapping of joint name to actuator")
+    unknown_keys(path, "actuators", section, [j.name for j in joints])
+    out = []
+    for j in joints:
+        where = f"actuators.{j.name}"
+        a = section.get(j.name)
+        if not isinstance(a, dict):
+            raise fail(path, "actuators", f"missing actuator for joint '{j.name}'")
+        unit = "deg" if j.type == "revolute" else "mm"
+        speed_key, accel_key = f"max_speed_{unit}_s", f"max_accel_{unit}_s2"
+        unknown_keys(path, where, a, ("kind", "model", speed_key, accel_key))
+        to_si = math.radians if j.type == "revolute" else (lambda mm: mm / 1000.0)
+        out.append(ActuatorSpec(text(path, where, a, "kind", ACTUATOR_KINDS), text(path, where, a, "model"),
+                                to_si(number(path, where, a, speed_key, low=1e-6)),
+                                to_si(number(path, where, a, accel_key, low=1e-6))))
+    return tuple(out)
+
+
+def _gripper(path: Path, g) -> GripperSpec:
+    if not isinstance(g, dict):
+        raise fail(path, "gripper", "must be a mapping")
+    keys = ("opening_mm", "band_contact_length_mm", "finger_height_mm", "finger_model", "band_model", "band_gearing")
+    unknown_keys(path, "gripper", g, keys)
+    return GripperSpec(
+        opening_m=number(path, "gripper", g, "opening_mm", low=1) / 1000,
+        band_contact_length_m=number(path, "gripper", g, "band_contact_length_mm", low=1) / 1000,
+        finger_height_m=number(path, "gripper", g, "finger_height_mm", low=1) / 1000,
+        finger_model=text(path, "gripper", g, "finger_model"),
+        band_model=text(path, "gripper", g, "band_model"),
+        band_gearing=number(path, "gripper", g, "band_gearing", low=1e-6),
+    )
+
+
 def read_robot_model(path: Path) -> RobotModel:
     """Parse and validate a robot file; every problem is a ConfigError naming file, row and field."""
     path = Path(path)
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: robot file not found") from None
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {exc}".splitlines()[0]) from None
-    if not isinstance(doc, dict):
-        raise ConfigError(f"{path}: the robot file must be a mapping with 'name', 'joints' and 'ik'")
-    _unknown_keys(path, "top level", doc, ("name", "joints", "ik"))
+    doc = read_yaml_mapping(path, "robot file")
+    unknown_keys(path, "top level", doc, ("name", "joints", "ik", "actuators", "gripper"))
     rows = doc.get("joints")
     if not isinstance(rows, list) or len(rows) != 6:
         count = len(rows) if isinstance(rows, list) else "no"
-        raise _fail(path, "joints", f"the arm needs a list of 6 joints, found {count}")
+        raise fail(path, "joints", f"the arm needs a list of 6 joints, found {count}")
     joints = tuple(_joint(path, i, row) for i, row in enumerate(rows))
     names = [j.name for j in joints]
     if len(set(names)) != len(names):
-        raise _fail(path, "joints", "joint names must be unique")
-    if "ik" not in doc:
-        raise _fail(path, "top level", "missing key 'ik'")
-    return RobotModel(name=str(doc.get("name", path.stem)), joints=joints, ik=_ik(path, doc["ik"], joints), source=path)
+        raise fail(path, "joints", "joint names must be unique")
+    for key in ("ik", "actuators", "gripper"):
+        if key not in doc:
+            raise fail(path, "top level", f"missing key '{key}'")
+    return RobotModel(name=str(doc.get("name", path.stem)), joints=joints, ik=_ik(path, doc["ik"], joints),
+                      actuators=_actuators(path, doc["actuators"], joints), gripper=_gripper(path, doc["gripper"]),
+                      source=path)

@@ -1,0 +1,77 @@
+"""Validation helpers shared by the configuration files (robot, sites, cameras): every
+problem becomes one ConfigError naming the file, where in it, and what is wrong."""
+
+from __future__ import annotations
+
+import difflib
+import math
+from pathlib import Path
+
+import yaml
+
+from .errors import ConfigError
+
+
+def fail(path: Path, where: str, message: str) -> ConfigError:
+    return ConfigError(f"{path}: {where}: {message}")
+
+
+def read_yaml_mapping(path: Path, what: str) -> dict:
+    try:
+        doc = yaml.safe_load(Path(path).read_text())
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: {what} not found") from None
+    except yaml.YAMLError as exc:
+        raise ConfigError(f"{path}: not valid YAML: {exc}".splitlines()[0]) from None
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{path}: the {what} must be a mapping")
+    return doc
+
+
+def unknown_keys(path: Path, where: str, given: dict, allowed) -> None:
+    """Reject keys not in `allowed`, naming the nearest valid one."""
+    for key in given:
+        if key not in allowed:
+            near = difflib.get_close_matches(str(key), list(allowed), n=1)
+            hint = f" (did you mean '{near[0]}'?)" if near else ""
+            raise fail(path, where, f"unknown key '{key}'{hint}")
+
+
+def mapping(path: Path, where: str, parent: dict, key: str) -> dict:
+    if key not in parent:
+        raise fail(path, where, f"missing key '{key}'")
+    value = parent[key]
+    if not isinstance(value, dict):
+        raise fail(path, f"{where}.{key}" if where != "top level" else key, "must be a mapping")
+    return value
+
+
+def number(path: Path, where: str, parent: dict, key: str, low: float | None = None, high: float | None = None,
+           default: float | None = None) -> float:
+    if key not in parent:
+        if default is not None:
+            return float(default)
+        raise fail(path, where, f"missing key '{key}'")
+    value = parent[key]
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise fail(path, where, f"'{key}' must be a finite number, got {value!r}")
+    if (low is not None and value < low) or (high is not None and value > high):
+        bounds = f"[{'-inf' if low is None else f'{low:g}'}, {'inf' if high is None else f'{high:g}'}]"
+        raise fail(path, where, f"'{key}' = {value:g} is outside {bounds}")
+    return float(value)
+
+
+def vector(path: Path, where: str, parent: dict, key: str, size: int) -> list[float]:
+    value = parent.get(key)
+    if not isinstance(value, list) or len(value) != size:
+        raise fail(path, where, f"'{key}' must be a list of {size} numbers, got {value!r}")
+    return [number(path, where, {f"{key}[{i}]": v}, f"{key}[{i}]") for i, v in enumerate(value)]
+
+
+def text(path: Path, where: str, parent: dict, key: str, choices=None) -> str:
+    value = parent.get(key)
+    if not isinstance(value, str) or not value:
+        raise fail(path, where, f"'{key}' must be a non-empty string")
+    if choices is not None and value not in choices:
+        raise fail(path, where, f"'{key}' must be one of {', '.join(choices)}, got {value!r}")
+    return value
