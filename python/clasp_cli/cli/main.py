@@ -11,6 +11,7 @@ from ..errors import ClaspError
 from .dexterity import dexterity_group
 from .kinematics import fk_command, ik_command
 from .robot import robot_group
+from .sim import sim_group
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"]})
@@ -23,6 +24,7 @@ cli.add_command(fk_command)
 cli.add_command(ik_command)
 cli.add_command(robot_group)
 cli.add_command(dexterity_group)
+cli.add_command(sim_group)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -61,3 +61,20 @@ def urdf(out, robot_file):
         stderr.print(f"wrote {out}")
     else:
         click.echo(text, nl=False)
+
+
+@robot_group.command("mjcf")
+@click.option("--out", type=click.Path(dir_okay=False), default=None, help="Write here instead of stdout.")
+@robot_option
+def mjcf(out, robot_file):
+    """Export the arm and gripper as MJCF (MuJoCo), with position servos on every joint.
+
+    Example: clasp robot mjcf --out clasp.xml
+    """
+    from ..sim.mjcf import robot_mjcf
+    text = robot_mjcf(load_robot(robot_file).model)
+    if out:
+        Path(out).write_text(text)
+        stderr.print(f"wrote {out}")
+    else:
+        click.echo(text, nl=False)

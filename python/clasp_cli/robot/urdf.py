@@ -16,7 +16,8 @@ import numpy as np
 from .model import JointSpec, RobotModel
 
 
-def _row_fixed(j: JointSpec) -> np.ndarray:
+def row_fixed_transform(j: JointSpec) -> np.ndarray:
+    """The fixed part of a DH row: Rz(theta offset) Tz(d offset) Tx(a) Rx(alpha)."""
     ct, st = math.cos(j.theta), math.sin(j.theta)
     ca, sa = math.cos(j.alpha), math.sin(j.alpha)
     return np.array([
@@ -55,7 +56,7 @@ def robot_urdf(model: RobotModel) -> str:
         ET.SubElement(joint, "axis", xyz=f"0 0 {j.sign:g}")
         # effort and velocity are required by URDF; the arm's real values come with the actuators.
         ET.SubElement(joint, "limit", lower=f"{j.lower:.9g}", upper=f"{j.upper:.9g}", effort="0", velocity="0")
-        parent, origin = link, _row_fixed(j)
+        parent, origin = link, row_fixed_transform(j)
     ET.SubElement(root, "link", name="tool")
     tool = ET.SubElement(root, "joint", name="tool_fixed", type="fixed")
     ET.SubElement(tool, "parent", link=parent)

@@ -1,0 +1,51 @@
+# Tifton, Georgia: the blueberry research farm of the field trial (SPEC 7). What the simulator
+# needs of the place and of this machine there. Lengths in the arm base frame (x forward at
+# azimuth 0, z up), unless the key says otherwise.
+name: tifton
+kind: field
+description: open-field rabbiteye and southern highbush rows, harvested from a Rover Robotics MAX platform
+
+platform_height_m: 0.45        # the arm base sits this high above the ground
+
+cultivars:                     # SPEC 7; berry sizes are typical for each cultivar
+  - {name: Alapaha,    type: southern highbush, share: 0.34, berry_diameter_mm: {mean: 15.0, sd: 1.3},
+     berries_per_cluster: {min: 5, max: 22}, mature_fraction: {mean: 0.50, sd: 0.20}}
+  - {name: Brightwell, type: rabbiteye,         share: 0.33, berry_diameter_mm: {mean: 14.0, sd: 1.2},
+     berries_per_cluster: {min: 6, max: 25}, mature_fraction: {mean: 0.45, sd: 0.20}}
+  - {name: Vernon,     type: rabbiteye,         share: 0.33, berry_diameter_mm: {mean: 16.0, sd: 1.4},
+     berries_per_cluster: {min: 5, max: 20}, mature_fraction: {mean: 0.50, sd: 0.20}}
+semi_mature_share: 0.02        # of immature berries; coloured between green and blue, labelled immature (SPEC 4)
+
+detachment_force_n:            # SPEC 6, field clipper measurements
+  mature: {mean: 0.66, sd: 0.32}
+  immature: {mean: 2.47, sd: 0.66}
+
+canopy:                        # the bush section in front of the robot at each stop
+  front_x_m: 0.85              # nearest face of the row
+  depth_m: 0.45
+  width_m: 1.6                 # along y, centred on the robot
+  cluster_z_m: [0.15, 1.25]    # heights where clusters hang
+  clusters_per_stop: {min: 10, max: 16}
+  cluster_tilt_deg: {mean: 25, sd: 15}   # stem axis away from hanging straight down
+  canes_per_stop: {min: 4, max: 7}
+  cane_radius_mm: 10
+  leaf_density_per_m3: 5800    # calibrated: about 40% of clusters visible from the global camera (SPEC 7)
+  leaf_length_mm: {mean: 55, sd: 10}
+  leaf_width_ratio: 0.45
+
+light:
+  hours: [7.0, 19.0]           # harvesting through the day under changing light
+  solar_noon: 13.5
+  max_sun_elevation_deg: 75
+
+cameras:
+  global:                      # ZED 2 on the platform, looking at the row
+    model: zed2
+    xyz_m: [-0.30, 0.35, 1.10]
+    look_at_m: [1.05, 0.0, 0.65]
+  eye_in_hand:                 # D435 above the gripper, looking along the approach z_T
+    model: d435
+    xyz_mm: [-160.0, 0.0, -80.0]   # in the tool frame: 160 mm above the tool axis, 80 mm behind the TCP
+    rpy_deg: [-36.0, 0.0, -90.0]   # tool frame to optical frame (x right, y down, z forward), tilted
+                                   # down so its axis meets z_T 140 mm ahead of the TCP (the scan stand-off),
+                                   # looking over the upper finger

@@ -1,0 +1,145 @@
+"""Rendered camera frames: RGB, metric depth with the camera's noise and holes, and the
+segmentation that gives each berry's visible pixels, hence labels with occlusion."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from ..devices.camera_model import CameraModel
+from ..devices.ports import CameraFrame, Intrinsics
+from .world import SimWorld
+
+MIN_VISIBLE_FRACTION = 0.2      # a berry less visible than this is not labelled (issue 4)
+CLUSTER_VISIBLE_FRACTION = 0.3  # a cluster counts as seen when this share of its berries is labelled
+
+
+@dataclass(frozen=True)
+class BerryLabel:
+    berry: int
+    cluster: int
+    mature: bool
+    box: tuple[int, int, int, int]   # x0, y0, x1, y1 (pixels, inclusive)
+    visible_px: int
+    visible_fraction: float
+
+
+class CameraRenderer:
+    """One camera of the world at the camera model's resolution (or scaled by `scale`)."""
+
+    def __init__(self, world: SimWorld, name: str, model: CameraModel, scale: float = 1.0):
+        self.world, self.name, self.model = world, name, model
+        self.width = int(round(model.intrinsics.width * scale))
+        self.height = int(round(model.intrinsics.height * scale))
+        self.scale = scale
+        # room for every geom of the scene: a full buffer silently drops some
+        self.renderer = mujoco.Renderer(world.model, self.height, self.width, max_geom=world.model.ngeom + 500)
+
+    def close(self) -> None:
+        self.renderer.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def intrinsics(self) -> Intrinsics:
+        k = self.model.intrinsics
+        return Intrinsics(self.width, self.height, k.fx * self.scale, k.fy * self.scale, self.width / 2, self.height / 2)
+
+    def _render(self, mode: str) -> np.ndarray:
+        r = self.renderer
+        r.disable_depth_rendering()
+        r.disable_segmentation_rendering()
+        if mode == "depth":
+            r.enable_depth_rendering()
+        elif mode == "segmentation":
+            r.enable_segmentation_rendering()
+        r.update_scene(self.world.data, camera=self.name)
+        return r.render().copy()
+
+    def noisy_depth(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        d = self.model.depth
+        z = depth.astype(np.float64)
+        noisy = z + rng.normal(size=z.shape) * d.sigma_m(z)
+        # holes: at depth edges (with some probability) and outside the working range
+        edge = np.zeros(z.shape, bool)
+        edge[:, 1:] |= np.abs(np.diff(z, axis=1)) > d.edge_jump_m
+        edge[1:, :] |= np.abs(np.diff(z, axis=0)) > d.edge_jump_m
+        holes = (edge & (rng.random(z.shape) < d.edge_hole_probability)) | (z < d.min_m) | (z > d.max_m)
+        noisy[holes] = np.nan
+        return noisy.astype(np.float32)
+
+    def berry_map(self) -> np.ndarray:
+        """Per pixel, the id of the berry seen there, or -1."""
+        seg = self._render("segmentation")
+        geom = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
+        return np.where(geom >= 0, self.world.berry_of_geom[np.clip(geom, 0, None)], -1)
+
+    def labels(self) -> list[BerryLabel]:
+        """The berry labels alone (one segmentation render)."""
+        frame = CameraFrame(self.world.time, np.zeros((0, 0, 3), np.uint8), np.zeros((0, 0), np.float32),
+                            self.intrinsics(), self.world.camera_pose(self.name), extra={"berry_map": self.berry_map()})
+        return berry_labels(self.world, frame)
+
+    def grab(self, rng: np.random.Generator, with_depth: bool = True) -> CameraFrame:
+        rgb = self._render("rgb")
+        berry_map = self.berry_map()
+        depth = self.noisy_depth(self._render("depth"), rng) if with_depth else np.full(rgb.shape[:2], np.nan, np.float32)
+        T = self.world.camera_pose(self.name)
+        frame = CameraFrame(self.world.time, rgb, depth, self.intrinsics(), T, extra={"berry_map": berry_map})
+        frame.extra["labels"] = berry_labels(self.world, frame)
+        return frame
+
+
+def project(T_base_cam: np.ndarray, intr, p_base: np.ndarray) -> np.ndarray:
+    """Pixel (u, v) and depth z of base-frame points, (N, 3) -> (N, 3)."""
+    p = (np.asarray(p_base, float) - T_base_cam[:3, 3]) @ T_base_cam[:3, :3]
+    z = p[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = intr.fx * p[:, 0] / z + intr.cx
+        v = intr.fy * p[:, 1] / z + intr.cy
+    return np.column_stack([u, v, z])
+
+
+def expected_pixels(u, v, r_px, width, height) -> int:
+    """Pixels of the projected disc that fall inside the image (pixel centres at k + 0.5)."""
+    x0, x1 = max(0, int(np.floor(u - r_px))), min(width - 1, int(np.ceil(u + r_px)))
+    y0, y1 = max(0, int(np.floor(v - r_px))), min(height - 1, int(np.ceil(v + r_px)))
+    if x1 < x0 or y1 < y0:
+        return 0
+    xs, ys = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)
+    return int(np.count_nonzero((xs - u) ** 2 + (ys - v) ** 2 <= r_px ** 2))
+
+
+def berry_labels(world: SimWorld, frame: CameraFrame) -> list[BerryLabel]:
+    berry_map = frame.extra["berry_map"]
+    intr = frame.intrinsics
+    ids, counts = np.unique(berry_map[berry_map >= 0], return_counts=True)
+    if ids.size == 0:
+        return []
+    berries = world.field.berries
+    uvz = project(frame.T_base_cam, intr, np.array([berries[i].p for i in ids]))
+    labels = []
+    for bid, n, (u, v, z) in zip(ids, counts, uvz):
+        b = berries[bid]
+        if z <= 0:
+            continue
+        expected = expected_pixels(u, v, intr.fy * (b.diameter_m / 2) / z, intr.width, intr.height)
+        fraction = n / max(expected, 1)
+        if fraction < MIN_VISIBLE_FRACTION:
+            continue
+        ys, xs = np.nonzero(berry_map == bid)
+        labels.append(BerryLabel(int(bid), b.cluster, b.mature, (int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())),
+                                 int(n), float(min(fraction, 1.0))))
+    return labels
+
+
+def cluster_visibility(world: SimWorld, labels: list[BerryLabel]) -> dict[int, bool]:
+    seen: dict[int, int] = {}
+    for lab in labels:
+        seen[lab.cluster] = seen.get(lab.cluster, 0) + 1
+    return {c.id: seen.get(c.id, 0) >= CLUSTER_VISIBLE_FRACTION * len(c.berries) for c in world.field.clusters}

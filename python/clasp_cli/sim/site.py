@@ -1,0 +1,204 @@
+"""Site files (calib/sites/<site>.yaml): what the simulator needs of a place."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from ..config import fail, mapping, number, read_yaml_mapping, text, unknown_keys, vector
+from ..errors import ConfigError
+from ..paths import project_root
+
+
+@dataclass(frozen=True)
+class Spread:
+    mean: float
+    sd: float
+
+
+@dataclass(frozen=True)
+class Cultivar:
+    name: str
+    type: str
+    share: float
+    berry_diameter_m: Spread
+    berries_min: int
+    berries_max: int
+    mature_fraction: Spread
+
+
+@dataclass(frozen=True)
+class Canopy:
+    front_x_m: float
+    depth_m: float
+    width_m: float
+    cluster_z_m: tuple[float, float]
+    clusters_min: int
+    clusters_max: int
+    cluster_tilt_rad: Spread
+    canes_min: int
+    canes_max: int
+    cane_radius_m: float
+    leaf_density_per_m3: float
+    leaf_length_m: Spread
+    leaf_width_ratio: float
+
+
+@dataclass(frozen=True)
+class Light:
+    hours: tuple[float, float]
+    solar_noon: float
+    max_sun_elevation_rad: float
+
+
+@dataclass(frozen=True)
+class CameraMount:
+    model: str
+    T: np.ndarray  # (4, 4): T_base_cam (global) or T_tool_cam (eye-in-hand), OpenCV optical frame
+
+
+@dataclass(frozen=True)
+class Site:
+    name: str
+    kind: str
+    platform_height_m: float
+    cultivars: tuple[Cultivar, ...]
+    semi_mature_share: float
+    detach_mature_n: Spread
+    detach_immature_n: Spread
+    canopy: Canopy
+    light: Light
+    global_camera: CameraMount
+    eye_in_hand_camera: CameraMount
+    source: Path
+
+
+def look_at(position, target) -> np.ndarray:
+    """OpenCV camera pose at `position` looking at `target`, image x horizontal."""
+    p, t = np.asarray(position, float), np.asarray(target, float)
+    z = t - p
+    z /= np.linalg.norm(z)
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    if np.linalg.norm(x) < 1e-9:
+        raise ConfigError("a camera cannot look straight up or down with look_at_m")
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    T[:3, 3] = p
+    return T
+
+
+def rpy_matrix(roll, pitch, yaw) -> np.ndarray:
+    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx
+
+
+def _spread(path, where, parent, key, scale=1.0, low=0.0) -> Spread:
+    m = mapping(path, where, parent, key)
+    unknown_keys(path, f"{where}.{key}", m, ("mean", "sd"))
+    return Spread(number(path, f"{where}.{key}", m, "mean", low=low) * scale,
+                  number(path, f"{where}.{key}", m, "sd", low=0) * scale)
+
+
+def _range(path, where, parent, key) -> tuple[int, int]:
+    m = mapping(path, where, parent, key)
+    unknown_keys(path, f"{where}.{key}", m, ("min", "max"))
+    lo, hi = int(number(path, f"{where}.{key}", m, "min", low=0)), int(number(path, f"{where}.{key}", m, "max", low=0))
+    if lo > hi:
+        raise fail(path, f"{where}.{key}", f"'min' ({lo}) is greater than 'max' ({hi})")
+    return lo, hi
+
+
+def _cultivars(path, doc) -> tuple[Cultivar, ...]:
+    rows = doc.get("cultivars")
+    if not isinstance(rows, list) or not rows:
+        raise fail(path, "cultivars", "must be a non-empty list")
+    out = []
+    for i, row in enumerate(rows):
+        where = f"cultivars[{i}]"
+        if not isinstance(row, dict):
+            raise fail(path, where, "must be a mapping")
+        unknown_keys(path, where, row, ("name", "type", "share", "berry_diameter_mm", "berries_per_cluster", "mature_fraction"))
+        lo, hi = _range(path, where, row, "berries_per_cluster")
+        if lo < 1:
+            raise fail(path, f"{where}.berries_per_cluster", "a cluster needs at least one berry")
+        out.append(Cultivar(text(path, where, row, "name"), text(path, where, row, "type"),
+                            number(path, where, row, "share", low=0, high=1),
+                            _spread(path, where, row, "berry_diameter_mm", 1e-3, low=1), lo, hi,
+                            _spread(path, where, row, "mature_fraction", low=0)))
+    total = sum(c.share for c in out)
+    if abs(total - 1.0) > 0.02:
+        raise fail(path, "cultivars", f"shares must add up to 1, they add up to {total:g}")
+    return tuple(out)
+
+
+def _canopy(path, doc) -> Canopy:
+    c = mapping(path, "top level", doc, "canopy")
+    keys = ("front_x_m", "depth_m", "width_m", "cluster_z_m", "clusters_per_stop", "cluster_tilt_deg",
+            "canes_per_stop", "cane_radius_mm", "leaf_density_per_m3", "leaf_length_mm", "leaf_width_ratio")
+    unknown_keys(path, "canopy", c, keys)
+    z = vector(path, "canopy", c, "cluster_z_m", 2)
+    if z[0] > z[1]:
+        raise fail(path, "canopy", "cluster_z_m must be [low, high]")
+    clusters, canes = _range(path, "canopy", c, "clusters_per_stop"), _range(path, "canopy", c, "canes_per_stop")
+    return Canopy(number(path, "canopy", c, "front_x_m", low=0.1), number(path, "canopy", c, "depth_m", low=0.01),
+                  number(path, "canopy", c, "width_m", low=0.05), (z[0], z[1]), clusters[0], clusters[1],
+                  _spread(path, "canopy", c, "cluster_tilt_deg", math.radians(1)), canes[0], canes[1],
+                  number(path, "canopy", c, "cane_radius_mm", low=1) / 1000,
+                  number(path, "canopy", c, "leaf_density_per_m3", low=0),
+                  _spread(path, "canopy", c, "leaf_length_mm", 1e-3, low=5),
+                  number(path, "canopy", c, "leaf_width_ratio", low=0.05, high=1))
+
+
+def _mount(path, cams, key) -> CameraMount:
+    m = mapping(path, "cameras", cams, key)
+    where = f"cameras.{key}"
+    model = text(path, where, m, "model")
+    if key == "global":
+        unknown_keys(path, where, m, ("model", "xyz_m", "look_at_m"))
+        T = look_at(vector(path, where, m, "xyz_m", 3), vector(path, where, m, "look_at_m", 3))
+    else:
+        unknown_keys(path, where, m, ("model", "xyz_mm", "rpy_deg"))
+        T = np.eye(4)
+        T[:3, :3] = rpy_matrix(*np.radians(vector(path, where, m, "rpy_deg", 3)))
+        T[:3, 3] = np.array(vector(path, where, m, "xyz_mm", 3)) / 1000
+    return CameraMount(model, T)
+
+
+def load_site(name_or_path: str | Path) -> Site:
+    """A site by name (calib/sites/<name>.yaml) or by path; validated."""
+    p = Path(name_or_path)
+    path = p if p.suffix in (".yaml", ".yml") else project_root() / "calib" / "sites" / f"{name_or_path}.yaml"
+    doc = read_yaml_mapping(path, "site file")
+    unknown_keys(path, "top level", doc, ("name", "kind", "description", "platform_height_m", "cultivars",
+                                          "semi_mature_share", "detachment_force_n", "canopy", "light", "cameras"))
+    det = mapping(path, "top level", doc, "detachment_force_n")
+    unknown_keys(path, "detachment_force_n", det, ("mature", "immature"))
+    light = mapping(path, "top level", doc, "light")
+    unknown_keys(path, "light", light, ("hours", "solar_noon", "max_sun_elevation_deg"))
+    hours = vector(path, "light", light, "hours", 2)
+    if not (0 <= hours[0] <= hours[1] <= 24):
+        raise fail(path, "light", "hours must be [start, end] within 0..24")
+    cams = mapping(path, "top level", doc, "cameras")
+    unknown_keys(path, "cameras", cams, ("global", "eye_in_hand"))
+    return Site(
+        name=text(path, "top level", doc, "name"),
+        kind=text(path, "top level", doc, "kind", ("field", "bench")),
+        platform_height_m=number(path, "top level", doc, "platform_height_m", low=0),
+        cultivars=_cultivars(path, doc),
+        semi_mature_share=number(path, "top level", doc, "semi_mature_share", low=0, high=1),
+        detach_mature_n=_spread(path, "detachment_force_n", det, "mature"),
+        detach_immature_n=_spread(path, "detachment_force_n", det, "immature"),
+        canopy=_canopy(path, doc),
+        light=Light((hours[0], hours[1]), number(path, "light", light, "solar_noon", low=0, high=24),
+                    math.radians(number(path, "light", light, "max_sun_elevation_deg", low=0, high=90))),
+        global_camera=_mount(path, cams, "global"),
+        eye_in_hand_camera=_mount(path, cams, "eye_in_hand"),
+        source=path,
+    )

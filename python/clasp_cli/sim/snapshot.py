@@ -1,0 +1,94 @@
+"""One stop seen by both cameras: the world, a frame from each camera, the berry labels and
+which clusters each camera sees. What `clasp sim field|view|dataset` are made of."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..devices.ports import CameraFrame
+from ..robot import Robot
+from ..robot.targets import tool_target
+from .adapters import SimCamera
+from .render import cluster_visibility
+from .site import Site
+from .world import SimWorld
+
+# SPEC 2.2: the scan pose sits 140 mm from the cluster region, horizontally towards the base;
+# with the D435 160 mm behind the TCP it sees the cluster from about 0.3 m.
+SCAN_STANDOFF_M = 0.14
+# With a straight wrist the band axis y_T lies along the horizontal elevation axis: a roll of
+# -90 deg in tool_target's convention (robot/targets.py) is the posture the arm reaches.
+NATURAL_ROLL_RAD = math.radians(-90)
+
+
+def scan_configuration(robot: Robot, p_cluster: np.ndarray, standoff_m: float = SCAN_STANDOFF_M,
+                       yaw_rad: float = 0.0, pitch_rad: float = 0.0):
+    """A configuration whose tool points horizontally at a cluster from `standoff_m` before it,
+    turned by yaw and pitch offsets; None where the arm cannot take it."""
+    radial = np.array([p_cluster[0], p_cluster[1], 0.0])
+    if np.linalg.norm(radial) < 1e-6:
+        return None
+    radial /= np.linalg.norm(radial)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    approach = np.array([c * radial[0] - s * radial[1], s * radial[0] + c * radial[1], 0.0])
+    approach = math.cos(pitch_rad) * approach + math.sin(pitch_rad) * np.array([0, 0, -1.0])
+    T = tool_target(p_cluster - standoff_m * approach, approach, NATURAL_ROLL_RAD)
+    res = robot.ik(T, mode="task")
+    return res.q if res.success else None
+
+
+@dataclass
+class Snapshot:
+    world: SimWorld
+    frames: dict[str, CameraFrame]
+    visible: dict[str, dict[int, bool]]
+    eye_in_hand_target: int | None    # the cluster the eye-in-hand view was taken of
+
+    def ground_truth(self) -> dict:
+        truth = self.world.field.ground_truth()
+        truth["visible_global_fraction"] = float(np.mean([c["visible_global"] for c in truth["clusters"]])) \
+            if truth["clusters"] else 0.0
+        truth["eye_in_hand_target"] = self.eye_in_hand_target
+        truth["cameras"] = {name: {"T_base_cam": f.T_base_cam.tolist(), "intrinsics": vars(f.intrinsics),
+                                   "labels": len(f.extra["labels"])} for name, f in self.frames.items()}
+        return truth
+
+
+def take_snapshot(robot: Robot, site: Site, seed: int, stop: int = 0, scale: float = 1.0,
+                  eye_cluster: int | None = None, rng: np.random.Generator | None = None) -> Snapshot:
+    """Render the stop from the global camera (arm stowed upright, q = 0) and from the
+    eye-in-hand camera at a scan pose before one cluster (the nearest the global camera
+    sees, unless `eye_cluster` is given)."""
+    world = SimWorld(robot, site, seed, stop)
+    frames, visible = {}, {}
+    cam = SimCamera(world, "global", seed=0, scale=scale)
+    try:
+        frames["global"] = cam.grab()
+    finally:
+        cam.close()
+    visible["global"] = cluster_visibility(world, frames["global"].extra["labels"])
+    for c in world.field.clusters:
+        c.visible["global"] = visible["global"][c.id]
+
+    order = sorted(world.field.clusters, key=lambda c: np.linalg.norm(c.centroid[:2]))
+    candidates = [c for c in order if eye_cluster is None and visible["global"][c.id]] + \
+                 [c for c in order if eye_cluster is None or c.id == eye_cluster]
+    target = None
+    for c in candidates:
+        q = scan_configuration(robot, c.centroid)
+        if q is not None:
+            world.set_configuration(q)
+            target = c.id
+            break
+    cam = SimCamera(world, "eye_in_hand", seed=1, scale=scale)
+    try:
+        frames["eye_in_hand"] = cam.grab()
+    finally:
+        cam.close()
+    visible["eye_in_hand"] = cluster_visibility(world, frames["eye_in_hand"].extra["labels"])
+    for c in world.field.clusters:
+        c.visible["eye_in_hand"] = visible["eye_in_hand"][c.id]
+    return Snapshot(world, frames, visible, target)

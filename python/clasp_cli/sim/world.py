@@ -1,0 +1,159 @@
+"""The simulated world of one stop: MuJoCo model and data, the joints' profile followers,
+and simulated time. Deterministic for a (site, seed, stop)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+import mujoco
+
+from ..devices.camera_model import load_camera_model
+from ..robot import Robot
+from .field import Field, generate_field
+from .mjcf import scene_mjcf
+from .site import Site
+
+CONTROL_HZ = 50.0
+
+
+class ProfileFollower:
+    """Setpoints that move towards their targets within speed and acceleration limits
+    (a trapezoidal velocity profile, re-planned every tick), as the stepper firmware and the
+    Dynamixels' profile mode do. Vectorised over joints."""
+
+    def __init__(self, q0: np.ndarray, max_speed: np.ndarray, max_accel: np.ndarray, lower, upper):
+        self.q = np.array(q0, float)
+        self.v = np.zeros_like(self.q)
+        self.target = self.q.copy()
+        self.vmax, self.amax = np.asarray(max_speed, float), np.asarray(max_accel, float)
+        self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
+
+    def set_target(self, q: np.ndarray) -> np.ndarray:
+        self.target = np.clip(np.asarray(q, float), self.lower, self.upper)
+        return self.target.copy()
+
+    def hold(self) -> None:
+        """Stop as fast as the acceleration allows, where the setpoint is."""
+        stop_dist = self.v * np.abs(self.v) / (2 * self.amax)
+        self.target = np.clip(self.q + stop_dist, self.lower, self.upper)
+
+    def tick(self, dt: float) -> None:
+        e = self.target - self.q
+        # the fastest speed from which the target can still be reached without overshoot
+        v_des = np.sign(e) * np.minimum(self.vmax, np.sqrt(2 * self.amax * np.abs(e)))
+        dv = np.clip(v_des - self.v, -self.amax * dt, self.amax * dt)
+        self.v += dv
+        step = self.v * dt
+        overshoot = np.abs(step) > np.abs(e)
+        self.q = np.where(overshoot, self.target, self.q + step)
+        self.v = np.where(overshoot, 0.0, self.v)
+        self.q = np.clip(self.q, self.lower, self.upper)
+
+    @property
+    def moving(self) -> bool:
+        return bool(np.any(np.abs(self.target - self.q) > 1e-9) or np.any(self.v != 0))
+
+
+class SimWorld:
+    def __init__(self, robot: Robot, site: Site, seed: int, stop: int = 0, field: Field | None = None,
+                 q0: np.ndarray | None = None):
+        self.robot, self.site, self.seed, self.stop = robot, site, seed, stop
+        self.field = field or generate_field(site, seed, stop)
+        self.global_model = load_camera_model(site.global_camera.model)
+        self.eye_model = load_camera_model(site.eye_in_hand_camera.model)
+        self.xml = scene_mjcf(robot.model, site, self.field, self.global_model, self.eye_model)
+        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        self.data = mujoco.MjData(self.model)
+        names = robot.names
+        self.qpos_adr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in names])
+        self.dof_adr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in names])
+        self.arm_act = np.array([self.model.actuator(n).id for n in names])
+        self.finger_act = np.array([self.model.actuator(f"finger_{s}").id for s in ("left", "right")])
+        self.finger_qpos = np.array([self.model.jnt_qposadr[self.model.joint(f"finger_{s}").id] for s in ("left", "right")])
+        lo, hi = robot.limits
+        q_start = np.clip(np.zeros(6) if q0 is None else q0, lo, hi)
+        self.data.qpos[self.qpos_adr] = q_start
+        acts = robot.model.actuators
+        self.profile = ProfileFollower(q_start, [a.max_speed for a in acts], [a.max_accel for a in acts], lo, hi)
+        self.data.ctrl[self.arm_act] = q_start
+        self.steps_per_tick = max(1, int(round(1.0 / (CONTROL_HZ * self.model.opt.timestep))))
+        self._trajectory = None  # (t0, times, path)
+        mujoco.mj_forward(self.model, self.data)
+        self.berry_of_geom = np.full(self.model.ngeom, -1, int)
+        for b in self.field.berries:
+            self.berry_of_geom[self.model.geom(f"berry{b.id}").id] = b.id
+
+    # -- time -------------------------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    def tick(self) -> None:
+        """One control period: setpoints move, then the physics runs to the next tick."""
+        dt = self.steps_per_tick * self.model.opt.timestep
+        if self._trajectory is not None:
+            t0, times, path = self._trajectory
+            t = self.time - t0 + dt
+            if t >= times[-1]:
+                self.profile.set_target(path[-1])
+                self._trajectory = None
+            else:
+                self.profile.set_target(np.array([np.interp(t, times, path[:, k]) for k in range(path.shape[1])]))
+        self.profile.tick(dt)
+        self.data.ctrl[self.arm_act] = self.profile.q
+        mujoco.mj_step(self.model, self.data, nstep=self.steps_per_tick)
+
+    def run_until(self, t: float) -> None:
+        while self.time + 1e-9 < t:
+            self.tick()
+
+    # -- arm --------------------------------------------------------------------------------
+    def joint_positions(self) -> np.ndarray:
+        return self.data.qpos[self.qpos_adr].copy()
+
+    def joint_velocities(self) -> np.ndarray:
+        return self.data.qvel[self.dof_adr].copy()
+
+    def command(self, q: np.ndarray) -> np.ndarray:
+        self._trajectory = None
+        return self.profile.set_target(q)
+
+    def follow(self, times, path) -> None:
+        times, path = np.asarray(times, float), np.asarray(path, float)
+        if path.ndim != 2 or path.shape != (len(times), 6) or np.any(np.diff(times) < 0):
+            raise ValueError("a trajectory needs increasing times and a (len(times), 6) path")
+        lo, hi = self.robot.limits
+        self._trajectory = (self.time, times, np.clip(path, lo, hi))
+
+    def stop_arm(self) -> None:
+        self._trajectory = None
+        self.profile.hold()
+
+    def moving(self) -> bool:
+        return self._trajectory is not None or self.profile.moving or bool(np.abs(self.joint_velocities()).max() > 1e-3)
+
+    def settle(self, timeout_s: float = 10.0) -> bool:
+        end = self.time + timeout_s
+        while self.moving() and self.time < end:
+            self.tick()
+        return not self.moving()
+
+    def set_configuration(self, q: np.ndarray) -> None:
+        """Place the arm at q at once (scene set-up, not motion)."""
+        lo, hi = self.robot.limits
+        q = np.clip(q, lo, hi)
+        self.data.qpos[self.qpos_adr] = q
+        self.data.qvel[:] = 0
+        self.profile = ProfileFollower(q, self.profile.vmax, self.profile.amax, lo, hi)
+        self.data.ctrl[self.arm_act] = q
+        self._trajectory = None
+        mujoco.mj_forward(self.model, self.data)
+
+    # -- cameras ----------------------------------------------------------------------------
+    def camera_pose(self, name: str) -> np.ndarray:
+        """T_base_cam of a MuJoCo camera, in the OpenCV optical frame."""
+        cam = self.model.camera(name).id
+        T = np.eye(4)
+        T[:3, :3] = self.data.cam_xmat[cam].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
+        T[:3, 3] = self.data.cam_xpos[cam]
+        return T
