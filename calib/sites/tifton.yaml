@@ -29,8 +29,8 @@ canopy:                        # the bush section in front of the robot at each 
   cluster_tilt_deg: {mean: 25, sd: 15}   # stem axis away from hanging straight down
   canes_per_stop: {min: 4, max: 7}
   cane_radius_mm: 10
-  leaf_density_per_m3: 5800    # calibrated: about 40% of clusters visible from the global camera (SPEC 7)
-  leaf_length_mm: {mean: 55, sd: 10}
+  leaf_density_per_m3: 6300    # with 60 mm leaves: about 40% of clusters visible from the global camera (SPEC 7)
+  leaf_length_mm: {mean: 60, sd: 10}
   leaf_width_ratio: 0.45
 
 light:

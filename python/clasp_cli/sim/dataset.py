@@ -29,6 +29,8 @@ from .world import SimWorld
 CLASSES = ("immature", "mature")
 SPLITS = ("train", "val", "test")
 VIEWS_PER_STOP = 4          # one global view and three eye-in-hand views share each world
+MAX_STOPS_FACTOR = 10
+ATTEMPTS_PER_CLUSTER = 3
 GLOBAL_JITTER_M = 0.06
 GLOBAL_JITTER_TARGET_M = 0.15
 
@@ -57,13 +59,15 @@ def _views(robot: Robot, world: SimWorld, rng: np.random.Generator):
     rng.shuffle(clusters)
     made = 0
     for c in clusters:
-        if made == VIEWS_PER_STOP - 1:
-            break
-        q = scan_configuration(robot, c.centroid, standoff_m=float(rng.uniform(0.08, 0.40)),
-                               yaw_rad=math.radians(rng.uniform(-40, 40)), pitch_rad=math.radians(rng.uniform(-25, 25)))
-        if q is not None:
-            made += 1
-            yield "eye_in_hand", q
+        for _ in range(ATTEMPTS_PER_CLUSTER):
+            if made == VIEWS_PER_STOP - 1:
+                return
+            q = scan_configuration(robot, c.centroid, standoff_m=float(rng.uniform(0.08, 0.40)),
+                                   yaw_rad=math.radians(rng.uniform(-40, 40)), pitch_rad=math.radians(rng.uniform(-25, 25)))
+            if q is not None:
+                made += 1
+                yield "eye_in_hand", q
+                break
 
 
 def _jitter_global(world: SimWorld, site: Site, rng: np.random.Generator) -> None:
@@ -93,15 +97,18 @@ def write_dataset(robot: Robot, site: Site, images: int, seed: int, out: Path, i
         (tmp / "images" / s).mkdir(parents=True)
         (tmp / "labels" / s).mkdir(parents=True)
     rng = np.random.default_rng([seed, 0xDA7A])
+    # Stops are assigned to splits by their index; where scan poses fail, a stop yields fewer
+    # views and more stops are drawn, up to MAX_STOPS_FACTOR times the planned number.
     n_stops = math.ceil(images / VIEWS_PER_STOP)
     counts = {s: {"images": 0, "immature": 0, "mature": 0} for s in SPLITS}
     made = 0
     try:
-        for k in range(n_stops):
-            if made >= images:
-                break
+        k = 0
+        while made < images:
+            if k >= MAX_STOPS_FACTOR * n_stops:
+                raise InputError(f"only {made} of {images} views could be posed at site {site.name}")
             world = SimWorld(robot, site, seed, stop=1000 + k)  # stops apart from `clasp sim field`'s
-            split_name = _split_of_stop(k, n_stops, split)
+            split_name = _split_of_stop(made * n_stops // images, n_stops, split)
             for view, q in _views(robot, world, rng):
                 if made >= images:
                     break
@@ -126,6 +133,7 @@ def write_dataset(robot: Robot, site: Site, images: int, seed: int, out: Path, i
                 made += 1
                 if progress:
                     progress(made, images)
+            k += 1
         (tmp / "data.yaml").write_text(
             f"# rendered by `clasp sim dataset --site {site.name} --images {images} --seed {seed} --imgsz {imgsz}`\n"
             f"path: {out.resolve()}\ntrain: images/train\nval: images/val\ntest: images/test\n"

@@ -72,7 +72,7 @@ def _gripper(tool: ET.Element, robot: RobotModel) -> None:
     # The fingers close along x_T. Their four-bar linkages move the band surfaces on a nearly
     # straight path over this stroke, modelled as slides; the band surfaces face each other.
     for side, sign in (("left", 1.0), ("right", -1.0)):
-        finger = ET.SubElement(tool, "body", name=f"finger_{side}", pos=fmt([sign * half_open, 0, 0]))
+        finger = ET.SubElement(tool, "body", name=f"finger_{side}", pos=fmt([sign * half_open, 0, 0]), gravcomp="1")
         ET.SubElement(finger, "joint", name=f"finger_{side}", type="slide", axis=fmt([-sign, 0, 0]),
                       range=fmt([0, half_open - 0.004]), damping="2", armature="0.01")
         ET.SubElement(finger, "geom", name=f"band_{side}", type="box",
@@ -87,7 +87,9 @@ def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndar
     """The arm's body tree under `parent`, with the gripper and, when given, the eye-in-hand camera."""
     body, origin = parent, np.eye(4)
     for i, j in enumerate(robot.joints):
-        body = ET.SubElement(body, "body", name=f"{j.name}_link", pos=fmt(origin[:3, 3]), quat=fmt(quat_wxyz(origin[:3, :3])))
+        # gravcomp: the servos and the self-locking worm hold their position against gravity
+        body = ET.SubElement(body, "body", name=f"{j.name}_link", pos=fmt(origin[:3, 3]), quat=fmt(quat_wxyz(origin[:3, :3])),
+                             gravcomp="1")
         jtype = "hinge" if j.type == "revolute" else "slide"
         ET.SubElement(body, "joint", name=j.name, type=jtype, axis=fmt([0, 0, j.sign]), range=fmt([j.lower, j.upper]),
                       damping="5" if i < 2 else "1", armature="0.05")
@@ -103,7 +105,8 @@ def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndar
             ET.SubElement(body, "geom", name=f"{j.name}_geom", type="sphere", size=f"{r}", rgba="0.55 0.57 0.6 1",
                           mass=f"{LINK_MASS_KG[i]}", **ARM_COLLISION)
         origin = nxt
-    tool = ET.SubElement(body, "body", name="tool", pos=fmt(origin[:3, 3]), quat=fmt(quat_wxyz(origin[:3, :3])))
+    tool = ET.SubElement(body, "body", name="tool", pos=fmt(origin[:3, 3]), quat=fmt(quat_wxyz(origin[:3, :3])),
+                         gravcomp="1")
     ET.SubElement(tool, "site", name="tcp", size="0.004", rgba="1 0 0 1")
     _gripper(tool, robot)
     if eye_in_hand:

@@ -1,0 +1,253 @@
+"""The simulator: sites, determinism, labels against camera geometry, visibility, depth
+noise, arm motion within limits, the MJCF export, the ports, and the commands."""
+
+import copy
+import json
+
+import mujoco
+import numpy as np
+import pytest
+import yaml
+from click.testing import CliRunner
+
+from clasp_cli.cli.main import cli
+from clasp_cli.devices import Arm, Camera, Clock, Gripper
+from clasp_cli.errors import ConfigError, InputError
+from clasp_cli.sim.adapters import SimArm, SimCamera, SimClock, SimGripper
+from clasp_cli.sim.field import generate_field
+from clasp_cli.sim.mjcf import robot_mjcf
+from clasp_cli.sim.render import CameraRenderer, cluster_visibility, project
+from clasp_cli.sim.site import load_site
+from clasp_cli.sim.world import SimWorld
+from conftest import ROOT
+
+TIFTON = yaml.safe_load((ROOT / "calib" / "sites" / "tifton.yaml").read_text())
+
+
+@pytest.fixture(scope="module")
+def tifton():
+    return load_site("tifton")
+
+
+@pytest.fixture(scope="module")
+def lab():
+    return load_site("lab")
+
+
+@pytest.fixture(scope="module")
+def world(robot, tifton):
+    return SimWorld(robot, tifton, seed=5)
+
+
+@pytest.fixture(scope="module")
+def global_frame(world):
+    cam = SimCamera(world, "global")
+    try:
+        return cam.grab()
+    finally:
+        cam.close()
+
+
+@pytest.mark.parametrize("change, expected", [
+    (lambda d: d["canopy"].pop("depth_m"), ["canopy", "missing key 'depth_m'"]),
+    (lambda d: d["canopy"].__setitem__("leaf_densty_per_m3", 5), ["canopy", "unknown key 'leaf_densty_per_m3'", "leaf_density_per_m3"]),
+    (lambda d: d["cultivars"][1].__setitem__("share", 0.9), ["cultivars", "add up to"]),
+    (lambda d: d["cultivars"][0]["berries_per_cluster"].__setitem__("min", 40), ["cultivars[0].berries_per_cluster", "'min' (40) is greater"]),
+    (lambda d: d["light"].__setitem__("hours", [20, 7]), ["light", "hours"]),
+    (lambda d: d["cameras"]["global"].__setitem__("xyz_m", [1, 2]), ["cameras.global", "'xyz_m' must be a list of 3"]),
+    (lambda d: d.__setitem__("kind", "orchard"), ["'kind' must be one of"]),
+])
+def test_malformed_site_files_name_file_key_and_reason(tmp_path, change, expected):
+    doc = copy.deepcopy(TIFTON)
+    change(doc)
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError) as err:
+        load_site(path)
+    assert str(path) in str(err.value)
+    for part in expected:
+        assert part in str(err.value)
+
+
+def test_same_seed_same_field_and_images(robot, tifton, world, global_frame):
+    a, b = generate_field(tifton, 5), generate_field(tifton, 5)
+    assert json.dumps(a.ground_truth()) == json.dumps(b.ground_truth())
+    assert json.dumps(generate_field(tifton, 6).ground_truth()) != json.dumps(a.ground_truth())
+    again = SimCamera(SimWorld(robot, tifton, seed=5), "global")
+    try:
+        frame = again.grab()
+    finally:
+        again.close()
+    assert np.array_equal(frame.rgb, global_frame.rgb)
+    assert np.array_equal(frame.depth_m, global_frame.depth_m, equal_nan=True)
+    assert [lab.box for lab in frame.extra["labels"]] == [lab.box for lab in global_frame.extra["labels"]]
+
+
+def test_ground_truth_geometry(tifton):
+    f = generate_field(tifton, 2)
+    assert tifton.canopy.clusters_min <= len(f.clusters) <= tifton.canopy.clusters_max
+    for c in f.clusters:
+        n = len(c.berries)
+        assert 5 <= n <= 25
+        assert np.isclose(np.linalg.norm(c.axis), 1) and c.axis[2] < 0  # hanging down the stem
+        P = np.array([f.berries[i].p for i in c.berries])
+        assert np.allclose(c.centroid, P.mean(axis=0))
+        assert c.length_m > 0 and c.width_m > 0
+    mature = [b.detach_force_n for b in f.berries if b.mature]
+    immature = [b.detach_force_n for b in f.berries if not b.mature]
+    assert np.mean(mature) < np.mean(immature)  # SPEC 6: 0.66 vs 2.47 N
+
+
+def test_boxes_agree_with_the_camera_model(world, global_frame):
+    """Mostly visible berries: the labelled box is the projected sphere (centre and diameter
+    from the intrinsics and the pose), and the projected centre pixel shows that berry."""
+    f = global_frame
+    intr = f.intrinsics
+    checked = centre_hits = 0
+    for lab in f.extra["labels"]:
+        if lab.visible_fraction < 0.9:
+            continue
+        b = world.field.berries[lab.berry]
+        u, v, z = project(f.T_base_cam, intr, b.p[None])[0]
+        x0, y0, x1, y1 = lab.box
+        assert abs((x0 + x1 + 1) / 2 - u) < 1.5 and abs((y0 + y1 + 1) / 2 - v) < 1.5
+        diameter_px = 2 * intr.fy * (b.diameter_m / 2) / z
+        assert abs((x1 - x0 + 1) - diameter_px) < 2.5
+        # a thin occluder (a peduncle) may still cover the centre of a 90%-visible berry
+        centre_hits += f.extra["berry_map"][int(v), int(u)] == lab.berry
+        checked += 1
+    assert checked >= 5
+    assert centre_hits >= 0.8 * checked
+    assert all(0.2 <= lab.visible_fraction <= 1 for lab in f.extra["labels"])
+
+
+def test_visibility_from_the_global_camera_is_near_the_surveyed_40_percent(robot, tifton):
+    seen = []
+    for stop in range(6):
+        w = SimWorld(robot, tifton, seed=100, stop=stop)
+        with CameraRenderer(w, "global", w.global_model) as cam:
+            seen += list(cluster_visibility(w, cam.labels()).values())
+    assert len(seen) >= 60
+    assert 0.25 <= np.mean(seen) <= 0.55  # SPEC 7: 29 of 72 (40.3%); ~6 pp sampling error here
+
+
+def test_depth_noise_follows_the_spec_figures(world):
+    cam = CameraRenderer(world, "eye_in_hand", world.eye_model, scale=0.25)
+    try:
+        rng = np.random.default_rng(0)
+        for z, rmse in ((0.30, 0.00313), (1.50, 0.02472)):  # SPEC 7
+            noisy = cam.noisy_depth(np.full((200, 200), z, np.float32), rng)
+            err = noisy[np.isfinite(noisy)] - z
+            assert np.sqrt(np.mean(err ** 2)) == pytest.approx(rmse, rel=0.05)
+        near = cam.noisy_depth(np.full((10, 10), 0.1, np.float32), rng)
+        assert np.isnan(near).all()  # inside the D435's minimum range
+    finally:
+        cam.close()
+
+
+def test_arm_reaches_targets_within_limits_and_speed(robot, lab):
+    w = SimWorld(robot, lab, seed=0)
+    arm, clock = SimArm(w), SimClock(w)
+    lo, hi = robot.limits
+    vmax = np.array([a.max_speed for a in robot.model.actuators])
+    target = np.array([0.4, 1.0, 0.2, 0.3, -0.5, 0.6])
+    sent = arm.command(target + np.array([0, 0, 1.0, 0, 0, 0]))  # extension asked beyond its limit
+    assert sent[2] == pytest.approx(hi[2])
+    target[2] = hi[2]
+    qs = []
+    while clock.now() < 12.0:
+        clock.sleep_until(clock.now() + 0.02)
+        qs.append(arm.state().q)
+    qs = np.array(qs)
+    assert np.all(qs >= lo - 2e-3) and np.all(qs <= hi + 2e-3)
+    speed = np.abs(np.diff(qs, axis=0)) / 0.02
+    assert np.all(speed.max(axis=0) <= vmax * 1.1)
+    assert np.allclose(qs[-1], target, atol=2e-3)
+    assert not arm.state().moving
+
+
+def test_trajectory_following_and_stop(robot, lab):
+    w = SimWorld(robot, lab, seed=0)
+    arm, clock = SimArm(w), SimClock(w)
+    path = np.array([[0, 0.3, 0.05, 0, 0, 0], [0.2, 0.5, 0.1, 0.1, -0.1, 0.1]])
+    arm.follow([1.0, 6.0], path)
+    clock.sleep_until(8.0)
+    assert np.allclose(arm.state().q, path[-1], atol=2e-3)
+    arm.command(np.zeros(6))
+    clock.sleep_until(8.5)
+    before = arm.state()
+    arm.stop()
+    clock.sleep_until(12.0)
+    # a controlled stop: no farther than the setpoint's stopping distance from top speed
+    # (vmax^2 / 2a) plus the servo's tracking lag, and not on to the target
+    amax = np.array([a.max_accel for a in robot.model.actuators])
+    vmax = np.array([a.max_speed for a in robot.model.actuators])
+    assert np.all(np.abs(arm.state().q - before.q) <= vmax ** 2 / (2 * amax) + 0.02)
+    assert arm.state().q[1] > 0.25
+    with pytest.raises(InputError):
+        arm.follow([0.0, 1.0], np.zeros((3, 6)))
+
+
+def test_mjcf_export_matches_native_fk(robot, random_q):
+    m = mujoco.MjModel.from_xml_string(robot_mjcf(robot.model))
+    d = mujoco.MjData(m)
+    adr = [m.jnt_qposadr[m.joint(n).id] for n in robot.names]
+    for q in random_q(10, seed=21):
+        d.qpos[adr] = q
+        mujoco.mj_kinematics(m, d)
+        T = robot.fk(q)
+        assert np.allclose(d.site("tcp").xpos, T[:3, 3], atol=1e-9)
+        assert np.allclose(d.site("tcp").xmat.reshape(3, 3), T[:3, :3], atol=1e-9)
+    lo, hi = robot.limits
+    for n, l, h in zip(robot.names, lo, hi):
+        assert np.allclose(m.jnt_range[m.joint(n).id], [l, h])
+
+
+def test_sim_adapters_implement_the_ports(world):
+    cam = SimCamera(world, "eye_in_hand", scale=0.25)
+    try:
+        assert isinstance(SimArm(world), Arm) and isinstance(SimGripper(world), Gripper)
+        assert isinstance(SimClock(world), Clock) and isinstance(cam, Camera)
+        frame = cam.grab()
+        assert frame.rgb.shape == (180, 320, 3) and frame.depth_m.shape == (180, 320)
+        assert frame.intrinsics.fx == pytest.approx(920 * 0.25)
+    finally:
+        cam.close()
+    with pytest.raises(InputError):
+        SimCamera(world, "zed-mini")
+
+
+def test_sim_field_command_json(tmp_path):
+    result = CliRunner().invoke(cli, ["sim", "field", "--site", "lab", "--seed", "2", "--out", str(tmp_path / "f"), "--json"],
+                                catch_exceptions=False)
+    out = json.loads(result.stdout)
+    assert out["clusters"] and 0 <= out["visible_global_fraction"] <= 1
+    for key in ("id", "centroid_m", "axis", "length_m", "width_m", "n_mature", "n_immature", "visible_global"):
+        assert key in out["clusters"][0]
+    truth = json.loads((tmp_path / "f" / "truth.json").read_text())
+    assert len(truth["berries"]) == out["berries"]
+    assert (tmp_path / "f" / "global.png").exists() and (tmp_path / "f" / "eye_in_hand.png").exists()
+
+
+def test_sim_dataset_is_yolo_and_atomic(tmp_path):
+    out = tmp_path / "ds"
+    args = ["sim", "dataset", "--site", "lab", "--images", "6", "--seed", "1", "--imgsz", "320", "--out", str(out),
+            "--split", "0.5,0.5,0", "--json"]
+    summary = json.loads(CliRunner().invoke(cli, args, catch_exceptions=False).stdout)
+    assert summary["images"] == 6
+    data = yaml.safe_load((out / "data.yaml").read_text())
+    assert data["names"] == {0: "immature", 1: "mature"}
+    images = sorted((out / "images").rglob("*.jpg"))
+    assert len(images) == 6
+    boxes = 0
+    for img in images:
+        label = out / "labels" / img.parent.name / (img.stem + ".txt")
+        for line in label.read_text().split("\n"):
+            if line:
+                cls, *xywh = line.split()
+                assert cls in ("0", "1") and all(0 <= float(v) <= 1 for v in xywh)
+                boxes += 1
+    assert boxes > 0
+    assert not list(tmp_path.glob(".ds.partial-*"))
+    again = CliRunner().invoke(cli, args)
+    assert again.exit_code != 0 and "already exists" in str(again.exception)
