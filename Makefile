@@ -44,3 +44,4 @@ bench: setup
 	$(PIP) install -q ".[bench]" --no-build-isolation
 	$(PY) bench/ik.py
 	$(PY) bench/dexterity.py
+	$(PY) bench/sim.py
