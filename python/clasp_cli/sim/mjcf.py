@@ -146,15 +146,16 @@ def robot_mjcf(robot: RobotModel) -> str:
     return ET.tostring(root, encoding="unicode") + "\n"
 
 
-def sun_direction(site: Site, hour: float) -> np.ndarray:
-    """Direction the sunlight travels, from the hour: east in the morning, high at solar noon.
-    The row runs along y with the robot facing +x, taken as facing west."""
+def sun(site: Site, hour: float) -> tuple[np.ndarray, float]:
+    """Direction the sunlight travels and its relative strength, from the hour: low in the east
+    in the morning, high at solar noon, low in the west in the evening; weaker when low. The
+    row runs along y with the robot facing +x, taken as facing west."""
     span = max(1e-6, (site.light.hours[1] - site.light.hours[0]) / 2 + 1.0)
     phase = (hour - site.light.solar_noon) / span            # -1 morning .. +1 evening
     elevation = site.light.max_sun_elevation_rad * max(0.15, 1 - phase ** 2)
     azimuth = math.pi / 2 * phase                             # from behind the row (+x) towards the sides
     to_sun = np.array([math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation)])
-    return -to_sun
+    return -to_sun, 0.35 + 0.65 * math.sin(elevation)
 
 
 def scene_mjcf(robot: RobotModel, site: Site, f: Field, global_cam: CameraModel, eye_cam: CameraModel) -> str:
@@ -173,8 +174,9 @@ def scene_mjcf(robot: RobotModel, site: Site, f: Field, global_cam: CameraModel,
                   rgb2="0.36 0.4 0.22", width="256", height="256")
     ET.SubElement(asset, "material", name="soil", texture="soil", texrepeat="40 40")
     world = ET.SubElement(root, "worldbody")
-    ET.SubElement(world, "light", name="sun", directional="true", castshadow="false", pos="0 0 5",
-                  dir=fmt(sun_direction(site, f.hour)), diffuse="0.75 0.73 0.68", specular="0.1 0.1 0.1")
+    direction, strength = sun(site, f.hour)
+    ET.SubElement(world, "light", name="sun", directional="true", castshadow="false", pos="0 0 5", dir=fmt(direction),
+                  diffuse=fmt(strength * np.array([0.8, 0.77, 0.7])), specular="0.1 0.1 0.1")
     ET.SubElement(world, "geom", name="ground", type="plane", pos=fmt([0, 0, f.ground_z_m]), size="15 15 0.1",
                   material="soil", **BUSH_COLLISION)
     ET.SubElement(world, "geom", name="platform", type="box", pos=fmt([-0.2, 0, -site.platform_height_m / 2]),
