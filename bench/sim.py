@@ -20,7 +20,7 @@ import numpy as np
 from clasp_cli.robot import load_robot
 from clasp_cli.sim.adapters import SimArm, SimCamera, SimClock
 from clasp_cli.sim.mjcf import robot_mjcf
-from clasp_cli.sim.site import load_site
+from clasp_cli.site import load_site
 from clasp_cli.sim.world import CONTROL_HZ, SimWorld
 
 

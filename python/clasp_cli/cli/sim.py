@@ -38,7 +38,7 @@ def field(ctx, site, seed, stop, robot_file, out, name, as_json):
     Example: clasp sim field --site tifton --seed 3
     """
     from ..report.sim_sheet import camera_preview
-    from ..sim.site import load_site
+    from ..site import load_site
     from ..sim.snapshot import take_snapshot
     site_obj = load_site(site)
     folder = new_run_dir("sim", out, name or f"field-{site_obj.name}-{seed}-{stop}", ctx.params)
@@ -82,7 +82,7 @@ def view(ctx, site, seed, stop, robot_file, out, name):
     Example: clasp sim view --site tifton --seed 3
     """
     from ..report.sim_sheet import contact_sheet
-    from ..sim.site import load_site
+    from ..site import load_site
     from ..sim.snapshot import take_snapshot
     site_obj = load_site(site)
     folder = new_run_dir("sim", out, name or f"view-{site_obj.name}-{seed}-{stop}", ctx.params)
@@ -118,7 +118,7 @@ def dataset(site, seed, robot_file, images, out, imgsz, split, as_json):
     Example: clasp sim dataset --site tifton --images 400 --seed 1 --out datasets/sim-tifton
     """
     from ..sim.dataset import write_dataset
-    from ..sim.site import load_site
+    from ..site import load_site
     site_obj = load_site(site)
     with Progress(TextColumn("[bold]rendering"), BarColumn(), TextColumn("{task.completed}/{task.total} images"),
                   TimeElapsedColumn(), TimeRemainingColumn(), console=stderr) as bar:

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .site import Site, Spread
+from ..site import Site, Spread
 
 MIN_DETACH_N = 0.05
 LEAF_SHELL_M = 0.15

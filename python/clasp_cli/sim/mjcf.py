@@ -17,7 +17,7 @@ from ..devices.camera_model import CameraModel
 from ..robot.model import RobotModel
 from ..robot.urdf import row_fixed_transform
 from .field import Field
-from .site import Site
+from ..site import Site
 
 CV_TO_MJ = np.diag([1.0, -1.0, -1.0])
 LINK_MASS_KG = (6.0, 3.5, 2.0, 0.45, 0.35, 0.9)  # plausible masses, joint order

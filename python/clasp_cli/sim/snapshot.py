@@ -13,7 +13,7 @@ from ..robot import Robot
 from ..robot.targets import tool_target
 from .adapters import SimCamera
 from .render import cluster_visibility
-from .site import Site
+from ..site import Site
 from .world import SimWorld
 
 # SPEC 2.2: the scan pose sits 140 mm from the cluster region, horizontally towards the base;

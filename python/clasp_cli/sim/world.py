@@ -11,7 +11,7 @@ from ..devices.camera_model import load_camera_model
 from ..robot import Robot
 from .field import Field, generate_field
 from .mjcf import scene_mjcf
-from .site import Site
+from ..site import Site
 
 CONTROL_HZ = 50.0
 

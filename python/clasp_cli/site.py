@@ -8,9 +8,9 @@ from pathlib import Path
 
 import numpy as np
 
-from ..config import fail, mapping, number, read_yaml_mapping, text, unknown_keys, vector
-from ..errors import ConfigError
-from ..paths import project_root
+from .config import fail, mapping, number, read_yaml_mapping, text, unknown_keys, vector
+from .errors import ConfigError
+from .paths import project_root
 
 
 @dataclass(frozen=True)

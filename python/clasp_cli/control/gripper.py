@@ -1,0 +1,286 @@
+"""The gripper's current-feedback controller (SPEC 5.4), one 50 Hz tick at a time.
+
+Each finger servo runs in current-based position control: its goal position follows a
+normalised closure alpha_i, its goal current (mu_i + the current offset) bounds the force it
+can apply. Its present current rises when a cluster resists closure and stands in for force:
+
+  CALIBRATE  hold open, measure each finger's unloaded current mu_i
+  CLOSE      alpha_i += Delta while I_i <= I_th,i, -= Delta above it (no dead band: the finger
+             dithers at the threshold), I_th,i = mu_i + I_cal; contact when the window average
+             exceeds I_th,i (a spike is not contact). Contact is latched: while the finger
+             dithers, its average sits at the threshold, so it stays in contact until the
+             average falls back within release_margin of mu_i (nothing resists any more).
+  CONFIRM    both fingers in contact, held contact_confirm_s
+  HARVEST    bands roll; I_bar_i <- lambda I_bar_i + (1 - lambda) I_i from the onset, and
+             I_th,i = I_bar_i + delta
+  VISION     every vision_period_s: open, count mature berries over vision_frames frames
+  DONE       by current (both window averages within release_margin of mu_i for
+             release_hold_s: the cluster no longer resists) or by vision (the largest count
+             below the threshold)
+  FAULT      servo error, stale samples, over-current or timeout: open, stop the bands
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field, fields
+from enum import Enum
+
+import numpy as np
+
+from ..errors import ConfigError
+
+
+class State(str, Enum):
+    CALIBRATE = "calibrate"
+    CLOSE = "close"
+    CONFIRM = "confirm"
+    HARVEST = "harvest"
+    VISION = "vision"
+    DONE = "done"
+    FAULT = "fault"
+
+
+@dataclass(frozen=True)
+class GripperParams:
+    """SPEC 5.4's table as defaults; currents in A, times in s (site files use mA and mm)."""
+
+    closure_step: float = 0.01            # Delta, per tick
+    approach_margin_a: float = 0.015      # I_cal
+    baseline_lambda: float = 0.97         # lambda (about 0.67 s at 50 Hz)
+    harvest_offset_a: float = 0.035       # delta
+    rate_hz: float = 50.0
+    window_samples: int = 12              # 240 ms
+    contact_confirm_s: float = 0.3
+    release_margin_a: float = 0.008
+    release_hold_s: float = 0.8
+    vision_period_s: float = 5.0
+    vision_frames: int = 8
+    vision_mature_threshold: int = 1      # stop when the largest count falls below this
+    calibration_s: float = 0.5
+    current_offset_a: float = 0.030       # goal current above mu_i: bounds the force (from `clasp force sweep`)
+    overcurrent_a: float = 0.400
+    stale_s: float = 0.1                  # a sample older than this (or not newer) is stale
+    timeout_s: float = 40.0
+    band_speed_m_s: float = 0.06
+    finger_travel_m: float = 0.046        # travel from open (alpha 0) to closed (alpha 1)
+
+    # site-file key -> (field, factor to SI)
+    SITE_KEYS = {
+        "closure_step": ("closure_step", 1.0), "approach_margin_ma": ("approach_margin_a", 1e-3),
+        "baseline_lambda": ("baseline_lambda", 1.0), "harvest_offset_ma": ("harvest_offset_a", 1e-3),
+        "rate_hz": ("rate_hz", 1.0), "window_samples": ("window_samples", 1), "contact_confirm_s": ("contact_confirm_s", 1.0),
+        "release_margin_ma": ("release_margin_a", 1e-3), "release_hold_s": ("release_hold_s", 1.0),
+        "vision_period_s": ("vision_period_s", 1.0), "vision_frames": ("vision_frames", 1),
+        "vision_mature_threshold": ("vision_mature_threshold", 1), "calibration_s": ("calibration_s", 1.0),
+        "current_offset_ma": ("current_offset_a", 1e-3), "overcurrent_ma": ("overcurrent_a", 1e-3),
+        "stale_s": ("stale_s", 1.0), "timeout_s": ("timeout_s", 1.0), "band_speed_mm_s": ("band_speed_m_s", 1e-3),
+    }
+
+    @classmethod
+    def from_mapping(cls, values: dict, finger_travel_m: float, where: str = "gripper_controller") -> "GripperParams":
+        """From a site file's gripper_controller section (units in the key names)."""
+        kwargs = {"finger_travel_m": finger_travel_m}
+        for key, value in values.items():
+            if key not in cls.SITE_KEYS:
+                raise ConfigError(f"{where}: unknown key '{key}' (known: {', '.join(cls.SITE_KEYS)})")
+            name, factor = cls.SITE_KEYS[key]
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
+                raise ConfigError(f"{where}: '{key}' must be a non-negative number, got {value!r}")
+            kwargs[name] = int(value) if factor == 1 and name in ("window_samples", "vision_frames",
+                                                                    "vision_mature_threshold") else value * factor
+        p = cls(**kwargs)
+        if not (0 < p.baseline_lambda < 1) or p.window_samples < 1 or p.rate_hz <= 0:
+            raise ConfigError(f"{where}: needs 0 < baseline_lambda < 1, window_samples >= 1 and rate_hz > 0")
+        return p
+
+
+@dataclass(frozen=True)
+class GripperSample:
+    t: float                          # s
+    current_a: np.ndarray             # (2,) present current of the finger servos
+    position_m: np.ndarray            # (2,) finger travel from open
+    servo_error: bool = False
+    vision_mature_count: int | None = None   # one frame's count, when a frame was taken this tick
+
+
+@dataclass(frozen=True)
+class GripperCommand:
+    finger_position_m: np.ndarray     # (2,) goal positions
+    finger_current_a: np.ndarray      # (2,) goal currents (force bound)
+    band_velocity_m_s: np.ndarray     # (2,)
+    want_vision: bool = False         # the fingers are open for a vision count: send counts
+
+
+@dataclass
+class Transition:
+    t: float
+    source: State
+    target: State
+    cause: str
+
+
+@dataclass
+class Trace:
+    """What each tick saw and decided, for logs and plots."""
+    t: list = field(default_factory=list)
+    current: list = field(default_factory=list)
+    threshold: list = field(default_factory=list)
+    alpha: list = field(default_factory=list)
+    state: list = field(default_factory=list)
+
+
+class GripperController:
+    def __init__(self, params: GripperParams):
+        self.p = params
+        self.state = State.CALIBRATE
+        self.alpha = np.zeros(2)
+        self.mu = np.zeros(2)
+        self.baseline = np.zeros(2)
+        self.threshold = np.full(2, np.inf)
+        self.window: deque = deque(maxlen=params.window_samples)
+        self.transitions: list[Transition] = []
+        self.trace = Trace()
+        self.termination: str | None = None
+        self._t0 = None
+        self._last_t = None
+        self._entered = 0.0
+        self._calibration: list[np.ndarray] = []
+        self._since: float | None = None    # start of a condition being held (confirm, release)
+        self._harvest_onset: float | None = None
+        self._last_vision: float = 0.0
+        self._counts: list[int] = []
+        self.contact = np.zeros(2, bool)
+
+    # -- helpers ----------------------------------------------------------------------------
+    def _go(self, t: float, target: State, cause: str) -> None:
+        self.transitions.append(Transition(t, self.state, target, cause))
+        self.state = target
+        self._entered = t
+        self._since = None
+
+    def _command(self, bands: bool = False, want_vision: bool = False) -> GripperCommand:
+        return GripperCommand(self.alpha * self.p.finger_travel_m, self.mu + self.p.current_offset_a,
+                              np.full(2, self.p.band_speed_m_s if bands else 0.0), want_vision)
+
+    def _regulate(self, current: np.ndarray) -> None:
+        """+-Delta per tick against the threshold, no dead band."""
+        self.alpha = np.clip(self.alpha + np.where(current > self.threshold, -self.p.closure_step,
+                                                   self.p.closure_step), 0.0, 1.0)
+
+    def _update_contact(self, avg: np.ndarray) -> np.ndarray:
+        self.contact = np.where(avg > self.mu + self.p.approach_margin_a, True,
+                                np.where(avg <= self.mu + self.p.release_margin_a, False, self.contact))
+        return self.contact
+
+    def _held(self, condition: bool, t: float, duration: float) -> bool:
+        if not condition:
+            self._since = None
+            return False
+        if self._since is None:
+            self._since = t
+        return t - self._since >= duration - 1e-9
+
+    def _fault(self, s: GripperSample) -> str | None:
+        if s.servo_error:
+            return "servo error"
+        if self._last_t is not None and (s.t <= self._last_t or s.t - self._last_t > self.p.stale_s):
+            return f"stale samples ({s.t - self._last_t:+.3f} s since the last)"
+        if np.any(np.asarray(s.current_a) > self.p.overcurrent_a):
+            return f"over-current ({np.max(s.current_a) * 1000:.0f} mA)"
+        if s.t - self._t0 > self.p.timeout_s:
+            return f"timeout ({self.p.timeout_s:g} s)"
+        return None
+
+    # -- the tick ---------------------------------------------------------------------------
+    def tick(self, s: GripperSample) -> GripperCommand:
+        current = np.asarray(s.current_a, float)
+        if self._t0 is None:
+            self._t0 = s.t
+        if self.state in (State.DONE, State.FAULT):
+            self._record(s.t, current)
+            return GripperCommand(np.zeros(2), self.mu + self.p.current_offset_a, np.zeros(2))
+        cause = self._fault(s)
+        self._last_t = s.t
+        if cause:
+            self.alpha[:] = 0.0
+            self.termination = "fault"
+            self._go(s.t, State.FAULT, cause)
+            self._record(s.t, current)
+            return GripperCommand(np.zeros(2), self.mu + self.p.current_offset_a, np.zeros(2))
+        self.window.append(current)
+        avg = np.mean(self.window, axis=0)
+        cmd = getattr(self, f"_{self.state.value}")(s.t, current, avg, s)
+        self._record(s.t, current)
+        return cmd
+
+    def _record(self, t, current) -> None:
+        tr = self.trace
+        tr.t.append(t)
+        tr.current.append(current.copy())
+        tr.threshold.append(self.threshold.copy())
+        tr.alpha.append(self.alpha.copy())
+        tr.state.append(self.state.value)
+
+    def _calibrate(self, t, current, avg, s) -> GripperCommand:
+        self._calibration.append(current)
+        if t - self._entered >= self.p.calibration_s - 1e-9 and len(self._calibration) >= self.p.window_samples:
+            self.mu = np.mean(self._calibration, axis=0)
+            self.threshold = self.mu + self.p.approach_margin_a
+            self.window.clear()
+            self._go(t, State.CLOSE, f"unloaded currents {self.mu[0] * 1e3:.1f}, {self.mu[1] * 1e3:.1f} mA")
+        return self._command()
+
+    def _close(self, t, current, avg, s) -> GripperCommand:
+        self._regulate(current)
+        if self._update_contact(avg).all():
+            self._go(t, State.CONFIRM, "both fingers in contact")
+        return self._command()
+
+    def _confirm(self, t, current, avg, s) -> GripperCommand:
+        self._regulate(current)
+        contact = self._update_contact(avg)
+        if not contact.all():
+            self._go(t, State.CLOSE, f"finger {int(np.argmin(contact))} lost contact before confirmation")
+        elif self._held(True, t, self.p.contact_confirm_s):
+            self.baseline = avg.copy()
+            self.threshold = self.baseline + self.p.harvest_offset_a
+            self._harvest_onset = self._last_vision = t
+            self._go(t, State.HARVEST, f"bilateral contact held {self.p.contact_confirm_s:g} s")
+            self._since = None
+        return self._command(bands=self.state == State.HARVEST)
+
+    def _harvest(self, t, current, avg, s) -> GripperCommand:
+        p = self.p
+        self.baseline = p.baseline_lambda * self.baseline + (1 - p.baseline_lambda) * current
+        self.threshold = self.baseline + p.harvest_offset_a
+        self._regulate(current)
+        released = bool(np.all(avg <= self.mu + p.release_margin_a))
+        if self._held(released, t, p.release_hold_s):
+            self.termination = "current"
+            self.alpha[:] = 0.0
+            self._go(t, State.DONE, f"both currents within {p.release_margin_a * 1e3:g} mA of unloaded for {p.release_hold_s:g} s")
+            return self._command()
+        if t - self._last_vision >= p.vision_period_s - 1e-9:
+            self.alpha[:] = 0.0
+            self._counts = []
+            self._go(t, State.VISION, f"vision check every {p.vision_period_s:g} s")
+            return self._command(want_vision=True)
+        return self._command(bands=True)
+
+    def _vision(self, t, current, avg, s) -> GripperCommand:
+        p = self.p
+        if s.vision_mature_count is not None:
+            self._counts.append(int(s.vision_mature_count))
+        if len(self._counts) >= p.vision_frames:
+            best = max(self._counts)
+            self._last_vision = t
+            if best < p.vision_mature_threshold:
+                self.termination = "vision"
+                self._go(t, State.DONE, f"at most {best} mature berries in {p.vision_frames} frames")
+                return self._command()
+            self.threshold = self.mu + p.approach_margin_a
+            self.window.clear()
+            self.contact[:] = False
+            self._go(t, State.CLOSE, f"{best} mature berries still seen: close again")
+        return self._command(want_vision=self.state == State.VISION)

@@ -1,0 +1,162 @@
+"""The gripper controller (SPEC 5.4) on scripted current traces."""
+
+import numpy as np
+import pytest
+
+from clasp_cli.control.gripper import GripperController, GripperParams, GripperSample, State
+from clasp_cli.errors import ConfigError
+
+DT = 0.02
+MU = np.array([0.020, 0.024])  # unloaded currents, A
+
+
+class Plant:
+    """Current rises by `k` A per unit of closure past the cluster surface at `contact`, with a
+    servo's lag (first order, `tau` s): the closure overshoots contact before the current
+    answers, as on the real finger."""
+
+    def __init__(self, contact=(0.3, 0.35), k=0.5, tau=0.06):
+        self.contact, self.k, self.tau = np.array(contact), k, tau
+        self.i = MU.copy()
+
+    def current(self, alpha):
+        static = MU + self.k * np.clip(alpha - self.contact, 0, None)
+        self.i += (static - self.i) * (1 - np.exp(-DT / self.tau))
+        return self.i.copy()
+
+
+def run(ctl, plant, seconds, t0=0.0, extra=None):
+    t = t0
+    for _ in range(int(round(seconds / DT))):
+        cur = plant.current(ctl.alpha) if plant else MU
+        kwargs = extra(t, ctl) if extra else {}
+        cmd = ctl.tick(GripperSample(t, cur, ctl.alpha * 0.046, **kwargs))
+        t += DT
+    return t, cmd
+
+
+def calibrated(params=GripperParams()):
+    ctl = GripperController(params)
+    t, _ = run(ctl, None, params.calibration_s + DT)
+    assert ctl.state == State.CLOSE
+    return ctl, t
+
+
+def test_calibration_measures_unloaded_currents():
+    ctl, _ = calibrated()
+    assert np.allclose(ctl.mu, MU)
+    assert np.allclose(ctl.threshold, MU + 0.015)  # I_cal
+
+
+def test_a_spike_is_not_contact_but_a_sustained_rise_is():
+    ctl, t = calibrated()
+    for k in range(30):  # fingers far from the cluster; one 100 mA spike on finger 0
+        cur = MU + (np.array([0.1, 0.0]) if k == 10 else 0.0)
+        ctl.tick(GripperSample(t, cur, np.zeros(2)))
+        t += DT
+    assert ctl.state == State.CLOSE
+    assert ctl.alpha[0] < 0.3 and ctl.alpha[1] == pytest.approx(30 * 0.01)  # the spike only backed finger 0 off one step
+    for _ in range(12):
+        ctl.tick(GripperSample(t, MU + 0.03, np.zeros(2)))
+        t += DT
+    assert ctl.state in (State.CONFIRM, State.HARVEST)
+
+
+def test_bilateral_confirmation_and_dithering_at_the_threshold():
+    ctl, t = calibrated()
+    one_sided = Plant(contact=(0.3, 5.0))  # finger 1 never meets anything
+    t, _ = run(ctl, one_sided, 3.0, t)
+    assert ctl.state == State.CLOSE
+    # finger 0 dithers around the closure where its current crosses the threshold
+    a0 = np.array(ctl.trace.alpha[-50:])[:, 0]
+    assert a0.max() - a0.min() <= 0.03 + 1e-9 and np.all(np.abs(np.diff(a0)) == pytest.approx(0.01))
+    crossing = 0.3 + 0.015 / 0.5
+    assert abs(a0.mean() - crossing) < 0.02
+    ctl2, t2 = calibrated()
+    t2, _ = run(ctl2, Plant(), 3.0, t2)
+    states = [tr.target for tr in ctl2.transitions]
+    assert states[:3] == [State.CLOSE, State.CONFIRM, State.HARVEST]
+    confirm = next(tr for tr in ctl2.transitions if tr.target == State.CONFIRM)
+    harvest = next(tr for tr in ctl2.transitions if tr.target == State.HARVEST)
+    assert harvest.t - confirm.t == pytest.approx(0.3, abs=DT + 1e-9)
+
+
+def test_baseline_tracks_the_current_from_harvest_onset():
+    p = GripperParams()
+    ctl, t = calibrated(p)
+    plant = Plant()
+    for _ in range(500):
+        if ctl.state == State.HARVEST:
+            break
+        t, _ = run(ctl, plant, DT, t)
+    assert ctl.state == State.HARVEST
+    baseline = ctl.baseline.copy()
+    for _ in range(40):
+        cur = plant.current(ctl.alpha)
+        ctl.tick(GripperSample(t, cur, np.zeros(2)))
+        baseline = p.baseline_lambda * baseline + (1 - p.baseline_lambda) * cur
+        assert np.allclose(ctl.baseline, baseline)
+        assert np.allclose(ctl.threshold, baseline + p.harvest_offset_a)
+        t += DT
+
+
+def test_current_termination_when_the_cluster_stops_resisting():
+    p = GripperParams(vision_period_s=100)
+    ctl, t = calibrated(p)
+    t, _ = run(ctl, Plant(), 2.0, t)
+    assert ctl.state == State.HARVEST
+    released_at = t
+    t, cmd = run(ctl, Plant(contact=(5.0, 5.0)), 2.0, t)  # nothing left between the fingers
+    assert ctl.state == State.DONE and ctl.termination == "current"
+    done = ctl.transitions[-1].t
+    assert done - released_at >= p.release_hold_s - 1e-9
+    assert np.all(cmd.finger_position_m == 0) and np.all(cmd.band_velocity_m_s == 0)
+
+
+@pytest.mark.parametrize("counts, final", [(0, State.DONE), (3, State.CLOSE)])
+def test_vision_termination(counts, final):
+    p = GripperParams(vision_period_s=1.0)
+    ctl, t = calibrated(p)
+    t, _ = run(ctl, Plant(), 3.0, t)  # harvest for a while: the first vision check starts
+    assert ctl.state == State.VISION
+    assert np.all(ctl.alpha == 0)
+    for k in range(p.vision_frames):
+        cmd = ctl.tick(GripperSample(t, MU, np.zeros(2), vision_mature_count=counts if k == 3 else 0))
+        assert k == p.vision_frames - 1 or cmd.want_vision
+        t += DT
+    assert ctl.state == final
+    if final == State.DONE:
+        assert ctl.termination == "vision"
+
+
+@pytest.mark.parametrize("make_sample, cause", [
+    (lambda t: GripperSample(t, MU, np.zeros(2), servo_error=True), "servo error"),
+    (lambda t: GripperSample(t - 0.5, MU, np.zeros(2)), "stale"),
+    (lambda t: GripperSample(t + 0.5, MU, np.zeros(2)), "stale"),
+    (lambda t: GripperSample(t, MU + 1.0, np.zeros(2)), "over-current"),
+])
+def test_faults_open_the_fingers_and_stop_the_bands(make_sample, cause):
+    ctl, t = calibrated()
+    t, _ = run(ctl, Plant(), 2.0, t)
+    assert ctl.state == State.HARVEST
+    cmd = ctl.tick(make_sample(t))
+    assert ctl.state == State.FAULT and cause in ctl.transitions[-1].cause
+    assert np.all(cmd.finger_position_m == 0) and np.all(cmd.band_velocity_m_s == 0)
+    assert ctl.tick(GripperSample(t + DT, MU, np.zeros(2))).band_velocity_m_s.sum() == 0  # stays safe
+
+
+def test_timeout_is_a_fault():
+    ctl, t = calibrated(GripperParams(timeout_s=2.0, vision_period_s=100))
+    run(ctl, Plant(), 3.0, t)
+    assert ctl.state == State.FAULT and "timeout" in ctl.transitions[-1].cause
+
+
+def test_parameters_from_a_site_section():
+    p = GripperParams.from_mapping({"approach_margin_ma": 20, "harvest_offset_ma": 30, "window_samples": 8,
+                                    "band_speed_mm_s": 40}, finger_travel_m=0.04)
+    assert p.approach_margin_a == pytest.approx(0.020) and p.harvest_offset_a == pytest.approx(0.030)
+    assert p.window_samples == 8 and p.band_speed_m_s == pytest.approx(0.04) and p.finger_travel_m == 0.04
+    with pytest.raises(ConfigError, match="unknown key 'harvest_ofset_ma'"):
+        GripperParams.from_mapping({"harvest_ofset_ma": 30}, 0.04)
+    with pytest.raises(ConfigError, match="baseline_lambda"):
+        GripperParams.from_mapping({"baseline_lambda": 1.5}, 0.04)
