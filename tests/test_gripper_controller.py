@@ -160,3 +160,5 @@ def test_parameters_from_a_site_section():
         GripperParams.from_mapping({"harvest_ofset_ma": 30}, 0.04)
     with pytest.raises(ConfigError, match="baseline_lambda"):
         GripperParams.from_mapping({"baseline_lambda": 1.5}, 0.04)
+    with pytest.raises(ConfigError, match="contact can never be detected"):
+        GripperParams.from_mapping({"current_offset_ma": 10, "approach_margin_ma": 15}, 0.04)

@@ -49,3 +49,18 @@ cameras:
     rpy_deg: [-36.0, 0.0, -90.0]   # tool frame to optical frame (x right, y down, z forward), tilted
                                    # down so its axis meets z_T 140 mm ahead of the TCP (the scan stand-off),
                                    # looking over the upper finger
+
+gripper_controller:            # SPEC 5.4's table; currents in mA
+  closure_step: 0.01
+  approach_margin_ma: 15
+  baseline_lambda: 0.97
+  harvest_offset_ma: 35
+  rate_hz: 50
+  window_samples: 12
+  contact_confirm_s: 0.3
+  release_margin_ma: 8
+  release_hold_s: 0.8
+  vision_period_s: 5
+  vision_frames: 8
+  vision_mature_threshold: 1
+  current_offset_ma: 25        # goal current above unloaded: bounds the grip; must exceed approach_margin_ma

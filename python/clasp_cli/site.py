@@ -73,6 +73,7 @@ class Site:
     light: Light
     global_camera: CameraMount
     eye_in_hand_camera: CameraMount
+    gripper_controller: dict   # SPEC 5.4 parameters (site units); control.gripper.GripperParams reads it
     source: Path
 
 
@@ -177,7 +178,11 @@ def load_site(name_or_path: str | Path) -> Site:
     path = p if p.suffix in (".yaml", ".yml") else project_root() / "calib" / "sites" / f"{name_or_path}.yaml"
     doc = read_yaml_mapping(path, "site file")
     unknown_keys(path, "top level", doc, ("name", "kind", "description", "platform_height_m", "cultivars",
-                                          "semi_mature_share", "detachment_force_n", "canopy", "light", "cameras"))
+                                          "semi_mature_share", "detachment_force_n", "canopy", "light", "cameras",
+                                          "gripper_controller"))
+    controller = doc.get("gripper_controller", {})
+    if not isinstance(controller, dict):
+        raise fail(path, "gripper_controller", "must be a mapping")
     det = mapping(path, "top level", doc, "detachment_force_n")
     unknown_keys(path, "detachment_force_n", det, ("mature", "immature"))
     light = mapping(path, "top level", doc, "light")
@@ -200,5 +205,6 @@ def load_site(name_or_path: str | Path) -> Site:
                     math.radians(number(path, "light", light, "max_sun_elevation_deg", low=0, high=90))),
         global_camera=_mount(path, cams, "global"),
         eye_in_hand_camera=_mount(path, cams, "eye_in_hand"),
+        gripper_controller=dict(controller),
         source=path,
     )

@@ -9,6 +9,8 @@ import click
 from .. import __version__
 from ..errors import ClaspError
 from .dexterity import dexterity_group
+from .force import force_group
+from .gripper import gripper_group
 from .kinematics import fk_command, ik_command
 from .robot import robot_group
 from .sim import sim_group
@@ -25,6 +27,8 @@ cli.add_command(ik_command)
 cli.add_command(robot_group)
 cli.add_command(dexterity_group)
 cli.add_command(sim_group)
+cli.add_command(force_group)
+cli.add_command(gripper_group)
 
 
 def main(argv: list[str] | None = None) -> None:

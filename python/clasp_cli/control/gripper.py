@@ -92,6 +92,10 @@ class GripperParams:
         p = cls(**kwargs)
         if not (0 < p.baseline_lambda < 1) or p.window_samples < 1 or p.rate_hz <= 0:
             raise ConfigError(f"{where}: needs 0 < baseline_lambda < 1, window_samples >= 1 and rate_hz > 0")
+        if p.current_offset_a <= p.approach_margin_a:
+            # the goal current bounds the present current: below mu + I_cal no contact is ever seen
+            raise ConfigError(f"{where}: current_offset_ma ({p.current_offset_a * 1e3:g}) must exceed "
+                              f"approach_margin_ma ({p.approach_margin_a * 1e3:g}), or contact can never be detected")
         return p
 
 

@@ -63,7 +63,7 @@ def camera_element(parent: ET.Element, name: str, T_parent_cam_cv: np.ndarray, c
                   quat=fmt(quat_wxyz(T_parent_cam_cv[:3, :3] @ CV_TO_MJ)), fovy=f"{cam.vertical_fov_deg:.6g}")
 
 
-def _gripper(tool: ET.Element, robot: RobotModel) -> None:
+def gripper_bodies(tool: ET.Element, robot: RobotModel, finger_gravcomp: bool = True) -> None:
     g = robot.gripper
     half_open, c, h = g.opening_m / 2, g.band_contact_length_m, g.finger_height_m
     ET.SubElement(tool, "geom", name="palm", type="box", pos=fmt([0, 0, -h / 2 - 0.015]),
@@ -72,7 +72,8 @@ def _gripper(tool: ET.Element, robot: RobotModel) -> None:
     # The fingers close along x_T. Their four-bar linkages move the band surfaces on a nearly
     # straight path over this stroke, modelled as slides; the band surfaces face each other.
     for side, sign in (("left", 1.0), ("right", -1.0)):
-        finger = ET.SubElement(tool, "body", name=f"finger_{side}", pos=fmt([sign * half_open, 0, 0]), gravcomp="1")
+        finger = ET.SubElement(tool, "body", name=f"finger_{side}", pos=fmt([sign * half_open, 0, 0]),
+                               gravcomp="1" if finger_gravcomp else "0")
         ET.SubElement(finger, "joint", name=f"finger_{side}", type="slide", axis=fmt([-sign, 0, 0]),
                       range=fmt([0, half_open - 0.004]), damping="2", armature="0.01")
         ET.SubElement(finger, "geom", name=f"band_{side}", type="box",
@@ -108,7 +109,7 @@ def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndar
     tool = ET.SubElement(body, "body", name="tool", pos=fmt(origin[:3, 3]), quat=fmt(quat_wxyz(origin[:3, :3])),
                          gravcomp="1")
     ET.SubElement(tool, "site", name="tcp", size="0.004", rgba="1 0 0 1")
-    _gripper(tool, robot)
+    gripper_bodies(tool, robot)
     if eye_in_hand:
         T_tool_cam, model = eye_in_hand
         camera_element(tool, "eye_in_hand", T_tool_cam, model)

@@ -1,0 +1,117 @@
+"""`clasp force sweep|analyze|detach` (SPEC 6)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from ..errors import InputError
+from ..robot import load_robot
+from .kinematics import robot_option
+from .output import emit_json, stderr, stdout
+from .runs import new_run_dir, write_json
+
+
+def parse_offsets(text: str) -> list[float]:
+    """'5:50:5' (start:stop:step, inclusive) or '5,10,20'."""
+    try:
+        if ":" in text:
+            a, b, c = (float(v) for v in text.split(":"))
+            if c <= 0 or b < a:
+                raise ValueError
+            n = int(round((b - a) / c)) + 1
+            return [a + k * c for k in range(n)]
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"offsets take start:stop:step or a list, in mA (e.g. 5:50:5); got {text!r}") from None
+
+
+def report(analysis: dict, folder: Path, as_json: bool) -> None:
+    from ..report.force_figure import force_figure
+    write_json(folder / "summary.json", analysis)
+    force_figure(folder / "force.png", analysis)
+    stderr.print(f"wrote {folder}/summary.json, force.png")
+    if as_json:
+        emit_json({**analysis, "out": str(folder)})
+        return
+    table = Table(title=f"force vs current offset (selective window {analysis['window_n']:.2f} N)")
+    for col in ("diameter [mm]", "slope [N/mA]", "saturation [N]", "CV mean", "CV max", "recommended [mA]"):
+        table.add_column(col, justify="right")
+    for d, r in analysis["diameters"].items():
+        rec = r["recommended_offset_ma"]
+        table.add_row(d, f"{r['slope_n_per_ma']:.3f}", f"{r['saturation_n']:.2f}", f"{r['cv_mean']:.1%}",
+                      f"{r['cv_max']:.1%}", "—" if rec is None else f"{rec:.1f}")
+    stdout.print(table)
+
+
+@click.group("force")
+def force_group():
+    """Gripper force characterisation (SPEC 6)."""
+
+
+@force_group.command("sweep")
+@click.option("--backend", type=click.Choice(["sim", "hw"]), default="sim", show_default=True)
+@click.option("--diameters", default="23,30,35", show_default=True, help="Sphere diameters, mm.")
+@click.option("--offsets", default="5:50:5", show_default=True, help="Current offsets, mA (start:stop:step or a list).")
+@click.option("--reps", type=int, default=3, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@robot_option
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def sweep_command(ctx, backend, diameters, offsets, reps, seed, robot_file, out, name, as_json):
+    """Grip a sphere on the force sensor at each offset, roll, record Fz; fit and plot.
+
+    Writes trials.csv (the `force analyze` layout), summary.json and force.png.
+    Example: clasp force sweep --diameters 23,30,35 --offsets 5:50:5 --reps 3
+    """
+    if backend == "hw":
+        raise InputError("the hardware force sweep needs the Net F/T and Dynamixel drivers (issue 8), not yet here")
+    from ..force.analysis import analyse
+    from ..force.sweep import sweep
+    ds = [float(v) for v in diameters.split(",")]
+    offs = parse_offsets(offsets)
+    if reps < 2:
+        raise InputError("--reps must be at least 2 (repeatability needs repeated grasps)")
+    folder = new_run_dir("force", out, name or "sweep", ctx.params)
+    with Progress(TextColumn("[bold]trials"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=stderr) as bar:
+        task = bar.add_task("trials", total=len(ds) * len(offs) * reps)
+        trials = sweep(load_robot(robot_file).model, ds, offs, reps, seed, folder,
+                       progress=lambda done, total: bar.update(task, completed=done))
+    report(analyse(trials), folder, as_json)
+
+
+@force_group.command("analyze")
+@click.argument("folder", type=click.Path(file_okay=False, exists=True))
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def analyze_command(ctx, folder, out, as_json):
+    """The sweep analysis on recorded trials (CSV: time_s, fx_n..tz_nm, offset_ma, diameter_mm, repetition).
+
+    Example: clasp force analyze runs/force/sweep
+    """
+    from ..force.analysis import analyse, read_trials
+    report(analyse(read_trials(Path(folder))), new_run_dir("force", out, "analyze", ctx.params), as_json)
+
+
+@force_group.command("detach")
+@click.argument("csv_file", type=click.Path(dir_okay=False, exists=True))
+@click.option("--json", "as_json", is_flag=True)
+def detach_command(csv_file, as_json):
+    """Detachment-force statistics per maturity from clipper measurements (CSV: maturity, force_n)."""
+    from ..force.analysis import detachment_stats
+    stats = detachment_stats(Path(csv_file))
+    if as_json:
+        emit_json(stats)
+        return
+    for k in ("mature", "immature"):
+        s = stats[k]
+        stdout.print(f"{k}: n={s['n']}, mean {s['mean_n']:.2f} N, sd {s['sd_n'] if s['sd_n'] is None else round(s['sd_n'], 2)} N")
+    if "window_n" in stats:
+        stdout.print(f"ratio {stats['ratio']:.1f}, selective window {stats['window_n']:.2f} N")

@@ -1,0 +1,79 @@
+"""`clasp gripper test|calibrate`: the gripper on its own."""
+
+from __future__ import annotations
+
+import click
+
+from ..errors import InputError
+from ..robot import load_robot
+from .kinematics import robot_option
+from .output import emit_json, stderr, stdout
+from .runs import new_run_dir, write_json
+
+
+@click.group("gripper")
+def gripper_group():
+    """Gripper tests (SPEC 5.4)."""
+
+
+def _sim_only(backend: str) -> None:
+    if backend != "sim":
+        raise InputError(f"the {backend} backend needs the Dynamixel drivers (issue 8), not yet here")
+
+
+@gripper_group.command("test")
+@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@click.option("--site", default="lab", show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--cluster", type=int, default=0, show_default=True, help="Which cluster of the stop to grip.")
+@click.option("--offset-ma", type=float, default=None, help="Goal-current offset (default: the site's).")
+@robot_option
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def test_command(ctx, backend, site, seed, cluster, offset_ma, robot_file, out, name, as_json):
+    """One harvest of one cluster placed between the fingers (hand alignment).
+
+    Example: clasp gripper test --site lab --seed 1
+    """
+    _sim_only(backend)
+    from ..harvest.gripper_test import gripper_test
+    from ..site import load_site
+    result = gripper_test(load_robot(robot_file), load_site(site), seed, cluster, offset_ma)
+    folder = new_run_dir("gripper", out, name or "test", ctx.params)
+    write_json(folder / "summary.json", result.summary)
+    stderr.print(f"wrote {folder}/summary.json")
+    if as_json:
+        emit_json({**result.summary, "out": str(folder)})
+    else:
+        s = result.summary
+        stdout.print(f"{s['termination']} after {s['duration_s']:.1f} s of harvest: mature {s['mature_detached']}/"
+                     f"{s['mature_total']}, immature {s['immature_detached']}/{s['immature_total']}, "
+                     f"{s['berries_per_min']:.0f} berries/min")
+
+
+@gripper_group.command("calibrate")
+@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@robot_option
+@click.option("--json", "as_json", is_flag=True)
+def calibrate_command(backend, seed, robot_file, as_json):
+    """Measure each finger's unloaded current mu_i (fingers open, nothing between them)."""
+    _sim_only(backend)
+    import numpy as np
+
+    from ..control.gripper import GripperController, GripperParams, GripperSample, State
+    from ..sim.gripper_physics import GripperBench
+    robot = load_robot(robot_file)
+    bench = GripperBench(robot.model, seed)
+    ctl = GripperController(GripperParams(finger_travel_m=robot.model.gripper.opening_m / 2 - 0.004))
+    while ctl.state == State.CALIBRATE:
+        cmd = ctl.tick(GripperSample(float(bench.data.time), bench.finger_current(), bench.finger_position()))
+        bench.set_fingers(np.zeros(2), cmd.finger_current_a)
+        bench.step(1 / ctl.p.rate_hz)
+    out = {"mu_ma": (ctl.mu * 1000).tolist()}
+    if as_json:
+        emit_json(out)
+    else:
+        stdout.print(f"unloaded currents: {out['mu_ma'][0]:.1f} mA, {out['mu_ma'][1]:.1f} mA")

@@ -1,0 +1,1 @@
+"""Force characterisation (SPEC 6): the sweep protocol, its analysis, detachment statistics."""

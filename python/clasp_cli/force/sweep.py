@@ -1,0 +1,61 @@
+"""SPEC 6's protocol on the simulated bench: grip a sphere on the force sensor at each current
+offset, roll the bands, record Fz at 100 Hz for the trial."""
+
+from __future__ import annotations
+
+import csv
+import math
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..robot.model import RobotModel
+from ..sim.gripper_physics import GripperBench
+from .analysis import TRIAL_COLUMNS
+
+CLOSE_S, ROLL_S = 0.6, 1.5   # grip, then roll (the simulated trial is shorter than the 25-45 s real ones)
+FT_RATE_HZ = 100
+
+
+def run_trial(robot: RobotModel, d_m: float, offset_a: float, seed: int, gravity_world=(0, 0, -9.81)) -> dict:
+    bench = GripperBench(robot, seed, sphere_d_m=d_m, gravity_world=gravity_world)
+    bench.set_fingers(np.full(2, robot.gripper.opening_m / 2 - 0.004), bench.mu_true + offset_a)
+    bench.step(CLOSE_S)
+    bench.set_bands(bench.band_speed)
+    bench.step(ROLL_S)
+    t, fz = np.array(bench.fz_log.t), np.array(bench.fz_log.fz)
+    every = max(1, int(round(1.0 / (FT_RATE_HZ * (t[1] - t[0])))))
+    return {"t": t[::every], "fz": fz[::every]}
+
+
+def sweep(robot: RobotModel, diameters_mm, offsets_ma, reps: int, seed: int, out: Path,
+          progress: Callable[[int, int], None] | None = None, gravity_world=(0, 0, -9.81)) -> list[dict]:
+    """Every trial, also written to out/trials.csv in the documented layout."""
+    trials = []
+    total = len(diameters_mm) * len(offsets_ma) * reps
+    out.mkdir(parents=True, exist_ok=True)
+    with (out / "trials.csv").open("w", newline="") as fh:
+        w = csv.writer(fh)
+        w.writerow(TRIAL_COLUMNS)
+        k = 0
+        for d in diameters_mm:
+            for off in offsets_ma:
+                for rep in range(reps):
+                    tr = run_trial(robot, d / 1000, off / 1000, seed * 100_003 + k, gravity_world)
+                    for ti, f in zip(tr["t"], tr["fz"]):
+                        w.writerow([f"{ti:.4f}", "0", "0", f"{f:.5f}", "0", "0", "0", f"{off:g}", f"{d:g}", rep])
+                    trials.append({"offset_ma": off, "diameter_mm": d, "repetition": rep, **tr})
+                    k += 1
+                    if progress:
+                        progress(k, total)
+    return trials
+
+
+def pose_gravity(pitch_deg: float, roll_deg: float) -> tuple:
+    """Gravity in the bench (gripper fixed) for a wrist pitched and rolled from the neutral."""
+    p, r = math.radians(pitch_deg), math.radians(roll_deg)
+    g = np.array([0.0, 0.0, -9.81])
+    Ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
+    Rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
+    return tuple((Ry @ Rx).T @ g)

@@ -1,0 +1,1 @@
+"""The harvest app services: gripper tests now, the autonomous loop later."""

@@ -1,0 +1,78 @@
+"""`clasp gripper test` on the simulator: one cluster between the fingers (hand alignment),
+the SPEC 5.4 controller at 50 Hz until it ends, every tick logged."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..control.gripper import GripperController, GripperParams, GripperSample, State
+from ..errors import InputError
+from ..robot import Robot
+from ..sim.field import generate_field
+from ..sim.gripper_physics import GripperBench
+from ..site import Site
+
+
+@dataclass
+class GripperTestResult:
+    summary: dict
+    controller: GripperController
+
+
+def controller_params(robot: Robot, site: Site, offset_ma: float | None = None) -> GripperParams:
+    values = dict(site.gripper_controller)
+    if offset_ma is not None:
+        values["current_offset_ma"] = offset_ma
+    return GripperParams.from_mapping(values, robot.model.gripper.opening_m / 2 - 0.004,
+                                      where=f"{site.source}: gripper_controller")
+
+
+def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_ma: float | None = None,
+                 max_s: float = 60.0) -> GripperTestResult:
+    field = generate_field(site, seed, stop=0)
+    if not 0 <= cluster < len(field.clusters):
+        raise InputError(f"cluster {cluster} does not exist at this stop (0..{len(field.clusters) - 1})")
+    c = field.clusters[cluster]
+    bench = GripperBench(robot.model, seed * 1009 + cluster, cluster=(c, [field.berries[i] for i in c.berries]))
+    params = controller_params(robot, site, offset_ma)
+    ctl = GripperController(params)
+    dt = 1.0 / params.rate_hz
+    want_vision = False
+    while bench.data.time < max_s and ctl.state not in (State.DONE, State.FAULT):
+        t = float(bench.data.time)
+        count = bench.vision_count() if want_vision else None
+        cmd = ctl.tick(GripperSample(t, bench.finger_current(), bench.finger_position(), vision_mature_count=count))
+        want_vision = cmd.want_vision
+        bench.set_fingers(cmd.finger_position_m, cmd.finger_current_a)
+        bench.set_bands(float(np.max(cmd.band_velocity_m_s)))
+        bench.step(dt)
+    if ctl.state not in (State.DONE, State.FAULT):
+        ctl.termination = "time limit"
+    tt = {tr.target: tr.t for tr in reversed(ctl.transitions)}
+    first = {}
+    for tr in ctl.transitions:
+        first.setdefault(tr.target, tr.t)
+    close_t = first.get(State.CLOSE, 0.0)
+    harvest_t = first.get(State.HARVEST)
+    end_t = ctl.transitions[-1].t if ctl.state in (State.DONE, State.FAULT) else float(bench.data.time)
+    detached = [bb for bb in bench.berries if not bb.attached]
+    mature_det = sum(bb.berry.mature for bb in detached)
+    duration = (end_t - harvest_t) if harvest_t is not None else 0.0
+    summary = {
+        "termination": ctl.termination,
+        "time_to_contact_s": (first[State.CONFIRM] - close_t) if State.CONFIRM in first else None,
+        "duration_s": duration,
+        "mature_detached": mature_det,
+        "mature_total": sum(bb.berry.mature for bb in bench.berries),
+        "immature_detached": len(detached) - mature_det,
+        "immature_total": sum(not bb.berry.mature for bb in bench.berries),
+        "berries_per_min": mature_det / (duration / 60) if duration > 0 else 0.0,
+        "mu_ma": (ctl.mu * 1000).tolist(),
+        "current_offset_ma": params.current_offset_a * 1000,
+        "cluster": {"id": c.id, "cultivar": c.cultivar, "length_mm": c.length_m * 1000, "width_mm": c.width_m * 1000},
+        "transitions": [{"t": tr.t, "from": tr.source.value, "to": tr.target.value, "cause": tr.cause} for tr in ctl.transitions],
+        "last_state_entered_s": tt.get(ctl.state),
+    }
+    return GripperTestResult(summary, ctl)

@@ -1,0 +1,217 @@
+"""Gripper physics on a MuJoCo bench: the finger servos, the bands, and berry detachment.
+
+The gripper is the arm's own (mjcf.gripper_bodies), fixed with y_T up and z_T horizontal.
+- Finger servo (XC330, current-based position mode): a position actuator whose force limit
+  is K_F * (goal current - unloaded current); its present current is the unloaded friction
+  current (with noise) + |actuator force| / K_F.
+- Bands: while rolling, each band drives what it touches along -y_T with the traction
+  T = min(mu_eff(d) * N, F_sat(d)), N the finger's contact normal force from MuJoCo, d the
+  object's width (a sphere's diameter, a cluster's width). SPEC 6 reports force as the
+  equivalent single-side force on one berry: a berry in a band's contact zone resists that
+  band's whole traction through its pedicel until it lets go.
+- Berries are bodies welded to the stem; a berry detaches when its pull exceeds its
+  detachment force (the weld is released), then the band carries it off and it drops into
+  the net.
+
+Calibration constants and the figure that fixes each (SPEC 6):
+- K_F = 0.1 N/mA and MU_EFF_23 = 0.9: their product is the 0.09 N/mA slope at 23 mm.
+- MU_EFF_EXP = 1.37: the slope grows to 0.16 N/mA at 35 mm (ln(0.16/0.09) / ln(35/23)).
+- F_SAT_23 = 2.34 N, F_SAT_EXP = 0.66: saturation 2.34 N at 23 mm and 3.09 N at 35 mm.
+- TRACTION_CV = 0.03: the band's grip varies from grasp to grasp (1.4-3.7% repeatability).
+- UNLOADED_MA = 25, CURRENT_NOISE_MA = 1.5: XC330 friction current at this load and noise.
+- PEDICEL_SLACK_M = 0.006: a berry lets go once the band has drawn its pedicel taut under a
+  pull above its detachment force (slack / band speed); with the SPEC 5.4 controller this
+  sets the hand-aligned throughput near the field trial's 32 berries/min (SPEC 7).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from xml.etree import ElementTree as ET
+
+import mujoco
+import numpy as np
+
+from ..robot.model import RobotModel
+from .field import Berry, Cluster
+from .mjcf import fmt, gripper_bodies, quat_wxyz
+
+K_F_N_PER_A = 100.0          # 0.1 N/mA
+MU_EFF_23 = 0.9
+MU_EFF_EXP = 1.37
+F_SAT_23_N = 2.34
+F_SAT_EXP = 0.66
+TRACTION_CV = 0.03
+UNLOADED_A = 0.025
+UNLOADED_SPREAD_A = 0.003    # the two fingers differ
+CURRENT_NOISE_A = 0.0015
+FT_NOISE_N = 0.005           # Nano17 resolution scale
+PEDICEL_SLACK_M = 0.006
+BAND_SPEED_M_S = 0.06
+TIMESTEP = 0.002
+# Tool frame in the bench's world: y_T up (the cluster hangs along -y_T), z_T horizontal.
+R_WORLD_TOOL = np.array([[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+
+
+def mu_eff(d_m: float) -> float:
+    return MU_EFF_23 * (d_m / 0.023) ** MU_EFF_EXP
+
+
+def f_sat(d_m: float) -> float:
+    return F_SAT_23_N * (d_m / 0.023) ** F_SAT_EXP
+
+
+def traction(normal_n: float, d_m: float, grip: float = 1.0) -> float:
+    return min(mu_eff(d_m) * grip * max(normal_n, 0.0), f_sat(d_m))
+
+
+@dataclass
+class BenchBerry:
+    berry: Berry
+    body: int
+    geom: int
+    weld: int
+    attached: bool = True
+    detached_at: float | None = None
+    taut_s: float = 0.0          # how long a pull above its detachment force has acted
+
+
+@dataclass
+class BenchLog:
+    t: list = field(default_factory=list)
+    fz: list = field(default_factory=list)
+
+
+class GripperBench:
+    """The gripper fixed in space with a sphere (on the force sensor) or a cluster between the
+    fingers. `gravity_tool` rotates gravity instead of the gripper (wrist pitch/roll grid)."""
+
+    def __init__(self, robot: RobotModel, seed: int, sphere_d_m: float | None = None,
+                 cluster: tuple[Cluster, list[Berry]] | None = None, gravity_world=(0, 0, -9.81)):
+        self.robot, self.rng = robot, np.random.default_rng([seed, 0x6B1])
+        root = ET.Element("mujoco", model="gripper-bench")
+        ET.SubElement(root, "compiler", angle="radian", autolimits="true")
+        ET.SubElement(root, "option", timestep=f"{TIMESTEP}", gravity=fmt(gravity_world), integrator="implicitfast")
+        world = ET.SubElement(root, "worldbody")
+        tool = ET.SubElement(world, "body", name="tool", quat=fmt(quat_wxyz(R_WORLD_TOOL)))
+        gripper_bodies(tool, robot, finger_gravcomp=False)
+        act = ET.SubElement(root, "actuator")
+        stroke = robot.gripper.opening_m / 2 - 0.004
+        for side in ("left", "right"):
+            # stiff, as a Dynamixel in current-based position mode: the current limit bounds the force
+            ET.SubElement(act, "position", name=f"finger_{side}", joint=f"finger_{side}", kp="3000", kv="30",
+                          ctrlrange=fmt([0, stroke]), forcelimited="true", forcerange="-1 1")
+        self.width_m = sphere_d_m
+        self.berries: list[BenchBerry] = []
+        if sphere_d_m is not None:
+            ET.SubElement(world, "geom", name="sphere", type="sphere", size=f"{sphere_d_m / 2}", rgba="0.8 0.8 0.8 1",
+                          contype="1", conaffinity="1", friction="1 0.01 0.001")
+        if cluster is not None:
+            self._add_cluster(root, world, *cluster)
+        self.model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
+        self.data = mujoco.MjData(self.model)
+        m = self.model
+        self.act = np.array([m.actuator(f"finger_{s}").id for s in ("left", "right")])
+        self.qadr = np.array([m.jnt_qposadr[m.joint(f"finger_{s}").id] for s in ("left", "right")])
+        self.band_geom = np.array([m.geom(f"band_{s}").id for s in ("left", "right")])
+        self.sphere_geom = m.geom("sphere").id if sphere_d_m is not None else -1
+        for bb in self.berries:
+            bb.body, bb.geom, bb.weld = m.body(f"b{bb.berry.id}").id, m.geom(f"b{bb.berry.id}").id, m.equality(f"w{bb.berry.id}").id
+        self.mu_true = UNLOADED_A + self.rng.uniform(-UNLOADED_SPREAD_A, UNLOADED_SPREAD_A, 2)
+        self.grip = 1.0 + self.rng.normal(0, TRACTION_CV)       # this grasp's band traction
+        self.goal_current = self.mu_true.copy()
+        self.bands_on = False
+        self.band_speed = BAND_SPEED_M_S
+        self.fz_log = BenchLog()
+        mujoco.mj_forward(self.model, self.data)
+
+    def _add_cluster(self, root, world, cluster: Cluster, berries: list[Berry]) -> None:
+        """The cluster centred at the TCP with its axis along -y_T (hand alignment); each berry
+        a body on a free joint welded to the stem."""
+        s = cluster.axis
+        target = -np.array([0.0, 1.0, 0.0])      # -y_T in the tool frame
+        v, c = np.cross(s, target), float(np.dot(s, target))
+        K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+        R_align = np.eye(3) + K + K @ K / (1 + c) if c > -0.999 else np.diag([1.0, -1.0, -1.0])
+        eq = ET.SubElement(root, "equality")
+        self.width_m = cluster.width_m
+        for b in berries:
+            p_tool = R_align @ (b.p - cluster.centroid)
+            p_world = R_WORLD_TOOL @ p_tool
+            body = ET.SubElement(world, "body", name=f"b{b.id}", pos=fmt(p_world))
+            ET.SubElement(body, "freejoint")
+            ET.SubElement(body, "geom", name=f"b{b.id}", type="sphere", size=f"{b.diameter_m / 2:.5g}", mass="0.002",
+                          rgba="0.2 0.24 0.42 1" if b.mature else "0.47 0.66 0.3 1", contype="1", conaffinity="1",
+                          friction="0.8 0.01 0.001")
+            ET.SubElement(eq, "weld", name=f"w{b.id}", body1=f"b{b.id}", solref="0.004 1")
+            self.berries.append(BenchBerry(b, -1, -1, -1))
+
+    # -- the servo and band models -----------------------------------------------------------
+    def set_fingers(self, position_m: np.ndarray, goal_current_a: np.ndarray) -> None:
+        self.goal_current = np.asarray(goal_current_a, float)
+        f_max = K_F_N_PER_A * np.clip(self.goal_current - self.mu_true, 0.0, None)
+        self.model.actuator_forcerange[self.act] = np.column_stack([-np.maximum(f_max, 0.05), np.maximum(f_max, 1e-4)])
+        self.data.ctrl[self.act] = np.clip(position_m, 0.0, self.robot.gripper.opening_m / 2 - 0.004)
+
+    def set_bands(self, speed_m_s: float) -> None:
+        self.band_speed = abs(float(speed_m_s))
+        self.bands_on = self.band_speed > 0
+
+    def finger_current(self) -> np.ndarray:
+        force = np.abs(self.data.actuator_force[self.act])
+        return self.mu_true + force / K_F_N_PER_A + self.rng.normal(0, CURRENT_NOISE_A, 2)
+
+    def finger_position(self) -> np.ndarray:
+        return self.data.qpos[self.qadr].copy()
+
+    def _contacts(self):
+        """(band side, other geom, normal force) for every band contact."""
+        out = []
+        f6 = np.zeros(6)
+        for i in range(self.data.ncon):
+            con = self.data.contact[i]
+            for side in (0, 1):
+                g = self.band_geom[side]
+                if con.geom1 == g or con.geom2 == g:
+                    mujoco.mj_contactForce(self.model, self.data, i, f6)
+                    out.append((side, con.geom2 if con.geom1 == g else con.geom1, float(f6[0])))
+        return out
+
+    def step(self, duration_s: float) -> None:
+        """Advance the physics; the bands pull what they touch and berries let go."""
+        down_band = R_WORLD_TOOL @ np.array([0.0, -1.0, 0.0])
+        for _ in range(max(1, int(round(duration_s / TIMESTEP)))):
+            self.data.xfrc_applied[:] = 0
+            fz = 0.0
+            if self.bands_on:
+                normal = np.zeros(2)
+                touched: dict[int, set] = {0: set(), 1: set()}
+                for side, geom, n in self._contacts():
+                    normal[side] += n
+                    touched[side].add(geom)
+                pulls = [traction(normal[k], self.width_m, self.grip) for k in (0, 1)]
+                for side in (0, 1):
+                    if self.sphere_geom in touched[side]:
+                        fz += pulls[side]
+                    for bb in self.berries:
+                        if bb.geom in touched[side]:
+                            if bb.attached and pulls[side] > bb.berry.detach_force_n:
+                                bb.taut_s += TIMESTEP
+                                if bb.taut_s * self.band_speed >= PEDICEL_SLACK_M:
+                                    bb.attached = False
+                                    bb.detached_at = float(self.data.time)
+                                    self.data.eq_active[bb.weld] = 0
+                            if not bb.attached:  # the band carries it off towards the net
+                                self.data.xfrc_applied[bb.body, :3] += down_band * min(pulls[side], 0.05)
+            mujoco.mj_step(self.model, self.data)
+            if self.sphere_geom >= 0:
+                self.fz_log.t.append(float(self.data.time))
+                self.fz_log.fz.append(fz + self.rng.normal(0, FT_NOISE_N))
+
+    def mature_attached(self) -> int:
+        return sum(bb.attached and bb.berry.mature for bb in self.berries)
+
+    def vision_count(self, miss_rate: float = 0.2) -> int:
+        """One frame's count of mature berries left on the cluster, with the detector's misses."""
+        return int(sum(bb.attached and bb.berry.mature and self.rng.random() > miss_rate for bb in self.berries))

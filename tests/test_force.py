@@ -1,0 +1,86 @@
+"""Force analysis (SPEC 6) on synthetic traces with known answers, CSV faults, and the sweep."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from clasp_cli.cli.main import cli
+from clasp_cli.errors import InputError
+from clasp_cli.force.analysis import (IMMATURE, MATURE, Spread, detachment_stats, fit_curve, read_trials,
+                                      recommended_offset, repeatability, selective_window, trial_force)
+
+
+def test_trial_force_is_half_the_peak_of_a_50_ms_average():
+    t = np.arange(0, 2, 0.01)
+    fz = np.where((t > 1.0) & (t < 1.5), 4.0, 0.0)
+    fz[50] = 100.0  # a one-sample spike is averaged over 5 samples
+    assert trial_force(t, fz) == pytest.approx(max(2.0, 100 / 5 / 2))
+    fz[50] = 0.0
+    assert trial_force(t, fz) == pytest.approx(2.0)
+
+
+def test_curve_fit_recovers_a_known_slope_and_saturation():
+    offsets = np.repeat(np.arange(5, 55, 5.0), 3)
+    forces = np.minimum(0.3 + 0.12 * offsets, 2.7)  # knee at 20 mA
+    fit = fit_curve(offsets, forces)
+    assert fit["slope_n_per_ma"] == pytest.approx(0.12, rel=1e-6)
+    assert fit["saturation_n"] == pytest.approx(2.7, rel=1e-6)
+    assert recommended_offset(fit, 1.5) == pytest.approx((1.5 - 0.3) / 0.12)
+    assert recommended_offset(fit, 3.0) is None  # beyond what the gripper gives
+
+
+def test_repeatability_and_window():
+    rep = repeatability([10, 10, 20, 20], [1.0, 1.1, 2.0, 2.0])
+    assert rep["cv_max"] == pytest.approx(np.std([1.0, 1.1], ddof=1) / 1.05)
+    assert rep["cv_mean"] == pytest.approx(rep["cv_max"] / 2)
+    w = selective_window(MATURE, IMMATURE)
+    assert w["window_n"] == pytest.approx((2.47 - 0.66) - (0.66 + 0.32))  # SPEC 6: about 0.8 N
+    # the widest-margin force is as many sds above the mature mean as below the immature mean
+    assert (w["target_force_n"] - 0.66) / 0.32 == pytest.approx((2.47 - w["target_force_n"]) / 0.66)
+
+
+def test_malformed_trial_and_detachment_rows_name_file_and_line(tmp_path):
+    (tmp_path / "a.csv").write_text("time_s,fx_n,fy_n,fz_n,tx_nm,ty_nm,tz_nm,offset_ma,diameter_mm,repetition\n"
+                                    "0,0,0,1,0,0,0,5,23,0\n0.01,0,0,oops,0,0,0,5,23,0\n")
+    with pytest.raises(InputError, match=r"a\.csv:3"):
+        read_trials(tmp_path)
+    det = tmp_path / "det.csv"
+    det.write_text("maturity,force_n\nmature,0.5\nripe,0.7\n")
+    with pytest.raises(InputError, match=r"det\.csv:3"):
+        detachment_stats(det)
+    det.write_text("maturity,force_n\n" + "".join(f"mature,{v}\n" for v in (0.5, 0.7, 0.9)) +
+                   "".join(f"immature,{v}\n" for v in (2.0, 2.5, 3.0)))
+    stats = detachment_stats(det)
+    assert stats["mature"]["mean_n"] == pytest.approx(0.7) and stats["ratio"] == pytest.approx(2.5 / 0.7)
+
+
+def test_simulated_sweep_reproduces_spec_6_and_reanalyses_from_its_csv(tmp_path):
+    out = tmp_path / "sweep"
+    result = CliRunner().invoke(cli, ["force", "sweep", "--diameters", "23,35", "--offsets", "5:40:5", "--reps", "3",
+                                      "--out", str(out), "--json"], catch_exceptions=False)
+    s = json.loads(result.stdout)
+    for key in ("slope_n_per_ma", "saturation_n", "cv_mean", "cv_max", "window_n", "recommended_offset_ma"):
+        assert key in s
+    # SPEC 6: 0.09-0.16 N/mA, larger for larger objects; saturation 2.34 N (23 mm) to 3.09 N (35 mm)
+    assert 0.07 <= s["slope_n_per_ma"]["23"] < s["slope_n_per_ma"]["35"] <= 0.19
+    assert s["saturation_n"]["23"] == pytest.approx(2.34, rel=0.1)
+    assert s["saturation_n"]["35"] == pytest.approx(3.09, rel=0.1)
+    assert s["cv_mean"] < 0.05
+    assert (out / "force.png").exists() and (out / "trials.csv").exists()
+    again = CliRunner().invoke(cli, ["force", "analyze", str(out), "--out", str(tmp_path / "re"), "--json"],
+                               catch_exceptions=False)
+    assert json.loads(again.stdout)["slope_n_per_ma"]["23"] == pytest.approx(s["slope_n_per_ma"]["23"])
+
+
+def test_gripper_test_command_reports_its_outcome(tmp_path):
+    result = CliRunner().invoke(cli, ["gripper", "test", "--site", "lab", "--seed", "1", "--out", str(tmp_path / "g"),
+                                      "--json"], catch_exceptions=False)
+    s = json.loads(result.stdout)
+    for key in ("termination", "duration_s", "mature_detached", "mature_total", "immature_detached",
+                "immature_total", "berries_per_min"):
+        assert key in s
+    assert s["termination"] in ("current", "vision", "fault", "time limit")
+    assert s["transitions"][0]["to"] == "close"
+    assert 0 <= s["mature_detached"] <= s["mature_total"]
