@@ -55,7 +55,10 @@ def urdf(out, robot_file):
 
     Example: clasp robot urdf --out clasp.urdf
     """
-    text = robot_urdf(load_robot(robot_file).model)
+    write_or_print(robot_urdf(load_robot(robot_file).model), out)
+
+
+def write_or_print(text: str, out: str | None) -> None:
     if out:
         Path(out).write_text(text)
         stderr.print(f"wrote {out}")
@@ -72,9 +75,4 @@ def mjcf(out, robot_file):
     Example: clasp robot mjcf --out clasp.xml
     """
     from ..sim.mjcf import robot_mjcf
-    text = robot_mjcf(load_robot(robot_file).model)
-    if out:
-        Path(out).write_text(text)
-        stderr.print(f"wrote {out}")
-    else:
-        click.echo(text, nl=False)
+    write_or_print(robot_mjcf(load_robot(robot_file).model), out)

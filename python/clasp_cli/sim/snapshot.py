@@ -57,22 +57,26 @@ class Snapshot:
         return truth
 
 
+def _look(world: SimWorld, which: str, seed: int, scale: float, frames: dict, visible: dict) -> None:
+    """Grab one camera's frame and mark which clusters it sees."""
+    cam = SimCamera(world, which, seed=seed, scale=scale)
+    try:
+        frames[which] = cam.grab()
+    finally:
+        cam.close()
+    visible[which] = cluster_visibility(world, frames[which].extra["labels"])
+    for c in world.field.clusters:
+        c.visible[which] = visible[which][c.id]
+
+
 def take_snapshot(robot: Robot, site: Site, seed: int, stop: int = 0, scale: float = 1.0,
-                  eye_cluster: int | None = None, rng: np.random.Generator | None = None) -> Snapshot:
+                  eye_cluster: int | None = None) -> Snapshot:
     """Render the stop from the global camera (arm stowed upright, q = 0) and from the
     eye-in-hand camera at a scan pose before one cluster (the nearest the global camera
     sees, unless `eye_cluster` is given)."""
     world = SimWorld(robot, site, seed, stop)
     frames, visible = {}, {}
-    cam = SimCamera(world, "global", seed=0, scale=scale)
-    try:
-        frames["global"] = cam.grab()
-    finally:
-        cam.close()
-    visible["global"] = cluster_visibility(world, frames["global"].extra["labels"])
-    for c in world.field.clusters:
-        c.visible["global"] = visible["global"][c.id]
-
+    _look(world, "global", 0, scale, frames, visible)
     order = sorted(world.field.clusters, key=lambda c: np.linalg.norm(c.centroid[:2]))
     candidates = [c for c in order if eye_cluster is None and visible["global"][c.id]] + \
                  [c for c in order if eye_cluster is None or c.id == eye_cluster]
@@ -83,12 +87,5 @@ def take_snapshot(robot: Robot, site: Site, seed: int, stop: int = 0, scale: flo
             world.set_configuration(q)
             target = c.id
             break
-    cam = SimCamera(world, "eye_in_hand", seed=1, scale=scale)
-    try:
-        frames["eye_in_hand"] = cam.grab()
-    finally:
-        cam.close()
-    visible["eye_in_hand"] = cluster_visibility(world, frames["eye_in_hand"].extra["labels"])
-    for c in world.field.clusters:
-        c.visible["eye_in_hand"] = visible["eye_in_hand"][c.id]
+    _look(world, "eye_in_hand", 1, scale, frames, visible)
     return Snapshot(world, frames, visible, target)
