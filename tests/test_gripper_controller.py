@@ -161,4 +161,19 @@ def test_parameters_from_a_site_section():
     with pytest.raises(ConfigError, match="baseline_lambda"):
         GripperParams.from_mapping({"baseline_lambda": 1.5}, 0.04)
     with pytest.raises(ConfigError, match="contact can never be detected"):
-        GripperParams.from_mapping({"current_offset_ma": 10, "approach_margin_ma": 15}, 0.04)
+        GripperParams.from_mapping({"approach_current_offset_ma": 10, "approach_margin_ma": 15}, 0.04)
+
+
+def test_goal_current_leaves_room_for_contact_then_sets_the_grip():
+    p = GripperParams(current_offset_a=0.010, approach_current_offset_a=0.030, vision_period_s=100)
+    ctl, t = calibrated(p)
+    plant = Plant()
+    goals = []
+    for _ in range(200):
+        cmd = ctl.tick(GripperSample(t, plant.current(ctl.alpha), np.zeros(2)))
+        goals.append((ctl.state, cmd.finger_current_a.copy(), cmd.band_velocity_m_s.copy()))
+        t += DT
+    for state, goal, bands in goals:
+        expected = 0.010 if state == State.HARVEST else 0.030
+        assert np.allclose(goal, MU + expected)
+        assert (bands > 0).all() == (state == State.HARVEST)  # only the harvest rolls the bands

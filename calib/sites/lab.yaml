@@ -58,4 +58,5 @@ gripper_controller:            # SPEC 5.4's table; currents in mA
   vision_period_s: 5
   vision_frames: 8
   vision_mature_threshold: 1
-  current_offset_ma: 25        # goal current above unloaded: bounds the grip; must exceed approach_margin_ma
+  current_offset_ma: 10        # harvest goal current above unloaded: the grip (`clasp force sweep` recommends it per cluster width)
+  approach_current_offset_ma: 30  # goal current while closing: above approach_margin_ma so that contact shows

@@ -26,13 +26,15 @@ def _sim_only(backend: str) -> None:
 @click.option("--site", default="lab", show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--cluster", type=int, default=0, show_default=True, help="Which cluster of the stop to grip.")
-@click.option("--offset-ma", type=float, default=None, help="Goal-current offset (default: the site's).")
+@click.option("--offset-ma", type=float, default=None, help="Harvest goal-current offset (default: the site's).")
+@click.option("--sweep", "sweep_file", type=click.Path(dir_okay=False, exists=True), default=None,
+              help="A `clasp force sweep` summary.json: take the offset it recommends for the cluster's width.")
 @robot_option
 @click.option("--out", type=click.Path(file_okay=False), default=None)
 @click.option("--name", default=None)
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
-def test_command(ctx, backend, site, seed, cluster, offset_ma, robot_file, out, name, as_json):
+def test_command(ctx, backend, site, seed, cluster, offset_ma, sweep_file, robot_file, out, name, as_json):
     """One harvest of one cluster placed between the fingers (hand alignment).
 
     Example: clasp gripper test --site lab --seed 1
@@ -40,7 +42,10 @@ def test_command(ctx, backend, site, seed, cluster, offset_ma, robot_file, out, 
     _sim_only(backend)
     from ..harvest.gripper_test import gripper_test
     from ..site import load_site
-    result = gripper_test(load_robot(robot_file), load_site(site), seed, cluster, offset_ma)
+    import json
+    from pathlib import Path
+    sweep = json.loads(Path(sweep_file).read_text()) if sweep_file else None
+    result = gripper_test(load_robot(robot_file), load_site(site), seed, cluster, offset_ma, sweep_summary=sweep)
     folder = new_run_dir("gripper", out, name or "test", ctx.params)
     write_json(folder / "summary.json", result.summary)
     stderr.print(f"wrote {folder}/summary.json")

@@ -1,8 +1,11 @@
 """The gripper's current-feedback controller (SPEC 5.4), one 50 Hz tick at a time.
 
 Each finger servo runs in current-based position control: its goal position follows a
-normalised closure alpha_i, its goal current (mu_i + the current offset) bounds the force it
-can apply. Its present current rises when a cluster resists closure and stands in for force:
+normalised closure alpha_i, its goal current bounds the force it can apply. Only the rolling
+bands pull berries, and they roll only while harvesting; so the goal current leaves room for
+contact detection while closing (mu_i + approach_current_offset) and becomes the grip
+setpoint at harvest onset (mu_i + current_offset, chosen from the cluster size: SPEC 6).
+The present current rises when a cluster resists closure and stands in for force:
 
   CALIBRATE  hold open, measure each finger's unloaded current mu_i
   CLOSE      alpha_i += Delta while I_i <= I_th,i, -= Delta above it (no dead band: the finger
@@ -58,7 +61,8 @@ class GripperParams:
     vision_frames: int = 8
     vision_mature_threshold: int = 1      # stop when the largest count falls below this
     calibration_s: float = 0.5
-    current_offset_a: float = 0.030       # goal current above mu_i: bounds the force (from `clasp force sweep`)
+    current_offset_a: float = 0.010       # harvest goal current above mu_i: the grip (from `clasp force sweep`)
+    approach_current_offset_a: float = 0.030  # goal current above mu_i while closing: above I_cal, or no contact is seen
     overcurrent_a: float = 0.400
     stale_s: float = 0.1                  # a sample older than this (or not newer) is stale
     timeout_s: float = 40.0
@@ -74,6 +78,7 @@ class GripperParams:
         "vision_period_s": ("vision_period_s", 1.0), "vision_frames": ("vision_frames", 1),
         "vision_mature_threshold": ("vision_mature_threshold", 1), "calibration_s": ("calibration_s", 1.0),
         "current_offset_ma": ("current_offset_a", 1e-3), "overcurrent_ma": ("overcurrent_a", 1e-3),
+        "approach_current_offset_ma": ("approach_current_offset_a", 1e-3),
         "stale_s": ("stale_s", 1.0), "timeout_s": ("timeout_s", 1.0), "band_speed_mm_s": ("band_speed_m_s", 1e-3),
     }
 
@@ -92,9 +97,9 @@ class GripperParams:
         p = cls(**kwargs)
         if not (0 < p.baseline_lambda < 1) or p.window_samples < 1 or p.rate_hz <= 0:
             raise ConfigError(f"{where}: needs 0 < baseline_lambda < 1, window_samples >= 1 and rate_hz > 0")
-        if p.current_offset_a <= p.approach_margin_a:
+        if p.approach_current_offset_a <= p.approach_margin_a:
             # the goal current bounds the present current: below mu + I_cal no contact is ever seen
-            raise ConfigError(f"{where}: current_offset_ma ({p.current_offset_a * 1e3:g}) must exceed "
+            raise ConfigError(f"{where}: approach_current_offset_ma ({p.approach_current_offset_a * 1e3:g}) must exceed "
                               f"approach_margin_ma ({p.approach_margin_a * 1e3:g}), or contact can never be detected")
         return p
 
@@ -164,7 +169,8 @@ class GripperController:
         self._since = None
 
     def _command(self, bands: bool = False, want_vision: bool = False) -> GripperCommand:
-        return GripperCommand(self.alpha * self.p.finger_travel_m, self.mu + self.p.current_offset_a,
+        offset = self.p.current_offset_a if self.state == State.HARVEST else self.p.approach_current_offset_a
+        return GripperCommand(self.alpha * self.p.finger_travel_m, self.mu + offset,
                               np.full(2, self.p.band_speed_m_s if bands else 0.0), want_vision)
 
     def _regulate(self, current: np.ndarray) -> None:

@@ -29,12 +29,24 @@ def controller_params(robot: Robot, site: Site, offset_ma: float | None = None) 
                                       where=f"{site.source}: gripper_controller")
 
 
+def offset_for_width(sweep_summary: dict, width_m: float) -> float:
+    """The grip setpoint for a cluster of this width: a force sweep's recommended offsets,
+    interpolated over its diameters (SPEC 6: the setpoint is chosen from the cluster size)."""
+    pairs = sorted((float(d), v) for d, v in sweep_summary.get("recommended_offset_ma", {}).items() if v is not None)
+    if not pairs:
+        raise InputError("the force sweep recommends no offset for any diameter")
+    d, off = np.array(pairs).T
+    return float(np.interp(width_m * 1000, d, off))
+
+
 def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_ma: float | None = None,
-                 max_s: float = 60.0) -> GripperTestResult:
+                 max_s: float = 60.0, sweep_summary: dict | None = None) -> GripperTestResult:
     field = generate_field(site, seed, stop=0)
     if not 0 <= cluster < len(field.clusters):
         raise InputError(f"cluster {cluster} does not exist at this stop (0..{len(field.clusters) - 1})")
     c = field.clusters[cluster]
+    if offset_ma is None and sweep_summary is not None:
+        offset_ma = offset_for_width(sweep_summary, c.width_m)
     bench = GripperBench(robot.model, seed * 1009 + cluster, cluster=(c, [field.berries[i] for i in c.berries]))
     params = controller_params(robot, site, offset_ma)
     ctl = GripperController(params)

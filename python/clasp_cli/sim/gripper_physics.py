@@ -19,9 +19,10 @@ Calibration constants and the figure that fixes each (SPEC 6):
 - F_SAT_23 = 2.34 N, F_SAT_EXP = 0.66: saturation 2.34 N at 23 mm and 3.09 N at 35 mm.
 - TRACTION_CV = 0.03: the band's grip varies from grasp to grasp (1.4-3.7% repeatability).
 - UNLOADED_MA = 25, CURRENT_NOISE_MA = 1.5: XC330 friction current at this load and noise.
-- PEDICEL_SLACK_M = 0.006: a berry lets go once the band has drawn its pedicel taut under a
-  pull above its detachment force (slack / band speed); with the SPEC 5.4 controller this
-  sets the hand-aligned throughput near the field trial's 32 berries/min (SPEC 7).
+- ROLL_OFF_S: under a pull above its detachment force a berry is rolled off its pedicel, which
+  twists over several band passes: each berry lets go after an exponential time of this mean
+  (scaled by the band speed). With the SPEC 5.4 controller it sets the hand-aligned throughput
+  near the field trial's 32 berries/min (SPEC 7).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ UNLOADED_A = 0.025
 UNLOADED_SPREAD_A = 0.003    # the two fingers differ
 CURRENT_NOISE_A = 0.0015
 FT_NOISE_N = 0.005           # Nano17 resolution scale
-PEDICEL_SLACK_M = 0.006
+ROLL_OFF_S = 0.7             # at BAND_SPEED_M_S
 BAND_SPEED_M_S = 0.06
 TIMESTEP = 0.002
 # Tool frame in the bench's world: y_T up (the cluster hangs along -y_T), z_T horizontal.
@@ -75,6 +76,7 @@ class BenchBerry:
     attached: bool = True
     detached_at: float | None = None
     taut_s: float = 0.0          # how long a pull above its detachment force has acted
+    roll_off_s: float = 0.0      # how long it takes to roll this berry off (drawn per berry)
 
 
 @dataclass
@@ -118,6 +120,7 @@ class GripperBench:
         self.sphere_geom = m.geom("sphere").id if sphere_d_m is not None else -1
         for bb in self.berries:
             bb.body, bb.geom, bb.weld = m.body(f"b{bb.berry.id}").id, m.geom(f"b{bb.berry.id}").id, m.equality(f"w{bb.berry.id}").id
+            bb.roll_off_s = float(self.rng.exponential(ROLL_OFF_S))
         self.mu_true = UNLOADED_A + self.rng.uniform(-UNLOADED_SPREAD_A, UNLOADED_SPREAD_A, 2)
         self.grip = 1.0 + self.rng.normal(0, TRACTION_CV)       # this grasp's band traction
         self.goal_current = self.mu_true.copy()
@@ -197,8 +200,8 @@ class GripperBench:
                     for bb in self.berries:
                         if bb.geom in touched[side]:
                             if bb.attached and pulls[side] > bb.berry.detach_force_n:
-                                bb.taut_s += TIMESTEP
-                                if bb.taut_s * self.band_speed >= PEDICEL_SLACK_M:
+                                bb.taut_s += TIMESTEP * self.band_speed / BAND_SPEED_M_S
+                                if bb.taut_s >= bb.roll_off_s:
                                     bb.attached = False
                                     bb.detached_at = float(self.data.time)
                                     self.data.eq_active[bb.weld] = 0
