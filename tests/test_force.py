@@ -104,3 +104,14 @@ def test_selective_setpoint_from_a_sweep_spares_immature_berries(tmp_path):
         totals += [s["mature_detached"], s["mature_total"], s["immature_detached"], s["immature_total"]]
     assert totals[0] / totals[1] >= 0.8
     assert totals[2] / totals[3] <= 0.1
+
+
+def test_hands_on_commands_and_pose_grid(tmp_path):
+    closed = json.loads(CliRunner().invoke(cli, ["gripper", "close", "--json"], catch_exceptions=False).stdout)
+    opened = json.loads(CliRunner().invoke(cli, ["gripper", "open", "--json"], catch_exceptions=False).stdout)
+    assert min(closed["finger_position_mm"]) > 20 and max(opened["finger_position_mm"]) < 1
+    assert min(closed["finger_current_ma"]) > max(opened["finger_current_ma"])  # squeezing the sphere draws current
+    result = CliRunner().invoke(cli, ["force", "sweep", "--diameters", "30", "--offsets", "10,30", "--reps", "2",
+                                      "--pose-grid", "--out", str(tmp_path / "pg"), "--json"], catch_exceptions=False)
+    grid = json.loads(result.stdout)["pose_grid"]
+    assert np.array(grid["force_n"]).shape == (5, 5) and (tmp_path / "pg" / "pose_grid.png").exists()

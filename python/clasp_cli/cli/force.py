@@ -58,12 +58,13 @@ def force_group():
 @click.option("--offsets", default="5:50:5", show_default=True, help="Current offsets, mA (start:stop:step or a list).")
 @click.option("--reps", type=int, default=3, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--pose-grid", is_flag=True, help="Also the wrist pitch x roll grid at 30 mm and 30 mA (SPEC 6).")
 @robot_option
 @click.option("--out", type=click.Path(file_okay=False), default=None)
 @click.option("--name", default=None)
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
-def sweep_command(ctx, backend, diameters, offsets, reps, seed, robot_file, out, name, as_json):
+def sweep_command(ctx, backend, diameters, offsets, reps, seed, pose_grid, robot_file, out, name, as_json):
     """Grip a sphere on the force sensor at each offset, roll, record Fz; fit and plot.
 
     Writes trials.csv (the `force analyze` layout), summary.json and force.png.
@@ -81,9 +82,16 @@ def sweep_command(ctx, backend, diameters, offsets, reps, seed, robot_file, out,
     with Progress(TextColumn("[bold]trials"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=stderr) as bar:
         task = bar.add_task("trials", total=len(ds) * len(offs) * reps)
-        trials = sweep(load_robot(robot_file).model, ds, offs, reps, seed, folder,
-                       progress=lambda done, total: bar.update(task, completed=done))
-    report(analyse(trials), folder, as_json)
+        robot = load_robot(robot_file).model
+        trials = sweep(robot, ds, offs, reps, seed, folder, progress=lambda done, total: bar.update(task, completed=done))
+    analysis = analyse(trials)
+    if pose_grid:
+        from ..force.sweep import pose_grid as run_pose_grid
+        from ..report.force_figure import pose_grid_figure
+        with stderr.status("pose grid"):
+            analysis["pose_grid"] = run_pose_grid(robot, 0.030, 0.030, seed)
+        pose_grid_figure(folder / "pose_grid.png", analysis["pose_grid"])
+    report(analysis, folder, as_json)
 
 
 @force_group.command("analyze")

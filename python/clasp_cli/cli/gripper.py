@@ -46,13 +46,18 @@ def test_command(ctx, backend, site, seed, cluster, offset_ma, sweep_file, robot
     from pathlib import Path
     sweep = json.loads(Path(sweep_file).read_text()) if sweep_file else None
     result = gripper_test(load_robot(robot_file), load_site(site), seed, cluster, offset_ma, sweep_summary=sweep)
+    from ..report.gripper_trace import trace_figure, write_log
     folder = new_run_dir("gripper", out, name or "test", ctx.params)
     write_json(folder / "summary.json", result.summary)
-    stderr.print(f"wrote {folder}/summary.json")
+    write_log(folder / "log.csv", result.controller.trace)
+    s = result.summary
+    trace_figure(folder / "trace.png", result.controller.trace,
+                 f"gripper test, {site} seed {seed} cluster {cluster}: {s['termination']}, "
+                 f"mature {s['mature_detached']}/{s['mature_total']}, immature {s['immature_detached']}/{s['immature_total']}")
+    stderr.print(f"wrote {folder}/summary.json, log.csv (50 Hz), trace.png")
     if as_json:
         emit_json({**result.summary, "out": str(folder)})
     else:
-        s = result.summary
         stdout.print(f"{s['termination']} after {s['duration_s']:.1f} s of harvest: mature {s['mature_detached']}/"
                      f"{s['mature_total']}, immature {s['immature_detached']}/{s['immature_total']}, "
                      f"{s['berries_per_min']:.0f} berries/min")
@@ -82,3 +87,64 @@ def calibrate_command(backend, seed, robot_file, as_json):
         emit_json(out)
     else:
         stdout.print(f"unloaded currents: {out['mu_ma'][0]:.1f} mA, {out['mu_ma'][1]:.1f} mA")
+
+
+def _hands_on(action: str, backend: str, current_ma: float, seconds: float, seed: int, robot_file, as_json: bool) -> None:
+    """Open, close or roll for `seconds` on the simulated bench (a sphere of 30 mm between the
+    fingers), then report where the fingers are and what they draw."""
+    _sim_only(backend)
+    import numpy as np
+
+    from ..sim.gripper_physics import GripperBench
+    robot = load_robot(robot_file)
+    bench = GripperBench(robot.model, seed, sphere_d_m=0.030)
+    stroke = robot.model.gripper.opening_m / 2 - 0.004
+    goal = np.zeros(2) if action == "open" else np.full(2, stroke)
+    bench.set_fingers(goal, bench.mu_true + current_ma / 1000)
+    bench.step(seconds if action != "roll" else 0.5)
+    if action == "roll":
+        bench.set_bands(bench.band_speed)
+        bench.step(seconds)
+    out = {"action": action, "finger_position_mm": (bench.finger_position() * 1000).tolist(),
+           "finger_current_ma": (bench.finger_current() * 1000).tolist(),
+           "band_speed_mm_s": bench.band_speed * 1000 if bench.bands_on else 0.0}
+    if as_json:
+        emit_json(out)
+    else:
+        pos, cur = out["finger_position_mm"], out["finger_current_ma"]
+        stdout.print(f"{action}: fingers at {pos[0]:.1f}, {pos[1]:.1f} mm of travel, drawing {cur[0]:.1f}, {cur[1]:.1f} mA"
+                     + (f", bands at {out['band_speed_mm_s']:.0f} mm/s" if action == "roll" else ""))
+
+
+def hands_on_options(f):
+    for option in reversed([
+        click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True),
+        click.option("--current-ma", type=float, default=20.0, show_default=True, help="Goal current above unloaded."),
+        click.option("--seconds", type=float, default=1.0, show_default=True),
+        click.option("--seed", type=int, default=0, show_default=True),
+        robot_option,
+        click.option("--json", "as_json", is_flag=True),
+    ]):
+        f = option(f)
+    return f
+
+
+@gripper_group.command("open")
+@hands_on_options
+def open_command(backend, current_ma, seconds, seed, robot_file, as_json):
+    """Open the fingers (a hands-on check; the simulated bench until the drivers land)."""
+    _hands_on("open", backend, current_ma, seconds, seed, robot_file, as_json)
+
+
+@gripper_group.command("close")
+@hands_on_options
+def close_command(backend, current_ma, seconds, seed, robot_file, as_json):
+    """Close the fingers under a current limit (a hands-on check)."""
+    _hands_on("close", backend, current_ma, seconds, seed, robot_file, as_json)
+
+
+@gripper_group.command("roll")
+@hands_on_options
+def roll_command(backend, current_ma, seconds, seed, robot_file, as_json):
+    """Close, then run the bands (a hands-on check)."""
+    _hands_on("roll", backend, current_ma, seconds, seed, robot_file, as_json)

@@ -59,3 +59,20 @@ def pose_gravity(pitch_deg: float, roll_deg: float) -> tuple:
     Ry = np.array([[math.cos(p), 0, math.sin(p)], [0, 1, 0], [-math.sin(p), 0, math.cos(p)]])
     Rx = np.array([[1, 0, 0], [0, math.cos(r), -math.sin(r)], [0, math.sin(r), math.cos(r)]])
     return tuple((Ry @ Rx).T @ g)
+
+
+POSE_PITCH_DEG = (-60, -40, -20, 0, 20)   # the wrist pitch range (robot file: -60..20 deg)
+POSE_ROLL_DEG = (-30, -15, 0, 15, 30)     # the wrist roll range (-30..30 deg)
+
+
+def pose_grid(robot: RobotModel, d_m: float, offset_a: float, seed: int) -> dict:
+    """SPEC 6's pose robustness: the force at one setpoint across the wrist pitch x roll grid."""
+    from .analysis import trial_force
+    force = np.zeros((len(POSE_PITCH_DEG), len(POSE_ROLL_DEG)))
+    for i, p in enumerate(POSE_PITCH_DEG):
+        for j, r in enumerate(POSE_ROLL_DEG):
+            tr = run_trial(robot, d_m, offset_a, seed * 7919 + i * 31 + j, pose_gravity(p, r))
+            force[i, j] = trial_force(tr["t"], tr["fz"])
+    return {"pitch_deg": list(POSE_PITCH_DEG), "roll_deg": list(POSE_ROLL_DEG), "force_n": force.tolist(),
+            "diameter_mm": d_m * 1000, "offset_ma": offset_a * 1000, "variation_n": float(force.max() - force.min()),
+            "variation_frac": float((force.max() - force.min()) / force.mean())}

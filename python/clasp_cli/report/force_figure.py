@@ -30,3 +30,21 @@ def force_figure(path: Path, analysis: dict) -> None:
     ax.legend(fontsize=7, loc="lower right")
     fig.savefig(path, dpi=130)
     plt.close(fig)
+
+
+def pose_grid_figure(path: Path, grid: dict) -> None:
+    f = np.array(grid["force_n"])
+    fig, ax = plt.subplots(figsize=(5.5, 4.2), constrained_layout=True)
+    im = ax.imshow(f, origin="lower", cmap="viridis", aspect="auto")
+    ax.set_xticks(range(len(grid["roll_deg"])), grid["roll_deg"])
+    ax.set_yticks(range(len(grid["pitch_deg"])), grid["pitch_deg"])
+    for i in range(f.shape[0]):
+        for j in range(f.shape[1]):
+            ax.text(j, i, f"{f[i, j]:.2f}", ha="center", va="center", fontsize=7, color="w")
+    ax.set_xlabel("wrist roll [deg]")
+    ax.set_ylabel("wrist pitch [deg]")
+    ax.set_title(f"{grid['diameter_mm']:g} mm at {grid['offset_ma']:g} mA: varies by {grid['variation_n']:.2f} N "
+                 f"({grid['variation_frac']:.0%})", fontsize=9)
+    fig.colorbar(im, ax=ax, label="pulling force [N]")
+    fig.savefig(path, dpi=130)
+    plt.close(fig)
