@@ -148,8 +148,9 @@ def dexterity_group(ctx, grid_mm, directions, wrist_step_deg, threads, robot_fil
         maps.append((f"{robot.model.name}", m))
         summaries.append((robot.model.name if label == "robot" else f"{robot.model.name} (compare)", summary))
         suffix = "" if label == "robot" else "_compare"
-        np.savez_compressed(folder / f"map{suffix}.npz", R_m=np.meshgrid(m.R_m, m.Z_m)[0], Z_m=np.meshgrid(m.R_m, m.Z_m)[1],
-                            reachable=m.reachable, rho=m.rho, grid_m=settings.grid_m, directions=settings.directions,
+        R_cells, Z_cells = m.positions()
+        np.savez_compressed(folder / f"map{suffix}.npz", R_m=R_cells, Z_m=Z_cells, reachable=m.reachable, rho=m.rho,
+                            grid_m=settings.grid_m, directions=settings.directions,
                             wrist_step_rad=settings.wrist_step_rad)
     first_robot, first_map = robots[0][1], maps[0][1]
     mark_list = parse_marks(marks) or default_marks(first_map)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -31,7 +32,6 @@ class CameraModel:
 
     @property
     def vertical_fov_deg(self) -> float:
-        import math
         return math.degrees(2 * math.atan(self.intrinsics.height / 2 / self.intrinsics.fy))
 
 

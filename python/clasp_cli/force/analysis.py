@@ -9,21 +9,15 @@ from __future__ import annotations
 
 import csv
 import math
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
 from ..errors import InputError
+from ..site import Spread
 
 TRIAL_COLUMNS = ("time_s", "fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "offset_ma", "diameter_mm", "repetition")
 MOVING_AVERAGE_S = 0.05
-
-
-@dataclass(frozen=True)
-class Spread:
-    mean: float
-    sd: float
 
 
 # SPEC 6, field clipper measurements (the default bands)
