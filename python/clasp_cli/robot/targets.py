@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from ..errors import InputError
+
+SCAN_STANDOFF_M = 0.14  # SPEC 2.2: the scan pose sits 140 mm from the region, towards the base
 
 
 def tool_target(p_base_m, approach, roll_rad: float) -> np.ndarray:
@@ -32,3 +36,19 @@ def tool_target(p_base_m, approach, roll_rad: float) -> np.ndarray:
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, p
     return T
+
+
+def scan_target(p_region, standoff_m: float = SCAN_STANDOFF_M, roll_rad: float = 0.0,
+                yaw_rad: float = 0.0, pitch_rad: float = 0.0) -> np.ndarray:
+    """SPEC 2.2's scan pose: the tool `standoff_m` from the region along the horizontal from
+    the base, facing it; yaw (about the vertical) and pitch (downwards) offsets turn the
+    approach from there, as the wrist search of SPEC 5.1 does."""
+    p = np.asarray(p_region, dtype=float)
+    radial = np.array([p[0], p[1], 0.0])
+    if np.linalg.norm(radial) < 1e-9:
+        raise InputError("a region on the base axis has no horizontal direction from the base")
+    radial /= np.linalg.norm(radial)
+    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
+    approach = np.array([c * radial[0] - s * radial[1], s * radial[0] + c * radial[1], 0.0])
+    approach = math.cos(pitch_rad) * approach + math.sin(pitch_rad) * np.array([0.0, 0.0, -1.0])
+    return tool_target(p - standoff_m * approach, approach, roll_rad)

@@ -10,15 +10,12 @@ import numpy as np
 
 from ..devices.ports import CameraFrame
 from ..robot import Robot
-from ..robot.targets import tool_target
+from ..robot.targets import SCAN_STANDOFF_M, scan_target
 from .adapters import SimCamera
 from .render import cluster_visibility
 from ..site import Site
 from .world import SimWorld
 
-# SPEC 2.2: the scan pose sits 140 mm from the cluster region, horizontally towards the base;
-# with the D435 160 mm behind the TCP it sees the cluster from about 0.3 m.
-SCAN_STANDOFF_M = 0.14
 # With a straight wrist the band axis y_T lies along the horizontal elevation axis: a roll of
 # -90 deg in tool_target's convention (robot/targets.py) is the posture the arm reaches.
 NATURAL_ROLL_RAD = math.radians(-90)
@@ -26,17 +23,9 @@ NATURAL_ROLL_RAD = math.radians(-90)
 
 def scan_configuration(robot: Robot, p_cluster: np.ndarray, standoff_m: float = SCAN_STANDOFF_M,
                        yaw_rad: float = 0.0, pitch_rad: float = 0.0):
-    """A configuration whose tool points horizontally at a cluster from `standoff_m` before it,
-    turned by yaw and pitch offsets; None where the arm cannot take it."""
-    radial = np.array([p_cluster[0], p_cluster[1], 0.0])
-    if np.linalg.norm(radial) < 1e-6:
-        return None
-    radial /= np.linalg.norm(radial)
-    c, s = math.cos(yaw_rad), math.sin(yaw_rad)
-    approach = np.array([c * radial[0] - s * radial[1], s * radial[0] + c * radial[1], 0.0])
-    approach = math.cos(pitch_rad) * approach + math.sin(pitch_rad) * np.array([0, 0, -1.0])
-    T = tool_target(p_cluster - standoff_m * approach, approach, NATURAL_ROLL_RAD)
-    res = robot.ik(T, mode="task")
+    """A configuration at SPEC 2.2's scan pose before a cluster (with yaw/pitch offsets); None
+    where the arm cannot take it."""
+    res = robot.ik(scan_target(p_cluster, standoff_m, NATURAL_ROLL_RAD, yaw_rad, pitch_rad), mode="task")
     return res.q if res.success else None
 
 

@@ -1,0 +1,86 @@
+"""Cluster geometry from depth (SPEC 5.1 steps 4-5): pixels to 3-D points, a local
+k-nearest-neighbour outlier filter, and PCA for the cluster's axis, centroid, length, width.
+
+numpy/scipy rather than Open3D here: a cloud is a few hundred points, and scipy's cKDTree
+and an SVD do it in well under a millisecond with no extra dependency.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from ..devices.ports import Intrinsics
+from ..errors import InputError
+
+
+def backproject(depth_m: np.ndarray, intr: Intrinsics, mask: np.ndarray | None = None) -> np.ndarray:
+    """Camera-frame points (OpenCV: x right, y down, z forward) of the pixels with valid depth
+    (inside `mask` when given), (N, 3)."""
+    depth = np.asarray(depth_m, dtype=float)
+    valid = np.isfinite(depth) & (depth > 0)
+    if mask is not None:
+        valid &= np.asarray(mask, bool)
+    v, u = np.nonzero(valid)
+    z = depth[v, u]
+    return np.column_stack([(u + 0.5 - intr.cx) * z / intr.fx, (v + 0.5 - intr.cy) * z / intr.fy, z])
+
+
+def project(points_cam: np.ndarray, intr: Intrinsics) -> np.ndarray:
+    """Pixel coordinates (u, v) of camera-frame points, pixel centres at k + 0.5."""
+    p = np.asarray(points_cam, float)
+    return np.column_stack([intr.fx * p[:, 0] / p[:, 2] + intr.cx - 0.5, intr.fy * p[:, 1] / p[:, 2] + intr.cy - 0.5])
+
+
+def towards_centres(points_cam: np.ndarray, berry_radius_m: float) -> np.ndarray:
+    """Visible surface points sit about a radius in front of their berry's centre: push them
+    back along the viewing ray."""
+    p = np.asarray(points_cam, float)
+    rays = p / np.linalg.norm(p, axis=1, keepdims=True)
+    return p + berry_radius_m * rays
+
+
+def knn_inliers(points: np.ndarray, k: int = 8, spread: float = 3.0) -> np.ndarray:
+    """Statistical outlier removal: keep points whose mean distance to their k nearest
+    neighbours is within `spread` robust standard deviations (1.4826 MAD) of the median. The
+    median and MAD, unlike the mean and sd, are not dragged by the outliers themselves."""
+    p = np.asarray(points, float)
+    if len(p) <= k:
+        return np.ones(len(p), bool)
+    d, _ = cKDTree(p).query(p, k=k + 1)
+    mean = d[:, 1:].mean(axis=1)
+    med = np.median(mean)
+    mad = 1.4826 * np.median(np.abs(mean - med))
+    return mean <= med + spread * max(mad, 1e-12)
+
+
+@dataclass(frozen=True)
+class ClusterShape:
+    centroid: np.ndarray   # (3,)
+    axis: np.ndarray       # (3,) unit, the leading principal direction (sign: see cluster_shape)
+    length_m: float        # extent along the axis
+    width_m: float         # largest extent across it
+    points: int
+
+
+def cluster_shape(points: np.ndarray, down=(0.0, 0.0, -1.0)) -> ClusterShape:
+    """PCA of a cluster cloud. Axes are unoriented (s ~ -s); the sign returned points along
+    `down` (clusters hang), so that repeated estimates agree."""
+    p = np.asarray(points, float)
+    if len(p) < 3 or not np.all(np.isfinite(p)):
+        raise InputError(f"a cluster needs at least 3 finite points, got {len(p)}")
+    c = p.mean(axis=0)
+    _, _, vt = np.linalg.svd(p - c, full_matrices=False)
+    axis = vt[0] if np.dot(vt[0], down) >= 0 else -vt[0]
+    along = (p - c) @ axis
+    across = p - c - np.outer(along, axis)
+    width = max(np.ptp(across @ vt[1]), np.ptp(across @ vt[2])) if len(vt) > 2 else np.ptp(across @ vt[1])
+    return ClusterShape(c, axis, float(np.ptp(along)), float(width), len(p))
+
+
+def axis_error_rad(a: np.ndarray, b: np.ndarray) -> float:
+    """Angle between two unoriented axes, in [0, pi/2]."""
+    cos = abs(float(np.dot(a, b)) / (np.linalg.norm(a) * np.linalg.norm(b)))
+    return float(np.arccos(min(1.0, cos)))

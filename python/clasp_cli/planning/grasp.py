@@ -1,0 +1,82 @@
+"""Grasp orientation planning (SPEC 5.2).
+
+beta = angle(s, s_proj): the cluster axis out of the gripper's neutral plane (y_T, z_T);
+gamma = angle(s_proj, y_T): what remains in that plane. Admissible if
+L sin(beta) + W <= g (the cluster fits through the opening), beta = 0 (bands meet opposite
+sides symmetrically) and L sin(gamma) + W <= c (the cluster stays on the rolling region).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+
+BETA_TOLERANCE_RAD = np.radians(2.0)  # "beta = 0" up to the wrist's and the estimate's precision
+
+
+def _unit(v) -> np.ndarray:
+    v = np.asarray(v, float)
+    n = np.linalg.norm(v)
+    if n < 1e-12:
+        raise InputError("a direction must not be zero")
+    return v / n
+
+
+def misalignment(s, R_base_tool) -> tuple[float, float]:
+    """(beta, gamma) of the unoriented cluster axis s in the tool frame R = [x_T y_T z_T]."""
+    s_t = np.asarray(R_base_tool).T @ _unit(s)
+    s_proj = np.array([0.0, s_t[1], s_t[2]])
+    beta = float(np.arcsin(min(1.0, abs(s_t[0]))))
+    if np.linalg.norm(s_proj) < 1e-12:
+        return beta, float(np.pi / 2)
+    gamma = float(np.arccos(min(1.0, abs(s_proj[1]) / np.linalg.norm(s_proj))))
+    return beta, gamma
+
+
+def approach_axis(s, p_cluster) -> np.ndarray:
+    """z_T normal to the cluster axis, pointing from the robot (base z axis) towards the cluster:
+    the horizontal direction to the cluster with its component along s removed."""
+    s = _unit(s)
+    radial = np.array([p_cluster[0], p_cluster[1], 0.0])
+    z = radial - np.dot(radial, s) * s
+    if np.linalg.norm(z) < 1e-9:  # the cluster axis points at the robot: any normal facing away
+        z = np.cross(s, [0.0, 0.0, 1.0]) if abs(s[2]) < 0.99 else np.array([1.0, 0.0, 0.0])
+        z = z if np.dot(z, radial) >= 0 else -z
+    return _unit(z)
+
+
+def roll_aligning(s, z_T) -> np.ndarray:
+    """The tool rotation about a given approach z_T that brings s into the neutral plane
+    (beta = 0), with y_T as close to s as z_T allows."""
+    z = _unit(z_T)
+    s = _unit(s)
+    y = s - np.dot(s, z) * z
+    if np.linalg.norm(y) < 1e-9:
+        raise InputError("the cluster axis lies along the approach: no roll aligns the bands with it")
+    y = _unit(y)
+    return np.column_stack([np.cross(y, z), y, z])
+
+
+@dataclass(frozen=True)
+class Admissibility:
+    ok: bool
+    reasons: tuple[str, ...]
+    beta_rad: float
+    gamma_rad: float
+
+
+def admissible(length_m: float, width_m: float, beta_rad: float, gamma_rad: float, opening_m: float,
+               contact_length_m: float) -> Admissibility:
+    reasons = []
+    if length_m * np.sin(beta_rad) + width_m > opening_m + 1e-12:
+        reasons.append(f"does not fit the opening: L sin(beta) + W = "
+                       f"{(length_m * np.sin(beta_rad) + width_m) * 1000:.1f} mm > g = {opening_m * 1000:.0f} mm")
+    if beta_rad > BETA_TOLERANCE_RAD:
+        reasons.append(f"out of the neutral plane: beta = {np.degrees(beta_rad):.1f} deg")
+    if length_m * np.sin(gamma_rad) + width_m > contact_length_m + 1e-12:
+        reasons.append(f"leaves the rolling region: L sin(gamma) + W = "
+                       f"{(length_m * np.sin(gamma_rad) + width_m) * 1000:.1f} mm > c = {contact_length_m * 1000:.0f} mm")
+    return Admissibility(not reasons, tuple(reasons), float(beta_rad), float(gamma_rad))

@@ -1,0 +1,97 @@
+"""Cluster geometry and grasp planning (SPEC 2.2, 5.1, 5.2) on constructed cases."""
+
+import math
+
+import numpy as np
+import pytest
+
+from clasp_cli.devices.ports import Intrinsics
+from clasp_cli.errors import InputError
+from clasp_cli.perception.geometry import (axis_error_rad, backproject, cluster_shape, knn_inliers, project,
+                                           towards_centres)
+from clasp_cli.planning.grasp import admissible, approach_axis, misalignment, roll_aligning
+from clasp_cli.robot.targets import scan_target
+
+INTR = Intrinsics(640, 360, 460.0, 460.0, 320.0, 180.0)
+
+
+def test_backprojection_round_trip_and_bad_depth():
+    rng = np.random.default_rng(0)
+    depth = rng.uniform(0.2, 1.5, (360, 640)).astype(np.float32)
+    depth[::7, ::5] = np.nan
+    pts = backproject(depth, INTR)
+    assert len(pts) == np.isfinite(depth).sum()
+    uv = project(pts, INTR)
+    v, u = np.nonzero(np.isfinite(depth))
+    assert np.allclose(uv, np.column_stack([u, v]), atol=1e-6)
+    assert len(backproject(np.full((10, 10), np.nan), INTR)) == 0  # all-NaN: an empty cloud, no error
+    with pytest.raises(InputError):
+        cluster_shape(backproject(np.full((10, 10), np.nan), INTR))
+
+
+def test_pca_axis_and_extent_with_noise_outliers_and_sign():
+    rng = np.random.default_rng(1)
+    axis = np.array([0.3, 0.2, -0.93]); axis /= np.linalg.norm(axis)
+    u = np.cross(axis, [1, 0, 0]); u /= np.linalg.norm(u)
+    t = rng.uniform(-0.04, 0.04, 400)          # length 80 mm
+    r = rng.uniform(-0.012, 0.012, 400)        # width 24 mm along u
+    pts = np.array([1.0, 0.1, 0.7]) + np.outer(t, axis) + np.outer(r, u) + rng.normal(0, 0.001, (400, 3))
+    outliers = np.array([1.0, 0.1, 0.7]) + rng.normal(0, 0.3, (12, 3))
+    cloud = np.vstack([pts, outliers])
+    keep = knn_inliers(cloud)
+    assert keep[:400].mean() > 0.97 and keep[400:].mean() < 0.2
+    shape = cluster_shape(cloud[keep])
+    assert math.degrees(axis_error_rad(shape.axis, axis)) < 2
+    assert shape.axis[2] < 0                     # sign chosen along the hanging direction
+    assert shape.length_m == pytest.approx(0.08, abs=0.006) and shape.width_m == pytest.approx(0.024, abs=0.006)
+    assert np.allclose(shape.centroid, [1.0, 0.1, 0.7], atol=0.004)
+    assert axis_error_rad(axis, -axis) == pytest.approx(0.0, abs=1e-7)  # unoriented
+
+
+def test_surface_points_move_back_by_the_radius():
+    p = np.array([[0.0, 0.0, 0.3], [0.1, 0.0, 0.5]])
+    c = towards_centres(p, 0.007)
+    assert np.allclose(np.linalg.norm(c - p, axis=1), 0.007)
+    assert np.all(np.linalg.norm(c, axis=1) > np.linalg.norm(p, axis=1))
+
+
+def test_scan_pose_is_140_mm_back_horizontal_and_facing():
+    p = np.array([0.9, 0.4, 0.8])
+    T = scan_target(p)
+    radial = np.array([0.9, 0.4, 0.0]) / np.hypot(0.9, 0.4)
+    assert np.linalg.norm(p - T[:3, 3]) == pytest.approx(0.14)
+    assert T[2, 3] == pytest.approx(0.8)                      # horizontal: same height
+    assert np.allclose(T[:3, 2], radial)                      # facing the region, away from the base
+    assert np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3))
+
+
+def test_beta_gamma_and_the_roll_that_zeroes_beta():
+    R = np.eye(3)  # x_T, y_T, z_T along the base axes
+    assert misalignment([0, 1, 0], R) == pytest.approx((0.0, 0.0))
+    b, g = misalignment([1, 1, 0], R)                    # half out of the neutral plane
+    assert b == pytest.approx(math.radians(45)) and g == pytest.approx(0.0)
+    b, g = misalignment([0, 1, 1], R)                    # in the plane, tilted towards the approach
+    assert b == pytest.approx(0.0) and g == pytest.approx(math.radians(45))
+    assert misalignment([0, -1, 0], R) == pytest.approx((0.0, 0.0))  # unoriented
+    s = np.array([0.2, -0.3, -0.93]); s /= np.linalg.norm(s)
+    z = approach_axis(s, [1.0, 0.2, 0.6])
+    assert abs(np.dot(z, s)) < 1e-12 and np.dot(z, [1.0, 0.2, 0.0]) > 0
+    Rt = roll_aligning(s, z)
+    assert np.allclose(Rt.T @ Rt, np.eye(3)) and np.isclose(np.linalg.det(Rt), 1)
+    assert misalignment(s, Rt) == pytest.approx((0.0, 0.0), abs=1e-9)  # z normal to s: the ideal s x y_T = 0
+    z_tilted = np.array([1.0, 0.0, 0.3]) / np.linalg.norm([1.0, 0.0, 0.3])
+    b, g = misalignment(s, roll_aligning(s, z_tilted))
+    assert b == pytest.approx(0.0, abs=1e-9) and g > 0     # roll drives beta to 0; gamma is what z leaves
+
+
+def test_admissibility_edges():
+    g = c = 0.100
+    assert admissible(0.08, 0.03, 0.0, 0.0, g, c).ok
+    edge = math.asin((0.100 - 0.03) / 0.08)                 # L sin(gamma) + W = c exactly: still admissible
+    assert admissible(0.08, 0.03, 0.0, edge, g, c).ok
+    late = admissible(0.08, 0.03, 0.0, edge + 0.01, g, c)
+    assert not late.ok and "rolling region" in late.reasons[0]
+    tilted = admissible(0.08, 0.03, math.radians(10), 0.0, g, c)
+    assert not tilted.ok and any("neutral plane" in r for r in tilted.reasons)
+    wide = admissible(0.05, 0.11, 0.0, 0.0, g, c)
+    assert not wide.ok and any("opening" in r for r in wide.reasons)
