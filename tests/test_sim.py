@@ -251,3 +251,23 @@ def test_sim_dataset_is_yolo_and_atomic(tmp_path):
     assert not list(tmp_path.glob(".ds.partial-*"))
     again = CliRunner().invoke(cli, args)
     assert again.exit_code != 0 and "already exists" in str(again.exception)
+
+
+def test_oracle_detector_misses_and_confuses_at_its_rates(global_frame):
+    from clasp_cli.sim.oracle import OracleDetector, OracleRates
+    labels = global_frame.extra["labels"]
+    truth = {lab.berry: lab.mature for lab in labels}
+    kept = confused = 0
+    trials = 40
+    det = OracleDetector(OracleRates(miss_mature=0.2, miss_immature=0.2, confuse_mature=0.1, confuse_immature=0.1), seed=3)
+    for _ in range(trials):
+        found = det.detect(global_frame)
+        kept += len(found)
+        confused += sum(d.cls != int(truth[d.berry]) for d in found)
+    n = trials * len(labels)
+    assert kept / n == pytest.approx(0.8, abs=0.03)
+    assert confused / n == pytest.approx(0.1, abs=0.02)
+    perfect = OracleDetector(OracleRates(0, 0, 0, 0)).detect(global_frame)
+    assert [d.box for d in perfect] == [lab.box for lab in labels]
+    with pytest.raises(InputError):
+        OracleRates(miss_mature=0.9, confuse_mature=0.2)
