@@ -95,3 +95,16 @@ def test_admissibility_edges():
     assert not tilted.ok and any("neutral plane" in r for r in tilted.reasons)
     wide = admissible(0.05, 0.11, 0.0, 0.0, g, c)
     assert not wide.ok and any("opening" in r for r in wide.reasons)
+
+
+def test_candidate_regions_group_by_radius():
+    from clasp_cli.perception.global_stage import candidate_regions
+    rng = np.random.default_rng(2)
+    a = np.array([1.0, 0.0, 0.6]) + rng.normal(0, 0.01, (6, 3))
+    b = np.array([1.1, 0.3, 0.9]) + rng.normal(0, 0.01, (5, 3))
+    lone = np.array([[0.9, -0.4, 0.3]])
+    regions = candidate_regions(np.vstack([a, b, lone]), radius_m=0.05, min_points=2)
+    assert len(regions) == 2  # the lone point is no region
+    centres = sorted((r.p_base for r in regions), key=lambda p: p[1])
+    assert np.allclose(centres[0], a.mean(axis=0)) and np.allclose(centres[1], b.mean(axis=0))
+    assert candidate_regions(np.zeros((0, 3))) == []

@@ -271,3 +271,21 @@ def test_oracle_detector_misses_and_confuses_at_its_rates(global_frame):
     assert [d.box for d in perfect] == [lab.box for lab in labels]
     with pytest.raises(InputError):
         OracleRates(miss_mature=0.9, confuse_mature=0.2)
+
+
+def test_global_stage_finds_the_clusters_the_global_camera_sees(world, global_frame):
+    from clasp_cli.perception.global_stage import candidate_recall, detection_points, global_candidates
+    from clasp_cli.sim.oracle import OracleDetector, OracleRates
+    dets = OracleDetector(OracleRates(0, 0, 0, 0)).detect(global_frame)
+    pts, used = detection_points(global_frame, [d.box for d in dets])
+    truth = np.array([world.field.berries[dets[k].berry].p for k in used])
+    err = np.linalg.norm(pts - truth, axis=1)
+    assert np.median(err) < 0.03  # at ~1.4 m from the ZED 2: SPEC 7 reports ~25 mm RMSE at 1.5 m
+    # Candidates are regions of mature berries (SPEC 5.1): the reference is every cluster seen
+    # by the global camera that shows a labelled mature berry.
+    cands = global_candidates(global_frame, OracleDetector(seed=1).detect(global_frame))
+    seen = cluster_visibility(world, global_frame.extra["labels"])
+    with_mature = {lab.cluster for lab in global_frame.extra["labels"] if lab.mature}
+    reference = [c.centroid for c in world.field.clusters if seen[c.id] and c.id in with_mature]
+    assert len(reference) >= 2
+    assert candidate_recall(cands, reference) >= 0.7
