@@ -108,3 +108,26 @@ def test_candidate_regions_group_by_radius():
     centres = sorted((r.p_base for r in regions), key=lambda p: p[1])
     assert np.allclose(centres[0], a.mean(axis=0)) and np.allclose(centres[1], b.mean(axis=0))
     assert candidate_regions(np.zeros((0, 3))) == []
+
+
+def test_scan_planning_feasibility_reasons_and_order(robot):
+    from clasp_cli.planning.scan import MOTION_WEIGHTS, STRICT_M, plan_scans
+    q0 = np.array([0.0, 1.2, 0.1, 0.0, 0.0, 0.0])
+    regions = [np.array([1.1, 0.3, 0.7]),    # reachable, the approach a few degrees from horizontal
+               np.array([1.1, -0.4, 0.9]),   # too high for the wrist to level the approach (pitch stops at 20 deg)
+               np.array([1.15, 0.0, 0.5]),   # exactly reachable
+               np.array([-1.0, 0.0, 0.6]),   # behind the robot: the azimuth stops at -90 / 65 deg
+               np.array([3.0, 0.0, 0.5])]    # far beyond the extension
+    scans, rejected, tol = plan_scans(robot, regions, q0)
+    assert tol == STRICT_M
+    assert sorted(s.candidate for s in scans) == [0, 2]
+    reasons = {r.candidate: r.reason for r in rejected}
+    assert reasons[1].startswith("approach orientation not reachable")
+    assert reasons[4].startswith("out of reach") and reasons[3].startswith("joint limits")
+    assert all(s.approach_error_rad <= robot.model.ik.orientation_rad for s in scans)
+    lo, hi = robot.limits
+    for s in scans:
+        assert s.position_error_m <= STRICT_M and np.all(s.q >= lo) and np.all(s.q <= hi)
+    # greedy: the first visited is the nearest to where the arm is
+    dist = {s.candidate: float(np.sum(MOTION_WEIGHTS * np.abs(s.q - q0))) for s in scans}
+    assert scans[0].candidate == min(dist, key=dist.get)

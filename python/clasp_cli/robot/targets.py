@@ -9,6 +9,9 @@ import numpy as np
 from ..errors import InputError
 
 SCAN_STANDOFF_M = 0.14  # SPEC 2.2: the scan pose sits 140 mm from the region, towards the base
+# With a straight wrist the band axis y_T lies along the horizontal elevation axis: a roll of
+# -90 deg in tool_target's convention is the posture this arm reaches.
+NATURAL_ROLL_RAD = math.radians(-90)
 
 
 def tool_target(p_base_m, approach, roll_rad: float) -> np.ndarray:

@@ -3,23 +3,17 @@ which clusters each camera sees. What `clasp sim field|view|dataset` are made of
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from ..devices.ports import CameraFrame
 from ..robot import Robot
-from ..robot.targets import SCAN_STANDOFF_M, scan_target
+from ..robot.targets import NATURAL_ROLL_RAD, SCAN_STANDOFF_M, scan_target
 from .adapters import SimCamera
 from .render import cluster_visibility
 from ..site import Site
 from .world import SimWorld
-
-# With a straight wrist the band axis y_T lies along the horizontal elevation axis: a roll of
-# -90 deg in tool_target's convention (robot/targets.py) is the posture the arm reaches.
-NATURAL_ROLL_RAD = math.radians(-90)
-
 
 def scan_configuration(robot: Robot, p_cluster: np.ndarray, standoff_m: float = SCAN_STANDOFF_M,
                        yaw_rad: float = 0.0, pitch_rad: float = 0.0):
