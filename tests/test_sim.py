@@ -289,3 +289,36 @@ def test_global_stage_finds_the_clusters_the_global_camera_sees(world, global_fr
     reference = [c.centroid for c in world.field.clusters if seen[c.id] and c.id in with_mature]
     assert len(reference) >= 2
     assert candidate_recall(cands, reference) >= 0.7
+
+
+def test_local_stage_estimates_the_scanned_cluster(robot, tifton):
+    """One eye-in-hand view at the scan pose: a cluster estimate near the scanned cluster's
+    true centroid (issue 6's targets, 5 mm and 10 deg, are not met yet: see the issue note)."""
+    import collections
+
+    from clasp_cli.perception.local_stage import local_clusters
+    from clasp_cli.sim.oracle import OracleDetector, OracleRates
+    from clasp_cli.sim.snapshot import take_snapshot
+    from clasp_cli.perception.local_stage import berry_centres
+    for stop in range(6):  # the first stop whose scanned cluster shows 4 berries through the leaves
+        snap = take_snapshot(robot, tifton, seed=77, stop=stop)
+        frame = snap.frames["eye_in_hand"]
+        if sum(lab.cluster == snap.eye_in_hand_target for lab in frame.extra["labels"]) >= 4:
+            break
+    else:
+        pytest.fail("no scan view shows 4 berries of its cluster")
+    dets = OracleDetector(OracleRates(0, 0, 0, 0)).detect(frame)
+    centres, used, _ = berry_centres(frame, [d.box for d in dets])
+    base = centres @ frame.T_base_cam[:3, :3].T + frame.T_base_cam[:3, 3]
+    truth_p = np.array([snap.world.field.berries[dets[k].berry].p for k in used])
+    assert np.median(np.linalg.norm(base - truth_p, axis=1)) < 0.008  # ~0.3 m from the D435
+    found = local_clusters(frame, dets)
+    best = None
+    for lc in found:
+        cid = collections.Counter(snap.world.field.berries[dets[k].berry].cluster for k in lc.detections).most_common(1)[0][0]
+        if cid == snap.eye_in_hand_target:
+            best = lc
+    assert best is not None
+    truth = snap.world.field.clusters[snap.eye_in_hand_target]
+    assert np.linalg.norm(best.shape.centroid - truth.centroid) < 0.04
+    assert np.isclose(np.linalg.norm(best.shape.axis), 1.0)

@@ -1,0 +1,68 @@
+"""The local stage (SPEC 5.1 steps 4-5): eye-in-hand detections through the aligned depth
+into per-cluster clouds of berry centres, then each cluster's centroid, axis, L and W in the
+base frame."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..devices.ports import CameraFrame
+from .geometry import ClusterShape, cluster_shape, knn_inliers, towards_centres
+from .global_stage import candidate_regions
+
+CLUSTER_GAP_M = 0.03   # berry centres closer than this (about two diameters) belong to one cluster
+NEAR_SIDE_FACTOR = 0.55  # visible berries hang about this many diameters in front of the stem
+
+
+@dataclass(frozen=True)
+class LocalCluster:
+    shape: ClusterShape            # in the base frame
+    detections: tuple[int, ...]    # the detections it was made of
+
+
+def berry_centres(frame: CameraFrame, boxes) -> tuple[np.ndarray, list[int], list[float]]:
+    """One centre per box (camera frame): the box's central-half depth pixels, each moved back
+    along its ray by the berry radius estimated from the box size, then their median; with the
+    boxes that gave one and the diameters estimated."""
+    intr = frame.intrinsics
+    centres, used, diameters = [], [], []
+    for k, (x0, y0, x1, y1) in enumerate(boxes):
+        qx, qy = (x1 - x0) // 4, (y1 - y0) // 4
+        vs, us = np.mgrid[y0 + qy:y1 - qy + 1, x0 + qx:x1 - qx + 1]
+        z = frame.depth_m[vs, us]
+        ok = np.isfinite(z)
+        if not ok.any():
+            continue
+        z, us, vs = z[ok], us[ok] + 0.5, vs[ok] + 0.5
+        pts = np.column_stack([(us - intr.cx) * z / intr.fx, (vs - intr.cy) * z / intr.fy, z])
+        radius = (x1 - x0 + 1) * float(np.median(z)) / (2 * intr.fx)
+        centres.append(np.median(towards_centres(pts, radius), axis=0))
+        used.append(k)
+        diameters.append(2 * radius)
+    return (np.array(centres) if centres else np.zeros((0, 3))), used, diameters
+
+
+def local_clusters(frame: CameraFrame, detections, gap_m: float = CLUSTER_GAP_M, min_berries: int = 3) -> list[LocalCluster]:
+    """Clusters seen in one eye-in-hand frame, in the base frame."""
+    centres, used, diameters = berry_centres(frame, [d.box for d in detections])
+    if len(centres) == 0:
+        return []
+    R, t = frame.T_base_cam[:3, :3], frame.T_base_cam[:3, 3]
+    base = centres @ R.T + t
+    cam_origin = t
+    out = []
+    for group in candidate_regions(base, gap_m, min_points=min_berries):
+        pts = base[list(group.members)]
+        keep = knn_inliers(pts, k=min(4, len(pts) - 1))
+        if keep.sum() < min_berries:
+            continue
+        shape = cluster_shape(pts[keep])
+        # The camera sees the near side: the stem, and the cluster's centre, lie behind it.
+        ray = shape.centroid - cam_origin
+        d_mean = float(np.mean([diameters[m] for m in group.members]))
+        centroid = shape.centroid + NEAR_SIDE_FACTOR * d_mean * ray / np.linalg.norm(ray)
+        shape = ClusterShape(centroid, shape.axis, shape.length_m, shape.width_m, shape.points)
+        out.append(LocalCluster(shape, tuple(used[m] for m, kept in zip(group.members, keep) if kept)))
+    return out
