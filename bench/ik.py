@@ -100,7 +100,7 @@ def row(name, family, ok, times_s, note=""):
 def bench_family(robot, family, args, out):
     Q, T = make_targets(robot, args.targets, args.seed, family)
     for mode in ("pose", "task"):
-        times, res = timed_singles(lambda t: robot.ik(t, mode=mode), T)
+        times, res = timed_singles(lambda t, mode=mode: robot.ik(t, mode=mode), T)
         out.append(row(f"clasp {mode}", family, [r.success for r in res], times))
         t0 = time.perf_counter()
         _, ok = robot.ik_batch(T, mode=mode)
@@ -112,9 +112,9 @@ def bench_family(robot, family, args, out):
     # objective is compared on the same targets.
     chain = NumpyChain(robot)
     sub = T[: args.scipy_targets]
-    native = [robot.ik(t, mode="task") for t in sub]
+    native_times, native = timed_singles(lambda t: robot.ik(t, mode="task"), sub)
     scipy_times, scipy_res = [], []
-    for t, nat in zip(sub, native):
+    for t in sub:
         starts = task_starts(robot, t)
         t0 = time.perf_counter()
         scipy_res.append(scipy_task_ik(chain, robot, t, starts))
@@ -124,7 +124,6 @@ def bench_family(robot, family, args, out):
           np.linalg.norm(Rotation.from_matrix(t[:3, :3].T @ robot.fk(r[3])[:3, :3]).as_rotvec()) <= tol.orientation_tolerance
           for r, t in zip(scipy_res, sub)]
     no_worse = [n.cost <= s[2] * (1 + 1e-6) + 1e-9 for n, s in zip(native, scipy_res)]
-    native_times, _ = timed_singles(lambda t: robot.ik(t, mode="task"), sub)
     out.append(row("scipy trf (SPEC 2.1 residual)", family, ok, np.array(scipy_times),
                    f"{len(sub)} targets; clasp task objective <= scipy's on {100 * np.mean(no_worse):.1f}%, "
                    f"speed-up x{np.median(scipy_times) / np.median(native_times):,.0f}"))

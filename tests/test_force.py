@@ -8,7 +8,7 @@ from click.testing import CliRunner
 
 from clasp_cli.cli.main import cli
 from clasp_cli.errors import InputError
-from clasp_cli.force.analysis import (IMMATURE, MATURE, Spread, detachment_stats, fit_curve, read_trials,
+from clasp_cli.force.analysis import (IMMATURE, MATURE, detachment_stats, fit_curve, read_trials,
                                       recommended_offset, repeatability, selective_window, trial_force)
 
 

@@ -26,7 +26,7 @@ The present current rises when a cluster resists closure and stands in for force
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from enum import Enum
 
 import numpy as np
@@ -42,6 +42,9 @@ class State(str, Enum):
     VISION = "vision"
     DONE = "done"
     FAULT = "fault"
+
+
+INT_FIELDS = frozenset({"window_samples", "vision_frames", "vision_mature_threshold"})
 
 
 @dataclass(frozen=True)
@@ -92,8 +95,7 @@ class GripperParams:
             name, factor = cls.SITE_KEYS[key]
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
                 raise ConfigError(f"{where}: '{key}' must be a non-negative number, got {value!r}")
-            kwargs[name] = int(value) if factor == 1 and name in ("window_samples", "vision_frames",
-                                                                    "vision_mature_threshold") else value * factor
+            kwargs[name] = int(value) if name in INT_FIELDS else value * factor
         p = cls(**kwargs)
         if not (0 < p.baseline_lambda < 1) or p.window_samples < 1 or p.rate_hz <= 0:
             raise ConfigError(f"{where}: needs 0 < baseline_lambda < 1, window_samples >= 1 and rate_hz > 0")

@@ -12,7 +12,7 @@ import numpy as np
 
 from ..robot.model import RobotModel
 from ..sim.gripper_physics import GripperBench
-from .analysis import TRIAL_COLUMNS
+from .analysis import TRIAL_COLUMNS, trial_force
 
 CLOSE_S, ROLL_S = 0.6, 1.5   # grip, then roll (the simulated trial is shorter than the 25-45 s real ones)
 FT_RATE_HZ = 100
@@ -67,7 +67,6 @@ POSE_ROLL_DEG = (-30, -15, 0, 15, 30)     # the wrist roll range (-30..30 deg)
 
 def pose_grid(robot: RobotModel, d_m: float, offset_a: float, seed: int) -> dict:
     """SPEC 6's pose robustness: the force at one setpoint across the wrist pitch x roll grid."""
-    from .analysis import trial_force
     force = np.zeros((len(POSE_PITCH_DEG), len(POSE_ROLL_DEG)))
     for i, p in enumerate(POSE_PITCH_DEG):
         for j, r in enumerate(POSE_ROLL_DEG):

@@ -62,7 +62,6 @@ def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_m
         bench.step(dt)
     if ctl.state not in (State.DONE, State.FAULT):
         ctl.termination = "time limit"
-    tt = {tr.target: tr.t for tr in reversed(ctl.transitions)}
     first = {}
     for tr in ctl.transitions:
         first.setdefault(tr.target, tr.t)
@@ -85,6 +84,5 @@ def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_m
         "current_offset_ma": params.current_offset_a * 1000,
         "cluster": {"id": c.id, "cultivar": c.cultivar, "length_mm": c.length_m * 1000, "width_mm": c.width_m * 1000},
         "transitions": [{"t": tr.t, "from": tr.source.value, "to": tr.target.value, "cause": tr.cause} for tr in ctl.transitions],
-        "last_state_entered_s": tt.get(ctl.state),
     }
     return GripperTestResult(summary, ctl)

@@ -10,6 +10,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
+from matplotlib.colors import ListedColormap  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
 from ..robot.dexterity import DexterityMap  # noqa: E402
@@ -56,7 +57,6 @@ def draw_disc(ax, achievable_raster: np.ndarray, inside: np.ndarray, label: str,
     n = int(round(np.sqrt(inside.size)))
     img = np.full(inside.size, np.nan)
     img[inside] = achievable_raster.astype(float)
-    from matplotlib.colors import ListedColormap
     ax.imshow(img.reshape(n, n), origin="lower", extent=(-1, 1, -1, 1), cmap=ListedColormap(["#dddddd", "#2e9e44"]),
               vmin=0, vmax=1, interpolation="nearest")
     ax.add_patch(Circle((0, 0), 1.0, fill=False, lw=1.0, color="k"))

@@ -27,7 +27,6 @@ Calibration constants and the figure that fixes each (SPEC 6):
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from xml.etree import ElementTree as ET
 
