@@ -36,6 +36,12 @@ gripper:
   finger_model: XC330-M288
   band_model: XC330-M288
   band_gearing: 0.6
+  # The gripper sits on the yaw flange turned 90 deg about z_T: at a straight wrist the band
+  # axis y_T is then vertical and the fingers close horizontally, as hanging clusters need.
+  # With 0 the tool frame is SPEC 1.1's last frame literally, whose y_T lies along the
+  # horizontal elevation axis: with +/-45 deg of yaw no hanging cluster can be aligned
+  # (task-mode grasps on tifton-like clusters: beta median 22 deg at 0, 0.2 deg at 90).
+  mount_roll_deg: 90
 
 # Inverse kinematics (SPEC 2.1).
 ik:

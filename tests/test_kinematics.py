@@ -21,8 +21,13 @@ def test_tcp_at_zero_is_spec_sanity_figure(robot):
 
 
 def test_fk_and_frames_match_independent_dh(robot, random_q):
+    # The tool frame is SPEC 1.1's last frame turned by the gripper's mounting roll about z_T.
+    roll = robot.model.gripper.mount_roll
+    mount = np.eye(4)
+    mount[:2, :2] = [[math.cos(roll), -math.sin(roll)], [math.sin(roll), math.cos(roll)]]
     for q in random_q(200):
         ref = spec_frames(si_to_deg_mm(q))
+        ref[-1] = ref[-1] @ mount
         T = robot.fk(q)
         assert np.allclose(T[:3, :3], ref[-1][:3, :3], atol=1e-12)
         assert np.allclose(T[:3, 3] * 1000, ref[-1][:3, 3], atol=1e-9)

@@ -67,3 +67,12 @@ def test_a_variant_robot_file_changes_the_kinematics(tmp_path):
     lo, hi = longer.limits
     assert hi[2] == pytest.approx(0.6)
     assert longer.fk([0, 0, 0.6, 0, 0, 0])[2, 3] == pytest.approx(1.16903 + 0.6, abs=1e-6)
+
+
+def test_mount_roll_needs_a_last_row_that_it_can_fold_into(tmp_path):
+    doc = yaml.safe_load((ROOT / "calib" / "robot.yaml").read_text())
+    doc["joints"][5]["a_mm"] = 10
+    path = tmp_path / "robot.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match="mount_roll_deg"):
+        load_robot(path)

@@ -45,8 +45,8 @@ cameras:
     look_at_m: [1.05, 0.0, 0.65]
   eye_in_hand:                 # D435 above the gripper, looking along the approach z_T
     model: d435
-    xyz_mm: [-160.0, 0.0, -80.0]   # in the tool frame: 160 mm above the tool axis, 80 mm behind the TCP
-    rpy_deg: [-36.0, 0.0, -90.0]   # tool frame to optical frame (x right, y down, z forward), tilted
+    xyz_mm: [0.0, 160.0, -80.0]   # in the tool frame: 160 mm above the tool axis, 80 mm behind the TCP
+    rpy_deg: [-36.0, 0.0, 180.0]   # tool frame to optical frame (x right, y down, z forward), tilted
                                    # down so its axis meets z_T 140 mm ahead of the TCP (the scan stand-off),
                                    # looking over the upper finger
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..robot import Robot
-from ..robot.targets import NATURAL_ROLL_RAD, SCAN_STANDOFF_M, scan_target
+from ..robot.targets import SCAN_STANDOFF_M, natural_roll, scan_target
 
 STRICT_M, RELAXED_M = 0.005, 0.015     # SPEC 2.2: within 5 mm, relaxed to 15 mm if nothing meets 5 mm
 # Moving the shoulder (azimuth, elevation: steppers) costs more than the wrist: joint-space
@@ -16,8 +16,8 @@ STRICT_M, RELAXED_M = 0.005, 0.015     # SPEC 2.2: within 5 mm, relaxed to 15 mm
 MOTION_WEIGHTS = np.array([3.0, 3.0, 1.0, 0.5, 0.5, 0.5])
 # A scan needs the camera facing the region, not SPEC 2.1's straight prismatic insertion (that
 # is for the harvest approach): pose mode, at the arm's natural roll or turned from it (the
-# roll only turns the image).
-SCAN_ROLLS_RAD = NATURAL_ROLL_RAD + np.radians([0.0, 20.0, -20.0])
+# roll only turns the image): these offsets from its natural roll.
+SCAN_ROLL_OFFSETS_RAD = np.radians([0.0, 20.0, -20.0])
 
 
 @dataclass(frozen=True)
@@ -44,10 +44,11 @@ def plan_scans(robot: Robot, regions: list[np.ndarray], q_current: np.ndarray,
     Where no roll reaches the pose exactly, the region is judged on the best attempt: z_T
     within SPEC 2.1's eps_R (10 deg) of the required approach."""
     approach_tol = robot.model.ik.orientation_rad
+    rolls = natural_roll(robot) + SCAN_ROLL_OFFSETS_RAD
     solved = []
     for k, p in enumerate(regions):
         attempts = []
-        for roll in SCAN_ROLLS_RAD:
+        for roll in rolls:
             target = scan_target(p, standoff_m, roll)
             res = robot.ik(target, q0=q_current, mode="pose")  # exact, or its best attempt in the limits
             z = robot.fk(res.q)[:3, 2]

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 from ..config import fail, number, read_yaml_mapping, text, unknown_keys
@@ -64,6 +64,7 @@ class GripperSpec:
     finger_model: str
     band_model: str
     band_gearing: float
+    mount_roll: float        # rad, the gripper turned about z_T on the last joint's flange
 
 
 @dataclass(frozen=True)
@@ -168,7 +169,8 @@ def _actuators(path: Path, section, joints: tuple[JointSpec, ...]) -> tuple[Actu
 def _gripper(path: Path, g) -> GripperSpec:
     if not isinstance(g, dict):
         raise fail(path, "gripper", "must be a mapping")
-    keys = ("opening_mm", "band_contact_length_mm", "finger_height_mm", "finger_model", "band_model", "band_gearing")
+    keys = ("opening_mm", "band_contact_length_mm", "finger_height_mm", "finger_model", "band_model", "band_gearing",
+            "mount_roll_deg")
     unknown_keys(path, "gripper", g, keys)
     return GripperSpec(
         opening_m=number(path, "gripper", g, "opening_mm", low=1) / 1000,
@@ -177,7 +179,21 @@ def _gripper(path: Path, g) -> GripperSpec:
         finger_model=text(path, "gripper", g, "finger_model"),
         band_model=text(path, "gripper", g, "band_model"),
         band_gearing=number(path, "gripper", g, "band_gearing", low=1e-6),
+        mount_roll=math.radians(number(path, "gripper", g, "mount_roll_deg")) if "mount_roll_deg" in g else 0.0,
     )
+
+
+def _mount_gripper(path: Path, joints: tuple[JointSpec, ...], roll: float) -> tuple[JointSpec, ...]:
+    """The tool frame is the last DH frame turned by the gripper's mounting roll about its z.
+    For a last row with a = 0 and alpha = 0, Rz(theta) Tz(d) Rz(roll) = Rz(theta + roll) Tz(d):
+    the roll folds into that row's theta offset, and every consumer of the chain (native
+    kinematics, dexterity, URDF, MJCF) sees the mounted gripper."""
+    if roll == 0.0:
+        return joints
+    last = joints[-1]
+    if last.type != "revolute" or abs(last.a) > 1e-12 or abs(last.alpha) > 1e-12:
+        raise fail(path, "gripper.mount_roll_deg", "needs a last joint that is revolute with a_mm = 0 and alpha_deg = 0")
+    return (*joints[:-1], replace(last, theta=last.theta + roll))
 
 
 def read_robot_model(path: Path) -> RobotModel:
@@ -196,6 +212,7 @@ def read_robot_model(path: Path) -> RobotModel:
     for key in ("ik", "actuators", "gripper"):
         if key not in doc:
             raise fail(path, "top level", f"missing key '{key}'")
-    return RobotModel(name=str(doc.get("name", path.stem)), joints=joints, ik=_ik(path, doc["ik"], joints),
-                      actuators=_actuators(path, doc["actuators"], joints), gripper=_gripper(path, doc["gripper"]),
-                      source=path)
+    gripper = _gripper(path, doc["gripper"])
+    return RobotModel(name=str(doc.get("name", path.stem)), joints=_mount_gripper(path, joints, gripper.mount_roll),
+                      ik=_ik(path, doc["ik"], joints), actuators=_actuators(path, doc["actuators"], joints),
+                      gripper=gripper, source=path)

@@ -9,9 +9,6 @@ import numpy as np
 from ..errors import InputError
 
 SCAN_STANDOFF_M = 0.14  # SPEC 2.2: the scan pose sits 140 mm from the region, towards the base
-# With a straight wrist the band axis y_T lies along the horizontal elevation axis: a roll of
-# -90 deg in tool_target's convention is the posture this arm reaches.
-NATURAL_ROLL_RAD = math.radians(-90)
 
 
 def tool_target(p_base_m, approach, roll_rad: float) -> np.ndarray:
@@ -39,6 +36,17 @@ def tool_target(p_base_m, approach, roll_rad: float) -> np.ndarray:
     T = np.eye(4)
     T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, p
     return T
+
+
+def natural_roll(robot) -> float:
+    """The roll, in tool_target's convention, of the arm's straight wrist with the boom
+    horizontal: the posture its wrist turns away from least (0 for the gripper mounted with y_T
+    vertical, -90 deg for SPEC 1.1's bare last frame)."""
+    lo, hi = robot.limits
+    T = robot.fk(np.clip([0.0, math.pi / 2, 0.0, 0.0, 0.0, 0.0], lo, hi))
+    x0 = tool_target(T[:3, 3], T[:3, 2], 0.0)[:3, :3]
+    x_T = T[:3, 0]
+    return math.atan2(float(x_T @ x0[:, 1]), float(x_T @ x0[:, 0]))
 
 
 def scan_target(p_region, standoff_m: float = SCAN_STANDOFF_M, roll_rad: float = 0.0,

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..devices.ports import CameraFrame
 from ..robot import Robot
-from ..robot.targets import NATURAL_ROLL_RAD, SCAN_STANDOFF_M, scan_target
+from ..robot.targets import SCAN_STANDOFF_M, natural_roll, scan_target
 from .adapters import SimCamera
 from .render import cluster_visibility
 from ..site import Site
@@ -19,7 +19,7 @@ def scan_configuration(robot: Robot, p_cluster: np.ndarray, standoff_m: float = 
                        yaw_rad: float = 0.0, pitch_rad: float = 0.0):
     """A configuration at SPEC 2.2's scan pose before a cluster (with yaw/pitch offsets); None
     where the arm cannot take it."""
-    res = robot.ik(scan_target(p_cluster, standoff_m, NATURAL_ROLL_RAD, yaw_rad, pitch_rad), mode="task")
+    res = robot.ik(scan_target(p_cluster, standoff_m, natural_roll(robot), yaw_rad, pitch_rad), mode="task")
     return res.q if res.success else None
 
 
