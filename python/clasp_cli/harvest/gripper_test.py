@@ -11,7 +11,7 @@ from ..control.gripper import GripperController, GripperParams, GripperSample, S
 from ..errors import InputError
 from ..robot import Robot
 from ..sim.field import generate_field
-from ..sim.gripper_physics import GripperBench
+from ..sim.gripper_physics import GripperBench, hand_aligned
 from ..site import Site
 
 
@@ -47,7 +47,7 @@ def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_m
     c = field.clusters[cluster]
     if offset_ma is None and sweep_summary is not None:
         offset_ma = offset_for_width(sweep_summary, c.width_m)
-    bench = GripperBench(robot.model, seed * 1009 + cluster, cluster=(c, [field.berries[i] for i in c.berries]))
+    bench = GripperBench(robot.model, seed * 1009 + cluster, grasp=hand_aligned(c, [field.berries[i] for i in c.berries]))
     params = controller_params(robot, site, offset_ma)
     ctl = GripperController(params)
     dt = 1.0 / params.rate_hz

@@ -80,3 +80,62 @@ def admissible(length_m: float, width_m: float, beta_rad: float, gamma_rad: floa
         reasons.append(f"leaves the rolling region: L sin(gamma) + W = "
                        f"{(length_m * np.sin(gamma_rad) + width_m) * 1000:.1f} mm > c = {contact_length_m * 1000:.0f} mm")
     return Admissibility(not reasons, tuple(reasons), float(beta_rad), float(gamma_rad))
+
+
+@dataclass(frozen=True)
+class GraspPlan:
+    ok: bool
+    reasons: tuple[str, ...]
+    q_harvest: np.ndarray | None       # the harvest pose: the TCP at the cluster centroid
+    q_approach: np.ndarray | None      # `standoff_m` back along z_T from it
+    T_harvest: np.ndarray              # the tool pose asked for
+    admissibility: Admissibility | None  # of the tool orientation the arm actually reaches
+
+
+def grasp_target(s, centroid) -> np.ndarray:
+    """The ideal harvest tool pose for a cluster (SPEC 5.2): z_T normal to s towards the
+    cluster, y_T in the plane of s and z_T (beta = 0), the TCP at the centroid."""
+    z = approach_axis(s, centroid)
+    T = np.eye(4)
+    T[:3, :3] = roll_aligning(s, z)
+    T[:3, 3] = centroid
+    return T
+
+
+def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.ndarray,
+               standoff_m: float) -> GraspPlan:
+    """Harvest and approach configurations for a cluster by task-mode IK (SPEC 2.1), judged by
+    SPEC 5.2 on the orientation reached. Cluster axes are unoriented: y_T along s or -s,
+    whichever the arm reaches with the smaller misalignment.
+
+    The position must be met within eps_p; the orientation is judged by admissibility rather
+    than by IK's eps_R. The straight-insertion term pulls z_T towards the boom, so the reached
+    approach often differs from the ideal by more than 10 deg in gamma alone, which SPEC 5.2
+    tolerates by the cluster's size (L sin(gamma) + W <= c)."""
+    g = robot.model.gripper
+    eps_p = robot.model.ik.position_m
+    best = None
+    for sign in (1.0, -1.0):
+        T = grasp_target(sign * np.asarray(s, float), centroid)
+        harvest = robot.ik(T, q0=q_from, mode="task")
+        R_reached = robot.fk(harvest.q)[:3, :3]
+        beta, gamma = misalignment(s, R_reached)
+        adm = admissible(length_m, width_m, beta, gamma, g.opening_m, g.band_contact_length_m)
+        reached = harvest.position_error_m <= eps_p
+        key = (reached, adm.ok, -beta - gamma)
+        if best is None or key > best[0]:
+            best = (key, T, harvest, adm)
+    (reached, _, _), T, harvest, adm = best
+    if not reached:
+        return GraspPlan(False, (f"harvest pose out of reach ({harvest.position_error_m * 1000:.0f} mm off)",),
+                         None, None, T, adm)
+    if not adm.ok:
+        return GraspPlan(False, adm.reasons, None, None, T, adm)
+    # The approach pose keeps the harvest orientation: back along the z_T actually reached.
+    T_approach = robot.fk(harvest.q)
+    T_approach[:3, 3] -= standoff_m * T_approach[:3, 2]
+    approach = robot.ik(T_approach, q0=harvest.q, mode="task")
+    if approach.position_error_m > eps_p:
+        return GraspPlan(False, (f"approach pose out of reach ({approach.position_error_m * 1000:.0f} mm off)",),
+                         None, None, T, adm)
+    return GraspPlan(True, (), np.array(harvest.q), np.array(approach.q), T, adm)

@@ -6,6 +6,7 @@ import numpy as np
 
 from ..devices.ports import CameraFrame, GripperState, Intrinsics, JointState
 from ..errors import InputError
+from .gripper_physics import CURRENT_NOISE_A, unloaded_current
 from .render import CameraRenderer
 from .world import SimWorld
 
@@ -49,26 +50,48 @@ class SimArm:
 
 
 class SimGripper:
-    """Finger position servos on the world; finger current and band drive come with the
-    gripper physics (issue 7), until then current reads as 0 and the bands as still."""
+    """The gripper in the field. While the fingers are closed on something, its contact
+    physics runs on a GripperBench that holds the berries in the jaws at the moment they began
+    to close (true positions: the grasp as the approach really left it), stepped by the
+    world's clock; the world's fingers mirror the bench's. When the fingers are open again the
+    berries the bands detached leave the field (they are in the net)."""
 
-    def __init__(self, world: SimWorld):
+    def __init__(self, world: SimWorld, seed: int = 0):
         self.world = world
+        self.seed = seed
+        self.cycles = 0
+        self.unloaded_a = unloaded_current(np.random.default_rng([world.seed, seed, 0x6B2]))
 
     def state(self) -> GripperState:
-        w = self.world
-        return GripperState(w.time, w.data.qpos[w.finger_qpos].copy(), np.zeros(2), np.zeros(2))
+        w, bench = self.world, self.world.gripper_bench
+        if bench is None:
+            current = self.unloaded_a + w.rng.normal(0, CURRENT_NOISE_A, 2)
+            return GripperState(w.time, w.data.qpos[w.finger_qpos].copy(), current, np.zeros(2))
+        bands = np.full(2, bench.band_speed if bench.bands_on else 0.0)
+        return GripperState(w.time, bench.finger_position(), bench.finger_current(), bands)
 
     def set_fingers(self, position_m: np.ndarray, current_limit_a: np.ndarray) -> None:
         w = self.world
-        half = w.robot.model.gripper.opening_m / 2 - 0.004
-        w.data.ctrl[w.finger_act] = np.clip(np.asarray(position_m, float), 0.0, half)
+        position = np.clip(np.asarray(position_m, float), 0.0, w.robot.model.gripper.opening_m / 2 - 0.004)
+        if w.gripper_bench is None and np.any(position > 1e-4):
+            self.cycles += 1
+            w.begin_grasp(self.seed * 7919 + self.cycles, self.unloaded_a)
+        if w.gripper_bench is not None:
+            w.gripper_bench.set_fingers(position, np.asarray(current_limit_a, float))
+            if not np.any(position > 1e-4) and np.all(w.gripper_bench.finger_position() < 0.002):
+                w.end_grasp()
+        else:
+            w.data.ctrl[w.finger_act] = position
 
     def set_bands(self, velocity_m_s: np.ndarray) -> None:
-        pass  # the bands are surfaces until the gripper physics lands (issue 7)
+        if self.world.gripper_bench is not None:
+            self.world.gripper_bench.set_bands(float(np.max(np.abs(velocity_m_s))))
 
     def relax(self) -> None:
         w = self.world
+        if w.gripper_bench is not None:
+            w.gripper_bench.set_bands(0.0)
+            w.gripper_bench.set_fingers(np.zeros(2), w.gripper_bench.mu_true)
         w.data.ctrl[w.finger_act] = 0.0
 
 

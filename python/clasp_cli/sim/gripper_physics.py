@@ -62,6 +62,11 @@ def f_sat(d_m: float) -> float:
     return F_SAT_23_N * (d_m / 0.023) ** F_SAT_EXP
 
 
+def unloaded_current(rng: np.random.Generator) -> np.ndarray:
+    """The two finger servos' friction currents (they differ)."""
+    return UNLOADED_A + rng.uniform(-UNLOADED_SPREAD_A, UNLOADED_SPREAD_A, 2)
+
+
 def traction(normal_n: float, d_m: float, grip: float = 1.0) -> float:
     return min(mu_eff(d_m) * grip * max(normal_n, 0.0), f_sat(d_m))
 
@@ -78,6 +83,45 @@ class BenchBerry:
     roll_off_s: float = 0.0      # how long it takes to roll this berry off (drawn per berry)
 
 
+@dataclass(frozen=True)
+class GraspContents:
+    """What lies between the fingers: berries at tool-frame positions, and the width that sets
+    the bands' traction (the cluster's)."""
+    berries: list[Berry]
+    p_tool: np.ndarray           # (N, 3)
+    width_m: float
+
+
+def hand_aligned(cluster: Cluster, berries: list[Berry]) -> GraspContents:
+    """The cluster centred at the TCP with its axis along -y_T, as a person aligns it."""
+    s = cluster.axis
+    target = -np.array([0.0, 1.0, 0.0])
+    v, c = np.cross(s, target), float(np.dot(s, target))
+    K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
+    R_align = np.eye(3) + K + K @ K / (1 + c) if c > -0.999 else np.diag([1.0, -1.0, -1.0])
+    return GraspContents(berries, np.array([R_align @ (b.p - cluster.centroid) for b in berries]), cluster.width_m)
+
+
+def in_the_jaws(robot: RobotModel, T_base_tool: np.ndarray, berries: list[Berry], clusters: list[Cluster]) -> GraspContents:
+    """The berries of a field whose spheres reach into the gripper's open jaws at this tool
+    pose (true positions: the grasp as it really is, errors included)."""
+    g = robot.gripper
+    R, t = T_base_tool[:3, :3], T_base_tool[:3, 3]
+    inside, p_tool = [], []
+    for b in berries:
+        p = R.T @ (b.p - t)
+        r = b.diameter_m / 2
+        if abs(p[0]) < g.opening_m / 2 and abs(p[1]) < g.band_contact_length_m / 2 + r \
+                and abs(p[2]) < g.finger_height_m / 2 + r:
+            inside.append(b)
+            p_tool.append(p)
+    counts: dict[int, int] = {}
+    for b in inside:
+        counts[b.cluster] = counts.get(b.cluster, 0) + 1
+    width = clusters[max(counts, key=counts.get)].width_m if counts else 0.0
+    return GraspContents(inside, np.array(p_tool).reshape(-1, 3), width)
+
+
 @dataclass
 class BenchLog:
     t: list = field(default_factory=list)
@@ -89,7 +133,7 @@ class GripperBench:
     fingers. `gravity_tool` rotates gravity instead of the gripper (wrist pitch/roll grid)."""
 
     def __init__(self, robot: RobotModel, seed: int, sphere_d_m: float | None = None,
-                 cluster: tuple[Cluster, list[Berry]] | None = None, gravity_world=(0, 0, -9.81)):
+                 grasp: "GraspContents | None" = None, gravity_world=(0, 0, -9.81), unloaded_a=None):
         self.robot, self.rng = robot, np.random.default_rng([seed, 0x6B1])
         root = ET.Element("mujoco", model="gripper-bench")
         ET.SubElement(root, "compiler", angle="radian", autolimits="true")
@@ -108,8 +152,8 @@ class GripperBench:
         if sphere_d_m is not None:
             ET.SubElement(world, "geom", name="sphere", type="sphere", size=f"{sphere_d_m / 2}", rgba="0.8 0.8 0.8 1",
                           contype="1", conaffinity="1", friction="1 0.01 0.001")
-        if cluster is not None:
-            self._add_cluster(root, world, *cluster)
+        if grasp is not None:
+            self._add_berries(root, world, grasp)
         self.model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
         self.data = mujoco.MjData(self.model)
         m = self.model
@@ -120,7 +164,7 @@ class GripperBench:
         for bb in self.berries:
             bb.body, bb.geom, bb.weld = m.body(f"b{bb.berry.id}").id, m.geom(f"b{bb.berry.id}").id, m.equality(f"w{bb.berry.id}").id
             bb.roll_off_s = float(self.rng.exponential(ROLL_OFF_S))
-        self.mu_true = UNLOADED_A + self.rng.uniform(-UNLOADED_SPREAD_A, UNLOADED_SPREAD_A, 2)
+        self.mu_true = unloaded_current(self.rng) if unloaded_a is None else np.asarray(unloaded_a, float)
         self.grip = 1.0 + self.rng.normal(0, TRACTION_CV)       # this grasp's band traction
         self.goal_current = self.mu_true.copy()
         self.bands_on = False
@@ -128,20 +172,12 @@ class GripperBench:
         self.fz_log = BenchLog()
         mujoco.mj_forward(self.model, self.data)
 
-    def _add_cluster(self, root, world, cluster: Cluster, berries: list[Berry]) -> None:
-        """The cluster centred at the TCP with its axis along -y_T (hand alignment); each berry
-        a body on a free joint welded to the stem."""
-        s = cluster.axis
-        target = -np.array([0.0, 1.0, 0.0])      # -y_T in the tool frame
-        v, c = np.cross(s, target), float(np.dot(s, target))
-        K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
-        R_align = np.eye(3) + K + K @ K / (1 + c) if c > -0.999 else np.diag([1.0, -1.0, -1.0])
+    def _add_berries(self, root, world, grasp: "GraspContents") -> None:
+        """Each berry a body on a free joint at its tool-frame position, welded to the stem."""
         eq = ET.SubElement(root, "equality")
-        self.width_m = cluster.width_m
-        for b in berries:
-            p_tool = R_align @ (b.p - cluster.centroid)
-            p_world = R_WORLD_TOOL @ p_tool
-            body = ET.SubElement(world, "body", name=f"b{b.id}", pos=fmt(p_world))
+        self.width_m = grasp.width_m
+        for b, p_tool in zip(grasp.berries, grasp.p_tool):
+            body = ET.SubElement(world, "body", name=f"b{b.id}", pos=fmt(R_WORLD_TOOL @ p_tool))
             ET.SubElement(body, "freejoint")
             ET.SubElement(body, "geom", name=f"b{b.id}", type="sphere", size=f"{b.diameter_m / 2:.5g}", mass="0.002",
                           rgba="0.2 0.24 0.42 1" if b.mature else "0.47 0.66 0.3 1", contype="1", conaffinity="1",

@@ -194,8 +194,10 @@ def scene_mjcf(robot: RobotModel, site: Site, f: Field, global_cam: CameraModel,
     for b in f.berries:
         base = MATURE_RGBA if b.mature else (SEMI_RGBA if b.semi_mature else IMMATURE_RGBA)
         rgba = np.clip(base + np.r_[rng.normal(0, 0.03, 3), 0], 0, 1)
+        # Berries do not block the arm: a cluster gives way on its stem, which the gripper
+        # bench models when the fingers close (sim/gripper_physics.py).
         ET.SubElement(world, "geom", name=f"berry{b.id}", type="sphere", pos=fmt(b.p), size=f"{b.diameter_m / 2:.5g}",
-                      rgba=fmt(rgba), **BUSH_COLLISION)
+                      rgba=fmt(rgba), **NO_COLLISION)
     for k, leaf in enumerate(f.leaves):
         shade = rng.uniform(0.8, 1.15)
         ET.SubElement(world, "geom", name=f"leaf{k}", type="ellipsoid", pos=fmt(leaf.p), quat=fmt(quat_wxyz(leaf.R)),

@@ -3,6 +3,8 @@ and simulated time. Deterministic for a (site, seed, stop)."""
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 
 import mujoco
@@ -10,10 +12,19 @@ import mujoco
 from ..devices.camera_model import load_camera_model
 from ..robot import Robot
 from .field import Field, generate_field
+from .gripper_physics import R_WORLD_TOOL, GripperBench, in_the_jaws
 from .mjcf import scene_mjcf
 from ..site import Site
 
 CONTROL_HZ = 50.0
+
+
+@dataclass(frozen=True)
+class GraspRecord:
+    """One closing of the gripper in the field: which berries it held, which it detached."""
+    t_end: float
+    berries: tuple[int, ...]
+    detached: tuple[int, ...]
 
 
 class ProfileFollower:
@@ -80,8 +91,12 @@ class SimWorld:
         self._trajectory = None  # (t0, times, path)
         mujoco.mj_forward(self.model, self.data)
         self.berry_of_geom = np.full(self.model.ngeom, -1, int)
-        for b in self.field.berries:
-            self.berry_of_geom[self.model.geom(f"berry{b.id}").id] = b.id
+        self.geom_of_berry = np.array([self.model.geom(f"berry{b.id}").id for b in self.field.berries], int)
+        self.berry_of_geom[self.geom_of_berry] = np.arange(len(self.field.berries))
+        self.rng = np.random.default_rng([seed, stop, 0x5E75])
+        self.gripper_bench: GripperBench | None = None
+        self.picked: set[int] = set()          # berries detached and in the net
+        self.grasps: list[GraspRecord] = []
 
     # -- time -------------------------------------------------------------------------------
     @property
@@ -102,6 +117,9 @@ class SimWorld:
         self.profile.tick(dt)
         self.data.ctrl[self.arm_act] = self.profile.q
         mujoco.mj_step(self.model, self.data, nstep=self.steps_per_tick)
+        if self.gripper_bench is not None:
+            self.gripper_bench.step(dt)
+            self.data.ctrl[self.finger_act] = self.gripper_bench.finger_position()
 
     def run_until(self, t: float) -> None:
         while self.time + 1e-9 < t:
@@ -147,6 +165,29 @@ class SimWorld:
         self.profile = ProfileFollower(q, self.profile.vmax, self.profile.amax, lo, hi)
         self.data.ctrl[self.arm_act] = q
         self._trajectory = None
+        mujoco.mj_forward(self.model, self.data)
+
+    # -- the gripper's contact physics ------------------------------------------------------------
+    def tool_pose(self) -> np.ndarray:
+        return self.robot.fk(self.joint_positions())
+
+    def begin_grasp(self, seed: int, unloaded_a: np.ndarray) -> None:
+        """Hand the berries in the jaws to a gripper bench (see SimGripper)."""
+        T = self.tool_pose()
+        left = [b for b in self.field.berries if b.id not in self.picked]
+        contents = in_the_jaws(self.robot.model, T, left, self.field.clusters)
+        gravity = R_WORLD_TOOL @ T[:3, :3].T @ self.model.opt.gravity
+        self.gripper_bench = GripperBench(self.robot.model, seed, grasp=contents, gravity_world=gravity,
+                                          unloaded_a=unloaded_a)
+
+    def end_grasp(self) -> None:
+        bench, self.gripper_bench = self.gripper_bench, None
+        if bench is None:
+            return
+        detached = [bb.berry.id for bb in bench.berries if not bb.attached]
+        self.picked.update(detached)
+        self.model.geom_pos[self.geom_of_berry[detached], 2] = self.field.ground_z_m - 1.0  # out of every view
+        self.grasps.append(GraspRecord(self.time, tuple(bb.berry.id for bb in bench.berries), tuple(detached)))
         mujoco.mj_forward(self.model, self.data)
 
     # -- cameras ----------------------------------------------------------------------------
