@@ -50,6 +50,8 @@ cameras:
                                    # down so its axis meets z_T 140 mm ahead of the TCP (the scan stand-off),
                                    # looking over the upper finger
 
+force_sweep: calib/force/sim_sweep.json   # grip setpoint by cluster width (calib/force/README.md)
+
 gripper_controller:            # SPEC 5.4's table; currents in mA
   closure_step: 0.01
   approach_margin_ma: 15

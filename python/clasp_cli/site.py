@@ -74,6 +74,7 @@ class Site:
     global_camera: CameraMount
     eye_in_hand_camera: CameraMount
     gripper_controller: dict   # SPEC 5.4 parameters (site units); control.gripper.GripperParams reads it
+    force_sweep: Path | None   # a `clasp force sweep` summary: grip setpoints by cluster width
     source: Path
 
 
@@ -172,6 +173,15 @@ def _mount(path, cams, key) -> CameraMount:
     return CameraMount(model, T)
 
 
+def _force_sweep(path: Path, doc) -> Path | None:
+    if "force_sweep" not in doc:
+        return None
+    sweep = project_root() / text(path, "top level", doc, "force_sweep")
+    if not sweep.is_file():
+        raise fail(path, "force_sweep", f"{sweep} does not exist (a `clasp force sweep` summary.json)")
+    return sweep
+
+
 def load_site(name_or_path: str | Path) -> Site:
     """A site by name (calib/sites/<name>.yaml) or by path; validated."""
     p = Path(name_or_path)
@@ -179,7 +189,7 @@ def load_site(name_or_path: str | Path) -> Site:
     doc = read_yaml_mapping(path, "site file")
     unknown_keys(path, "top level", doc, ("name", "kind", "description", "platform_height_m", "cultivars",
                                           "semi_mature_share", "detachment_force_n", "canopy", "light", "cameras",
-                                          "gripper_controller"))
+                                          "gripper_controller", "force_sweep"))
     controller = doc.get("gripper_controller", {})
     if not isinstance(controller, dict):
         raise fail(path, "gripper_controller", "must be a mapping")
@@ -206,5 +216,6 @@ def load_site(name_or_path: str | Path) -> Site:
         global_camera=_mount(path, cams, "global"),
         eye_in_hand_camera=_mount(path, cams, "eye_in_hand"),
         gripper_controller=dict(controller),
+        force_sweep=_force_sweep(path, doc),
         source=path,
     )

@@ -77,7 +77,7 @@ def calibrate_command(backend, seed, robot_file, as_json):
     from ..sim.gripper_physics import GripperBench
     robot = load_robot(robot_file)
     bench = GripperBench(robot.model, seed)
-    ctl = GripperController(GripperParams(finger_travel_m=robot.model.gripper.opening_m / 2 - 0.004))
+    ctl = GripperController(GripperParams(finger_travel_m=robot.model.gripper.finger_stroke_m))
     while ctl.state == State.CALIBRATE:
         cmd = ctl.tick(GripperSample(float(bench.data.time), bench.finger_current(), bench.finger_position()))
         bench.set_fingers(np.zeros(2), cmd.finger_current_a)
@@ -98,7 +98,7 @@ def _hands_on(action: str, backend: str, current_ma: float, seconds: float, seed
     from ..sim.gripper_physics import GripperBench
     robot = load_robot(robot_file)
     bench = GripperBench(robot.model, seed, sphere_d_m=0.030)
-    stroke = robot.model.gripper.opening_m / 2 - 0.004
+    stroke = robot.model.gripper.finger_stroke_m
     goal = np.zeros(2) if action == "open" else np.full(2, stroke)
     bench.set_fingers(goal, bench.mu_true + current_ma / 1000)
     bench.step(seconds if action != "roll" else 0.5)

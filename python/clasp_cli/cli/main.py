@@ -11,6 +11,7 @@ from ..errors import ClaspError
 from .dexterity import dexterity_group
 from .force import force_group
 from .gripper import gripper_group
+from .harvest import harvest_group
 from .kinematics import fk_command, ik_command
 from .robot import robot_group
 from .sim import sim_group
@@ -29,6 +30,7 @@ cli.add_command(dexterity_group)
 cli.add_command(sim_group)
 cli.add_command(force_group)
 cli.add_command(gripper_group)
+cli.add_command(harvest_group)
 
 
 def main(argv: list[str] | None = None) -> None:

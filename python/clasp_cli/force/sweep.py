@@ -20,7 +20,7 @@ FT_RATE_HZ = 100
 
 def run_trial(robot: RobotModel, d_m: float, offset_a: float, seed: int, gravity_world=(0, 0, -9.81)) -> dict:
     bench = GripperBench(robot, seed, sphere_d_m=d_m, gravity_world=gravity_world)
-    bench.set_fingers(np.full(2, robot.gripper.opening_m / 2 - 0.004), bench.mu_true + offset_a)
+    bench.set_fingers(np.full(2, robot.gripper.finger_stroke_m), bench.mu_true + offset_a)
     bench.step(CLOSE_S)
     bench.set_bands(bench.band_speed)
     bench.step(ROLL_S)

@@ -25,7 +25,7 @@ def controller_params(robot: Robot, site: Site, offset_ma: float | None = None) 
     values = dict(site.gripper_controller)
     if offset_ma is not None:
         values["current_offset_ma"] = offset_ma
-    return GripperParams.from_mapping(values, robot.model.gripper.opening_m / 2 - 0.004,
+    return GripperParams.from_mapping(values, robot.model.gripper.finger_stroke_m,
                                       where=f"{site.source}: gripper_controller")
 
 
@@ -36,7 +36,13 @@ def offset_for_width(sweep_summary: dict, width_m: float) -> float:
     if not pairs:
         raise InputError("the force sweep recommends no offset for any diameter")
     d, off = np.array(pairs).T
-    return float(np.interp(width_m * 1000, d, off))
+    if len(d) < 2:
+        return float(off[0])
+    # Outside the swept diameters (clusters are often wider than the 35 mm sphere) extend the
+    # power law that force ~ offset * d^k implies: log(offset) linear in log(d).
+    k, c = np.polyfit(np.log(d), np.log(off), 1)
+    w = width_m * 1000
+    return float(np.interp(w, d, off)) if d[0] <= w <= d[-1] else float(np.exp(c) * w ** k)
 
 
 def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_ma: float | None = None,

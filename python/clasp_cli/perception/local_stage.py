@@ -63,6 +63,7 @@ def local_clusters(frame: CameraFrame, detections, gap_m: float = CLUSTER_GAP_M,
         ray = shape.centroid - cam_origin
         d_mean = float(np.mean([diameters[m] for m in group.members]))
         centroid = shape.centroid + NEAR_SIDE_FACTOR * d_mean * ray / np.linalg.norm(ray)
-        shape = ClusterShape(centroid, shape.axis, shape.length_m, shape.width_m, shape.points)
+        # PCA spans berry centres; the cluster's extent reaches a radius beyond them on each side.
+        shape = ClusterShape(centroid, shape.axis, shape.length_m + d_mean, shape.width_m + d_mean, shape.points)
         out.append(LocalCluster(shape, tuple(used[m] for m, kept in zip(group.members, keep) if kept)))
     return out

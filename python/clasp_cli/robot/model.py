@@ -66,6 +66,11 @@ class GripperSpec:
     band_gearing: float
     mount_roll: float        # rad, the gripper turned about z_T on the last joint's flange
 
+    @property
+    def finger_stroke_m(self) -> float:
+        """Each finger's travel from open until the bands all but meet in the middle."""
+        return self.opening_m / 2 - 0.001
+
 
 @dataclass(frozen=True)
 class RobotModel:

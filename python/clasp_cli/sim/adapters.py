@@ -11,6 +11,9 @@ from .render import CameraRenderer
 from .world import SimWorld
 
 
+FRAME_PERIOD_S = 1 / 15   # both cameras at 15 fps with depth at full resolution
+
+
 class SimClock:
     """Simulated time: sleeping runs the physics (as fast as the machine allows)."""
 
@@ -72,7 +75,7 @@ class SimGripper:
 
     def set_fingers(self, position_m: np.ndarray, current_limit_a: np.ndarray) -> None:
         w = self.world
-        position = np.clip(np.asarray(position_m, float), 0.0, w.robot.model.gripper.opening_m / 2 - 0.004)
+        position = np.clip(np.asarray(position_m, float), 0.0, w.robot.model.gripper.finger_stroke_m)
         if w.gripper_bench is None and np.any(position > 1e-4):
             self.cycles += 1
             w.begin_grasp(self.seed * 7919 + self.cycles, self.unloaded_a)
@@ -110,6 +113,9 @@ class SimCamera:
         return self.renderer.intrinsics()
 
     def grab(self) -> CameraFrame:
+        """The next frame: a real camera delivers one per frame period, and the world runs on
+        meanwhile (simulated time passes while the robot looks)."""
+        self.renderer.world.run_until(self.renderer.world.time + FRAME_PERIOD_S)
         return self.renderer.grab(self.rng)
 
     def close(self) -> None:

@@ -142,7 +142,7 @@ class GripperBench:
         tool = ET.SubElement(world, "body", name="tool", quat=fmt(quat_wxyz(R_WORLD_TOOL)))
         gripper_bodies(tool, robot, finger_gravcomp=False)
         act = ET.SubElement(root, "actuator")
-        stroke = robot.gripper.opening_m / 2 - 0.004
+        stroke = robot.gripper.finger_stroke_m
         for side in ("left", "right"):
             # stiff, as a Dynamixel in current-based position mode: the current limit bounds the force
             ET.SubElement(act, "position", name=f"finger_{side}", joint=f"finger_{side}", kp="3000", kv="30",
@@ -190,7 +190,7 @@ class GripperBench:
         self.goal_current = np.asarray(goal_current_a, float)
         f_max = K_F_N_PER_A * np.clip(self.goal_current - self.mu_true, 0.0, None)
         self.model.actuator_forcerange[self.act] = np.column_stack([-np.maximum(f_max, 0.05), np.maximum(f_max, 1e-4)])
-        self.data.ctrl[self.act] = np.clip(position_m, 0.0, self.robot.gripper.opening_m / 2 - 0.004)
+        self.data.ctrl[self.act] = np.clip(position_m, 0.0, self.robot.gripper.finger_stroke_m)
 
     def set_bands(self, speed_m_s: float) -> None:
         self.band_speed = abs(float(speed_m_s))

@@ -75,7 +75,7 @@ def gripper_bodies(tool: ET.Element, robot: RobotModel, finger_gravcomp: bool = 
         finger = ET.SubElement(tool, "body", name=f"finger_{side}", pos=fmt([sign * half_open, 0, 0]),
                                gravcomp="1" if finger_gravcomp else "0")
         ET.SubElement(finger, "joint", name=f"finger_{side}", type="slide", axis=fmt([-sign, 0, 0]),
-                      range=fmt([0, half_open - 0.004]), damping="2", armature="0.01")
+                      range=fmt([0, g.finger_stroke_m]), damping="2", armature="0.01")
         ET.SubElement(finger, "geom", name=f"band_{side}", type="box",
                       pos=fmt([sign * FINGER_THICKNESS_M / 2, 0, 0]), size=fmt([FINGER_THICKNESS_M / 2, c / 2, h / 2]),
                       rgba="0.15 0.15 0.15 1", mass="0.12", friction="1.2 0.02 0.001", **ARM_COLLISION)
@@ -125,7 +125,7 @@ def actuators(root: ET.Element, robot: RobotModel) -> None:
                       ctrlrange=fmt([j.lower, j.upper]))
     for side in ("left", "right"):
         ET.SubElement(act, "position", name=f"finger_{side}", joint=f"finger_{side}", kp="300", kv="6",
-                      ctrlrange=fmt([0, robot.gripper.opening_m / 2 - 0.004]))
+                      ctrlrange=fmt([0, robot.gripper.finger_stroke_m]))
 
 
 def _root(name: str) -> ET.Element:
@@ -181,13 +181,15 @@ def scene_mjcf(robot: RobotModel, site: Site, f: Field, global_cam: CameraModel,
     ET.SubElement(world, "geom", name="ground", type="plane", pos=fmt([0, 0, f.ground_z_m]), size="15 15 0.1",
                   material="soil", **BUSH_COLLISION)
     ET.SubElement(world, "geom", name="platform", type="box", pos=fmt([-0.2, 0, -site.platform_height_m / 2]),
-                  size=fmt([0.45, 0.35, site.platform_height_m / 2]), rgba="0.15 0.15 0.15 1", **BUSH_COLLISION)
+                  size=fmt([0.45, 0.35, site.platform_height_m / 2]), rgba="0.15 0.15 0.15 1",
+                  **NO_COLLISION)  # the arm's base stands on it
     camera_element(world, "global", site.global_camera.T, global_cam)
     arm_bodies(world, robot, (site.eye_in_hand_camera.T, eye_cam))
     rng = np.random.default_rng([f.seed, f.stop, 7])
+    # Canes bend aside when the arm pushes in (as a real bush's do): they hide, they do not block.
     for k, c in enumerate(f.canes):
         ET.SubElement(world, "geom", name=f"cane{k}", type="capsule", fromto=fmt([*c.p0, *c.p1]), size=f"{c.radius_m:.5g}",
-                      rgba="0.36 0.27 0.18 1", **BUSH_COLLISION)
+                      rgba="0.36 0.27 0.18 1", **NO_COLLISION)
     for k, c in enumerate(f.twigs):
         ET.SubElement(world, "geom", name=f"twig{k}", type="capsule", fromto=fmt([*c.p0, *c.p1]), size=f"{c.radius_m:.5g}",
                       rgba="0.42 0.36 0.2 1", **NO_COLLISION)

@@ -1,0 +1,156 @@
+"""`clasp harvest`: the autonomous harvest loop (SPEC 5, 7), and `clasp harvest report DIR`."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import click
+from rich.live import Live as RichLive
+from rich.table import Table
+
+from ..errors import InputError
+from ..robot import load_robot
+from .kinematics import robot_option
+from .output import emit_json, stderr, stdout
+from .runs import new_run_dir, write_json
+
+DETECTORS = ("oracle", "yolo")
+
+
+def make_detector(name: str, seed: int):
+    from ..sim.oracle import OracleDetector
+    if name == "oracle":
+        return OracleDetector(seed=seed)
+    raise InputError("the yolo detector needs shipped weights in models/ (the detector issue has not landed); "
+                     "use --detector oracle")
+
+
+def _live_table(live) -> Table:
+    t = Table(show_header=False, box=None)
+    t.add_row("stop", str(live.stop))
+    t.add_row("cluster", f"{live.cluster} of {live.clusters_at_stop}")
+    t.add_row("state", live.state)
+    t.add_row("global detections", str(live.detections))
+    t.add_row("finger currents", f"{live.currents_ma[0]:.1f} / {live.currents_ma[1]:.1f} mA")
+    t.add_row("presented / grasped", f"{live.presented} / {live.grasped}")
+    t.add_row("mature berries harvested", str(live.harvested))
+    return t
+
+
+def write_report(folder: Path) -> dict:
+    """summary.json, clusters.csv and the figures from a session database."""
+    from ..harvest.records import read_session
+    from ..harvest.summary import summarise
+    from ..report.harvest_figures import outcome_figure, timeline_figure
+    import csv
+    import json
+    session = read_session(folder)
+    s = session["session"]
+    wall = (s["ended_wall"] or time.time()) - s["started_wall"]
+    sim_seconds = s["sim_seconds"] if s["sim_seconds"] is not None else sum((st["t_end"] or 0) for st in session["stops"])
+    summary = summarise(session["clusters"], sim_seconds, wall, len(session["stops"]))
+    summary["interrupted"] = (json.loads(s["summary"]).get("interrupted") if s["summary"] else "session did not end")
+    write_json(folder / "summary.json", summary)
+    if session["clusters"]:
+        with open(folder / "clusters.csv", "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=[k for k in session["clusters"][0] if k != "session"])
+            w.writeheader()
+            for c in session["clusters"]:
+                w.writerow({k: v for k, v in c.items() if k != "session"})
+    timeline_figure(folder / "timeline.png", session)
+    outcome_figure(folder / "outcomes.png", summary, session["clusters"])
+    return summary
+
+
+def print_summary(summary: dict, clusters: list[dict]) -> None:
+    t = Table(title="harvest")
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    t.add_column("field trial (SPEC 7)", justify="right")
+    ft = summary["field_trial"]
+    t.add_row("clusters presented / attempted / grasped",
+              f"{summary['clusters_presented']} / {summary['clusters_attempted']} / {summary['clusters_grasped']}", "25 / - / 23")
+    t.add_row("success rate", f"{summary['success_rate'] * 100:.0f}%", f"{ft['success_rate'] * 100:.0f}%")
+    t.add_row("mature harvested on grasped", f"{summary['mature_harvested_frac'] * 100:.0f}%", "")
+    t.add_row("immature detached on grasped", f"{summary['immature_detached_frac'] * 100:.1f}%", "")
+    t.add_row("berries per minute of gripping", f"{summary['berries_per_min']:.0f}",
+              f"{ft['gripper_berries_per_min']:.0f} (person {ft['human_berries_per_min']:.0f})")
+    for k, v in {**summary["clusters_skipped"], **summary["clusters_failed"]}.items():
+        t.add_row(f"  not grasped: {k}", str(v), "")
+    tp = summary["time_per_cluster_s"]
+    t.add_row("median s per cluster: perception / motion / gripping",
+              " / ".join("-" if tp[k] is None else f"{tp[k]:.1f}" for k in ("perception_median", "motion_median",
+                                                                               "gripping_median")), "")
+    t.add_row("simulated / wall time", f"{summary['sim_seconds']:.0f} s / {summary['wall_seconds']:.0f} s", "")
+    stdout.print(t)
+
+
+@click.group("harvest", invoke_without_command=True)
+@click.option("--site", default="tifton", show_default=True)
+@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--stops", type=click.IntRange(1), default=8, show_default=True, help="Most stops to visit.")
+@click.option("--clusters", type=click.IntRange(1), default=None, help="Stop once this many clusters were presented.")
+@click.option("--detector", type=click.Choice(DETECTORS), default="oracle", show_default=True)
+@robot_option
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def harvest_group(ctx, site, backend, seed, stops, clusters, detector, robot_file, out, name, as_json):
+    """The autonomous harvest loop, stop after stop (simulator by default).
+
+    Example: clasp harvest --site tifton --seed 1 --clusters 25
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    from ..harvest.backends import make_backend
+    from ..harvest.loop import HarvestRun, HarvestSettings
+    from ..harvest.records import SessionRecords
+    from ..site import load_site
+    robot, site_ = load_robot(robot_file), load_site(site)
+    backend_ = make_backend(backend, robot, site_, seed)
+    det = make_detector(detector, seed)
+    folder = new_run_dir("harvest", out, name or site, ctx.params)
+    records = SessionRecords(folder / "session.db")
+    wall0 = time.time()
+    records.begin(folder.name, site, backend, seed, ctx.params, wall0)
+    run = HarvestRun(robot, site_, backend_, det, records, HarvestSettings(stops=stops, clusters=clusters))
+    stderr.print(f"recording to {folder}/session.db")
+    try:
+        with RichLive(_live_table(run.live), console=stderr, refresh_per_second=4, transient=True) as display:
+            run.on_update = lambda live: display.update(_live_table(live))
+            result = run.run()
+    finally:
+        from ..harvest.summary import summarise
+        rows = [c.row() for c in run.result.clusters]
+        partial = summarise(rows, run.result.sim_seconds, time.time() - wall0, run.result.stops_done)
+        partial["interrupted"] = run.result.interrupted
+        records.end(time.time(), run.result.sim_seconds, partial)
+        records.close()
+    summary = write_report(folder)
+    if result.interrupted:
+        stderr.print(f"[yellow]safe stop: {result.interrupted}[/yellow]; everything so far is recorded")
+    stderr.print(f"wrote {folder}/session.db, summary.json, clusters.csv, timeline.png, outcomes.png")
+    if as_json:
+        emit_json({**summary, "out": str(folder)})
+    else:
+        print_summary(summary, rows)
+
+
+@harvest_group.command("report")
+@click.argument("folder", type=click.Path(file_okay=False, exists=True))
+@click.option("--json", "as_json", is_flag=True)
+def report_command(folder, as_json):
+    """Re-render a session's summary, cluster table and figures from its session.db.
+
+    Example: clasp harvest report runs/harvest/tifton
+    """
+    from ..harvest.records import read_session
+    summary = write_report(Path(folder))
+    stderr.print(f"wrote {folder}/summary.json, clusters.csv, timeline.png, outcomes.png")
+    if as_json:
+        emit_json({**summary, "out": str(folder)})
+    else:
+        print_summary(summary, read_session(Path(folder))["clusters"])

@@ -1,0 +1,382 @@
+"""The autonomous harvest (SPEC 5): stop after stop, cluster after cluster, the state machine
+of control/harvest.py driving perception, planning, arm motion and the gripper controller
+through the ports of whichever backend is given. Every transition, cluster, attempt and 50 Hz
+gripper sample goes to the session records as it happens."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..control.gripper import GripperController, GripperSample, State
+from ..control.harvest import HarvestMachine, Phase
+from ..errors import ClaspError
+from ..perception.geometry import axis_error_rad
+from ..planning.grasp import plan_grasp
+from ..planning.motion import Trajectory, staged_move, straight_move
+from ..planning.scan import plan_scans
+from ..robot import Robot
+from ..robot.targets import natural_roll, scan_target
+from ..site import Site
+from .backends import StopDevices
+from .gripper_test import controller_params, offset_for_width
+from .records import SessionRecords
+from .scanning import WRIST_SEARCH_DEG, global_scan, local_look
+
+APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
+ARRIVAL_TOL_RAD = 0.02        # joint error at which a move counts as arrived (rad or m per joint)
+APPROACH_TOL_M = 0.01         # TCP this far from the planned harvest position: the approach was blocked
+SETTLE_S = 0.3
+GRIPPER_LIMIT_S = 90.0
+TRUTH_MATCH_M = 0.08          # a candidate region within this of a true cluster presents that cluster
+
+
+@dataclass
+class ClusterOutcome:
+    stop: int
+    k: int
+    candidate: list
+    truth_cluster: int | None
+    outcome: str = "skipped"         # grasped | failed | skipped
+    reason: str = ""
+    centroid_err_mm: float | None = None
+    axis_err_deg: float | None = None
+    length_mm: float | None = None
+    width_mm: float | None = None
+    beta_deg: float | None = None
+    gamma_deg: float | None = None
+    mature_total: int = 0
+    mature_harvested: int = 0
+    immature_total: int = 0
+    immature_detached: int = 0
+    t_start: float = 0.0
+    t_end: float = 0.0
+    perception_s: float = 0.0
+    motion_s: float = 0.0
+    gripping_s: float = 0.0
+    attempted: bool = False
+
+    def row(self) -> dict:
+        return dict(vars(self))
+
+
+@dataclass
+class Live:
+    """What the live display shows."""
+    stop: int = 0
+    cluster: int = 0
+    clusters_at_stop: int = 0
+    state: str = ""
+    detections: int = 0
+    currents_ma: tuple = (0.0, 0.0)
+    harvested: int = 0
+    presented: int = 0
+    grasped: int = 0
+
+
+@dataclass
+class HarvestSettings:
+    stops: int = 8
+    clusters: int | None = None       # stop once this many clusters were presented
+    standoff_m: float = APPROACH_STANDOFF_M
+
+
+@dataclass
+class HarvestResult:
+    clusters: list[ClusterOutcome] = field(default_factory=list)
+    sim_seconds: float = 0.0
+    interrupted: str | None = None
+    stops_done: int = 0
+
+
+class HarvestRun:
+    def __init__(self, robot: Robot, site: Site, backend, detector, records: SessionRecords,
+                 settings: HarvestSettings, on_update: Callable[[Live], None] = lambda live: None):
+        self.robot, self.site, self.backend, self.detector = robot, site, backend, detector
+        self.records, self.settings, self.on_update = records, settings, on_update
+        self.machine = HarvestMachine()
+        self.live = Live()
+        self.result = HarvestResult()
+        lo, hi = robot.limits
+        self.lo, self.hi = lo, hi
+        acts = robot.model.actuators
+        self.vmax = np.array([a.max_speed for a in acts])
+        self.amax = np.array([a.max_accel for a in acts])
+        self.dev: StopDevices | None = None
+        self.k: int | None = None
+        self.sweep = json.loads(site.force_sweep.read_text()) if site.force_sweep is not None else None
+
+    # -- bookkeeping ------------------------------------------------------------------------
+    def _go(self, outcome: str, cause: str = "") -> Phase:
+        source = self.machine.state
+        target = self.machine.report(self.dev.clock.now() if self.dev else 0.0, outcome, cause)
+        self.records.transition(self.machine.steps[-1].t, self.live.stop, self.k, source.value, target.value, outcome, cause)
+        self.live.state = target.value
+        self.on_update(self.live)
+        return target
+
+    @property
+    def presented(self) -> int:
+        return sum(c.truth_cluster is not None for c in self.result.clusters)
+
+    # -- arm ------------------------------------------------------------------------------------
+    def _follow(self, traj: Trajectory) -> bool:
+        """Run a trajectory to its end; True when the arm arrived at its last sample."""
+        dev = self.dev
+        dev.arm.follow(traj.times, traj.path)
+        dev.clock.sleep_until(dev.clock.now() + traj.duration + SETTLE_S)
+        err = np.abs(dev.arm.state().q - traj.path[-1])
+        return bool(np.all(err < ARRIVAL_TOL_RAD))
+
+    def _move(self, q_to, outcome_time: ClusterOutcome | None) -> bool:
+        t0 = self.dev.clock.now()
+        ok = self._follow(staged_move(self.dev.arm.state().q.clip(self.lo, self.hi), q_to, self.vmax, self.amax,
+                                      self.lo, self.hi))
+        if outcome_time is not None:
+            outcome_time.motion_s += self.dev.clock.now() - t0
+        return ok
+
+    # -- the session ---------------------------------------------------------------------------
+    def run(self) -> HarvestResult:
+        stop = 0
+        try:
+            while not self.machine.finished:
+                self.dev = self.backend.open_stop(stop)
+                self.live.stop = stop
+                try:
+                    self._stop(stop)
+                finally:
+                    self.result.sim_seconds += self.dev.clock.now()
+                    self.dev.close()
+                self.result.stops_done += 1
+                stop += 1
+                if self.machine.state == Phase.NEXT_STOP:
+                    more = stop < self.settings.stops and not self._enough()
+                    self._go("next" if more else "no more stops")
+        except KeyboardInterrupt:
+            self._safe_stop("interrupt", "operator interrupt (Ctrl-C)")
+        except ClaspError as exc:
+            self._safe_stop("fault", str(exc))
+            raise
+        return self.result
+
+    def _enough(self) -> bool:
+        return self.settings.clusters is not None and self.presented >= self.settings.clusters
+
+    def _safe_stop(self, outcome: str, cause: str) -> None:
+        """Bands stopped, fingers relaxed, arm held where it is; then the machine ends."""
+        self.result.interrupted = cause
+        if self.dev is not None:
+            try:
+                self.dev.gripper.set_bands(np.zeros(2))
+                self.dev.gripper.relax()
+                self.dev.arm.stop()
+            except ClaspError:
+                pass  # already reporting a fault: the devices may be the cause
+        if not self.machine.finished:
+            if self.machine.state != Phase.SAFE_STOP:
+                self._go(outcome, cause)
+            self._go("safe")
+
+    def _stop(self, stop: int) -> None:
+        dev, k_done = self.dev, 0
+        self.k = None
+        t_start = dev.clock.now()
+        scan = global_scan(dev.global_camera, self.detector)
+        self.live.detections = len(scan.detections)
+        if not scan.candidates:
+            self.records.stop(stop, t_start, dev.clock.now(), len(scan.detections), 0, 0, [])
+            self._go("no candidates", f"{len(scan.detections)} detections, no mature region")
+            return
+        self._go("candidates", f"{len(scan.candidates)} regions from {len(scan.detections)} detections")
+        regions = [c.p_base for c in scan.candidates]
+        scans, rejected, tol = plan_scans(self.robot, regions, dev.arm.state().q)
+        self.records.stop(stop, t_start, None, len(scan.detections), len(regions), len(scans),
+                          [{"candidate": r.candidate, "reason": r.reason} for r in rejected])
+        if not scans:
+            self._go("none feasible", f"{len(rejected)} rejected")
+            return
+        self._go("scan poses", f"{len(scans)} feasible within {tol * 1000:.0f} mm, {len(rejected)} rejected")
+        self.live.clusters_at_stop = len(scans)
+        truth_used: set[int] = set()
+        for k, sp in enumerate(scans):
+            if self._enough():
+                self._go("enough clusters", f"{self.presented} presented")
+                return
+            self._go("next", f"cluster {k + 1} of {len(scans)}")
+            self.k, self.live.cluster = k, k + 1
+            outcome = self._cluster(stop, k, regions[sp.candidate], sp.q, truth_used)
+            self.result.clusters.append(outcome)
+            self.records.cluster(stop, k, outcome.row())
+            self.live.presented = self.presented
+            self.live.grasped = sum(c.outcome == "grasped" for c in self.result.clusters)
+            self.live.harvested = sum(c.mature_harvested for c in self.result.clusters)
+            self.on_update(self.live)
+            k_done += 1
+        self.k = None
+        self._go("none left", f"{k_done} clusters served")
+        self.records.stop(stop, t_start, dev.clock.now(), len(scan.detections), len(regions), len(scans),
+                          [{"candidate": r.candidate, "reason": r.reason} for r in rejected])
+
+    # -- one cluster ------------------------------------------------------------------------------
+    def _truth_for(self, p_region: np.ndarray, used: set[int]):
+        field_ = self.dev.truth
+        if field_ is None:
+            return None
+        best = min((c for c in field_.clusters if c.id not in used),
+                   key=lambda c: float(np.linalg.norm(c.centroid - p_region)), default=None)
+        if best is None or np.linalg.norm(best.centroid - p_region) > TRUTH_MATCH_M:
+            return None
+        used.add(best.id)
+        return best
+
+    def _cluster(self, stop: int, k: int, p_region, q_scan, truth_used: set[int]) -> ClusterOutcome:
+        dev = self.dev
+        truth = self._truth_for(p_region, truth_used)
+        out = ClusterOutcome(stop, k, [float(v) for v in p_region], truth.id if truth is not None else None,
+                             t_start=dev.clock.now())
+        if truth is not None:
+            berries = [dev.truth.berries[b] for b in truth.berries if b not in dev.picked]
+            out.mature_total = sum(b.mature for b in berries)
+            out.immature_total = sum(not b.mature for b in berries)
+        try:
+            self._serve(out, p_region, q_scan, truth)
+        finally:
+            out.t_end = dev.clock.now()
+        return out
+
+    def _serve(self, out: ClusterOutcome, p_region, q_scan, truth) -> None:
+        dev = self.dev
+        if not self._move(q_scan, out):
+            self._go("blocked", "the arm did not reach the scan pose")
+            out.reason = "scan pose not reached"
+            return
+        self._go("arrived")
+        t0 = dev.clock.now()
+        look = local_look(dev.eye_camera, self.detector)
+        shape = look.cluster_near(p_region)
+        if shape is None:
+            self._go("nothing seen", f"no cluster near the region in {len(look.frames)} frames")
+            shape = self._wrist_search(p_region, out)
+            if shape is None:
+                out.perception_s += dev.clock.now() - t0
+                out.reason = "not seen by the eye-in-hand camera"
+                self._go("exhausted", "wrist search up to 40 deg found no cluster")
+                return
+        self._go("cluster seen")
+        out.perception_s += dev.clock.now() - t0
+        out.length_mm, out.width_mm = shape.length_m * 1000, shape.width_m * 1000
+        if truth is not None:
+            out.centroid_err_mm = float(np.linalg.norm(shape.centroid - truth.centroid) * 1000)
+            out.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, truth.axis)))
+        self._go("estimated", f"L {out.length_mm:.0f} mm, W {out.width_mm:.0f} mm")
+        plan = plan_grasp(self.robot, shape.centroid, shape.axis, shape.length_m, shape.width_m,
+                          dev.arm.state().q, self.settings.standoff_m)
+        if plan.admissibility is not None:
+            out.beta_deg = float(np.degrees(plan.admissibility.beta_rad))
+            out.gamma_deg = float(np.degrees(plan.admissibility.gamma_rad))
+        if not plan.ok:
+            out.reason = "; ".join(plan.reasons)
+            self._go("rejected", out.reason)
+            return
+        self._go("planned", f"beta {out.beta_deg:.1f} deg, gamma {out.gamma_deg:.1f} deg")
+        out.attempted = True
+        t0 = dev.clock.now()
+        arrived = self._move(plan.q_approach, None) and self._follow(
+            straight_move(dev.arm.state().q.clip(self.lo, self.hi), plan.q_harvest, self.vmax, self.amax))
+        out.motion_s += dev.clock.now() - t0
+        reached = np.linalg.norm(self.robot.fk(dev.arm.state().q)[:3, 3] - self.robot.fk(plan.q_harvest)[:3, 3])
+        if not arrived or reached > APPROACH_TOL_M:
+            out.outcome, out.reason = "failed", f"approach blocked ({reached * 1000:.0f} mm short)"
+            self._go("blocked", out.reason)
+        else:
+            self._go("at harvest pose")
+            self._grip(out, shape.width_m)
+        t0 = dev.clock.now()
+        self._follow(straight_move(dev.arm.state().q.clip(self.lo, self.hi), plan.q_approach, self.vmax, self.amax))
+        self._move(q_scan, None)
+        out.motion_s += dev.clock.now() - t0
+        self._go("at scan pose")
+
+    def _wrist_search(self, p_region, out: ClusterOutcome):
+        roll = natural_roll(self.robot)
+        for pitch, yaw in WRIST_SEARCH_DEG:
+            target = scan_target(p_region, roll_rad=roll, yaw_rad=np.radians(yaw), pitch_rad=np.radians(pitch))
+            res = self.robot.ik(target, q0=self.dev.arm.state().q, mode="pose")
+            if res.position_error_m > 0.015:
+                continue
+            self._move(res.q, out)
+            look = local_look(self.dev.eye_camera, self.detector)
+            shape = look.cluster_near(p_region)
+            if shape is not None:
+                return shape
+        return None
+
+    # -- the gripper -------------------------------------------------------------------------------
+    def _grip(self, out: ClusterOutcome, width_m: float) -> None:
+        dev = self.dev
+        offset_ma = offset_for_width(self.sweep, width_m) if self.sweep is not None else None
+        params = controller_params(self.robot, self.site, offset_ma)
+        ctl = GripperController(params)
+        dt = 1.0 / params.rate_hz
+        t0 = dev.clock.now()
+        want_vision, samples, contact = False, [], False
+        while ctl.state not in (State.DONE, State.FAULT) and dev.clock.now() - t0 < GRIPPER_LIMIT_S:
+            s = dev.gripper.state()
+            count = dev.vision_count() if want_vision else None
+            cmd = ctl.tick(GripperSample(s.t, s.finger_current, s.finger_position, servo_error=bool(s.faults),
+                                         vision_mature_count=count))
+            want_vision = cmd.want_vision
+            dev.gripper.set_fingers(cmd.finger_position_m, cmd.finger_current_a)
+            dev.gripper.set_bands(cmd.band_velocity_m_s)
+            if ctl.state == State.HARVEST and not contact:
+                contact = True
+                self._go("contact", "bilateral contact confirmed")
+            tr = ctl.trace
+            samples.append((s.t, ctl.state.value, *(s.finger_current * 1000), *(np.asarray(tr.threshold[-1]) * 1000),
+                            *np.asarray(tr.alpha[-1], float), float(np.max(cmd.band_velocity_m_s))))
+            self.live.currents_ma = tuple(float(v) for v in s.finger_current * 1000)
+            if len(samples) % 50 == 0:
+                self.records.gripper_samples(out.stop, out.k, samples[-50:])
+                self.on_update(self.live)
+            dev.clock.sleep_until(s.t + dt)
+        self.records.gripper_samples(out.stop, out.k, samples[len(samples) // 50 * 50:])
+        termination = ctl.termination or "time limit"
+        if not contact:
+            out.outcome, out.reason = "failed", f"no bilateral contact ({termination})"
+            self._go("no contact", out.reason)
+        else:
+            out.outcome = "grasped"
+            self._go("terminated", termination)
+        self._open_fingers(params, ctl.mu)
+        out.gripping_s = dev.clock.now() - t0
+        self.records.attempt(out.stop, out.k, t0, dev.clock.now(), termination, contact,
+                             [{"t": tr.t, "from": tr.source.value, "to": tr.target.value, "cause": tr.cause}
+                              for tr in ctl.transitions])
+        if contact:
+            self._inspect(out)
+            self._go("inspected", f"mature {out.mature_harvested}/{out.mature_total}, "
+                                  f"immature detached {out.immature_detached}")
+
+    def _open_fingers(self, params, mu: np.ndarray) -> None:
+        dev = self.dev
+        dev.gripper.set_bands(np.zeros(2))
+        end = dev.clock.now() + 2.0
+        while dev.clock.now() < end:
+            dev.gripper.set_fingers(np.zeros(2), mu + params.approach_current_offset_a)
+            if np.all(dev.gripper.state().finger_position < 0.002):
+                dev.gripper.set_fingers(np.zeros(2), mu + params.approach_current_offset_a)
+                break
+            dev.clock.sleep_until(dev.clock.now() + 1.0 / params.rate_hz)
+
+    def _inspect(self, out: ClusterOutcome) -> None:
+        """What the gripper took (the simulator's net; on hardware the operator's count)."""
+        dev = self.dev
+        if out.truth_cluster is None or dev.truth is None:
+            return
+        berries = [dev.truth.berries[b] for b in dev.truth.clusters[out.truth_cluster].berries]
+        out.mature_harvested = sum(b.mature and b.id in dev.picked for b in berries)
+        out.immature_detached = sum((not b.mature) and b.id in dev.picked for b in berries)

@@ -1,0 +1,122 @@
+"""A harvest session's records in SQLite (`runs/harvest/<name>/session.db`).
+
+Written as the session goes and committed at once (WAL journal), so that a crash or a kill
+loses nothing already recorded; gripper samples are committed once per gripper cycle and
+every second within one."""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+from pathlib import Path
+
+from ..errors import InputError
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS sessions (id INTEGER PRIMARY KEY, name TEXT, site TEXT, backend TEXT, seed INTEGER,
+    args TEXT, started_wall REAL, ended_wall REAL, sim_seconds REAL, summary TEXT);
+CREATE TABLE IF NOT EXISTS stops (session INTEGER, stop INTEGER, t_start REAL, t_end REAL, detections INTEGER,
+    candidates INTEGER, feasible INTEGER, rejected TEXT, PRIMARY KEY (session, stop));
+CREATE TABLE IF NOT EXISTS clusters (session INTEGER, stop INTEGER, k INTEGER, candidate TEXT, truth_cluster INTEGER,
+    outcome TEXT, reason TEXT, centroid_err_mm REAL, axis_err_deg REAL, length_mm REAL, width_mm REAL,
+    beta_deg REAL, gamma_deg REAL, mature_total INTEGER, mature_harvested INTEGER, immature_total INTEGER,
+    immature_detached INTEGER, t_start REAL, t_end REAL, perception_s REAL, motion_s REAL, gripping_s REAL,
+    PRIMARY KEY (session, stop, k));
+CREATE TABLE IF NOT EXISTS attempts (session INTEGER, stop INTEGER, k INTEGER, t_start REAL, t_end REAL,
+    termination TEXT, grasped INTEGER, transitions TEXT);
+CREATE TABLE IF NOT EXISTS transitions (session INTEGER, t REAL, stop INTEGER, k INTEGER, source TEXT, target TEXT,
+    outcome TEXT, cause TEXT);
+CREATE TABLE IF NOT EXISTS gripper_samples (session INTEGER, stop INTEGER, k INTEGER, t REAL, state TEXT,
+    current_l_ma REAL, current_r_ma REAL, threshold_l_ma REAL, threshold_r_ma REAL, closure_l REAL,
+    closure_r REAL, band_m_s REAL);
+CREATE TABLE IF NOT EXISTS images (session INTEGER, stop INTEGER, k INTEGER, t REAL, camera TEXT, path TEXT);
+"""
+CLUSTER_FIELDS = ("candidate", "truth_cluster", "outcome", "reason", "centroid_err_mm", "axis_err_deg", "length_mm",
+                  "width_mm", "beta_deg", "gamma_deg", "mature_total", "mature_harvested", "immature_total",
+                  "immature_detached", "t_start", "t_end", "perception_s", "motion_s", "gripping_s")
+
+
+class SessionRecords:
+    def __init__(self, path: Path):
+        self.path = Path(path)
+        self.db = sqlite3.connect(self.path)
+        self.db.execute("PRAGMA journal_mode=WAL")
+        self.db.executescript(SCHEMA)
+        self.db.commit()
+        self.session: int | None = None
+
+    def close(self) -> None:
+        self.db.commit()
+        self.db.close()
+
+    def begin(self, name: str, site: str, backend: str, seed: int, args: dict, wall: float) -> None:
+        cur = self.db.execute("INSERT INTO sessions (name, site, backend, seed, args, started_wall) VALUES (?,?,?,?,?,?)",
+                              (name, site, backend, seed, json.dumps(args), wall))
+        self.session = cur.lastrowid
+        self.db.commit()
+
+    def end(self, wall: float, sim_seconds: float, summary: dict) -> None:
+        self.db.execute("UPDATE sessions SET ended_wall=?, sim_seconds=?, summary=? WHERE id=?",
+                        (wall, sim_seconds, json.dumps(summary), self.session))
+        self.db.commit()
+
+    def stop(self, stop: int, t_start: float, t_end: float | None, detections: int, candidates: int, feasible: int,
+             rejected: list) -> None:
+        self.db.execute("INSERT OR REPLACE INTO stops VALUES (?,?,?,?,?,?,?,?)",
+                        (self.session, stop, t_start, t_end, detections, candidates, feasible, json.dumps(rejected)))
+        self.db.commit()
+
+    def cluster(self, stop: int, k: int, row: dict) -> None:
+        values = [json.dumps(row[f]) if f == "candidate" else row.get(f) for f in CLUSTER_FIELDS]
+        self.db.execute(f"INSERT OR REPLACE INTO clusters VALUES (?,?,?,{','.join('?' * len(CLUSTER_FIELDS))})",
+                        (self.session, stop, k, *values))
+        self.db.commit()
+
+    def attempt(self, stop: int, k: int, t_start: float, t_end: float, termination: str, grasped: bool,
+                transitions: list) -> None:
+        self.db.execute("INSERT INTO attempts VALUES (?,?,?,?,?,?,?,?)",
+                        (self.session, stop, k, t_start, t_end, termination, int(grasped), json.dumps(transitions)))
+        self.db.commit()
+
+    def transition(self, t: float, stop: int, k: int | None, source: str, target: str, outcome: str, cause: str) -> None:
+        self.db.execute("INSERT INTO transitions VALUES (?,?,?,?,?,?,?,?)",
+                        (self.session, t, stop, k, source, target, outcome, cause))
+        self.db.commit()
+
+    def gripper_samples(self, stop: int, k: int, rows: list[tuple]) -> None:
+        self.db.executemany("INSERT INTO gripper_samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+                            [(self.session, stop, k, *r) for r in rows])
+        self.db.commit()
+
+    def image(self, stop: int, k: int | None, t: float, camera: str, path: str) -> None:
+        self.db.execute("INSERT INTO images VALUES (?,?,?,?,?,?)", (self.session, stop, k, t, camera, path))
+        self.db.commit()
+
+
+def read_session(path: Path) -> dict:
+    """Everything a report needs from a session database (the last session in it)."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / "session.db"
+    if not path.is_file():
+        raise InputError(f"{path}: no session database here")
+    try:
+        db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        db.row_factory = sqlite3.Row
+        s = db.execute("SELECT * FROM sessions ORDER BY id DESC LIMIT 1").fetchone()
+    except sqlite3.DatabaseError as exc:
+        raise InputError(f"{path}: not a harvest session database ({exc})") from None
+    if s is None:
+        raise InputError(f"{path}: the database holds no session")
+    sid = s["id"]
+
+    def rows(table: str, order: str) -> list[dict]:
+        return [dict(r) for r in db.execute(f"SELECT * FROM {table} WHERE session=? ORDER BY {order}", (sid,))]
+
+    out = {"session": dict(s), "stops": rows("stops", "stop"), "clusters": rows("clusters", "stop, k"),
+           "attempts": rows("attempts", "t_start"), "transitions": rows("transitions", "rowid"),
+           "gripper_samples": rows("gripper_samples", "rowid")}
+    db.close()
+    for c in out["clusters"]:
+        c["candidate"] = json.loads(c["candidate"]) if c["candidate"] else None
+    return out
