@@ -33,9 +33,9 @@ $(STAMP): $(SOURCES) | debian-packages $(VENV)/bin/python
 	$(PIP) install -q --no-build-isolation ".[test]"
 	touch $@
 
-# The main job until the harvest loop lands: the most complete command there is.
+# The main job: the autonomous harvest on the simulated Tifton site.
 run: setup
-	$(VENV)/bin/clasp dexterity
+	$(VENV)/bin/clasp harvest --site tifton
 
 test: setup
 	$(PY) -m pytest -q

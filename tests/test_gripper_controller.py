@@ -63,7 +63,7 @@ def test_a_spike_is_not_contact_but_a_sustained_rise_is():
 
 
 def test_bilateral_confirmation_and_dithering_at_the_threshold():
-    ctl, t = calibrated()
+    ctl, t = calibrated(GripperParams(empty_hold_s=10.0))
     one_sided = Plant(contact=(0.3, 5.0))  # finger 1 never meets anything
     t, _ = run(ctl, one_sided, 3.0, t)
     assert ctl.state == State.CLOSE
@@ -177,3 +177,16 @@ def test_goal_current_leaves_room_for_contact_then_sets_the_grip():
         expected = 0.010 if state == State.HARVEST else 0.030
         assert np.allclose(goal, MU + expected)
         assert (bands > 0).all() == (state == State.HARVEST)  # only the harvest rolls the bands
+
+
+def test_a_finger_closing_fully_on_nothing_ends_the_cycle():
+    # finger 1 meets a cluster, finger 0 never does (the cluster is out of its reach)
+    ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
+    t, cmd = run(ctl, Plant(contact=(2.0, 0.35)), 2.0 + 1.2, t)   # 2 s to close fully (0.01 a tick), 1 s held
+    assert ctl.state == State.DONE and ctl.termination == "empty"
+    assert "finger 0 closed fully" in ctl.transitions[-1].cause
+    assert np.all(cmd.finger_position_m == 0) and np.all(cmd.band_velocity_m_s == 0)
+    # not before it has been held: a finger touching at full closure is contact, not emptiness
+    ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
+    run(ctl, Plant(contact=(2.0, 0.35)), 2.5, t)
+    assert ctl.state == State.CLOSE

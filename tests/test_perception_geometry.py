@@ -131,3 +131,13 @@ def test_scan_planning_feasibility_reasons_and_order(robot):
     # greedy: the first visited is the nearest to where the arm is
     dist = {s.candidate: float(np.sum(MOTION_WEIGHTS * np.abs(s.q - q0))) for s in scans}
     assert scans[0].candidate == min(dist, key=dist.get)
+
+
+def test_a_scannable_region_beyond_the_harvest_reach_is_not_visited(robot):
+    from clasp_cli.planning.scan import plan_scans
+    # 1.4 m out, 0.5 m up: the scan pose 140 mm nearer is within reach, the TCP at the region
+    # itself (1.45 m from the pivot) is not (SPEC 1.1: reach up to about 1333 mm).
+    far = np.array([1.4, 0.0, 0.5])
+    scans, rejected, _ = plan_scans(robot, [far, np.array([1.15, 0.0, 0.5])], np.array([0.0, 1.2, 0.1, 0, 0, 0]))
+    assert [s.candidate for s in scans] == [1]
+    assert rejected[0].candidate == 0 and rejected[0].reason.startswith("region beyond the harvest reach")

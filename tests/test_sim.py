@@ -126,7 +126,7 @@ def test_visibility_from_the_global_camera_is_near_the_surveyed_40_percent(robot
     for stop in range(6):
         w = SimWorld(robot, tifton, seed=100, stop=stop)
         with CameraRenderer(w, "global", w.global_model) as cam:
-            seen += list(cluster_visibility(w, cam.labels()).values())
+            seen += list(cluster_visibility(w.field, cam.labels()).values())
     assert len(seen) >= 60
     assert 0.25 <= np.mean(seen) <= 0.55  # SPEC 7: 29 of 72 (40.3%); ~6 pp sampling error here
 
@@ -284,7 +284,7 @@ def test_global_stage_finds_the_clusters_the_global_camera_sees(world, global_fr
     # Candidates are regions of mature berries (SPEC 5.1): the reference is every cluster seen
     # by the global camera that shows a labelled mature berry.
     cands = global_candidates(global_frame, OracleDetector(seed=1).detect(global_frame))
-    seen = cluster_visibility(world, global_frame.extra["labels"])
+    seen = cluster_visibility(world.field, global_frame.extra["labels"])
     with_mature = {lab.cluster for lab in global_frame.extra["labels"] if lab.mature}
     reference = [c.centroid for c in world.field.clusters if seen[c.id] and c.id in with_mature]
     assert len(reference) >= 2

@@ -13,6 +13,7 @@ from .force import force_group
 from .gripper import gripper_group
 from .harvest import harvest_group
 from .kinematics import fk_command, ik_command
+from .perceive import perceive_command
 from .robot import robot_group
 from .sim import sim_group
 
@@ -31,6 +32,7 @@ cli.add_command(sim_group)
 cli.add_command(force_group)
 cli.add_command(gripper_group)
 cli.add_command(harvest_group)
+cli.add_command(perceive_command)
 
 
 def main(argv: list[str] | None = None) -> None:

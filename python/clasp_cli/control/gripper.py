@@ -18,8 +18,9 @@ The present current rises when a cluster resists closure and stands in for force
              I_th,i = I_bar_i + delta
   VISION     every vision_period_s: open, count mature berries over vision_frames frames
   DONE       by current (both window averages within release_margin of mu_i for
-             release_hold_s: the cluster no longer resists) or by vision (the largest count
-             below the threshold)
+             release_hold_s: the cluster no longer resists), by vision (the largest count
+             below the threshold), or because a finger closed fully without contact for
+             empty_hold_s (nothing, or nothing left, between the fingers: "empty"/"emptied")
   FAULT      servo error, stale samples, over-current or timeout: open, stop the bands
 """
 
@@ -69,6 +70,7 @@ class GripperParams:
     overcurrent_a: float = 0.400
     stale_s: float = 0.1                  # a sample older than this (or not newer) is stale
     timeout_s: float = 40.0
+    empty_hold_s: float = 1.0             # a finger fully closed without contact this long: nothing to grip
     band_speed_m_s: float = 0.06
     finger_travel_m: float = 0.046        # travel from open (alpha 0) to closed (alpha 1)
 
@@ -82,7 +84,8 @@ class GripperParams:
         "vision_mature_threshold": ("vision_mature_threshold", 1), "calibration_s": ("calibration_s", 1.0),
         "current_offset_ma": ("current_offset_a", 1e-3), "overcurrent_ma": ("overcurrent_a", 1e-3),
         "approach_current_offset_ma": ("approach_current_offset_a", 1e-3),
-        "stale_s": ("stale_s", 1.0), "timeout_s": ("timeout_s", 1.0), "band_speed_mm_s": ("band_speed_m_s", 1e-3),
+        "stale_s": ("stale_s", 1.0), "timeout_s": ("timeout_s", 1.0), "empty_hold_s": ("empty_hold_s", 1.0),
+        "band_speed_mm_s": ("band_speed_m_s", 1e-3),
     }
 
     @classmethod
@@ -245,8 +248,15 @@ class GripperController:
 
     def _close(self, t, current, avg, s) -> GripperCommand:
         self._regulate(current)
-        if self._update_contact(avg).all():
+        contact = self._update_contact(avg)
+        if contact.all():
             self._go(t, State.CONFIRM, "both fingers in contact")
+        elif self._held(bool(np.any((self.alpha >= 1.0) & ~contact)), t, self.p.empty_hold_s):
+            # A finger went all the way without meeting anything: nothing (left) between them.
+            finger = int(np.argmax((self.alpha >= 1.0) & ~contact))
+            self.alpha[:] = 0.0
+            self.termination = "empty" if self._harvest_onset is None else "emptied"
+            self._go(t, State.DONE, f"finger {finger} closed fully without contact for {self.p.empty_hold_s:g} s")
         return self._command()
 
     def _confirm(self, t, current, avg, s) -> GripperCommand:

@@ -38,11 +38,15 @@ def offset_for_width(sweep_summary: dict, width_m: float) -> float:
     d, off = np.array(pairs).T
     if len(d) < 2:
         return float(off[0])
-    # Outside the swept diameters (clusters are often wider than the 35 mm sphere) extend the
-    # power law that force ~ offset * d^k implies: log(offset) linear in log(d).
-    k, c = np.polyfit(np.log(d), np.log(off), 1)
+    # Beyond the widest swept diameter (clusters are often wider than the 35 mm sphere) extend
+    # the power law that force ~ offset * d^k implies: log(offset) linear in log(d). Below the
+    # narrowest, keep its offset: a width estimated from the near side only is low more often
+    # than high, and a larger offset there would squeeze immature berries off.
     w = width_m * 1000
-    return float(np.interp(w, d, off)) if d[0] <= w <= d[-1] else float(np.exp(c) * w ** k)
+    if w <= d[-1]:
+        return float(np.interp(w, d, off))
+    k, c = np.polyfit(np.log(d), np.log(off), 1)
+    return float(np.exp(c) * w ** k)
 
 
 def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_ma: float | None = None,

@@ -19,12 +19,11 @@ from ..planning.grasp import plan_grasp
 from ..planning.motion import Trajectory, staged_move, straight_move
 from ..planning.scan import plan_scans
 from ..robot import Robot
-from ..robot.targets import natural_roll, scan_target
 from ..site import Site
 from .backends import StopDevices
 from .gripper_test import controller_params, offset_for_width
 from .records import SessionRecords
-from .scanning import WRIST_SEARCH_DEG, global_scan, local_look
+from .scanning import global_scan, local_look, wrist_search
 
 APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
 ARRIVAL_TOL_RAD = 0.02        # joint error at which a move counts as arrived (rad or m per joint)
@@ -260,7 +259,8 @@ class HarvestRun:
         shape = look.cluster_near(p_region)
         if shape is None:
             self._go("nothing seen", f"no cluster near the region in {len(look.frames)} frames")
-            shape = self._wrist_search(p_region, out)
+            shape, _ = wrist_search(self.robot, lambda q: self._move(q, out), lambda: dev.arm.state().q,
+                                    dev.eye_camera, self.detector, p_region)
             if shape is None:
                 out.perception_s += dev.clock.now() - t0
                 out.reason = "not seen by the eye-in-hand camera"
@@ -300,20 +300,6 @@ class HarvestRun:
         self._move(q_scan, None)
         out.motion_s += dev.clock.now() - t0
         self._go("at scan pose")
-
-    def _wrist_search(self, p_region, out: ClusterOutcome):
-        roll = natural_roll(self.robot)
-        for pitch, yaw in WRIST_SEARCH_DEG:
-            target = scan_target(p_region, roll_rad=roll, yaw_rad=np.radians(yaw), pitch_rad=np.radians(pitch))
-            res = self.robot.ik(target, q0=self.dev.arm.state().q, mode="pose")
-            if res.position_error_m > 0.015:
-                continue
-            self._move(res.q, out)
-            look = local_look(self.dev.eye_camera, self.detector)
-            shape = look.cluster_near(p_region)
-            if shape is not None:
-                return shape
-        return None
 
     # -- the gripper -------------------------------------------------------------------------------
     def _grip(self, out: ClusterOutcome, width_m: float) -> None:

@@ -4,14 +4,17 @@ candidate regions, and the local scan's tracked clusters at a scan pose."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
 from ..devices.ports import Camera, CameraFrame
 from ..perception.geometry import ClusterShape
 from ..perception.global_stage import Candidate, global_candidates
-from ..perception.local_stage import local_clusters
+from ..perception.local_stage import LocalCluster, local_clusters
 from ..perception.tracking import ClusterTracker
+from ..planning.scan import RELAXED_M
+from ..robot.targets import natural_roll, scan_target
 
 LOCAL_FRAMES = 3          # frames per look; "several consecutive frames" (SPEC 5.1 step 3)
 MATCH_REGION_M = 0.10     # a tracked cluster this close to the candidate region is the one scanned
@@ -36,6 +39,7 @@ def global_scan(camera: Camera, detector) -> GlobalScan:
 class LocalLook:
     frames: list[CameraFrame]
     detections: list[list]
+    clusters: list[list[LocalCluster]]   # per frame
     tracker: ClusterTracker
 
     def cluster_near(self, p_region: np.ndarray) -> ClusterShape | None:
@@ -48,11 +52,31 @@ class LocalLook:
 def local_look(camera: Camera, detector, frames: int = LOCAL_FRAMES, tracker: ClusterTracker | None = None) -> LocalLook:
     """Several eye-in-hand frames through the detector into tracked clusters (base frame)."""
     tracker = tracker or ClusterTracker()
-    look = LocalLook([], [], tracker)
+    look = LocalLook([], [], [], tracker)
     for _ in range(frames):
         frame = camera.grab()
-        dets = [d for d in detector.detect(frame)]
+        dets = detector.detect(frame)
+        found = local_clusters(frame, dets)
         look.frames.append(frame)
         look.detections.append(dets)
-        tracker.update([c.shape for c in local_clusters(frame, dets)])
+        look.clusters.append(found)
+        tracker.update([c.shape for c in found])
     return look
+
+
+def wrist_search(robot, move_to: Callable[[np.ndarray], object], q_now: Callable[[], np.ndarray], camera: Camera,
+                 detector, p_region: np.ndarray) -> tuple[ClusterShape | None, LocalLook | None]:
+    """SPEC 5.1 step 3: step the wrist through pitch and yaw offsets from the scan approach, up
+    to 40 deg, looking again at each, until a cluster near the region is in view."""
+    roll = natural_roll(robot)
+    for pitch, yaw in WRIST_SEARCH_DEG:
+        target = scan_target(p_region, roll_rad=roll, yaw_rad=np.radians(yaw), pitch_rad=np.radians(pitch))
+        res = robot.ik(target, q0=q_now(), mode="pose")
+        if res.position_error_m > RELAXED_M:
+            continue
+        move_to(np.array(res.q))
+        look = local_look(camera, detector)
+        shape = look.cluster_near(p_region)
+        if shape is not None:
+            return shape, look
+    return None, None

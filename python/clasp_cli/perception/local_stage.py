@@ -20,6 +20,7 @@ NEAR_SIDE_FACTOR = 0.55  # visible berries hang about this many diameters in fro
 class LocalCluster:
     shape: ClusterShape            # in the base frame
     detections: tuple[int, ...]    # the detections it was made of
+    centres: np.ndarray            # (N, 3) the berry centres it was made of, base frame
 
 
 def berry_centres(frame: CameraFrame, boxes) -> tuple[np.ndarray, list[int], list[float]]:
@@ -63,7 +64,15 @@ def local_clusters(frame: CameraFrame, detections, gap_m: float = CLUSTER_GAP_M,
         ray = shape.centroid - cam_origin
         d_mean = float(np.mean([diameters[m] for m in group.members]))
         centroid = shape.centroid + NEAR_SIDE_FACTOR * d_mean * ray / np.linalg.norm(ray)
-        # PCA spans berry centres; the cluster's extent reaches a radius beyond them on each side.
-        shape = ClusterShape(centroid, shape.axis, shape.length_m + d_mean, shape.width_m + d_mean, shape.points)
-        out.append(LocalCluster(shape, tuple(used[m] for m, kept in zip(group.members, keep) if kept)))
+        # PCA spans berry centres; the cluster's extent reaches a radius beyond them on each
+        # side. Across the axis only the near side is seen, so the width is taken from the
+        # berries' distance to the axis line through the corrected centroid: berries sit on
+        # rings about the stem; the upper quartile of the distances is the outer rings' radius
+        # (the largest is inflated by depth noise, the median pulled in by the front berries,
+        # whose centres come out nearer the axis than they are).
+        rel = pts[keep] - centroid
+        radial = np.linalg.norm(rel - np.outer(rel @ shape.axis, shape.axis), axis=1)
+        width = 2 * float(np.percentile(radial, 75)) + d_mean
+        shape = ClusterShape(centroid, shape.axis, shape.length_m + d_mean, width, shape.points)
+        out.append(LocalCluster(shape, tuple(used[m] for m, kept in zip(group.members, keep) if kept), pts[keep]))
     return out

@@ -28,7 +28,7 @@ class Track:
         axis = v[:, -1] if v[2, -1] <= 0 else -v[:, -1]   # hanging direction, as cluster_shape orients it
         return ClusterShape(self.centroid, axis, float(np.median([s.length_m for s in self.shapes])),
                             float(np.median([s.width_m for s in self.shapes])),
-                            np.vstack([s.points for s in self.shapes]))
+                            int(sum(s.points for s in self.shapes)))
 
 
 class ClusterTracker:

@@ -14,7 +14,9 @@ import numpy as np
 
 from ..errors import InputError
 
-BETA_TOLERANCE_RAD = np.radians(2.0)  # "beta = 0" up to the wrist's and the estimate's precision
+# "beta = 0" up to what the arm can set: task-mode IK trades a few degrees of beta against the
+# straight-insertion term, and the axis estimate itself is good to about 10 deg.
+BETA_TOLERANCE_RAD = np.radians(5.0)
 
 
 def _unit(v) -> np.ndarray:
@@ -36,11 +38,16 @@ def misalignment(s, R_base_tool) -> tuple[float, float]:
     return beta, gamma
 
 
-def approach_axis(s, p_cluster) -> np.ndarray:
-    """z_T normal to the cluster axis, pointing from the robot (base z axis) towards the cluster:
-    the horizontal direction to the cluster with its component along s removed."""
+def approach_axis(s, p_cluster, origin=None) -> np.ndarray:
+    """z_T normal to the cluster axis, pointing from the robot towards the cluster: the
+    direction from `origin` to the cluster with its component along s removed. With no origin,
+    the horizontal direction from the base z axis; with the elevation pivot, the direction the
+    boom, and so the straight insertion u(q), points at the cluster."""
     s = _unit(s)
-    radial = np.array([p_cluster[0], p_cluster[1], 0.0])
+    if origin is None:
+        radial = np.array([p_cluster[0], p_cluster[1], 0.0])
+    else:
+        radial = np.asarray(p_cluster, float) - np.asarray(origin, float)
     z = radial - np.dot(radial, s) * s
     if np.linalg.norm(z) < 1e-9:  # the cluster axis points at the robot: any normal facing away
         z = np.cross(s, [0.0, 0.0, 1.0]) if abs(s[2]) < 0.99 else np.array([1.0, 0.0, 0.0])
@@ -92,10 +99,10 @@ class GraspPlan:
     admissibility: Admissibility | None  # of the tool orientation the arm actually reaches
 
 
-def grasp_target(s, centroid) -> np.ndarray:
+def grasp_target(s, centroid, origin=None) -> np.ndarray:
     """The ideal harvest tool pose for a cluster (SPEC 5.2): z_T normal to s towards the
     cluster, y_T in the plane of s and z_T (beta = 0), the TCP at the centroid."""
-    z = approach_axis(s, centroid)
+    z = approach_axis(s, centroid, origin)
     T = np.eye(4)
     T[:3, :3] = roll_aligning(s, z)
     T[:3, 3] = centroid
@@ -114,9 +121,12 @@ def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.n
     tolerates by the cluster's size (L sin(gamma) + W <= c)."""
     g = robot.model.gripper
     eps_p = robot.model.ik.position_m
+    # Approach along the boom's line to the cluster, so that SPEC 2.1's straight-insertion
+    # term agrees with the orientation asked for and the solver need not trade beta for it.
+    pivot = robot.frames(np.clip(np.zeros(6), *robot.limits))[2][:3, 3]
     best = None
     for sign in (1.0, -1.0):
-        T = grasp_target(sign * np.asarray(s, float), centroid)
+        T = grasp_target(sign * np.asarray(s, float), centroid, pivot)
         harvest = robot.ik(T, q0=q_from, mode="task")
         R_reached = robot.fk(harvest.q)[:3, :3]
         beta, gamma = misalignment(s, R_reached)

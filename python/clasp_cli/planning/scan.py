@@ -37,7 +37,9 @@ class Rejection:
 def plan_scans(robot: Robot, regions: list[np.ndarray], q_current: np.ndarray,
                standoff_m: float = SCAN_STANDOFF_M) -> tuple[list[ScanPose], list[Rejection], float]:
     """Feasible scan poses in visiting order, the rejected regions with reasons, and the
-    position tolerance that applied (5 mm, or 15 mm when no region met 5 mm).
+    position tolerance that applied (5 mm, or 15 mm when no region met 5 mm). Beyond SPEC
+    2.2, a region the TCP itself cannot reach (within 15 mm, approaching horizontally) is
+    rejected too: its scan would lead to no grasp.
 
     What a scan needs of the orientation is the approach: the camera must face the region
     (a sideways approach would push branches), while the roll about z_T only turns the image.
@@ -65,7 +67,13 @@ def plan_scans(robot: Robot, regions: list[np.ndarray], q_current: np.ndarray,
         elif err > approach_tol:
             rejected.append(Rejection(k, f"approach orientation not reachable (z_T {np.degrees(err):.0f} deg off)"))
         else:
-            feasible.append(ScanPose(k, np.array(res.q), res.position_error_m, err))
+            harvest = robot.ik(scan_target(regions[k], 0.0, rolls[0]), q0=res.q, mode="task")
+            if harvest.position_error_m > RELAXED_M:
+                # Scannable, but the gripper could not get there: not worth the visit.
+                rejected.append(Rejection(k, f"region beyond the harvest reach "
+                                             f"({harvest.position_error_m * 1000:.0f} mm off)"))
+            else:
+                feasible.append(ScanPose(k, np.array(res.q), res.position_error_m, err))
     return order_greedy(feasible, q_current), rejected, tolerance
 
 

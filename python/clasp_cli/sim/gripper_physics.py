@@ -113,8 +113,11 @@ def in_the_jaws(robot: RobotModel, T_base_tool: np.ndarray, berries: list[Berry]
         r = b.diameter_m / 2
         if abs(p[0]) < g.opening_m / 2 and abs(p[1]) < g.band_contact_length_m / 2 + r \
                 and abs(p[2]) < g.finger_height_m / 2 + r:
+            # A berry the open band would overlap was pushed inwards by it on the way in: the
+            # approach, not a squeeze, put it there.
+            half = g.opening_m / 2 - r - 0.0005
             inside.append(b)
-            p_tool.append(p)
+            p_tool.append(np.array([np.clip(p[0], -half, half), p[1], p[2]]))
     counts: dict[int, int] = {}
     for b in inside:
         counts[b.cluster] = counts.get(b.cluster, 0) + 1

@@ -10,6 +10,7 @@ import numpy as np
 
 from ..devices.camera_model import CameraModel
 from ..devices.ports import CameraFrame, Intrinsics
+from .field import Field
 from .world import SimWorld
 
 MIN_VISIBLE_FRACTION = 0.2      # a berry less visible than this is not labelled (issue 4)
@@ -138,8 +139,8 @@ def berry_labels(world: SimWorld, frame: CameraFrame) -> list[BerryLabel]:
     return labels
 
 
-def cluster_visibility(world: SimWorld, labels: list[BerryLabel]) -> dict[int, bool]:
+def cluster_visibility(field: Field, labels: list[BerryLabel]) -> dict[int, bool]:
     seen: dict[int, int] = {}
     for lab in labels:
         seen[lab.cluster] = seen.get(lab.cluster, 0) + 1
-    return {c.id: seen.get(c.id, 0) >= CLUSTER_VISIBLE_FRACTION * len(c.berries) for c in world.field.clusters}
+    return {c.id: seen.get(c.id, 0) >= CLUSTER_VISIBLE_FRACTION * len(c.berries) for c in field.clusters}

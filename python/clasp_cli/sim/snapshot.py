@@ -47,7 +47,7 @@ def _look(world: SimWorld, which: str, seed: int, scale: float, frames: dict, vi
         frames[which] = cam.grab()
     finally:
         cam.close()
-    visible[which] = cluster_visibility(world, frames[which].extra["labels"])
+    visible[which] = cluster_visibility(world.field, frames[which].extra["labels"])
     for c in world.field.clusters:
         c.visible[which] = visible[which][c.id]
 

@@ -1,0 +1,75 @@
+"""`clasp perceive`: perception and grasp planning alone, scored against the simulator."""
+
+from __future__ import annotations
+
+import click
+from rich.progress import Progress
+from rich.table import Table
+
+from ..errors import InputError
+from ..robot import load_robot
+from .harvest import DETECTORS, make_detector
+from .kinematics import robot_option
+from .output import emit_json, stderr, stdout
+from .runs import new_run_dir, write_json
+
+
+@click.command("perceive")
+@click.option("--site", default="tifton", show_default=True)
+@click.option("--backend", type=click.Choice(["sim"]), default="sim", show_default=True,
+              help="Scoring needs the simulator's ground truth.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--stops", type=click.IntRange(1), default=3, show_default=True)
+@click.option("--detector", type=click.Choice(DETECTORS), default="oracle", show_default=True)
+@robot_option
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, out, name, as_json):
+    """Global scan, scan poses, local scans and grasp plans on simulated stops, no harvesting.
+
+    Example: clasp perceive --site tifton --seed 3 --stops 4
+    """
+    from ..harvest.backends import make_backend
+    from ..harvest.perceive import perceive, perceive_summary
+    from ..report.perception_figures import cloud_figure, error_histograms, scan_figure
+    from ..site import load_site
+    robot, site_ = load_robot(robot_file), load_site(site)
+    folder = new_run_dir("perceive", out, name or site, ctx.params)
+    with Progress(console=stderr, transient=True) as bar:
+        task = bar.add_task("stops", total=stops)
+        res = perceive(robot, make_backend(backend, robot, site_, seed), make_detector(detector, seed), stops, folder,
+                       on_stop=lambda k: bar.advance(task))
+    summary = perceive_summary(res)
+    write_json(folder / "summary.json", summary)
+    if not summary["clusters"]:
+        raise InputError(f"no candidate at {stops} stop(s) matched a cluster: nothing to score (try more --stops)")
+    if res.figure_inputs:
+        frame, dets, cloud, shape, truth = max(res.figure_inputs, key=lambda f: len(f[2]))
+        scan_figure(folder / "scan.png", frame, dets, shape, truth)
+        cloud_figure(folder / "cloud.png", cloud, shape, truth)
+        seen = [s for s in summary["scans"] if s["centroid_err_mm"] is not None]
+        error_histograms(folder / "errors.png", [s["centroid_err_mm"] for s in seen], [s["axis_err_deg"] for s in seen])
+    stderr.print(f"wrote {folder}/summary.json, scan.png, cloud.png, errors.png, clouds/*.ply")
+    if as_json:
+        emit_json({**summary, "out": str(folder)})
+        return
+    t = Table(title=f"perception, {site} seed {seed}, {stops} stops")
+    t.add_column("quantity")
+    t.add_column("value", justify="right")
+    t.add_column("target", justify="right")
+
+    def f(v, fmt):
+        return "-" if v is None else fmt.format(v)
+    t.add_row("clusters scanned (matched to truth)", str(summary["clusters"]), "")
+    t.add_row("candidate recall (global camera)", f(summary["candidate_recall"], "{:.1%}"), "")
+    t.add_row("local detection rate", f(summary["local_detect_rate"], "{:.1%}"), "")
+    t.add_row("centroid error median / p90", f"{f(summary['centroid_err_mm_median'], '{:.1f}')} / "
+              f"{f(summary['centroid_err_mm_p90'], '{:.1f}')} mm", "<= 5 mm")
+    t.add_row("axis error median / p90", f"{f(summary['axis_err_deg_median'], '{:.1f}')} / "
+              f"{f(summary['axis_err_deg_p90'], '{:.1f}')} deg", "<= 10 deg")
+    t.add_row("grasps planned", str(summary["planned"]), "")
+    for k, v in summary["rejected"].items():
+        t.add_row(f"  rejected: {k}", str(v), "")
+    stdout.print(t)

@@ -1,0 +1,128 @@
+"""`clasp perceive`: the perception and planning stages alone on simulated stops (no
+harvesting), scored against the simulator's ground truth."""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ..perception.geometry import axis_error_rad
+from ..perception.global_stage import candidate_recall
+from ..perception.ply import write_ply
+from ..planning.grasp import plan_grasp
+from ..planning.motion import staged_move
+from ..planning.scan import plan_scans
+from ..robot import Robot
+from ..sim.render import cluster_visibility
+from .loop import APPROACH_STANDOFF_M, TRUTH_MATCH_M
+from .scanning import global_scan, local_look, wrist_search
+
+
+@dataclass
+class ScanResult:
+    stop: int
+    k: int
+    region: list
+    truth_cluster: int | None
+    seen: bool
+    centroid_err_mm: float | None = None
+    axis_err_deg: float | None = None
+    planned: bool = False
+    reasons: tuple = ()
+    ply: str | None = None
+
+
+@dataclass
+class PerceiveResult:
+    scans: list[ScanResult] = field(default_factory=list)
+    visible_global: int = 0
+    recall: list[float] = field(default_factory=list)
+    rejected_scans: Counter = field(default_factory=Counter)
+    figure_inputs: list = field(default_factory=list)   # (frame, detections, cloud, shape, truth) per seen scan
+
+
+def _quantile(v, q):
+    v = [x for x in v if x is not None]
+    return float(np.percentile(v, q)) if v else None
+
+
+def perceive(robot: Robot, backend, detector, stops: int, out: Path,
+             on_stop: Callable[[int], None] = lambda k: None) -> PerceiveResult:
+    res = PerceiveResult()
+    lo, hi = robot.limits
+    acts = robot.model.actuators
+    vmax, amax = np.array([a.max_speed for a in acts]), np.array([a.max_accel for a in acts])
+    for stop in range(stops):
+        dev = backend.open_stop(stop)
+        try:
+            def move(q):
+                traj = staged_move(dev.arm.state().q.clip(lo, hi), q, vmax, amax, lo, hi)
+                dev.arm.follow(traj.times, traj.path)
+                dev.clock.sleep_until(dev.clock.now() + traj.duration + 0.3)
+
+            scan = global_scan(dev.global_camera, detector)
+            visible = cluster_visibility(dev.truth, scan.frame.extra["labels"])
+            truth_visible = [c.centroid for c in dev.truth.clusters
+                             if visible.get(c.id) and any(dev.truth.berries[b].mature for b in c.berries)]
+            res.visible_global += len(truth_visible)
+            if truth_visible:
+                res.recall.append((candidate_recall(scan.candidates, truth_visible), len(truth_visible)))
+            regions = [c.p_base for c in scan.candidates]
+            scans, rejected, _ = plan_scans(robot, regions, dev.arm.state().q)
+            res.rejected_scans.update(r.reason.split(" (")[0] for r in rejected)
+            for k, sp in enumerate(scans):
+                p = regions[sp.candidate]
+                move(sp.q)
+                look = local_look(dev.eye_camera, detector)
+                shape = look.cluster_near(p)
+                if shape is None:
+                    shape, look2 = wrist_search(robot, move, lambda: dev.arm.state().q, dev.eye_camera, detector, p)
+                    look = look2 or look
+                truth = min(dev.truth.clusters, key=lambda c: float(np.linalg.norm(c.centroid - p)))
+                matched = truth if np.linalg.norm(truth.centroid - p) <= TRUTH_MATCH_M else None
+                r = ScanResult(stop, k, [float(v) for v in p], matched.id if matched else None, shape is not None)
+                if shape is not None:
+                    near = min(dev.truth.clusters, key=lambda c: float(np.linalg.norm(c.centroid - shape.centroid)))
+                    r.centroid_err_mm = float(np.linalg.norm(shape.centroid - near.centroid) * 1000)
+                    r.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, near.axis)))
+                    plan = plan_grasp(robot, shape.centroid, shape.axis, shape.length_m, shape.width_m,
+                                      dev.arm.state().q, APPROACH_STANDOFF_M)
+                    r.planned, r.reasons = plan.ok, tuple(x.split(" (")[0].split(":")[0] for x in plan.reasons)
+                    last = [c for c in look.clusters[-1] if np.linalg.norm(c.shape.centroid - shape.centroid) < 0.04]
+                    cloud = np.vstack([c.centres for c in last]) if last else np.zeros((0, 3))
+                    r.ply = f"clouds/stop{stop}_scan{k}.ply"
+                    write_ply(out / r.ply, cloud)
+                    res.figure_inputs.append((look.frames[-1], look.detections[-1], cloud, shape, near))
+                res.scans.append(r)
+        finally:
+            dev.close()
+        on_stop(stop)
+    return res
+
+
+def perceive_summary(res: PerceiveResult) -> dict:
+    matched = [s for s in res.scans if s.truth_cluster is not None]
+    seen = [s for s in matched if s.seen]
+    ce = [s.centroid_err_mm for s in seen]
+    ae = [s.axis_err_deg for s in seen]
+    weights = sum(n for _, n in res.recall)
+    rejected = Counter(res.rejected_scans)
+    for s in seen:
+        rejected.update(s.reasons)
+    return {
+        "clusters": len(matched),
+        "visible_global": res.visible_global,
+        "candidate_recall": sum(r * n for r, n in res.recall) / weights if weights else None,
+        "local_detect_rate": len(seen) / len(matched) if matched else None,
+        "centroid_err_mm_median": _quantile(ce, 50),
+        "centroid_err_mm_p90": _quantile(ce, 90),
+        "axis_err_deg_median": _quantile(ae, 50),
+        "axis_err_deg_p90": _quantile(ae, 90),
+        "planned": sum(s.planned for s in seen),
+        "rejected": dict(rejected),
+        "scans": [vars(s) for s in res.scans],
+    }

@@ -1,0 +1,160 @@
+"""The harvest loop end to end on the simulator: the command, its records, a kill mid-session,
+the report, an operator interrupt mid-move and a device that stops answering."""
+
+import json
+import os
+import signal
+import sqlite3
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from clasp_cli.cli.main import cli
+from clasp_cli.errors import ClaspError
+from clasp_cli.harvest.backends import SimBackend
+from clasp_cli.harvest.loop import HarvestRun, HarvestSettings
+from clasp_cli.harvest.records import SessionRecords, read_session
+from clasp_cli.sim.oracle import OracleDetector
+from clasp_cli.site import load_site
+from conftest import ROOT
+
+KEYS = ("clusters_presented", "clusters_attempted", "clusters_grasped", "success_rate", "mature_harvested_frac",
+        "immature_detached_frac", "berries_per_min", "sim_seconds", "wall_seconds")
+
+
+@pytest.fixture(scope="module")
+def session(tmp_path_factory):
+    out = tmp_path_factory.mktemp("harvest") / "s"
+    res = CliRunner().invoke(cli, ["harvest", "--site", "tifton", "--seed", "1", "--stops", "1", "--clusters", "2",
+                                   "--out", str(out), "--json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    return out, json.loads(res.stdout)
+
+
+def test_short_session_reports_and_records(session):
+    out, summary = session
+    assert all(k in summary for k in KEYS)
+    assert 1 <= summary["clusters_presented"] <= 2
+    assert summary["clusters_grasped"] <= summary["clusters_attempted"] <= summary["clusters_presented"]
+    assert summary["sim_seconds"] > 0
+    data = read_session(out)
+    assert len(data["clusters"]) == summary["clusters_served"]
+    steps = data["transitions"]
+    assert steps[0]["source"] == "global_scan" and steps[-1]["target"] == "done"
+    for a, b in zip(steps, steps[1:]):
+        assert a["target"] == b["source"]                     # one unbroken chain of states
+    if summary["clusters_attempted"]:
+        assert data["gripper_samples"]                        # 50 Hz samples of the gripper cycles
+        t = np.array([r["t"] for r in data["gripper_samples"] if r["k"] == data["attempts"][0]["k"]])
+        assert np.median(np.diff(t)) == pytest.approx(0.02, abs=1e-6)
+    for f in ("summary.json", "clusters.csv", "timeline.png", "outcomes.png"):
+        assert (out / f).stat().st_size > 0
+
+
+def test_report_re_renders_the_same_figures(session):
+    out, summary = session
+    for f in ("summary.json", "timeline.png"):
+        (out / f).unlink()
+    res = CliRunner().invoke(cli, ["harvest", "report", str(out), "--json"], catch_exceptions=False)
+    assert res.exit_code == 0
+    again = json.loads(res.stdout)
+    for k in ("clusters_presented", "clusters_grasped", "mature_harvested", "immature_detached"):
+        assert again[k] == summary[k]
+    assert (out / "timeline.png").exists()
+
+
+def test_report_on_something_else_is_one_clear_error(tmp_path):
+    (tmp_path / "session.db").write_text("not a database")
+    res = CliRunner().invoke(cli, ["harvest", "report", str(tmp_path)])
+    assert res.exit_code != 0
+
+
+def test_the_database_survives_a_kill(tmp_path):
+    out = tmp_path / "killed"
+    env = {**os.environ, "CLASP_ROOT": str(ROOT)}
+    proc = subprocess.Popen([sys.executable, "-c", "from clasp_cli.cli.main import main; main()", "harvest",
+                             "--seed", "2", "--stops", "3", "--out", str(out), "--json"], env=env,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    db = out / "session.db"
+    deadline = time.time() + 120
+    try:
+        while time.time() < deadline:
+            time.sleep(1.0)
+            if db.exists():
+                try:
+                    n = sqlite3.connect(db).execute("SELECT COUNT(*) FROM transitions").fetchone()[0]
+                except sqlite3.DatabaseError:
+                    continue
+                if n >= 6:
+                    break
+        assert proc.poll() is None, "the session ended before it could be killed"
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    data = read_session(out)
+    assert data["session"]["ended_wall"] is None              # it never ended ...
+    assert len(data["transitions"]) >= 6                      # ... and what it recorded is there
+    steps = data["transitions"]
+    for a, b in zip(steps, steps[1:]):
+        assert a["target"] == b["source"]
+
+
+class InterruptingArm:
+    """The simulator's arm, with an operator's Ctrl-C arriving during the n-th move."""
+
+    def __init__(self, arm, at_move, exc):
+        self.arm, self.at_move, self.exc, self.moves = arm, at_move, exc, 0
+        self.stopped = False
+
+    def state(self):
+        return self.arm.state()
+
+    def command(self, q):
+        return self.arm.command(q)
+
+    def follow(self, times, path):
+        self.moves += 1
+        self.arm.follow(times, path)
+        if self.moves == self.at_move:
+            raise self.exc
+
+    def stop(self):
+        self.stopped = True
+        self.arm.stop()
+
+
+class Backend(SimBackend):
+    def __init__(self, robot, site, exc, at_move=2):
+        super().__init__(robot, site, seed=1)
+        self.exc, self.at_move, self.arms = exc, at_move, []
+
+    def open_stop(self, stop):
+        dev = super().open_stop(stop)
+        dev.arm = InterruptingArm(dev.arm, self.at_move, self.exc)
+        self.arms.append(dev.arm)
+        return dev
+
+
+@pytest.mark.parametrize("exc, expected", [(KeyboardInterrupt(), "interrupt"), (ClaspError("bus silent"), "fault")])
+def test_interrupt_or_fault_mid_move_ends_in_a_safe_stop_with_records(robot, tmp_path, exc, expected):
+    site = load_site("tifton")
+    backend = Backend(robot, site, exc)
+    records = SessionRecords(tmp_path / "session.db")
+    records.begin("t", "tifton", "sim", 1, {}, time.time())
+    run = HarvestRun(robot, site, backend, OracleDetector(seed=1), records, HarvestSettings(stops=1))
+    if expected == "fault":
+        with pytest.raises(ClaspError, match="bus silent"):
+            run.run()
+    else:
+        run.run()
+    assert backend.arms[0].stopped                            # the arm was held
+    records.close()
+    steps = read_session(tmp_path)["transitions"]
+    assert [s["target"] for s in steps[-2:]] == ["safe_stop", "done"]
+    assert steps[-2]["outcome"] == expected
