@@ -45,3 +45,4 @@ bench: setup
 	$(PY) bench/ik.py
 	$(PY) bench/dexterity.py
 	$(PY) bench/sim.py
+	$(PY) bench/devices.py

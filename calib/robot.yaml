@@ -42,6 +42,24 @@ gripper:
   # horizontal elevation axis: with +/-45 deg of yaw no hanging cluster can be aligned
   # (task-mode grasps on tifton-like clusters: beta median 22 deg at 0, 0.2 deg at 90).
   mount_roll_deg: 90
+  finger_mm_per_rad: 31         # the four-bar linkage moves a band surface about this far per radian of its servo
+  band_roller_radius_mm: 10     # the band's drive roller (after the 0.6:1 gearing)
+
+# The Dynamixel bus (Protocol 2.0; one line for all): ids, models and operating modes. The
+# steppers (azimuth, elevation) are on the Arduino, not here. mm_per_rad converts a servo's
+# angle to its joint's travel (the extension's timing belt); the fingers and bands take theirs
+# from the gripper section.
+bus:
+  baud: 1000000
+  servos:
+    extension:    {id: 3,  model: XC430-W150,  mode: 4, mm_per_rad: 20}
+    wrist_roll:   {id: 4,  model: 2XC430-W250, mode: 3}
+    wrist_pitch:  {id: 5,  model: 2XC430-W250, mode: 3}
+    wrist_yaw:    {id: 6,  model: XC430-W150,  mode: 3}
+    finger_left:  {id: 7,  model: XC330-M288,  mode: 5}
+    finger_right: {id: 8,  model: XC330-M288,  mode: 5}
+    band_left:    {id: 9,  model: XC330-M288,  mode: 1}
+    band_right:   {id: 10, model: XC330-M288,  mode: 1}
 
 # Inverse kinematics (SPEC 2.1).
 ik:

@@ -18,7 +18,8 @@ def gripper_group():
 
 def _sim_only(backend: str) -> None:
     if backend != "sim":
-        raise InputError(f"the {backend} backend needs the Dynamixel drivers (issue 8), not yet here")
+        raise InputError(f"this command runs on the simulated bench only for now; {backend} is for `gripper test` "
+                         "and `devices check`")
 
 
 @gripper_group.command("test")
@@ -37,15 +38,19 @@ def _sim_only(backend: str) -> None:
 def test_command(ctx, backend, site, seed, cluster, offset_ma, sweep_file, robot_file, out, name, as_json):
     """One harvest of one cluster placed between the fingers (hand alignment).
 
-    Example: clasp gripper test --site lab --seed 1
+    On `emulated` the real Dynamixel driver talks to emulated servos with the same physics.
+
+    Example: clasp gripper test --site lab --seed 1 [--backend emulated]
     """
-    _sim_only(backend)
     from ..harvest.gripper_test import gripper_test
     from ..site import load_site
     import json
     from pathlib import Path
     sweep = json.loads(Path(sweep_file).read_text()) if sweep_file else None
-    result = gripper_test(load_robot(robot_file), load_site(site), seed, cluster, offset_ma, sweep_summary=sweep)
+    if backend == "emulated":
+        stderr.print("emulated XC330 servos on a pseudo-terminal, driven through dynamixel-sdk in real time")
+    result = gripper_test(load_robot(robot_file), load_site(site), seed, cluster, offset_ma, sweep_summary=sweep,
+                          backend=backend)
     from ..report.gripper_trace import trace_figure, write_log
     folder = new_run_dir("gripper", out, name or "test", ctx.params)
     write_json(folder / "summary.json", result.summary)

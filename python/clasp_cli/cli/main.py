@@ -8,6 +8,7 @@ import click
 
 from .. import __version__
 from ..errors import ClaspError
+from .devices import devices_group
 from .dexterity import dexterity_group
 from .force import force_group
 from .gripper import gripper_group
@@ -28,6 +29,7 @@ cli.add_command(fk_command)
 cli.add_command(ik_command)
 cli.add_command(robot_group)
 cli.add_command(dexterity_group)
+cli.add_command(devices_group)
 cli.add_command(sim_group)
 cli.add_command(force_group)
 cli.add_command(gripper_group)

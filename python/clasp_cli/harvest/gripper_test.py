@@ -7,11 +7,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..control.gripper import GripperController, GripperParams, GripperSample, State
+from ..control.gripper import GripperController, GripperParams, State
 from ..errors import InputError
 from ..robot import Robot
 from ..sim.field import generate_field
+from ..sim.adapters import BenchClock, BenchGripper
 from ..sim.gripper_physics import GripperBench, hand_aligned
+from .gripper_cycle import run_cycle
 from ..site import Site
 
 
@@ -49,8 +51,29 @@ def offset_for_width(sweep_summary: dict, width_m: float) -> float:
     return float(np.exp(c) * w ** k)
 
 
+def _on_emulated_servos(robot: Robot, bench: GripperBench, ctl: GripperController, max_s: float) -> float:
+    """The real Dynamixel driver against the four XC330s emulated on a pseudo-terminal, the
+    bench's physics behind them, in wall time."""
+    from ..devices.hw.clock import WallClock
+    from ..devices.hw.dynamixel import DynamixelBus
+    from ..devices.hw.dynamixel_gripper import BANDS, FINGERS, DynamixelGripper, servo_specs
+    from ..sim.emulators.gripper_servos import gripper_chain
+    with gripper_chain(robot.model, bench) as chain:
+        bus = DynamixelBus(chain.port, robot.model.bus.baud, servo_specs(robot.model, (*FINGERS, *BANDS)))
+        bus.connect()
+        try:
+            bus.configure()
+            clock = WallClock()
+            gripper = DynamixelGripper(bus, clock)
+            # the controller's clock is the bench's: the emulated servos step it as wall time passes
+            run_cycle(gripper, clock, ctl, bench.vision_count, max_s)
+            return clock.now()
+        finally:
+            bus.close()
+
+
 def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_ma: float | None = None,
-                 max_s: float = 60.0, sweep_summary: dict | None = None) -> GripperTestResult:
+                 max_s: float = 60.0, sweep_summary: dict | None = None, backend: str = "sim") -> GripperTestResult:
     field = generate_field(site, seed, stop=0)
     if not 0 <= cluster < len(field.clusters):
         raise InputError(f"cluster {cluster} does not exist at this stop (0..{len(field.clusters) - 1})")
@@ -60,24 +83,19 @@ def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_m
     bench = GripperBench(robot.model, seed * 1009 + cluster, grasp=hand_aligned(c, [field.berries[i] for i in c.berries]))
     params = controller_params(robot, site, offset_ma)
     ctl = GripperController(params)
-    dt = 1.0 / params.rate_hz
-    want_vision = False
-    while bench.data.time < max_s and ctl.state not in (State.DONE, State.FAULT):
-        t = float(bench.data.time)
-        count = bench.vision_count() if want_vision else None
-        cmd = ctl.tick(GripperSample(t, bench.finger_current(), bench.finger_position(), vision_mature_count=count))
-        want_vision = cmd.want_vision
-        bench.set_fingers(cmd.finger_position_m, cmd.finger_current_a)
-        bench.set_bands(float(np.max(cmd.band_velocity_m_s)))
-        bench.step(dt)
-    if ctl.state not in (State.DONE, State.FAULT):
-        ctl.termination = "time limit"
+    if backend == "sim":
+        run_cycle(BenchGripper(bench), BenchClock(bench), ctl, bench.vision_count, max_s)
+        end_now = float(bench.data.time)
+    elif backend == "emulated":
+        end_now = _on_emulated_servos(robot, bench, ctl, max_s)
+    else:
+        raise InputError("the hw backend needs the robot's Dynamixel port: not yet wired (use sim or emulated)")
     first = {}
     for tr in ctl.transitions:
         first.setdefault(tr.target, tr.t)
     close_t = first.get(State.CLOSE, 0.0)
     harvest_t = first.get(State.HARVEST)
-    end_t = ctl.transitions[-1].t if ctl.state in (State.DONE, State.FAULT) else float(bench.data.time)
+    end_t = ctl.transitions[-1].t if ctl.state in (State.DONE, State.FAULT) else end_now
     detached = [bb for bb in bench.berries if not bb.attached]
     mature_det = sum(bb.berry.mature for bb in detached)
     duration = (end_t - harvest_t) if harvest_t is not None else 0.0

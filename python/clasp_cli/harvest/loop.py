@@ -11,7 +11,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..control.gripper import GripperController, GripperSample, State
+from ..control.gripper import GripperController, State
 from ..control.harvest import HarvestMachine, Phase
 from ..errors import ClaspError
 from ..perception.geometry import axis_error_rad
@@ -21,6 +21,7 @@ from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..site import Site
 from .backends import StopDevices
+from .gripper_cycle import run_cycle
 from .gripper_test import controller_params, offset_for_width
 from .records import SessionRecords
 from .scanning import global_scan, local_look, wrist_search
@@ -307,19 +308,12 @@ class HarvestRun:
         offset_ma = offset_for_width(self.sweep, width_m) if self.sweep is not None else None
         params = controller_params(self.robot, self.site, offset_ma)
         ctl = GripperController(params)
-        dt = 1.0 / params.rate_hz
         t0 = dev.clock.now()
-        want_vision, samples, contact = False, [], False
-        while ctl.state not in (State.DONE, State.FAULT) and dev.clock.now() - t0 < GRIPPER_LIMIT_S:
-            s = dev.gripper.state()
-            count = dev.vision_count() if want_vision else None
-            cmd = ctl.tick(GripperSample(s.t, s.finger_current, s.finger_position, servo_error=bool(s.faults),
-                                         vision_mature_count=count))
-            want_vision = cmd.want_vision
-            dev.gripper.set_fingers(cmd.finger_position_m, cmd.finger_current_a)
-            dev.gripper.set_bands(cmd.band_velocity_m_s)
-            if ctl.state == State.HARVEST and not contact:
-                contact = True
+        samples, onset = [], []
+
+        def on_tick(s, cmd):
+            if ctl.state == State.HARVEST and not onset:
+                onset.append(s.t)
                 self._go("contact", "bilateral contact confirmed")
             tr = ctl.trace
             samples.append((s.t, ctl.state.value, *(s.finger_current * 1000), *(np.asarray(tr.threshold[-1]) * 1000),
@@ -328,9 +322,11 @@ class HarvestRun:
             if len(samples) % 50 == 0:
                 self.records.gripper_samples(out.stop, out.k, samples[-50:])
                 self.on_update(self.live)
-            dev.clock.sleep_until(s.t + dt)
+
+        run_cycle(dev.gripper, dev.clock, ctl, dev.vision_count, GRIPPER_LIMIT_S, on_tick)
         self.records.gripper_samples(out.stop, out.k, samples[len(samples) // 50 * 50:])
-        termination = ctl.termination or "time limit"
+        contact = bool(onset)
+        termination = ctl.termination
         if not contact:
             out.outcome, out.reason = "failed", f"no bilateral contact ({termination})"
             self._go("no contact", out.reason)

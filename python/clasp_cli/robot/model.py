@@ -65,6 +65,8 @@ class GripperSpec:
     band_model: str
     band_gearing: float
     mount_roll: float        # rad, the gripper turned about z_T on the last joint's flange
+    finger_m_per_rad: float  # band-surface travel per radian of the finger servo
+    band_m_per_rad: float    # band-surface travel per radian of the band servo (gearing x roller)
 
     @property
     def finger_stroke_m(self) -> float:
@@ -79,6 +81,7 @@ class RobotModel:
     ik: IKScales
     actuators: tuple[ActuatorSpec, ...]
     gripper: GripperSpec
+    bus: "BusSpec"
     source: Path
 
 
@@ -175,7 +178,7 @@ def _gripper(path: Path, g) -> GripperSpec:
     if not isinstance(g, dict):
         raise fail(path, "gripper", "must be a mapping")
     keys = ("opening_mm", "band_contact_length_mm", "finger_height_mm", "finger_model", "band_model", "band_gearing",
-            "mount_roll_deg")
+            "mount_roll_deg", "finger_mm_per_rad", "band_roller_radius_mm")
     unknown_keys(path, "gripper", g, keys)
     return GripperSpec(
         opening_m=number(path, "gripper", g, "opening_mm", low=1) / 1000,
@@ -185,7 +188,70 @@ def _gripper(path: Path, g) -> GripperSpec:
         band_model=text(path, "gripper", g, "band_model"),
         band_gearing=number(path, "gripper", g, "band_gearing", low=1e-6),
         mount_roll=math.radians(number(path, "gripper", g, "mount_roll_deg")) if "mount_roll_deg" in g else 0.0,
+        finger_m_per_rad=number(path, "gripper", g, "finger_mm_per_rad", low=1e-6) / 1000,
+        band_m_per_rad=number(path, "gripper", g, "band_gearing", low=1e-6)
+        * number(path, "gripper", g, "band_roller_radius_mm", low=1e-6) / 1000,
     )
+
+
+@dataclass(frozen=True)
+class BusServo:
+    name: str
+    id: int
+    model: str
+    mode: int
+    scale: float             # joint unit (m or rad) per radian of the servo
+
+
+@dataclass(frozen=True)
+class BusSpec:
+    baud: int
+    servos: tuple[BusServo, ...]
+
+    def servo(self, name: str) -> BusServo:
+        return next(s for s in self.servos if s.name == name)
+
+
+GRIPPER_SERVOS = ("finger_left", "finger_right", "band_left", "band_right")
+
+
+def _bus(path: Path, b, joints: tuple[JointSpec, ...], gripper: GripperSpec) -> BusSpec:
+    from ..devices.hw.dynamixel_tables import MODELS
+    if not isinstance(b, dict):
+        raise fail(path, "bus", "must be a mapping")
+    unknown_keys(path, "bus", b, ("baud", "servos"))
+    servos = b.get("servos")
+    if not isinstance(servos, dict) or not servos:
+        raise fail(path, "bus", "'servos' must map names to {id, model, mode}")
+    known = {j.name: j for j in joints}
+    out, ids = [], set()
+    for name, e in servos.items():
+        where = f"bus.servos.{name}"
+        if name not in known and name not in GRIPPER_SERVOS:
+            raise fail(path, where, f"not a joint of this robot nor one of {', '.join(GRIPPER_SERVOS)}")
+        if not isinstance(e, dict):
+            raise fail(path, where, "must be a mapping")
+        unknown_keys(path, where, e, ("id", "model", "mode", "mm_per_rad"))
+        dxl_id = int(number(path, where, e, "id", low=0, high=252))
+        if dxl_id in ids:
+            raise fail(path, where, f"id {dxl_id} is used twice")
+        ids.add(dxl_id)
+        model = text(path, where, e, "model", tuple(MODELS))
+        mode = int(number(path, where, e, "mode"))
+        if mode not in MODELS[model].modes:
+            raise fail(path, where, f"{model} has no operating mode {mode} (it has {MODELS[model].modes})")
+        if "mm_per_rad" in e:
+            scale = number(path, where, e, "mm_per_rad", low=1e-6) / 1000
+        elif name.startswith("finger_"):
+            scale = gripper.finger_m_per_rad
+        elif name.startswith("band_"):
+            scale = gripper.band_m_per_rad
+        elif known[name].type == "prismatic":
+            raise fail(path, where, "a prismatic joint needs mm_per_rad")
+        else:
+            scale = 1.0
+        out.append(BusServo(name, dxl_id, model, mode, scale))
+    return BusSpec(int(number(path, "bus", b, "baud", low=9600)), tuple(out))
 
 
 def _mount_gripper(path: Path, joints: tuple[JointSpec, ...], roll: float) -> tuple[JointSpec, ...]:
@@ -205,7 +271,7 @@ def read_robot_model(path: Path) -> RobotModel:
     """Parse and validate a robot file; every problem is a ConfigError naming file, row and field."""
     path = Path(path)
     doc = read_yaml_mapping(path, "robot file")
-    unknown_keys(path, "top level", doc, ("name", "joints", "ik", "actuators", "gripper"))
+    unknown_keys(path, "top level", doc, ("name", "joints", "ik", "actuators", "gripper", "bus"))
     rows = doc.get("joints")
     if not isinstance(rows, list) or len(rows) != 6:
         count = len(rows) if isinstance(rows, list) else "no"
@@ -214,10 +280,10 @@ def read_robot_model(path: Path) -> RobotModel:
     names = [j.name for j in joints]
     if len(set(names)) != len(names):
         raise fail(path, "joints", "joint names must be unique")
-    for key in ("ik", "actuators", "gripper"):
+    for key in ("ik", "actuators", "gripper", "bus"):
         if key not in doc:
             raise fail(path, "top level", f"missing key '{key}'")
     gripper = _gripper(path, doc["gripper"])
     return RobotModel(name=str(doc.get("name", path.stem)), joints=_mount_gripper(path, joints, gripper.mount_roll),
                       ik=_ik(path, doc["ik"], joints), actuators=_actuators(path, doc["actuators"], joints),
-                      gripper=gripper, source=path)
+                      gripper=gripper, bus=_bus(path, doc["bus"], joints, gripper), source=path)

@@ -6,7 +6,7 @@ import numpy as np
 
 from ..devices.ports import CameraFrame, GripperState, Intrinsics, JointState
 from ..errors import InputError
-from .gripper_physics import CURRENT_NOISE_A, unloaded_current
+from .gripper_physics import CURRENT_NOISE_A, GripperBench, unloaded_current
 from .render import CameraRenderer
 from .world import SimWorld
 
@@ -96,6 +96,42 @@ class SimGripper:
             w.gripper_bench.set_bands(0.0)
             w.gripper_bench.set_fingers(np.zeros(2), w.gripper_bench.mu_true)
         w.data.ctrl[w.finger_act] = 0.0
+
+
+class BenchGripper:
+    """The Gripper port on a gripper bench alone (a cluster or sphere between the fingers)."""
+
+    def __init__(self, bench: GripperBench):
+        self.bench = bench
+
+    def state(self) -> GripperState:
+        b = self.bench
+        return GripperState(float(b.data.time), b.finger_position(), b.finger_current(),
+                            np.full(2, b.band_speed if b.bands_on else 0.0))
+
+    def set_fingers(self, position_m: np.ndarray, current_limit_a: np.ndarray) -> None:
+        self.bench.set_fingers(position_m, current_limit_a)
+
+    def set_bands(self, velocity_m_s: np.ndarray) -> None:
+        self.bench.set_bands(float(np.max(np.abs(velocity_m_s))))
+
+    def relax(self) -> None:
+        self.bench.set_bands(0.0)
+        self.bench.set_fingers(np.zeros(2), self.bench.mu_true)
+
+
+class BenchClock:
+    """The bench's simulated time: sleeping steps its physics."""
+
+    def __init__(self, bench: GripperBench):
+        self.bench = bench
+
+    def now(self) -> float:
+        return float(self.bench.data.time)
+
+    def sleep_until(self, t: float) -> None:
+        if t > self.now():
+            self.bench.step(t - self.now())
 
 
 class SimCamera:

@@ -1,0 +1,122 @@
+"""`clasp devices scan|check`: what is on the Dynamixel bus, and whether every device of the
+robot file answers and reports its state."""
+
+from __future__ import annotations
+
+import math
+from contextlib import contextmanager
+
+import click
+from rich.table import Table
+
+from ..errors import InputError
+from ..robot import load_robot
+from .kinematics import robot_option
+from .output import emit_json, stdout
+
+
+@contextmanager
+def _bus_port(backend: str, port: str | None, robot):
+    """The port to talk to: a real adapter, or the robot's servos emulated on a pseudo-terminal."""
+    if backend == "hw":
+        if not port:
+            raise InputError("--backend hw needs --port (e.g. /dev/ttyUSB0)")
+        yield port
+        return
+    from ..devices.hw.dynamixel_tables import model
+    from ..sim.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
+    with DynamixelChain([EmulatedServo(s.id, model(s.model)) for s in robot.model.bus.servos]) as chain:
+        yield chain.port
+
+
+def _backend_options(f):
+    f = click.option("--backend", type=click.Choice(["emulated", "hw"]), default="emulated", show_default=True)(f)
+    f = click.option("--port", default=None, help="Serial port of the Dynamixel adapter (hw).")(f)
+    f = click.option("--json", "as_json", is_flag=True)(f)
+    return robot_option(f)
+
+
+@click.group("devices")
+def devices_group():
+    """The robot's devices on their buses (Dynamixel now; the steppers and the Net F/T follow)."""
+
+
+@devices_group.command("scan")
+@_backend_options
+def scan_command(backend, port, as_json, robot_file):
+    """Every Dynamixel answering on the port: id, model, firmware.
+
+    Example: clasp devices scan --backend hw --port /dev/ttyUSB0
+    """
+    from ..devices.hw.dynamixel import DynamixelBus
+    from ..devices.hw.dynamixel_tables import MODEL_BY_NUMBER
+    robot = load_robot(robot_file)
+    with _bus_port(backend, port, robot) as p:
+        bus = DynamixelBus(p, robot.model.bus.baud, [])
+        bus.open()
+        try:
+            found = bus.scan()
+        finally:
+            bus.port.closePort()
+    devices = [{"id": i, "model": MODEL_BY_NUMBER[n].name if n in MODEL_BY_NUMBER else f"model number {n}",
+                "firmware": fw} for i, (n, fw) in sorted(found.items())]
+    if as_json:
+        emit_json({"port": p, "devices": devices})
+        return
+    t = Table(title=f"Dynamixel on {p} at {robot.model.bus.baud} baud")
+    for col in ("id", "model", "firmware"):
+        t.add_column(col)
+    for d in devices:
+        t.add_row(str(d["id"]), d["model"], str(d["firmware"]))
+    stdout.print(t)
+
+
+@devices_group.command("check")
+@_backend_options
+def check_command(backend, port, as_json, robot_file):
+    """Each device of the robot file answers with the right model and reports its state.
+
+    Example: clasp devices check --backend emulated
+    """
+    from ..devices.hw.dynamixel import DeviceError, DynamixelBus
+    from ..devices.hw.dynamixel_gripper import servo_specs
+    from ..devices.hw.dynamixel_tables import hardware_errors
+    robot = load_robot(robot_file)
+    specs = servo_specs(robot.model, [s.name for s in robot.model.bus.servos])
+    devices = []
+    with _bus_port(backend, port, robot) as p:
+        bus = DynamixelBus(p, robot.model.bus.baud, specs)
+        try:
+            bus.connect()
+            connected = None
+        except DeviceError as exc:
+            connected = str(exc)
+        for s in specs:
+            entry = {"name": s.name, "kind": "dynamixel", "model": s.model.name, "id": s.id}
+            if connected is not None:
+                entry.update(ok=f"{s.name} (id {s.id}" not in connected, detail=connected)
+            else:
+                try:
+                    pos = bus.read(s.name, "present_position")
+                    volts = bus.read(s.name, "present_input_voltage") / 10
+                    temp = bus.read(s.name, "present_temperature")
+                    errors = hardware_errors(bus.read(s.name, "hardware_error_status"))
+                    angle = math.degrees((pos - s.zero_tick) * 2 * math.pi / 4096)
+                    entry.update(ok=not errors, detail=(f"horn {angle:+.1f} deg, {volts:.1f} V, {temp} C"
+                                                        + (f", hardware error: {', '.join(errors)}" if errors else "")))
+                except DeviceError as exc:
+                    entry.update(ok=False, detail=str(exc))
+            devices.append(entry)
+        if connected is None:
+            bus.port.closePort()
+    ok = all(d["ok"] for d in devices)
+    if as_json:
+        emit_json({"ok": ok, "port": p, "devices": devices,
+                   "not_checked": "steppers (firmware issue), Net F/T and cameras come with their drivers"})
+        return
+    t = Table(title=f"devices on {p}: {'all answer' if ok else 'PROBLEMS'}")
+    for col in ("name", "kind", "model", "id", "ok", "detail"):
+        t.add_column(col)
+    for d in devices:
+        t.add_row(d["name"], d["kind"], d["model"], str(d["id"]), "yes" if d["ok"] else "NO", d["detail"])
+    stdout.print(t)

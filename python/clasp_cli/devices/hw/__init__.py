@@ -1,0 +1,1 @@
+"""Drivers for the real devices (and, through the protocol emulators, for the emulated ones)."""

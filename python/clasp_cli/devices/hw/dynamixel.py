@@ -1,0 +1,205 @@
+"""The Dynamixel bus (Protocol 2.0) through dynamixel-sdk: connect and check every servo of
+the robot file, sync reads of feedback and sync writes of goals, joint units through each
+servo's gearing, and a safe stop (torque off everywhere) on any fault."""
+
+from __future__ import annotations
+
+import glob
+import math
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+from ...errors import ClaspError
+from .dynamixel_tables import (FEEDBACK_ADDRESS, FEEDBACK_SIZE, ITEMS, MODEL_BY_NUMBER, TICKS_PER_REV,
+                               VELOCITY_UNIT_RPM, Model, hardware_errors)
+
+RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
+RAD_S_PER_UNIT = VELOCITY_UNIT_RPM * 2 * math.pi / 60
+ALERT = 0x80
+
+
+class DeviceError(ClaspError):
+    """A device did not answer, answered garbage or reported a fault; the bus is already safe."""
+
+
+@dataclass(frozen=True)
+class ServoSpec:
+    name: str
+    id: int
+    model: Model
+    mode: int
+    scale: float = 1.0          # joint unit (rad or m) per radian of the horn
+    zero_tick: int = TICKS_PER_REV // 2
+
+
+@dataclass(frozen=True)
+class Feedback:
+    position: float             # joint unit
+    velocity: float             # joint unit per s
+    current_a: float | None     # None where the model has no current sensing (XC430, 2XC430)
+
+
+def set_low_latency(port_name: str) -> str:
+    """FTDI adapters buffer for 16 ms by default; 1 ms keeps a 50 Hz loop's reads short. Best
+    effort: it needs the sysfs file and the right to write it (and a pty has neither)."""
+    dev = os.path.basename(os.path.realpath(port_name))
+    for path in glob.glob(f"/sys/bus/usb-serial/devices/{dev}/latency_timer"):
+        try:
+            Path(path).write_text("1")
+            return "latency timer 1 ms"
+        except OSError as exc:
+            return f"latency timer left as it is ({exc.strerror})"
+    return "latency timer: not an FTDI adapter"
+
+
+class DynamixelBus:
+    def __init__(self, port: str, baud: int, servos: list[ServoSpec]):
+        import dynamixel_sdk as sdk
+        self.sdk = sdk
+        self.port_name, self.baud = port, baud
+        self.servos = {s.name: s for s in servos}
+        self.port = sdk.PortHandler(port)
+        self.ph = sdk.PacketHandler(2.0)
+        self.latency_note = ""
+        self.connected = False
+
+    # -- connection ---------------------------------------------------------------------------
+    def open(self) -> None:
+        try:
+            ok = self.port.openPort()
+        except Exception as exc:  # pyserial raises its own types for a missing or busy port
+            raise DeviceError(f"cannot open {self.port_name}: {exc}") from None
+        if not ok or not self.port.setBaudRate(self.baud):
+            raise DeviceError(f"cannot open {self.port_name} at {self.baud} baud")
+        self.latency_note = set_low_latency(self.port_name)
+        try:
+            self.port.ser.set_low_latency_mode(True)
+        except (AttributeError, ValueError, OSError):
+            pass  # not on this port (a pseudo-terminal has no such mode)
+
+    def scan(self) -> dict[int, tuple[int, int]]:
+        """Every servo on the line: id -> (model number, firmware version)."""
+        found, result = self.ph.broadcastPing(self.port)
+        if result != self.sdk.COMM_SUCCESS and not found:
+            return {}
+        return {i: (v[0], v[1]) for i, v in found.items()}
+
+    def connect(self) -> None:
+        """Open, then check that every servo of the robot file answers with the right model."""
+        self.open()
+        problems = []
+        for s in self.servos.values():
+            number, result, error = self.ph.ping(self.port, s.id)
+            if result != self.sdk.COMM_SUCCESS:
+                problems.append(f"{s.name} (id {s.id}, {s.model.name}): no answer")
+            elif number != s.model.number:
+                got = MODEL_BY_NUMBER.get(number)
+                problems.append(f"{s.name} (id {s.id}): expected {s.model.name}, found "
+                                f"{got.name if got else f'model number {number}'}")
+        if problems:
+            self.port.closePort()
+            raise DeviceError(f"{self.port_name}: " + "; ".join(problems))
+        self.connected = True
+
+    def configure(self) -> None:
+        """Torque off, operating modes, torque on (EEPROM items only change with the torque off)."""
+        self.torque(False)
+        for s in self.servos.values():
+            self._write(s, "operating_mode", s.mode)
+        self.torque(True)
+
+    def close(self) -> None:
+        if self.port.is_open:
+            try:
+                self.torque(False)
+            except DeviceError:
+                pass
+            self.port.closePort()
+
+    # -- reads and writes ---------------------------------------------------------------------
+    def _check(self, s: ServoSpec, result: int, error: int, what: str) -> None:
+        if result != self.sdk.COMM_SUCCESS:
+            self.safe_stop()
+            raise DeviceError(f"{s.name} (id {s.id}) {what}: {self.ph.getTxRxResult(result)}")
+        if error & ALERT:
+            self._alert(s)
+        if error & 0x7F:
+            self.safe_stop()
+            raise DeviceError(f"{s.name} (id {s.id}) {what}: {self.ph.getRxPacketError(error & 0x7F)}")
+
+    def _alert(self, s: ServoSpec) -> None:
+        status, result, _ = self.ph.read1ByteTxRx(self.port, s.id, ITEMS["hardware_error_status"].address)
+        self.safe_stop()
+        detail = ", ".join(hardware_errors(status)) if result == self.sdk.COMM_SUCCESS else "status unreadable"
+        raise DeviceError(f"{s.name} (id {s.id}) hardware error: {detail or f'status {status}'}; torque is off, "
+                          "reboot the servo once the cause is cleared")
+
+    def _write(self, s: ServoSpec, item: str, value: int) -> None:
+        it = ITEMS[item]
+        fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx, 4: self.ph.write4ByteTxRx}[it.size]
+        result, error = fn(self.port, s.id, it.address, int(value) & ((1 << (8 * it.size)) - 1))
+        self._check(s, result, error, f"writing {item}")
+
+    def read(self, name: str, item: str) -> int:
+        s, it = self.servos[name], ITEMS[item]
+        fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}[it.size]
+        value, result, error = fn(self.port, s.id, it.address)
+        self._check(s, result, error, f"reading {item}")
+        return int.from_bytes(int(value).to_bytes(it.size, "little"), "little", signed=it.signed)
+
+    def torque(self, on: bool) -> None:
+        for s in self.servos.values():
+            self._write(s, "torque_enable", int(on))
+
+    def safe_stop(self) -> None:
+        """Torque off on every servo that still answers; never raises."""
+        for s in self.servos.values():
+            try:
+                self.ph.write1ByteTxRx(self.port, s.id, ITEMS["torque_enable"].address, 0)
+            except Exception:  # a port that is gone: nothing more can be done from here
+                pass
+
+    def feedback(self, names: list[str]) -> dict[str, Feedback]:
+        """One sync read of current (or load), velocity and position; the status packets'
+        error bytes are checked, so an alert is seen at once."""
+        servos = [self.servos[n] for n in names]
+        param = [s.id for s in servos]
+        result = self.ph.syncReadTx(self.port, FEEDBACK_ADDRESS, FEEDBACK_SIZE, param, len(param), False)
+        if result != self.sdk.COMM_SUCCESS:
+            self.safe_stop()
+            raise DeviceError(f"sync read: {self.ph.getTxRxResult(result)}")
+        out = {}
+        for s in servos:
+            data, result, error = self.ph.readRx(self.port, s.id, FEEDBACK_SIZE)
+            self._check(s, result, error, "sync read")
+            raw = bytes(data)
+            current = int.from_bytes(raw[0:2], "little", signed=True)
+            velocity = int.from_bytes(raw[2:6], "little", signed=True)
+            position = int.from_bytes(raw[6:10], "little", signed=True)
+            out[s.name] = Feedback((position - s.zero_tick) * RAD_PER_TICK * s.scale, velocity * RAD_S_PER_UNIT * s.scale,
+                                   current * 0.001 if s.model.has_current else None)
+        return out
+
+    def write_goals(self, item: str, values: dict[str, int]) -> None:
+        """One sync write of an item to several servos (raw units)."""
+        it = ITEMS[item]
+        group = self.sdk.GroupSyncWrite(self.port, self.ph, it.address, it.size)
+        for name, v in values.items():
+            s = self.servos[name]
+            if not s.model.has(item):
+                raise DeviceError(f"{s.name} ({s.model.name}) has no {item}")
+            group.addParam(s.id, list(int(v).to_bytes(it.size, "little", signed=it.signed)))
+        result = group.txPacket()
+        if result != self.sdk.COMM_SUCCESS:
+            self.safe_stop()
+            raise DeviceError(f"sync write of {item}: {self.ph.getTxRxResult(result)}")
+
+    # -- unit conversion ------------------------------------------------------------------------
+    def ticks(self, name: str, position: float) -> int:
+        s = self.servos[name]
+        return int(round(position / s.scale / RAD_PER_TICK)) + s.zero_tick
+
+    def velocity_units(self, name: str, velocity: float) -> int:
+        s = self.servos[name]
+        return int(round(velocity / s.scale / RAD_S_PER_UNIT))

@@ -1,0 +1,320 @@
+"""A chain of Dynamixel servos speaking Protocol 2.0 behind a pseudo-terminal, so that the
+real driver (dynamixel-sdk over pyserial) is exercised byte for byte with no hardware.
+
+Packets: FF FF FD 00 | id | length (LE, from the instruction to the CRC) | instruction |
+parameters (byte-stuffed: FF FF FD -> FF FF FD FD) | CRC-16 (polynomial 0x8005, initial 0,
+not reflected, over everything before it). Implemented: ping (also broadcast), read, write,
+sync read/write, bulk read/write, reboot; status errors (instruction, CRC, data range, data
+length, access) and the alert bit of a servo with a hardware error. Motion comes from a plant:
+a first-order profile by default, or the simulator's physics (the gripper bench).
+"""
+
+from __future__ import annotations
+
+import os
+import select
+import struct
+import threading
+import time
+import tty
+from typing import Callable
+
+from ...devices.hw.dynamixel_tables import (ITEMS, MODE_CURRENT_POSITION, MODE_EXTENDED, MODE_POSITION,
+                                            MODE_VELOCITY, TABLE_SIZE, TICKS_PER_REV, VELOCITY_UNIT_RPM, Model)
+
+HEADER = b"\xff\xff\xfd\x00"
+BROADCAST = 0xFE
+INST_PING, INST_READ, INST_WRITE, INST_REBOOT = 0x01, 0x02, 0x03, 0x08
+INST_SYNC_READ, INST_SYNC_WRITE, INST_BULK_READ, INST_BULK_WRITE, INST_STATUS = 0x82, 0x83, 0x92, 0x93, 0x55
+ERR_INSTRUCTION, ERR_CRC, ERR_DATA_RANGE, ERR_DATA_LENGTH, ERR_ACCESS = 2, 3, 4, 5, 7
+ALERT = 0x80
+PLANT_PERIOD_S = 0.002
+
+
+def _crc_table() -> list[int]:
+    table = []
+    for i in range(256):
+        crc = i << 8
+        for _ in range(8):
+            crc = ((crc << 1) ^ 0x8005) if crc & 0x8000 else (crc << 1)
+        table.append(crc & 0xFFFF)
+    return table
+
+
+CRC_TABLE = _crc_table()
+
+
+def crc16(data: bytes) -> int:
+    crc = 0
+    for b in data:
+        crc = ((crc << 8) ^ CRC_TABLE[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
+    return crc
+
+
+def stuff(body: bytes) -> bytes:
+    return body.replace(b"\xff\xff\xfd", b"\xff\xff\xfd\xfd")
+
+
+def unstuff(body: bytes) -> bytes:
+    return body.replace(b"\xff\xff\xfd\xfd", b"\xff\xff\xfd")
+
+
+def packet(dxl_id: int, instruction: int, params: bytes = b"") -> bytes:
+    body = stuff(bytes([instruction]) + params)
+    head = HEADER + bytes([dxl_id]) + struct.pack("<H", len(body) + 2) + body
+    return head + struct.pack("<H", crc16(head))
+
+
+class EmulatedServo:
+    """One servo's control table and state."""
+
+    def __init__(self, dxl_id: int, model: Model, firmware: int = 52):
+        self.model = model
+        self.memory = bytearray(TABLE_SIZE)
+        self.hardware_error = 0
+        self._set("model_number", model.number)
+        self._set("firmware_version", firmware)
+        self._set("id", dxl_id)
+        self._set("baud_rate", 3)               # 1 Mbps
+        self._set("operating_mode", MODE_POSITION)
+        self._set("current_limit", 1750 if model.has_current else 0)
+        self._set("velocity_limit", 445)
+        self._set("max_position_limit", TICKS_PER_REV - 1)
+        self._set("status_return_level", 2)
+        self._set("present_position", TICKS_PER_REV // 2)
+        self._set("goal_position", TICKS_PER_REV // 2)
+        self._set("present_input_voltage", 120 if not model.has_current else 50)
+        self._set("present_temperature", 31)
+
+    @property
+    def id(self) -> int:
+        return self.get("id")
+
+    def _set(self, name: str, value: int) -> None:
+        it = ITEMS[name]
+        self.memory[it.address:it.address + it.size] = int(value).to_bytes(it.size, "little", signed=it.signed)
+
+    def get(self, name: str) -> int:
+        it = ITEMS[name]
+        return int.from_bytes(self.memory[it.address:it.address + it.size], "little", signed=it.signed)
+
+    def set_present(self, name: str, value: int) -> None:
+        self._set(name, value)
+
+    def error_byte(self, error: int = 0) -> int:
+        self._set("hardware_error_status", self.hardware_error)
+        return error | (ALERT if self.hardware_error else 0)
+
+    def read(self, address: int, length: int) -> tuple[int, bytes]:
+        if length == 0 or address + length > TABLE_SIZE:
+            return ERR_ACCESS, b""
+        self._set("hardware_error_status", self.hardware_error)
+        return 0, bytes(self.memory[address:address + length])
+
+    def write(self, address: int, data: bytes) -> int:
+        """Write a span of the table, item by item; the first offending item refuses it all."""
+        if not data or address + len(data) > TABLE_SIZE:
+            return ERR_ACCESS
+        touched = [(n, it) for n, it in ITEMS.items() if it.address < address + len(data) and address < it.address + it.size]
+        for name, it in touched:
+            if not it.writable or not self.model.has(name):
+                return ERR_ACCESS
+            if it.eeprom and self.get("torque_enable"):
+                return ERR_ACCESS               # EEPROM is locked while the torque is on
+            if it.address < address or it.address + it.size > address + len(data):
+                return ERR_DATA_LENGTH          # items are written whole
+            value = int.from_bytes(data[it.address - address:it.address - address + it.size], "little", signed=it.signed)
+            if name == "operating_mode" and value not in self.model.modes:
+                return ERR_DATA_RANGE
+            if name == "torque_enable" and value not in (0, 1):
+                return ERR_DATA_RANGE
+            if name == "goal_current" and abs(value) > self.get("current_limit"):
+                return ERR_DATA_RANGE
+        self.memory[address:address + len(data)] = data
+        return 0
+
+    def reboot(self) -> None:
+        self.hardware_error = 0
+        self._set("torque_enable", 0)
+
+
+def profile_plant(servos: list[EmulatedServo], dt: float) -> None:
+    """Default motion: each servo moves towards its goal at its profile velocity (or its
+    velocity limit), or turns at its goal velocity in velocity mode."""
+    for s in servos:
+        if not s.get("torque_enable"):
+            s.set_present("present_velocity", 0)
+            continue
+        mode = s.get("operating_mode")
+        pos = s.get("present_position")
+        if mode == MODE_VELOCITY:
+            vel = s.get("goal_velocity")
+            step = vel * VELOCITY_UNIT_RPM / 60 * TICKS_PER_REV * dt
+        elif mode in (MODE_POSITION, MODE_EXTENDED, MODE_CURRENT_POSITION):
+            limit = s.get("profile_velocity") or s.get("velocity_limit")
+            max_step = limit * VELOCITY_UNIT_RPM / 60 * TICKS_PER_REV * dt
+            err = s.get("goal_position") - pos
+            step = max(-max_step, min(max_step, err))
+            vel = int(round(step / dt / TICKS_PER_REV * 60 / VELOCITY_UNIT_RPM)) if dt > 0 else 0
+        else:
+            step, vel = 0.0, 0
+        s.set_present("present_position", int(round(pos + step)))
+        s.set_present("present_velocity", vel)
+        s.set_present("moving", int(abs(step) > 0.5))
+
+
+class DynamixelChain:
+    """The servos behind one pseudo-terminal; `port` is the device path a driver opens."""
+
+    def __init__(self, servos: list[EmulatedServo], plant: Callable[[list[EmulatedServo], float], None] = profile_plant):
+        self.servos = {s.id: s for s in servos}
+        self.plant = plant
+        self.silent = False                 # a chain that stops answering (cable pulled)
+        self.packets = 0
+        self._master, self._slave = os.openpty()
+        tty.setraw(self._slave)             # no echo, no line discipline: a serial line
+        self.port = os.ttyname(self._slave)
+        self._buffer = b""
+        self._last = time.monotonic()
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        # The physics runs on its own in small steps, so that an answer never waits for a long one.
+        self._threads = [threading.Thread(target=self._serve, daemon=True),
+                         threading.Thread(target=self._run_plant, daemon=True)]
+        for t in self._threads:
+            t.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        for t in self._threads:
+            t.join(timeout=1.0)
+        for fd in (self._master, self._slave):
+            try:
+                os.close(fd)
+            except OSError:
+                pass
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def _run_plant(self) -> None:
+        """The plant follows wall time (the emulated devices live in real time)."""
+        while not self._stop.is_set():
+            with self._lock:
+                now = time.monotonic()
+                dt, self._last = min(now - self._last, 0.02), now
+                if dt > 0:
+                    self.plant(list(self.servos.values()), dt)
+            time.sleep(PLANT_PERIOD_S)
+
+    # -- the serial side -------------------------------------------------------------------------
+    def _serve(self) -> None:
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self._master], [], [], 0.05)
+            if not ready:
+                continue
+            try:
+                data = os.read(self._master, 4096)
+            except OSError:
+                return
+            with self._lock:
+                self._buffer += data
+                for reply in self._drain():
+                    if not self.silent:
+                        os.write(self._master, reply)
+
+    def _drain(self):
+        """Complete packets out of the buffer; garbage before a header is dropped."""
+        while True:
+            start = self._buffer.find(HEADER)
+            if start < 0:
+                self._buffer = self._buffer[-3:]
+                return
+            self._buffer = self._buffer[start:]
+            if len(self._buffer) < 7:
+                return
+            length = struct.unpack_from("<H", self._buffer, 5)[0]
+            total = 7 + length
+            if length < 3 or length > 1024:
+                self._buffer = self._buffer[1:]
+                continue
+            if len(self._buffer) < total:
+                return
+            raw, self._buffer = self._buffer[:total], self._buffer[total:]
+            self.packets += 1
+            yield from self._handle(raw)
+
+    def _handle(self, raw: bytes):
+        dxl_id = raw[4]
+        crc_ok = crc16(raw[:-2]) == struct.unpack_from("<H", raw, len(raw) - 2)[0]
+        body = unstuff(raw[7:-2])
+        instruction, params = body[0], body[1:]
+        if not crc_ok:
+            if dxl_id in self.servos:
+                yield packet(dxl_id, INST_STATUS, bytes([self.servos[dxl_id].error_byte(ERR_CRC)]))
+            return
+        if instruction == INST_PING:
+            targets = sorted(self.servos) if dxl_id == BROADCAST else ([dxl_id] if dxl_id in self.servos else [])
+            for i in targets:
+                s = self.servos[i]
+                yield packet(i, INST_STATUS, bytes([s.error_byte()]) + struct.pack("<HB", s.model.number,
+                                                                                     s.get("firmware_version")))
+        elif instruction in (INST_SYNC_READ, INST_BULK_READ, INST_SYNC_WRITE, INST_BULK_WRITE):
+            yield from self._group(instruction, params)
+        elif dxl_id in self.servos:
+            s = self.servos[dxl_id]
+            yield self._single(s, instruction, params)
+        elif dxl_id == BROADCAST and instruction == INST_WRITE and len(params) > 2:
+            address = struct.unpack_from("<H", params)[0]
+            for s in self.servos.values():
+                s.write(address, params[2:])
+
+    def _single(self, s: EmulatedServo, instruction: int, params: bytes) -> bytes:
+        if instruction == INST_READ:
+            if len(params) != 4:
+                return packet(s.id, INST_STATUS, bytes([s.error_byte(ERR_DATA_LENGTH)]))
+            address, length = struct.unpack("<HH", params)
+            err, data = s.read(address, length)
+            return packet(s.id, INST_STATUS, bytes([s.error_byte(err)]) + data)
+        if instruction == INST_WRITE:
+            if len(params) < 3:
+                return packet(s.id, INST_STATUS, bytes([s.error_byte(ERR_DATA_LENGTH)]))
+            err = s.write(struct.unpack_from("<H", params)[0], params[2:])
+            return packet(s.id, INST_STATUS, bytes([s.error_byte(err)]))
+        if instruction == INST_REBOOT:
+            s.reboot()
+            return packet(s.id, INST_STATUS, bytes([s.error_byte()]))
+        return packet(s.id, INST_STATUS, bytes([s.error_byte(ERR_INSTRUCTION)]))
+
+    def _group(self, instruction: int, params: bytes):
+        if instruction in (INST_SYNC_READ, INST_SYNC_WRITE):
+            if len(params) < 4:
+                return
+            address, length = struct.unpack_from("<HH", params)
+            rest = params[4:]
+            if instruction == INST_SYNC_READ:
+                for i in rest:
+                    if i in self.servos:
+                        err, data = self.servos[i].read(address, length)
+                        yield packet(i, INST_STATUS, bytes([self.servos[i].error_byte(err)]) + data)
+            else:
+                step = 1 + length
+                for k in range(0, len(rest) - step + 1, step):
+                    if rest[k] in self.servos:
+                        self.servos[rest[k]].write(address, rest[k + 1:k + step])
+        elif instruction == INST_BULK_READ:
+            for k in range(0, len(params) - 4, 5):
+                i, address, length = params[k], *struct.unpack_from("<HH", params, k + 1)
+                if i in self.servos:
+                    err, data = self.servos[i].read(address, length)
+                    yield packet(i, INST_STATUS, bytes([self.servos[i].error_byte(err)]) + data)
+        else:  # bulk write
+            k = 0
+            while k + 5 <= len(params):
+                i, address, length = params[k], *struct.unpack_from("<HH", params, k + 1)
+                if i in self.servos:
+                    self.servos[i].write(address, params[k + 5:k + 5 + length])
+                k += 5 + length

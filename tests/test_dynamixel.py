@@ -1,0 +1,180 @@
+"""The Dynamixel driver (dynamixel-sdk over pyserial) against the Protocol 2.0 emulator on a
+pseudo-terminal: every instruction, stuffing, CRC errors, garbage, timeouts, a closed port and
+an alert."""
+
+import struct
+import time
+
+import numpy as np
+import pytest
+
+from clasp_cli.devices.hw.dynamixel import DeviceError, DynamixelBus, ServoSpec
+from clasp_cli.devices.hw.dynamixel_tables import HW_OVERLOAD, ITEMS, MODE_CURRENT_POSITION, MODE_EXTENDED, model
+from clasp_cli.sim.emulators.dynamixel_chain import (ERR_CRC, DynamixelChain, EmulatedServo, crc16, packet, stuff,
+                                                     unstuff)
+
+SERVOS = [ServoSpec("extension", 3, model("XC430-W150"), MODE_EXTENDED, 0.02),
+          ServoSpec("finger_left", 7, model("XC330-M288"), MODE_CURRENT_POSITION, 0.031),
+          ServoSpec("finger_right", 8, model("XC330-M288"), MODE_CURRENT_POSITION, 0.031)]
+
+
+def eventually(condition, timeout=1.0):
+    """Sync and bulk writes get no reply: wait until the emulator has taken them."""
+    end = time.time() + timeout
+    while time.time() < end:
+        if condition():
+            return True
+        time.sleep(0.005)
+    return condition()
+
+
+@pytest.fixture()
+def chain():
+    c = DynamixelChain([EmulatedServo(s.id, s.model) for s in SERVOS])
+    yield c
+    c.close()
+
+
+@pytest.fixture()
+def bus(chain):
+    b = DynamixelBus(chain.port, 1_000_000, SERVOS)
+    b.connect()
+    yield b
+    b.port.closePort()
+
+
+def test_crc_and_stuffing_follow_protocol_2():
+    # the e-Manual's example: ping id 1 is FF FF FD 00 01 03 00 01 19 4E
+    assert packet(1, 0x01) == bytes.fromhex("FFFFFD0001030001194E")
+    assert crc16(bytes.fromhex("FFFFFD00010300 01".replace(" ", ""))) == 0x4E19
+    body = bytes.fromhex("0374 00 FFFFFD 00".replace(" ", ""))
+    assert stuff(body) == bytes.fromhex("0374 00 FFFFFDFD 00".replace(" ", "")) and unstuff(stuff(body)) == body
+
+
+def test_scan_and_connect_find_every_servo(bus):
+    found = bus.scan()
+    assert found == {3: (1070, 52), 7: (1240, 52), 8: (1240, 52)}
+
+
+def test_connect_reports_wrong_and_missing_servos(chain):
+    wrong = [SERVOS[0], ServoSpec("finger_left", 7, model("XC430-W150"), 3), ServoSpec("band_left", 9, model("XC330-M288"), 1)]
+    with pytest.raises(DeviceError) as exc:
+        DynamixelBus(chain.port, 1_000_000, wrong).connect()
+    msg = str(exc.value)
+    assert "finger_left (id 7): expected XC430-W150, found XC330-M288" in msg and "band_left (id 9" in msg
+    assert "no answer" in msg
+
+
+def test_modes_goals_and_feedback_through_sync_read_and_write(bus, chain):
+    bus.configure()
+    assert chain.servos[7].get("operating_mode") == MODE_CURRENT_POSITION and chain.servos[7].get("torque_enable") == 1
+    bus.write_goals("profile_velocity", {n: 100 for n in ("extension", "finger_left", "finger_right")})
+    bus.write_goals("goal_position", {"extension": bus.ticks("extension", 0.05), "finger_left": bus.ticks("finger_left", 0.02),
+                                      "finger_right": bus.ticks("finger_right", 0.01)})
+    bus.write_goals("goal_current", {"finger_left": 40, "finger_right": 35})
+    assert eventually(lambda: chain.servos[7].get("goal_current") == 40)
+    deadline = time.time() + 5
+    while time.time() < deadline:
+        fb = bus.feedback(["extension", "finger_left", "finger_right"])
+        if abs(fb["extension"].position - 0.05) < 1e-3 and abs(fb["finger_left"].position - 0.02) < 1e-3:
+            break
+        time.sleep(0.02)
+    assert fb["extension"].position == pytest.approx(0.05, abs=1e-3)
+    assert fb["finger_right"].position == pytest.approx(0.01, abs=1e-3)
+    assert fb["extension"].current_a is None and fb["finger_left"].current_a is not None  # XC430: no current sensing
+
+
+def test_a_value_that_needs_stuffing_round_trips(bus, chain):
+    value = 0x00FDFFFF   # little-endian bytes FF FF FD 00: stuffed on the wire
+    bus._write(bus.servos["finger_left"], "goal_position", value)
+    assert chain.servos[7].get("goal_position") == value
+    assert bus.read("finger_left", "goal_position") == value
+
+
+def test_refusals_are_one_clear_error_and_leave_the_torque_off(bus, chain):
+    bus.torque(True)
+    with pytest.raises(DeviceError, match="not available to target address"):
+        bus._write(bus.servos["finger_left"], "operating_mode", 3)    # EEPROM while the torque is on
+    assert all(s.get("torque_enable") == 0 for s in chain.servos.values())
+    with pytest.raises(DeviceError, match="has no goal_current"):
+        bus.write_goals("goal_current", {"extension": 10})            # XC430 has no current control
+    bus.torque(False)
+    with pytest.raises(DeviceError, match="out of range"):
+        bus._write(bus.servos["extension"], "operating_mode", 5)      # no current-based mode on an XC430
+
+
+def test_an_alert_reads_the_hardware_error_and_stops_everything(bus, chain):
+    bus.torque(True)
+    chain.servos[8].hardware_error = 1 << HW_OVERLOAD
+    with pytest.raises(DeviceError, match=r"finger_right \(id 8\) hardware error: overload"):
+        bus.feedback(["finger_left", "finger_right"])
+    assert all(s.get("torque_enable") == 0 for s in chain.servos.values())
+    bus.ph.reboot(bus.port, 8)
+    assert chain.servos[8].hardware_error == 0
+    bus.feedback(["finger_left", "finger_right"])
+
+
+def test_a_silent_chain_times_out_and_a_closed_port_fails_cleanly(bus, chain):
+    chain.silent = True
+    with pytest.raises(DeviceError, match="(?i)no status packet|corrupt|timeout"):
+        bus.feedback(["finger_left"])
+    chain.silent = False
+    bus.port.closePort()
+    chain.close()
+    with pytest.raises(DeviceError):
+        DynamixelBus(chain.port, 1_000_000, SERVOS).connect()
+
+
+def _raw_exchange(bus, data: bytes, wait=0.05) -> bytes:
+    bus.port.clearPort()
+    bus.port.writePort(list(data))
+    time.sleep(wait)
+    return bytes(bus.port.readPort(1024))
+
+
+def test_crc_errors_and_garbage_on_the_line(bus):
+    bad = bytearray(packet(7, 0x01))
+    bad[-1] ^= 0xFF
+    reply = _raw_exchange(bus, bytes(bad))
+    assert reply[:5] == bytes.fromhex("FFFFFD0007") and reply[8] == ERR_CRC
+    reply = _raw_exchange(bus, b"\x00\x13\xff\xfd\xaa" + packet(7, 0x01))   # garbage, then a ping
+    assert reply[4] == 7 and struct.unpack_from("<H", reply, 9)[0] == 1240
+
+
+def test_bulk_read_and_write_through_the_sdk(bus, chain):
+    sdk = bus.sdk
+    bw = sdk.GroupBulkWrite(bus.port, bus.ph)
+    assert bw.addParam(3, ITEMS["led"].address, 1, [1]) and bw.addParam(7, ITEMS["goal_current"].address, 2, [25, 0])
+    assert bw.txPacket() == sdk.COMM_SUCCESS
+    assert eventually(lambda: chain.servos[3].get("led") == 1 and chain.servos[7].get("goal_current") == 25)
+    br = sdk.GroupBulkRead(bus.port, bus.ph)
+    br.addParam(3, ITEMS["model_number"].address, 2)
+    br.addParam(7, ITEMS["goal_current"].address, 2)
+    assert br.txRxPacket() == sdk.COMM_SUCCESS
+    assert br.getData(3, 0, 2) == 1070 and br.getData(7, ITEMS["goal_current"].address, 2) == 25
+
+
+def test_gripper_test_runs_on_the_emulated_servos():
+    from clasp_cli.harvest.gripper_test import gripper_test
+    from clasp_cli.robot import load_robot
+    from clasp_cli.site import load_site
+    res = gripper_test(load_robot(), load_site("lab"), 1, 1, backend="emulated", max_s=20.0)
+    tr = res.controller.trace
+    assert res.summary["termination"] in ("vision", "current", "emptied")
+    assert res.summary["mature_detached"] >= 1
+    assert np.median(np.diff(tr.t)) < 0.05    # near the 50 Hz rate through the real driver
+
+
+def test_devices_scan_and_check_on_the_emulated_bus():
+    import json
+    from click.testing import CliRunner
+    from clasp_cli.cli.main import cli
+    check = json.loads(CliRunner().invoke(cli, ["devices", "check", "--json"], catch_exceptions=False).stdout)
+    assert check["ok"] and len(check["devices"]) == 8
+    by_name = {d["name"]: d for d in check["devices"]}
+    assert by_name["finger_left"]["model"] == "XC330-M288" and by_name["wrist_roll"]["model"] == "2XC430-W250"
+    assert all(d["kind"] == "dynamixel" and d["ok"] and d["detail"] for d in check["devices"])
+    scan = json.loads(CliRunner().invoke(cli, ["devices", "scan", "--json"], catch_exceptions=False).stdout)
+    assert [d["id"] for d in scan["devices"]] == [3, 4, 5, 6, 7, 8, 9, 10]
+    res = CliRunner().invoke(cli, ["devices", "check", "--backend", "hw"])
+    assert res.exit_code != 0   # no port given: one clear error
