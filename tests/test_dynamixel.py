@@ -8,7 +8,8 @@ import time
 import numpy as np
 import pytest
 
-from clasp_cli.devices.hw.dynamixel import DeviceError, DynamixelBus, ServoSpec
+from clasp_cli.devices.hw.dynamixel import DynamixelBus, ServoSpec
+from clasp_cli.errors import DeviceError
 from clasp_cli.devices.hw.dynamixel_tables import HW_OVERLOAD, ITEMS, MODE_CURRENT_POSITION, MODE_EXTENDED, model
 from clasp_cli.sim.emulators.dynamixel_chain import (ERR_CRC, DynamixelChain, EmulatedServo, crc16, packet, stuff,
                                                      unstuff)
@@ -170,10 +171,11 @@ def test_devices_scan_and_check_on_the_emulated_bus():
     from click.testing import CliRunner
     from clasp_cli.cli.main import cli
     check = json.loads(CliRunner().invoke(cli, ["devices", "check", "--json"], catch_exceptions=False).stdout)
-    assert check["ok"] and len(check["devices"]) == 8
+    assert check["ok"] and len(check["devices"]) == 9
     by_name = {d["name"]: d for d in check["devices"]}
     assert by_name["finger_left"]["model"] == "XC330-M288" and by_name["wrist_roll"]["model"] == "2XC430-W250"
-    assert all(d["kind"] == "dynamixel" and d["ok"] and d["detail"] for d in check["devices"])
+    assert all(d["kind"] == "dynamixel" and d["ok"] and d["detail"] for d in check["devices"][:8])
+    assert by_name["force_sensor"]["kind"] == "netft" and "streaming" in by_name["force_sensor"]["detail"]
     scan = json.loads(CliRunner().invoke(cli, ["devices", "scan", "--json"], catch_exceptions=False).stdout)
     assert [d["id"] for d in scan["devices"]] == [3, 4, 5, 6, 7, 8, 9, 10]
     res = CliRunner().invoke(cli, ["devices", "check", "--backend", "hw"])

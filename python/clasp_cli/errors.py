@@ -11,3 +11,7 @@ class ConfigError(ClaspError):
 
 class InputError(ClaspError):
     """An argument cannot be used: NaN, a non-rigid transform, a wrong shape."""
+
+
+class DeviceError(ClaspError):
+    """A device did not answer, answered garbage or reported a fault; it is already made safe."""

@@ -71,14 +71,50 @@ def scan_command(backend, port, as_json, robot_file):
     stdout.print(t)
 
 
+def _check_netft(backend: str, host: str | None) -> dict:
+    """The force sensor answers: a few RDT records, their status and the lost count."""
+    import tempfile
+    import numpy as np
+    from ..devices.hw.netft import NetFT, read_calibration
+    from ..errors import DeviceError
+    entry = {"name": "force_sensor", "kind": "netft", "model": "ATI Nano17 / Net F/T", "id": host}
+    if backend == "hw" and not host:
+        return {**entry, "ok": True, "detail": "not checked (give --netft HOST)"}
+    box = None
+    try:
+        if backend == "emulated":
+            from ..sim.emulators.netft_box import NetFTBox
+            box = NetFTBox(lambda: np.zeros(6))
+            host, entry["id"] = box.host, f"{box.host}:{box.port}"
+            with tempfile.TemporaryDirectory() as tmp:
+                cal = read_calibration(str(box.netftapi2_xml(tmp)))
+            sensor = NetFT(host, cal, port=box.port)
+        else:
+            sensor = NetFT(host, read_calibration(f"http://{host}/netftapi2.xml"))
+        try:
+            samples = [sensor.read() for _ in range(50)]
+            f = samples[-1].force_n
+            return {**entry, "ok": True, "detail": f"streaming; F = ({f[0]:+.3f}, {f[1]:+.3f}, {f[2]:+.3f}) N, "
+                                                   f"{sensor.lost} of 50 lost"}
+        finally:
+            sensor.close()
+    except DeviceError as exc:
+        return {**entry, "ok": False, "detail": str(exc)}
+    finally:
+        if box is not None:
+            box.close()
+
+
 @devices_group.command("check")
 @_backend_options
-def check_command(backend, port, as_json, robot_file):
+@click.option("--netft", default=None, help="Host name or address of the Net F/T box (hw).")
+def check_command(backend, port, as_json, robot_file, netft):
     """Each device of the robot file answers with the right model and reports its state.
 
     Example: clasp devices check --backend emulated
     """
-    from ..devices.hw.dynamixel import DeviceError, DynamixelBus
+    from ..devices.hw.dynamixel import DynamixelBus
+    from ..errors import DeviceError
     from ..devices.hw.dynamixel_gripper import servo_specs
     from ..devices.hw.dynamixel_tables import hardware_errors
     robot = load_robot(robot_file)
@@ -109,10 +145,11 @@ def check_command(backend, port, as_json, robot_file):
             devices.append(entry)
         if connected is None:
             bus.port.closePort()
+    devices.append(_check_netft(backend, netft))
     ok = all(d["ok"] for d in devices)
     if as_json:
         emit_json({"ok": ok, "port": p, "devices": devices,
-                   "not_checked": "steppers (firmware issue), Net F/T and cameras come with their drivers"})
+                   "not_checked": "steppers (firmware issue) and cameras come with their drivers"})
         return
     t = Table(title=f"devices on {p}: {'all answer' if ok else 'PROBLEMS'}")
     for col in ("name", "kind", "model", "id", "ok", "detail"):

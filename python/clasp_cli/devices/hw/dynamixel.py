@@ -10,17 +10,13 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
-from ...errors import ClaspError
+from ...errors import DeviceError
 from .dynamixel_tables import (FEEDBACK_ADDRESS, FEEDBACK_SIZE, ITEMS, MODEL_BY_NUMBER, TICKS_PER_REV,
                                VELOCITY_UNIT_RPM, Model, hardware_errors)
 
 RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
 RAD_S_PER_UNIT = VELOCITY_UNIT_RPM * 2 * math.pi / 60
 ALERT = 0x80
-
-
-class DeviceError(ClaspError):
-    """A device did not answer, answered garbage or reported a fault; the bus is already safe."""
 
 
 @dataclass(frozen=True)
