@@ -9,6 +9,7 @@ import numpy as np
 
 from ..devices.ports import CameraFrame
 from ..robot import Robot
+from ..planning.scan import RELAXED_M
 from ..robot.targets import SCAN_STANDOFF_M, natural_roll, scan_target
 from .adapters import SimCamera
 from .render import cluster_visibility
@@ -17,10 +18,12 @@ from .world import SimWorld
 
 def scan_configuration(robot: Robot, p_cluster: np.ndarray, standoff_m: float = SCAN_STANDOFF_M,
                        yaw_rad: float = 0.0, pitch_rad: float = 0.0):
-    """A configuration at SPEC 2.2's scan pose before a cluster (with yaw/pitch offsets); None
+    """A configuration at SPEC 2.2's scan pose before a cluster (with yaw/pitch offsets), as
+    the harvest takes one (pose mode at the arm's natural roll, within 15 mm and eps_R); None
     where the arm cannot take it."""
-    res = robot.ik(scan_target(p_cluster, standoff_m, natural_roll(robot), yaw_rad, pitch_rad), mode="task")
-    return res.q if res.success else None
+    res = robot.ik(scan_target(p_cluster, standoff_m, natural_roll(robot), yaw_rad, pitch_rad), mode="pose")
+    ok = res.position_error_m <= RELAXED_M and res.orientation_error_rad <= robot.model.ik.orientation_rad
+    return np.array(res.q) if ok else None
 
 
 @dataclass
