@@ -180,3 +180,27 @@ def test_devices_scan_and_check_on_the_emulated_bus():
     assert [d["id"] for d in scan["devices"]] == [3, 4, 5, 6, 7, 8, 9, 10]
     res = CliRunner().invoke(cli, ["devices", "check", "--backend", "hw"])
     assert res.exit_code != 0   # no port given: one clear error
+
+
+def test_the_arms_dynamixel_joints_in_joint_units_with_limits():
+    from clasp_cli.devices.hw.dynamixel_arm import DynamixelJoints
+    from clasp_cli.devices.hw.dynamixel_gripper import servo_specs
+    from clasp_cli.robot import load_robot
+    robot = load_robot().model
+    with DynamixelChain([EmulatedServo(s.id, model(s.model)) for s in robot.bus.servos]) as chain:
+        bus = DynamixelBus(chain.port, robot.bus.baud, servo_specs(robot, [s.name for s in robot.bus.servos]))
+        bus.connect()
+        joints = DynamixelJoints(bus, robot)
+        assert joints.names == ["extension", "wrist_roll", "wrist_pitch", "wrist_yaw"]
+        joints.configure()
+        assert chain.servos[3].get("operating_mode") == MODE_EXTENDED    # the belt needs several turns
+        sent = joints.command({"extension": 0.05, "wrist_pitch": np.radians(-100), "wrist_yaw": 0.2})
+        assert sent["wrist_pitch"] == pytest.approx(np.radians(-60))       # clipped to the robot file's limit
+        def arrived():
+            pos = joints.state()[0]
+            return all(abs(pos[n] - v) < 2e-3 for n, v in sent.items())
+        assert eventually(arrived, timeout=5.0)
+        pos, _ = joints.state()
+        assert pos["wrist_yaw"] == pytest.approx(0.2, abs=2e-3) and pos["wrist_pitch"] == pytest.approx(np.radians(-60), abs=2e-3)
+        bus.close()
+        assert all(s.get("torque_enable") == 0 for s in chain.servos.values())   # torque off on exit

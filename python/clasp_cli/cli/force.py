@@ -53,7 +53,9 @@ def force_group():
 
 
 @force_group.command("sweep")
-@click.option("--backend", type=click.Choice(["sim", "hw"]), default="sim", show_default=True)
+@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@click.option("--port", default=None, help="Dynamixel adapter (hw), e.g. /dev/ttyUSB0.")
+@click.option("--netft", default=None, help="Net F/T box host (hw).")
 @click.option("--diameters", default="23,30,35", show_default=True, help="Sphere diameters, mm.")
 @click.option("--offsets", default="5:50:5", show_default=True, help="Current offsets, mA (start:stop:step or a list).")
 @click.option("--reps", type=int, default=3, show_default=True)
@@ -64,26 +66,41 @@ def force_group():
 @click.option("--name", default=None)
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
-def sweep_command(ctx, backend, diameters, offsets, reps, seed, pose_grid, robot_file, out, name, as_json):
+def sweep_command(ctx, backend, port, netft, diameters, offsets, reps, seed, pose_grid, robot_file, out, name, as_json):
     """Grip a sphere on the force sensor at each offset, roll, record Fz; fit and plot.
 
-    Writes trials.csv (the `force analyze` layout), summary.json and force.png.
+    Writes trials.csv (the `force analyze` layout), summary.json and force.png. On `emulated`
+    the trials run through the Dynamixel and Net F/T drivers against their emulators (in real
+    time); on `hw` against the gripper and the Nano17, asking for each sphere in turn.
     Example: clasp force sweep --diameters 23,30,35 --offsets 5:50:5 --reps 3
     """
-    if backend == "hw":
-        raise InputError("the hardware force sweep needs the Net F/T and Dynamixel drivers (issue 8), not yet here")
     from ..force.analysis import analyse
-    from ..force.sweep import sweep
+    from ..force.sweep import run_trial, sweep, write_trials
     ds = [float(v) for v in diameters.split(",")]
     offs = parse_offsets(offsets)
     if reps < 2:
         raise InputError("--reps must be at least 2 (repeatability needs repeated grasps)")
+    if backend == "hw" and not (port and netft):
+        raise InputError("--backend hw needs --port (the Dynamixel adapter) and --netft (the Net F/T box)")
+    if pose_grid and backend != "sim":
+        raise InputError("--pose-grid turns gravity on the simulated bench; on hardware, pose the wrist by hand")
+    robot = load_robot(robot_file).model
     folder = new_run_dir("force", out, name or "sweep", ctx.params)
-    with Progress(TextColumn("[bold]trials"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                  TimeElapsedColumn(), console=stderr) as bar:
-        task = bar.add_task("trials", total=len(ds) * len(offs) * reps)
-        robot = load_robot(robot_file).model
-        trials = sweep(robot, ds, offs, reps, seed, folder, progress=lambda done, total: bar.update(task, completed=done))
+    if backend == "hw":
+        from ..force.device_trials import hw_trials
+        trials = hw_trials(robot, port, netft, ds, offs, reps,
+                           place=lambda d: click.confirm(f"place the {d:g} mm sphere on the sensor, then go on",
+                                                         default=True, abort=True, err=True))
+        write_trials(folder / "trials.csv", trials)
+    else:
+        trial = run_trial
+        if backend == "emulated":
+            from ..force.device_trials import emulated_trial as trial
+        with Progress(TextColumn("[bold]trials"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                      TimeElapsedColumn(), console=stderr) as bar:
+            task = bar.add_task("trials", total=len(ds) * len(offs) * reps)
+            trials = sweep(robot, ds, offs, reps, seed, folder, trial=trial,
+                           progress=lambda done, total: bar.update(task, completed=done))
     analysis = analyse(trials)
     if pose_grid:
         from ..force.sweep import pose_grid as run_pose_grid

@@ -30,26 +30,35 @@ def run_trial(robot: RobotModel, d_m: float, offset_a: float, seed: int, gravity
 
 
 def sweep(robot: RobotModel, diameters_mm, offsets_ma, reps: int, seed: int, out: Path,
-          progress: Callable[[int, int], None] | None = None, gravity_world=(0, 0, -9.81)) -> list[dict]:
-    """Every trial, also written to out/trials.csv in the documented layout."""
+          progress: Callable[[int, int], None] | None = None, gravity_world=(0, 0, -9.81),
+          trial: Callable[..., dict] = run_trial) -> list[dict]:
+    """Every trial, also written to out/trials.csv in the documented layout. `trial` runs one
+    (the simulated bench by default; force.device_trials.emulated_trial through the drivers)."""
     trials = []
     total = len(diameters_mm) * len(offsets_ma) * reps
     out.mkdir(parents=True, exist_ok=True)
-    with (out / "trials.csv").open("w", newline="") as fh:
+    k = 0
+    for d in diameters_mm:
+        for off in offsets_ma:
+            for rep in range(reps):
+                tr = trial(robot, d / 1000, off / 1000, seed * 100_003 + k, gravity_world)
+                trials.append({"offset_ma": off, "diameter_mm": d, "repetition": rep, **tr})
+                k += 1
+                if progress:
+                    progress(k, total)
+    write_trials(out / "trials.csv", trials)
+    return trials
+
+
+def write_trials(path: Path, trials: list[dict]) -> None:
+    """Trials in the documented CSV layout (`clasp force analyze` reads it back)."""
+    with path.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(TRIAL_COLUMNS)
-        k = 0
-        for d in diameters_mm:
-            for off in offsets_ma:
-                for rep in range(reps):
-                    tr = run_trial(robot, d / 1000, off / 1000, seed * 100_003 + k, gravity_world)
-                    for ti, f in zip(tr["t"], tr["fz"]):
-                        w.writerow([f"{ti:.4f}", "0", "0", f"{f:.5f}", "0", "0", "0", f"{off:g}", f"{d:g}", rep])
-                    trials.append({"offset_ma": off, "diameter_mm": d, "repetition": rep, **tr})
-                    k += 1
-                    if progress:
-                        progress(k, total)
-    return trials
+        for tr in trials:
+            for ti, f in zip(tr["t"], tr["fz"]):
+                w.writerow([f"{ti:.4f}", "0", "0", f"{f:.5f}", "0", "0", "0", f"{tr['offset_ma']:g}",
+                            f"{tr['diameter_mm']:g}", tr["repetition"]])
 
 
 def pose_gravity(pitch_deg: float, roll_deg: float) -> tuple:
