@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
+from conftest import ROOT
 from clasp_cli.cli.main import cli
 from clasp_cli.errors import InputError
 from clasp_cli.force.analysis import (IMMATURE, MATURE, detachment_stats, fit_curve, read_trials,
@@ -86,24 +87,24 @@ def test_gripper_test_command_reports_its_outcome(tmp_path):
     assert 0 <= s["mature_detached"] <= s["mature_total"]
 
 
-def test_selective_setpoint_from_a_sweep_spares_immature_berries(tmp_path):
-    """A sweep's recommendation, by cluster width, on hand-aligned clusters: most mature
-    berries come off, few immature do (the full target, >= 90% / <= 5%, is measured in the
-    issue note over 29 clusters)."""
+def test_selective_setpoint_from_a_sweep_spares_immature_berries():
+    """Issue 7's target: with the shipped sweep's recommendation by cluster width, on every
+    hand-aligned lab cluster of five seeds, >= 90% of mature berries come off and <= 5% of
+    immature ones do."""
     from clasp_cli.harvest.gripper_test import gripper_test
     from clasp_cli.robot import load_robot
+    from clasp_cli.sim.field import generate_field
     from clasp_cli.site import load_site
-    out = tmp_path / "sweep"
-    CliRunner().invoke(cli, ["force", "sweep", "--diameters", "23,30,35", "--offsets", "5:25:5", "--reps", "2",
-                             "--out", str(out)], catch_exceptions=False)
-    summary = json.loads((out / "summary.json").read_text())
+    summary = json.loads((ROOT / "calib" / "force" / "sim_sweep.json").read_text())
     robot, site = load_robot(), load_site("lab")
     totals = np.zeros(4)
-    for seed, cluster in ((0, 1), (0, 2), (1, 1), (2, 0), (3, 1), (4, 3)):
-        s = gripper_test(robot, site, seed, cluster, sweep_summary=summary).summary
-        totals += [s["mature_detached"], s["mature_total"], s["immature_detached"], s["immature_total"]]
-    assert totals[0] / totals[1] >= 0.8
-    assert totals[2] / totals[3] <= 0.1
+    for seed in range(1, 6):
+        for cluster in range(len(generate_field(site, seed, 0).clusters)):
+            s = gripper_test(robot, site, seed, cluster, sweep_summary=summary).summary
+            totals += [s["mature_detached"], s["mature_total"], s["immature_detached"], s["immature_total"]]
+    assert totals[1] > 80 and totals[3] > 100            # enough berries for the shares to mean something
+    assert totals[0] / totals[1] >= 0.90
+    assert totals[2] / totals[3] <= 0.05
 
 
 def test_hands_on_commands_and_pose_grid(tmp_path):

@@ -21,8 +21,10 @@ Calibration constants and the figure that fixes each (SPEC 6):
 - UNLOADED_MA = 25, CURRENT_NOISE_MA = 1.5: XC330 friction current at this load and noise.
 - ROLL_OFF_S: under a pull above its detachment force a berry is rolled off its pedicel, which
   twists over several band passes: each berry lets go after an exponential time of this mean
-  (scaled by the band speed). With the SPEC 5.4 controller it sets the hand-aligned throughput
-  near the field trial's 32 berries/min (SPEC 7).
+  (scaled by the band speed). It trades throughput against the mature share, because the SPEC
+  5.4 controller ends by vision every 5 s: 0.7 s keeps hand-aligned lab clusters at 96% mature /
+  4% immature detached but harvests 52 berries/min (the field trial: 32); 2.75 s gives about 30
+  berries/min at 93% mature on the lab bench but 78% on tifton clusters.
 """
 
 from __future__ import annotations
