@@ -30,6 +30,7 @@ class ScanResult:
     truth_cluster: int | None
     seen: bool
     centroid_err_mm: float | None = None
+    depth_err_mm: float | None = None    # signed, along the horizontal from the base: + beyond the cluster
     axis_err_deg: float | None = None
     planned: bool = False
     reasons: tuple = ()
@@ -88,6 +89,8 @@ def perceive(robot: Robot, backend, detector, stops: int, out: Path,
                 if shape is not None:
                     near = min(dev.truth.clusters, key=lambda c: float(np.linalg.norm(c.centroid - shape.centroid)))
                     r.centroid_err_mm = float(np.linalg.norm(shape.centroid - near.centroid) * 1000)
+                    radial = np.array([near.centroid[0], near.centroid[1], 0.0])
+                    r.depth_err_mm = float((shape.centroid - near.centroid) @ radial / np.linalg.norm(radial) * 1000)
                     r.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, near.axis)))
                     plan = plan_grasp(robot, shape.centroid, shape.axis, shape.length_m, shape.width_m,
                                       dev.arm.state().q, APPROACH_STANDOFF_M)
@@ -120,6 +123,7 @@ def perceive_summary(res: PerceiveResult) -> dict:
         "local_detect_rate": len(seen) / len(matched) if matched else None,
         "centroid_err_mm_median": _quantile(ce, 50),
         "centroid_err_mm_p90": _quantile(ce, 90),
+        "depth_err_mm_median": _quantile([s.depth_err_mm for s in seen], 50),
         "axis_err_deg_median": _quantile(ae, 50),
         "axis_err_deg_p90": _quantile(ae, 90),
         "planned": sum(s.planned for s in seen),
