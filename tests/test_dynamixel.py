@@ -204,3 +204,26 @@ def test_the_arms_dynamixel_joints_in_joint_units_with_limits():
         assert pos["wrist_yaw"] == pytest.approx(0.2, abs=2e-3) and pos["wrist_pitch"] == pytest.approx(np.radians(-60), abs=2e-3)
         bus.close()
         assert all(s.get("torque_enable") == 0 for s in chain.servos.values())   # torque off on exit
+
+
+def test_the_hardware_gripper_test_path_on_a_port():
+    """gripper_test_hw drives whatever answers on the port: here the emulated servos with a
+    hand-aligned cluster behind them; the harvest ends by current or the time limit (no eye-in-
+    hand detector on this path) and the person's count goes into the summary."""
+    from clasp_cli.harvest.gripper_test import gripper_test_hw
+    from clasp_cli.robot import load_robot
+    from clasp_cli.sim.emulators.gripper_servos import gripper_chain
+    from clasp_cli.sim.field import generate_field
+    from clasp_cli.sim.gripper_physics import GripperBench, hand_aligned
+    from clasp_cli.site import load_site
+    robot, site = load_robot(), load_site("lab")
+    field = generate_field(site, 1, 0)
+    c = field.clusters[1]
+    bench = GripperBench(robot.model, 3, grasp=hand_aligned(c, [field.berries[i] for i in c.berries]))
+    with gripper_chain(robot.model, bench) as chain:
+        res = gripper_test_hw(robot, site, chain.port, None, 6.0, lambda: {"mature_detached": 3, "mature_total": 4,
+                                                                         "immature_detached": 0, "immature_total": 11})
+        assert all(s.get("torque_enable") == 0 for s in chain.servos.values())
+    states = [t["to"] for t in res.summary["transitions"]]
+    assert "harvest" in states and res.summary["termination"] in ("current", "time limit")
+    assert res.summary["mature_detached"] == 3 and res.summary["duration_s"] > 0

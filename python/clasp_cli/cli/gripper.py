@@ -28,6 +28,7 @@ def _sim_only(backend: str) -> None:
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--cluster", type=int, default=0, show_default=True, help="Which cluster of the stop to grip.")
 @click.option("--offset-ma", type=float, default=None, help="Harvest goal-current offset (default: the site's).")
+@click.option("--port", default=None, help="Dynamixel adapter for --backend hw, e.g. /dev/ttyUSB0.")
 @click.option("--sweep", "sweep_file", type=click.Path(dir_okay=False, exists=True), default=None,
               help="A `clasp force sweep` summary.json: take the offset it recommends for the cluster's width.")
 @robot_option
@@ -35,7 +36,7 @@ def _sim_only(backend: str) -> None:
 @click.option("--name", default=None)
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
-def test_command(ctx, backend, site, seed, cluster, offset_ma, sweep_file, robot_file, out, name, as_json):
+def test_command(ctx, backend, site, seed, cluster, offset_ma, port, sweep_file, robot_file, out, name, as_json):
     """One harvest of one cluster placed between the fingers (hand alignment).
 
     On `emulated` the real Dynamixel driver talks to emulated servos with the same physics.
@@ -47,10 +48,23 @@ def test_command(ctx, backend, site, seed, cluster, offset_ma, sweep_file, robot
     import json
     from pathlib import Path
     sweep = json.loads(Path(sweep_file).read_text()) if sweep_file else None
-    if backend == "emulated":
-        stderr.print("emulated XC330 servos on a pseudo-terminal, driven through dynamixel-sdk in real time")
-    result = gripper_test(load_robot(robot_file), load_site(site), seed, cluster, offset_ma, sweep_summary=sweep,
-                          backend=backend)
+    if backend == "hw":
+        if not port:
+            raise InputError("--backend hw needs --port (the Dynamixel adapter)")
+        from ..harvest.gripper_test import gripper_test_hw
+        click.confirm("hold the cluster between the open fingers, then go on", default=True, abort=True, err=True)
+
+        def count():
+            ask = lambda what: click.prompt(what, type=click.IntRange(0), err=True)  # noqa: E731
+            return {"mature_detached": ask("mature berries in the net"), "mature_total": ask("mature berries in all"),
+                    "immature_detached": ask("immature berries in the net"),
+                    "immature_total": ask("immature berries in all")}
+        result = gripper_test_hw(load_robot(robot_file), load_site(site), port, offset_ma, 60.0, count)
+    else:
+        if backend == "emulated":
+            stderr.print("emulated XC330 servos on a pseudo-terminal, driven through dynamixel-sdk in real time")
+        result = gripper_test(load_robot(robot_file), load_site(site), seed, cluster, offset_ma, sweep_summary=sweep,
+                              backend=backend)
     from ..report.gripper_trace import trace_figure, write_log
     folder = new_run_dir("gripper", out, name or "test", ctx.params)
     write_json(folder / "summary.json", result.summary)

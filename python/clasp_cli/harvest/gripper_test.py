@@ -4,6 +4,7 @@ the SPEC 5.4 controller at 50 Hz until it ends, every tick logged."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 
@@ -72,6 +73,51 @@ def _on_emulated_servos(robot: Robot, bench: GripperBench, ctl: GripperControlle
             bus.close()
 
 
+def _timing(ctl: GripperController, end_now: float) -> tuple[float | None, float]:
+    """Time from closing to contact, and the harvest's duration (from its onset to the end)."""
+    first = {}
+    for tr in ctl.transitions:
+        first.setdefault(tr.target, tr.t)
+    close_t = first.get(State.CLOSE, 0.0)
+    harvest_t = first.get(State.HARVEST)
+    end_t = ctl.transitions[-1].t if ctl.state in (State.DONE, State.FAULT) else end_now
+    return ((first[State.CONFIRM] - close_t) if State.CONFIRM in first else None,
+            (end_t - harvest_t) if harvest_t is not None else 0.0)
+
+
+def gripper_test_hw(robot: Robot, site: Site, port: str, offset_ma: float | None, max_s: float,
+                    count: Callable[[], dict]) -> GripperTestResult:
+    """The gripper test on the real gripper: a person holds a cluster between the fingers. No
+    eye-in-hand detector is wired here, so the harvest ends by current (or the time limit);
+    `count()` asks what went into the net."""
+    from ..devices.hw.clock import WallClock
+    from ..devices.hw.dynamixel import DynamixelBus
+    from ..devices.hw.dynamixel_gripper import BANDS, FINGERS, DynamixelGripper, servo_specs
+    values = {**site.gripper_controller, "vision_period_s": 1e9}
+    if offset_ma is not None:
+        values["current_offset_ma"] = offset_ma
+    params = GripperParams.from_mapping(values, robot.model.gripper.finger_stroke_m, where=f"{site.source}: gripper_controller")
+    ctl = GripperController(params)
+    bus = DynamixelBus(port, robot.model.bus.baud, servo_specs(robot.model, (*FINGERS, *BANDS)))
+    bus.connect()
+    try:
+        bus.configure()
+        clock = WallClock()
+        run_cycle(DynamixelGripper(bus, clock), clock, ctl, lambda: 0, max_s)
+        end_now = clock.now()
+    finally:
+        bus.close()
+    time_to_contact, duration = _timing(ctl, end_now)
+    counted = count()
+    mature = counted.get("mature_detached", 0)
+    summary = {"termination": ctl.termination, "time_to_contact_s": time_to_contact, "duration_s": duration, **counted,
+               "berries_per_min": mature / (duration / 60) if duration > 0 else 0.0,
+               "mu_ma": (ctl.mu * 1000).tolist(), "current_offset_ma": params.current_offset_a * 1000,
+               "transitions": [{"t": tr.t, "from": tr.source.value, "to": tr.target.value, "cause": tr.cause}
+                               for tr in ctl.transitions]}
+    return GripperTestResult(summary, ctl)
+
+
 def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_ma: float | None = None,
                  max_s: float = 60.0, sweep_summary: dict | None = None, backend: str = "sim") -> GripperTestResult:
     field = generate_field(site, seed, stop=0)
@@ -89,19 +135,13 @@ def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_m
     elif backend == "emulated":
         end_now = _on_emulated_servos(robot, bench, ctl, max_s)
     else:
-        raise InputError("the hw backend needs the robot's Dynamixel port: not yet wired (use sim or emulated)")
-    first = {}
-    for tr in ctl.transitions:
-        first.setdefault(tr.target, tr.t)
-    close_t = first.get(State.CLOSE, 0.0)
-    harvest_t = first.get(State.HARVEST)
-    end_t = ctl.transitions[-1].t if ctl.state in (State.DONE, State.FAULT) else end_now
+        raise InputError("on hardware the gripper test runs through gripper_test_hw (a real cluster, counted by hand)")
+    time_to_contact, duration = _timing(ctl, end_now)
     detached = [bb for bb in bench.berries if not bb.attached]
     mature_det = sum(bb.berry.mature for bb in detached)
-    duration = (end_t - harvest_t) if harvest_t is not None else 0.0
     summary = {
         "termination": ctl.termination,
-        "time_to_contact_s": (first[State.CONFIRM] - close_t) if State.CONFIRM in first else None,
+        "time_to_contact_s": time_to_contact,
         "duration_s": duration,
         "mature_detached": mature_det,
         "mature_total": sum(bb.berry.mature for bb in bench.berries),
