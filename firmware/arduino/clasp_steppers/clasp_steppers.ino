@@ -1,0 +1,110 @@
+// CLASP stepper firmware, Arduino Mega 2560: the azimuth and elevation steppers (DM556Y
+// drivers, step/dir), their AS5600 encoders behind a TCA9548A multiplexer, the limit switches.
+// All logic is in steppers_core (host-tested); this file is the board's wiring around it.
+#include <Wire.h>
+
+#include "steppers_core.h"
+
+const uint8_t STEP_PIN[clasp::AXES] = {2, 4};
+const uint8_t DIR_PIN[clasp::AXES] = {3, 5};
+const uint8_t LIMIT_PIN[clasp::AXES] = {18, 19};     // to ground when pressed (pull-ups on)
+const uint8_t MUX_ADDRESS = 0x70, ENCODER_ADDRESS = 0x36, ENCODER_RAW_ANGLE = 0x0C;
+const uint32_t POLL_MS = 10;
+
+clasp::Controller controller;
+
+// Lines are gathered while the motion interrupt is held off, and sent once it runs again.
+class BufferedOut : public clasp::Output {
+ public:
+  char text[192];
+  uint8_t n = 0;
+  void write(const char* line) override {
+    while (*line && n < sizeof text - 1) text[n++] = *line++;
+  }
+  void flush() {
+    text[n] = 0;
+    Serial.print(text);
+    n = 0;
+  }
+};
+BufferedOut out;
+
+ISR(TIMER1_COMPA_vect) {
+  uint8_t bits = controller.tick();
+  for (uint8_t a = 0; a < clasp::AXES; ++a) {
+    digitalWrite(DIR_PIN[a], (bits >> (2 * a + 1)) & 1);
+    if ((bits >> (2 * a)) & 1) {
+      digitalWrite(STEP_PIN[a], HIGH);
+      delayMicroseconds(3);                      // the DM556Y needs a pulse of at least 2.5 us
+      digitalWrite(STEP_PIN[a], LOW);
+    }
+  }
+}
+
+static int16_t read_encoder(uint8_t channel) {
+  Wire.beginTransmission(MUX_ADDRESS);
+  Wire.write((uint8_t)(1 << channel));
+  if (Wire.endTransmission() != 0) return -1;
+  Wire.beginTransmission(ENCODER_ADDRESS);
+  Wire.write(ENCODER_RAW_ANGLE);
+  if (Wire.endTransmission(false) != 0) return -1;
+  if (Wire.requestFrom(ENCODER_ADDRESS, (uint8_t)2) != 2) return -1;
+  int16_t high = Wire.read() & 0x0F;
+  return (high << 8) | Wire.read();
+}
+
+void setup() {
+  Serial.begin(115200);
+  Wire.begin();
+  Wire.setWireTimeout(3000, true);               // a missing encoder must not hang the loop
+  for (uint8_t a = 0; a < clasp::AXES; ++a) {
+    pinMode(STEP_PIN[a], OUTPUT);
+    pinMode(DIR_PIN[a], OUTPUT);
+    pinMode(LIMIT_PIN[a], INPUT_PULLUP);
+  }
+  noInterrupts();
+  TCCR1A = 0;
+  TCCR1B = _BV(WGM12) | _BV(CS11);               // CTC, clock / 8
+  OCR1A = F_CPU / 8 / clasp::TICK_HZ - 1;
+  TIMSK1 = _BV(OCIE1A);
+  interrupts();
+  char ready[24];
+  clasp::format_line(ready, sizeof ready, "EVT READY 0");
+  Serial.print(ready);
+}
+
+void loop() {
+  static char line[clasp::LINE_MAX];
+  static uint8_t n = 0;
+  static uint32_t last_poll = 0;
+  while (Serial.available()) {
+    char c = (char)Serial.read();
+    if (c == '\n') {
+      line[n] = 0;
+      noInterrupts();
+      controller.line(line, millis(), out);
+      interrupts();
+      out.flush();
+      n = 0;
+    } else if (n < clasp::LINE_MAX - 1) {
+      line[n++] = c;
+    } else {
+      n = clasp::LINE_MAX - 1;                   // too long: the parser will refuse it whole
+    }
+  }
+  uint32_t now = millis();
+  if (now - last_poll >= POLL_MS) {
+    last_poll = now;
+    int16_t enc[clasp::AXES];
+    bool limit[clasp::AXES];
+    for (uint8_t a = 0; a < clasp::AXES; ++a) {
+      int16_t e = read_encoder(a);
+      enc[a] = e < 0 ? controller.axis[a].enc : e;
+      limit[a] = digitalRead(LIMIT_PIN[a]) == LOW;
+    }
+    noInterrupts();
+    controller.poll(now, enc, limit, out);
+    interrupts();
+    out.flush();
+  }
+}

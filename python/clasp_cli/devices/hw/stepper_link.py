@@ -1,0 +1,154 @@
+"""The host side of the stepper firmware's line protocol (firmware/arduino/PROTOCOL.md) over a
+serial port: sequence numbers and checksums, replies matched to requests, unsolicited events
+kept, and the azimuth and elevation in joint units."""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+from ...errors import DeviceError
+
+REPLY_TIMEOUT_S = 0.3
+
+
+def frame(body: str) -> bytes:
+    c = 0
+    for b in body.encode():
+        c ^= b
+    return f"{body}*{c:02X}\n".encode()
+
+
+def unframe(line: str) -> str:
+    """The body of a received line, or DeviceError for a garbled one."""
+    line = line.strip()
+    body, star, tail = line.rpartition("*")
+    if not star or len(tail) != 2:
+        raise DeviceError(f"stepper controller: unframed line {line!r}")
+    c = 0
+    for b in body.encode():
+        c ^= b
+    if f"{c:02X}" != tail.upper():
+        raise DeviceError(f"stepper controller: checksum mismatch in {line!r}")
+    return body
+
+
+@dataclass(frozen=True)
+class AxisStatus:
+    steps: int
+    steps_per_s: int
+    encoder: int
+    configured: bool
+    moving: bool
+    homing: bool
+    stalled: bool
+    limit: bool
+
+
+class StepperLink:
+    def __init__(self, port: str, baud: int = 115200, timeout_s: float = REPLY_TIMEOUT_S):
+        import serial
+        try:
+            self.ser = serial.Serial(port, baud, timeout=0.02)
+        except (serial.SerialException, OSError) as exc:
+            raise DeviceError(f"cannot open the stepper controller at {port}: {exc}") from None
+        self.timeout_s = timeout_s
+        self.seq = 0
+        self.events: list[str] = []
+        self.garbled = 0
+        self._buffer = b""
+
+    def close(self) -> None:
+        try:
+            self.request("STP")
+        except DeviceError:
+            pass
+        self.ser.close()
+
+    def _lines(self, deadline: float):
+        while time.monotonic() < deadline:
+            chunk = self.ser.read(256)
+            self._buffer += chunk
+            while b"\n" in self._buffer:
+                line, self._buffer = self._buffer.split(b"\n", 1)
+                yield line.decode(errors="replace")
+
+    def request(self, command: str, *args: int) -> list[str]:
+        """Send one command; its reply's fields after OK (ERR raises). Events met meanwhile
+        are kept in `events`."""
+        self.seq = (self.seq + 1) % 65536
+        self.ser.write(frame(" ".join([str(self.seq), command, *map(str, args)])))
+        for line in self._lines(time.monotonic() + self.timeout_s):
+            if not line.strip():
+                continue   # a bare line end (a pty may turn \n into \r\n)
+            try:
+                body = unframe(line)
+            except DeviceError:
+                self.garbled += 1          # noise on the line (a half line at connect): not an answer
+                continue
+            if body.startswith("EVT "):
+                self.events.append(body[4:])
+                continue
+            fields = body.split()
+            if fields[0] != str(self.seq):
+                continue   # the answer to an earlier request that timed out
+            if fields[1] == "ERR":
+                raise DeviceError(f"stepper controller refused {command}: {' '.join(fields[2:])}")
+            return fields[2:]
+        noise = f" ({self.garbled} garbled lines so far)" if self.garbled else ""
+        raise DeviceError(f"stepper controller did not answer {command} within {self.timeout_s * 1000:.0f} ms{noise}")
+
+    def status(self) -> tuple[bool, list[AxisStatus]]:
+        f = [int(v) for v in self.request("STA")]
+        axes = []
+        for a in range(2):
+            pos, vel, enc, flags = f[1 + 4 * a:5 + 4 * a]
+            axes.append(AxisStatus(pos, vel, enc, bool(flags & 1), bool(flags & 2), bool(flags & 4), bool(flags & 8),
+                                   bool(flags & 16)))
+        return bool(f[0]), axes
+
+
+@dataclass(frozen=True)
+class StepperAxis:
+    name: str
+    axis: int
+    steps_per_rev: int      # steps per revolution of the joint (the encoder sits on the joint)
+    lower: float            # rad
+    upper: float
+    max_speed: float        # rad/s
+    max_accel: float        # rad/s^2
+
+    @property
+    def steps_per_rad(self) -> float:
+        return self.steps_per_rev / (2 * math.pi)
+
+
+class StepperJoints:
+    """The azimuth and elevation through the firmware, in joint units (rad)."""
+
+    def __init__(self, link: StepperLink, axes: list[StepperAxis]):
+        self.link, self.axes = link, {a.name: a for a in axes}
+
+    def configure(self) -> None:
+        for a in self.axes.values():
+            k = a.steps_per_rad
+            self.link.request("CFG", a.axis, a.steps_per_rev, max(1, int(a.max_speed * k)), max(1, int(a.max_accel * k)),
+                              int(math.ceil(a.lower * k)), int(math.floor(a.upper * k)))
+
+    def command(self, targets: dict[str, float]) -> dict[str, float]:
+        sent = {}
+        for name, value in targets.items():
+            a = self.axes[name]
+            v = min(max(value, a.lower), a.upper)
+            self.link.request("MOV", a.axis, int(round(v * a.steps_per_rad)))
+            sent[name] = v
+        return sent
+
+    def state(self) -> tuple[dict[str, float], dict[str, float]]:
+        _, st = self.link.status()
+        return ({n: st[a.axis].steps / a.steps_per_rad for n, a in self.axes.items()},
+                {n: st[a.axis].steps_per_s / a.steps_per_rad for n, a in self.axes.items()})
+
+    def stop(self) -> None:
+        self.link.request("STP")

@@ -1,0 +1,148 @@
+"""The stepper firmware: its portable core on the host, the sketch built for the Mega 2560, and
+the built ELF running in simavr, driven through the host driver over its UART."""
+
+import math
+import subprocess
+import time
+
+import pytest
+
+from clasp_cli.devices.hw.stepper_link import StepperAxis, StepperJoints, StepperLink, frame
+from clasp_cli.errors import DeviceError
+from conftest import ROOT
+
+FW = ROOT / "firmware"
+ELF = FW / "arduino" / "clasp_steppers" / "build-mega-atmega2560" / "clasp_steppers_.elf"
+STEPS_PER_REV = (18800, 16000)      # azimuth 47:1 and elevation 40:1 at 2 microsteps
+SWITCH_AT = (-30000, -300)          # steps at which each axis's limit switch closes
+
+
+@pytest.fixture(scope="module")
+def built(tmp_path_factory):
+    """The core's host tests, the firmware and the simavr host, built as CI builds them."""
+    out = tmp_path_factory.mktemp("fw")
+    subprocess.run(["make", "-s", "-C", str(FW / "arduino" / "clasp_steppers")], check=True, capture_output=True)
+    assert ELF.is_file() and ELF.with_suffix(".hex").is_file()
+    core = out / "test_core"
+    subprocess.run(["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", "-I", str(FW / "arduino" / "clasp_steppers"),
+                    "-o", str(core), str(FW / "arduino" / "tests" / "test_core.cpp"),
+                    str(FW / "arduino" / "clasp_steppers" / "steppers_core.cpp")], check=True)
+    flags = subprocess.run(["pkg-config", "--cflags", "--libs", "simavr", "simavrparts"], check=True,
+                           capture_output=True, text=True).stdout.split()
+    sim = out / "clasp_sim"
+    subprocess.run(["gcc", "-O2", "-Wall", "-o", str(sim), str(FW / "simavr" / "clasp_sim.c"), *flags, "-lelf",
+                    "-lpthread"], check=True)
+    return core, sim
+
+
+def test_the_portable_core_passes_its_host_tests(built):
+    core, _ = built
+    res = subprocess.run([str(core)], capture_output=True, text=True)
+    assert res.returncode == 0, res.stdout
+    assert " 0 failed" in res.stdout
+
+
+@pytest.fixture()
+def board(built):
+    _, sim = built
+    proc = subprocess.Popen([str(sim), str(ELF), *map(str, STEPS_PER_REV), *map(str, SWITCH_AT)],
+                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+    line = proc.stdout.readline()
+    while line and not line.startswith("PTY"):
+        line = proc.stdout.readline()
+    link = StepperLink(line.split()[1])
+    yield proc, link
+    link.ser.close()
+    proc.stdin.write("quit\n")
+    proc.stdin.flush()
+    proc.wait(timeout=3)
+
+
+AXES = [StepperAxis("azimuth", 0, STEPS_PER_REV[0], -1.57, 1.13, 0.52, 1.05),
+        StepperAxis("elevation", 1, STEPS_PER_REV[1], -0.26, 1.57, 0.35, 0.70)]
+
+
+def wait_still(link, seconds=8.0):
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        _, axes = link.status()          # the heartbeat, at about 50 Hz
+        if not any(a.moving for a in axes):
+            return axes
+        time.sleep(0.02)
+    raise AssertionError("still moving")
+
+
+def test_moves_in_joint_units_with_the_encoders_following(board):
+    _, link = board
+    joints = StepperJoints(link, AXES)
+    joints.configure()
+    joints.command({"azimuth": 0.2, "elevation": 0.1})
+    axes = wait_still(link)
+    pos, _ = joints.state()
+    assert pos["azimuth"] == pytest.approx(0.2, abs=1e-3) and pos["elevation"] == pytest.approx(0.1, abs=1e-3)
+    expected = axes[0].steps * 4096 // STEPS_PER_REV[0] % 4096
+    assert abs(axes[0].encoder - expected) <= 2            # the AS5600 through the multiplexer, over I2C
+    with pytest.raises(DeviceError, match="LIMIT"):
+        link.request("MOV", 0, 10 ** 6)                    # the firmware's own soft limit
+    assert joints.command({"azimuth": 5.0})["azimuth"] == pytest.approx(1.13)   # the host clips first
+
+
+def test_malformed_lines_are_answered_and_never_acted_on(board):
+    _, link = board
+    StepperJoints(link, AXES).configure()
+    link.ser.write(b"17 MOV 0 2000*00\n")                  # wrong checksum
+    link.ser.write(b"\x00\xff garbage\n")
+    link.ser.write(frame("18 MOV 0 4x00"))
+    time.sleep(0.2)
+    replies = [ln for ln in link._lines(time.monotonic() + 0.3)]
+    assert any("ERR CHECKSUM" in r for r in replies) and any("18 ERR ARGS" in r for r in replies)
+    assert not any(a.moving for a in link.status()[1])
+
+
+def test_the_watchdog_stops_both_axes_when_the_host_falls_silent(board):
+    _, link = board
+    StepperJoints(link, AXES).configure()
+    link.request("MOV", 0, 3000)                           # about 2 s at full speed
+    time.sleep(1.0)                                        # silence
+    _, axes = link.status()
+    assert any(e.startswith("WATCHDOG") for e in link.events)
+    axes = wait_still(link)
+    assert 0 < axes[0].steps < 3000
+
+
+def test_emergency_stop_and_stall(board):
+    proc, link = board
+    StepperJoints(link, AXES).configure()
+    link.request("MOV", 0, 3000)
+    time.sleep(0.3)
+    link.request("EST")
+    estopped, axes = link.status()
+    assert estopped and not axes[0].moving
+    with pytest.raises(DeviceError, match="ESTOP"):
+        link.request("MOV", 0, 0)
+    link.request("RST")
+    link.request("MOV", 0, -3000)
+    time.sleep(0.2)
+    proc.stdin.write("jam 0\n")                           # the motor turns no more
+    proc.stdin.flush()
+    end = time.monotonic() + 3
+    while not any(e.startswith("STALL 0") for e in link.events) and time.monotonic() < end:
+        link.status()
+        time.sleep(0.02)
+    assert any(e.startswith("STALL 0") for e in link.events)
+    assert link.status()[1][0].stalled
+    with pytest.raises(DeviceError, match="STALLED"):
+        link.request("MOV", 0, 0)
+
+
+def test_homing_finds_the_switch(board):
+    _, link = board
+    StepperJoints(link, AXES).configure()
+    link.request("HOM", 1)
+    end = time.monotonic() + 15
+    while not any(e.startswith("HOMED 1") for e in link.events) and time.monotonic() < end:
+        link.status()
+        time.sleep(0.02)
+    _, axes = link.status()
+    assert any(e.startswith("HOMED 1") for e in link.events)
+    assert axes[1].steps == math.ceil(-0.26 * STEPS_PER_REV[1] / (2 * math.pi)) and axes[1].limit   # the soft min
