@@ -171,11 +171,12 @@ def test_devices_scan_and_check_on_the_emulated_bus():
     from click.testing import CliRunner
     from clasp_cli.cli.main import cli
     check = json.loads(CliRunner().invoke(cli, ["devices", "check", "--json"], catch_exceptions=False).stdout)
-    assert check["ok"] and len(check["devices"]) == 9
+    assert check["ok"] and len(check["devices"]) == 10
     by_name = {d["name"]: d for d in check["devices"]}
     assert by_name["finger_left"]["model"] == "XC330-M288" and by_name["wrist_roll"]["model"] == "2XC430-W250"
     assert all(d["kind"] == "dynamixel" and d["ok"] and d["detail"] for d in check["devices"][:8])
     assert by_name["force_sensor"]["kind"] == "netft" and "streaming" in by_name["force_sensor"]["detail"]
+    assert by_name["steppers"]["kind"] == "stepper" and "axis 1" in by_name["steppers"]["detail"]   # firmware in simavr
     scan = json.loads(CliRunner().invoke(cli, ["devices", "scan", "--json"], catch_exceptions=False).stdout)
     assert [d["id"] for d in scan["devices"]] == [3, 4, 5, 6, 7, 8, 9, 10]
     res = CliRunner().invoke(cli, ["devices", "check", "--backend", "hw"])

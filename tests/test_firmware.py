@@ -5,14 +5,15 @@ import math
 import subprocess
 import time
 
+import numpy as np
 import pytest
 
 from clasp_cli.devices.hw.stepper_link import StepperAxis, StepperJoints, StepperLink, frame
 from clasp_cli.errors import DeviceError
+from clasp_cli.sim.emulators.stepper_board import StepperBoard, build
 from conftest import ROOT
 
 FW = ROOT / "firmware"
-ELF = FW / "arduino" / "clasp_steppers" / "build-mega-atmega2560" / "clasp_steppers_.elf"
 STEPS_PER_REV = (18800, 16000)      # azimuth 47:1 and elevation 40:1 at 2 microsteps
 SWITCH_AT = (-30000, -300)          # steps at which each axis's limit switch closes
 
@@ -21,18 +22,13 @@ SWITCH_AT = (-30000, -300)          # steps at which each axis's limit switch cl
 def built(tmp_path_factory):
     """The core's host tests, the firmware and the simavr host, built as CI builds them."""
     out = tmp_path_factory.mktemp("fw")
-    subprocess.run(["make", "-s", "-C", str(FW / "arduino" / "clasp_steppers")], check=True, capture_output=True)
-    assert ELF.is_file() and ELF.with_suffix(".hex").is_file()
+    elf, sim = build(out)
+    assert elf.is_file() and elf.with_suffix(".hex").is_file()   # what CI builds for the board
     core = out / "test_core"
     subprocess.run(["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", "-I", str(FW / "arduino" / "clasp_steppers"),
                     "-o", str(core), str(FW / "arduino" / "tests" / "test_core.cpp"),
                     str(FW / "arduino" / "clasp_steppers" / "steppers_core.cpp")], check=True)
-    flags = subprocess.run(["pkg-config", "--cflags", "--libs", "simavr", "simavrparts"], check=True,
-                           capture_output=True, text=True).stdout.split()
-    sim = out / "clasp_sim"
-    subprocess.run(["gcc", "-O2", "-Wall", "-o", str(sim), str(FW / "simavr" / "clasp_sim.c"), *flags, "-lelf",
-                    "-lpthread"], check=True)
-    return core, sim
+    return core, out
 
 
 def test_the_portable_core_passes_its_host_tests(built):
@@ -44,18 +40,11 @@ def test_the_portable_core_passes_its_host_tests(built):
 
 @pytest.fixture()
 def board(built):
-    _, sim = built
-    proc = subprocess.Popen([str(sim), str(ELF), *map(str, STEPS_PER_REV), *map(str, SWITCH_AT)],
-                            stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
-    line = proc.stdout.readline()
-    while line and not line.startswith("PTY"):
-        line = proc.stdout.readline()
-    link = StepperLink(line.split()[1])
-    yield proc, link
-    link.ser.close()
-    proc.stdin.write("quit\n")
-    proc.stdin.flush()
-    proc.wait(timeout=3)
+    _, out = built
+    with StepperBoard(STEPS_PER_REV, SWITCH_AT, build_dir=out) as b:
+        link = StepperLink(b.port)
+        yield b, link
+        link.ser.close()
 
 
 AXES = [StepperAxis("azimuth", 0, STEPS_PER_REV[0], -1.57, 1.13, 0.52, 1.05),
@@ -123,8 +112,7 @@ def test_emergency_stop_and_stall(board):
     link.request("RST")
     link.request("MOV", 0, -3000)
     time.sleep(0.2)
-    proc.stdin.write("jam 0\n")                           # the motor turns no more
-    proc.stdin.flush()
+    proc.send("jam 0")                                    # the motor turns no more
     end = time.monotonic() + 3
     while not any(e.startswith("STALL 0") for e in link.events) and time.monotonic() < end:
         link.status()
@@ -146,3 +134,39 @@ def test_homing_finds_the_switch(board):
     _, axes = link.status()
     assert any(e.startswith("HOMED 1") for e in link.events)
     assert axes[1].steps == math.ceil(-0.26 * STEPS_PER_REV[1] / (2 * math.pi)) and axes[1].limit   # the soft min
+
+
+def test_the_arm_port_on_both_controllers(board):
+    """The Arm port over the firmware in simavr (azimuth, elevation) and the emulated
+    Dynamixel chain (extension, wrist): a staged trajectory streamed at 50 Hz arrives."""
+    from clasp_cli.devices.hw.arm import HardwareArm
+    from clasp_cli.devices.hw.clock import WallClock
+    from clasp_cli.devices.hw.dynamixel import DynamixelBus
+    from clasp_cli.devices.hw.dynamixel_arm import DynamixelJoints
+    from clasp_cli.devices.hw.dynamixel_gripper import servo_specs
+    from clasp_cli.devices.hw.dynamixel_tables import model
+    from clasp_cli.planning.motion import staged_move
+    from clasp_cli.robot import load_robot
+    from clasp_cli.sim.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
+    _, link = board
+    robot = load_robot()
+    steppers = StepperJoints(link, AXES)
+    steppers.configure()
+    with DynamixelChain([EmulatedServo(s.id, model(s.model)) for s in robot.model.bus.servos]) as chain:
+        bus = DynamixelBus(chain.port, robot.model.bus.baud, servo_specs(robot.model, [s.name for s in robot.model.bus.servos]))
+        bus.connect()
+        dyn = DynamixelJoints(bus, robot.model)
+        dyn.configure()
+        arm = HardwareArm(robot.names, steppers, dyn, WallClock())
+        q0 = arm.state().q
+        goal = np.array([0.15, 0.1, 0.05, 0.1, -0.2, 0.1])
+        lo, hi = robot.limits
+        acts = robot.model.actuators
+        traj = staged_move(np.clip(q0, lo, hi), goal, [a.max_speed for a in acts], [a.max_accel for a in acts], lo, hi)
+        arm.follow(traj.times, traj.path)
+        end = time.monotonic() + traj.duration + 5
+        while time.monotonic() < end and (arm.state().moving or np.abs(arm.state().q - goal).max() > 2e-3):
+            time.sleep(0.05)
+        assert np.abs(arm.state().q - goal).max() < 2e-3 and not arm.fault
+        arm.stop()
+        bus.close()

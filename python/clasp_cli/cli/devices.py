@@ -38,7 +38,7 @@ def _backend_options(f):
 
 @click.group("devices")
 def devices_group():
-    """The robot's devices on their buses (Dynamixel now; the steppers and the Net F/T follow)."""
+    """The robot's devices: the Dynamixel bus, the stepper controller, the Net F/T."""
 
 
 @devices_group.command("scan")
@@ -105,10 +105,40 @@ def _check_netft(backend: str, host: str | None) -> dict:
             box.close()
 
 
+def _check_steppers(backend: str, port: str | None) -> dict:
+    """The stepper controller answers its status request (on emulated: the firmware in simavr)."""
+    from ..devices.hw.stepper_link import StepperLink
+    from ..errors import DeviceError
+    entry = {"name": "steppers", "kind": "stepper", "model": "Arduino Mega 2560 + 2 x DM556Y", "id": port}
+    if backend == "hw" and not port:
+        return {**entry, "ok": True, "detail": "not checked (give --steppers PORT)"}
+    board = None
+    try:
+        if backend == "emulated":
+            from ..sim.emulators.stepper_board import StepperBoard
+            board = StepperBoard()
+            port = entry["id"] = board.port
+        link = StepperLink(port)
+        try:
+            estopped, axes = link.status()
+        finally:
+            link.ser.close()
+        detail = ", ".join(f"axis {a}: {x.steps} steps, encoder {x.encoder}{', limit' if x.limit else ''}"
+                           f"{', STALLED' if x.stalled else ''}" for a, x in enumerate(axes))
+        return {**entry, "ok": not estopped and not any(x.stalled for x in axes),
+                "detail": ("EMERGENCY STOP latched; " if estopped else "") + detail}
+    except DeviceError as exc:
+        return {**entry, "ok": False, "detail": str(exc)}
+    finally:
+        if board is not None:
+            board.close()
+
+
 @devices_group.command("check")
 @_backend_options
 @click.option("--netft", default=None, help="Host name or address of the Net F/T box (hw).")
-def check_command(backend, port, as_json, robot_file, netft):
+@click.option("--steppers", default=None, help="Serial port of the stepper controller (hw), e.g. /dev/ttyACM0.")
+def check_command(backend, port, as_json, robot_file, netft, steppers):
     """Each device of the robot file answers with the right model and reports its state.
 
     Example: clasp devices check --backend emulated
@@ -146,10 +176,11 @@ def check_command(backend, port, as_json, robot_file, netft):
         if connected is None:
             bus.port.closePort()
     devices.append(_check_netft(backend, netft))
+    devices.append(_check_steppers(backend, steppers))
     ok = all(d["ok"] for d in devices)
     if as_json:
         emit_json({"ok": ok, "port": p, "devices": devices,
-                   "not_checked": "steppers (firmware issue) and cameras come with their drivers"})
+                   "not_checked": "the cameras (checked by grabbing a frame through their drivers)"})
         return
     t = Table(title=f"devices on {p}: {'all answer' if ok else 'PROBLEMS'}")
     for col in ("name", "kind", "model", "id", "ok", "detail"):

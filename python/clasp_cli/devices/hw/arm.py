@@ -1,0 +1,85 @@
+"""The Arm port on the robot's two controllers: the azimuth and elevation through the stepper
+firmware, the extension and the wrist on the Dynamixel bus. A trajectory is streamed to both
+at 50 Hz from a thread, each sample a position goal the controllers' own profiles follow."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+from ...errors import DeviceError
+from ..ports import JointState
+from .dynamixel_arm import DynamixelJoints
+from .stepper_link import StepperJoints
+
+STREAM_HZ = 50.0
+
+
+class HardwareArm:
+    def __init__(self, names: list[str], steppers: StepperJoints, dynamixels: DynamixelJoints, clock):
+        self.names, self.steppers, self.dynamixels, self.clock = names, steppers, dynamixels, clock
+        covered = set(steppers.axes) | set(dynamixels.names)
+        if covered != set(names):
+            raise DeviceError(f"the arm's joints {sorted(set(names) - covered)} have no controller")
+        self._lock = threading.Lock()
+        self._thread: threading.Thread | None = None
+        self._cancel = threading.Event()
+        self.fault: str | None = None
+
+    def _send(self, q: np.ndarray) -> None:
+        targets = dict(zip(self.names, q))
+        with self._lock:
+            self.steppers.command({n: targets[n] for n in self.steppers.axes})
+            self.dynamixels.command({n: targets[n] for n in self.dynamixels.names})
+
+    def state(self) -> JointState:
+        with self._lock:
+            sp, sv = self.steppers.state()
+            dp, dv = self.dynamixels.state()
+        pos, vel = {**sp, **dp}, {**sv, **dv}
+        q = np.array([pos[n] for n in self.names])
+        qd = np.array([vel[n] for n in self.names])
+        streaming = self._thread is not None and self._thread.is_alive()
+        return JointState(self.clock.now(), q, qd, streaming or bool(np.any(np.abs(qd) > 1e-3)),
+                          (self.fault,) if self.fault else ())
+
+    def command(self, q_target: np.ndarray) -> None:
+        self._stop_stream()
+        self._send(np.asarray(q_target, float))
+
+    def follow(self, times, path) -> None:
+        times, path = np.asarray(times, float), np.asarray(path, float)
+        self._stop_stream()
+        self._cancel.clear()
+        t0 = time.monotonic()
+
+        def stream():
+            try:
+                for t in np.arange(0.0, times[-1] + 1e-9, 1.0 / STREAM_HZ):
+                    if self._cancel.is_set():
+                        return
+                    self._send(np.array([np.interp(t, times, path[:, k]) for k in range(path.shape[1])]))
+                    delay = t0 + t + 1.0 / STREAM_HZ - time.monotonic()
+                    if delay > 0:
+                        time.sleep(delay)
+                self._send(path[-1])
+            except DeviceError as exc:   # the controllers already made themselves safe
+                self.fault = str(exc)
+
+        self._thread = threading.Thread(target=stream, daemon=True)
+        self._thread.start()
+
+    def _stop_stream(self) -> None:
+        if self._thread is not None:
+            self._cancel.set()
+            self._thread.join(timeout=1.0)
+            self._thread = None
+
+    def stop(self) -> None:
+        """Stop where the joints are (both controllers decelerate)."""
+        self._stop_stream()
+        with self._lock:
+            self.steppers.stop()
+            self.dynamixels.hold()
