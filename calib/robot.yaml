@@ -45,6 +45,16 @@ gripper:
   finger_mm_per_rad: 31         # the four-bar linkage moves a band surface about this far per radian of its servo
   band_roller_radius_mm: 10     # the band's drive roller (after the 0.6:1 gearing)
 
+# The stepper controller (Arduino Mega 2560, firmware/arduino/): which axis drives which joint
+# and the gearing from motor steps to the joint. The firmware steps at most 2000 times a
+# second, so the DM556Y drivers are set to 400 pulses per motor revolution. The azimuth's
+# timing-belt ratio is a placeholder: set the real robot's.
+steppers:
+  baud: 115200
+  joints:
+    azimuth:   {axis: 0, pulses_per_motor_rev: 400, gearbox: 47, belt: 1.0}
+    elevation: {axis: 1, pulses_per_motor_rev: 400, gearbox: 40, belt: 1.0}
+
 # The Dynamixel bus (Protocol 2.0; one line for all): ids, models and operating modes. The
 # steppers (azimuth, elevation) are on the Arduino, not here. mm_per_rad converts a servo's
 # angle to its joint's travel (the extension's timing belt); the fingers and bands take theirs

@@ -2,19 +2,21 @@
 the built ELF running in simavr, driven through the host driver over its UART."""
 
 import math
+import os
 import subprocess
 import time
 
 import numpy as np
 import pytest
 
-from clasp_cli.devices.hw.stepper_link import StepperAxis, StepperJoints, StepperLink, frame
+from clasp_cli.devices.hw.stepper_link import StepperJoints, StepperLink, frame, stepper_axes
+from clasp_cli.robot import load_robot
 from clasp_cli.errors import DeviceError
 from clasp_cli.sim.emulators.stepper_board import StepperBoard, build
 from conftest import ROOT
 
 FW = ROOT / "firmware"
-STEPS_PER_REV = (18800, 16000)      # azimuth 47:1 and elevation 40:1 at 2 microsteps
+STEPS_PER_REV = (400 * 47, 400 * 40)  # azimuth 47:1 (belt 1:1) and elevation 40:1, 400 pulses per motor turn
 SWITCH_AT = (-30000, -300)          # steps at which each axis's limit switch closes
 
 
@@ -25,7 +27,8 @@ def built(tmp_path_factory):
     elf, sim = build(out)
     assert elf.is_file() and elf.with_suffix(".hex").is_file()   # what CI builds for the board
     core = out / "test_core"
-    subprocess.run(["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", "-I", str(FW / "arduino" / "clasp_steppers"),
+    subprocess.run(["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", "-fsanitize=address,undefined",
+                    "-I", str(FW / "arduino" / "clasp_steppers"),
                     "-o", str(core), str(FW / "arduino" / "tests" / "test_core.cpp"),
                     str(FW / "arduino" / "clasp_steppers" / "steppers_core.cpp")], check=True)
     return core, out
@@ -47,8 +50,7 @@ def board(built):
         link.ser.close()
 
 
-AXES = [StepperAxis("azimuth", 0, STEPS_PER_REV[0], -1.57, 1.13, 0.52, 1.05),
-        StepperAxis("elevation", 1, STEPS_PER_REV[1], -0.26, 1.57, 0.35, 0.70)]
+AXES = stepper_axes(load_robot().model)    # the robot file's gearing, limits and speeds
 
 
 def wait_still(link, seconds=8.0):
@@ -73,7 +75,8 @@ def test_moves_in_joint_units_with_the_encoders_following(board):
     assert abs(axes[0].encoder - expected) <= 2            # the AS5600 through the multiplexer, over I2C
     with pytest.raises(DeviceError, match="LIMIT"):
         link.request("MOV", 0, 10 ** 6)                    # the firmware's own soft limit
-    assert joints.command({"azimuth": 5.0})["azimuth"] == pytest.approx(1.13)   # the host clips first
+    azimuth = next(a for a in AXES if a.name == "azimuth")
+    assert joints.command({"azimuth": 5.0})["azimuth"] == pytest.approx(azimuth.upper)   # the host clips first
 
 
 def test_malformed_lines_are_answered_and_never_acted_on(board):
@@ -93,8 +96,9 @@ def test_the_watchdog_stops_both_axes_when_the_host_falls_silent(board):
     StepperJoints(link, AXES).configure()
     link.request("MOV", 0, 3000)                           # about 2 s at full speed
     time.sleep(1.0)                                        # silence
-    _, axes = link.status()
-    assert any(e.startswith("WATCHDOG") for e in link.events)
+    joints = StepperJoints(link, AXES)
+    with pytest.raises(DeviceError, match="WATCHDOG"):
+        joints.state()                                     # the fault reaches the host as one clear error
     axes = wait_still(link)
     assert 0 < axes[0].steps < 3000
 
@@ -133,7 +137,20 @@ def test_homing_finds_the_switch(board):
         time.sleep(0.02)
     _, axes = link.status()
     assert any(e.startswith("HOMED 1") for e in link.events)
-    assert axes[1].steps == math.ceil(-0.26 * STEPS_PER_REV[1] / (2 * math.pi)) and axes[1].limit   # the soft min
+    elevation = next(a for a in AXES if a.name == "elevation")
+    assert axes[1].steps == math.ceil(elevation.lower * elevation.steps_per_rad) and axes[1].limit   # the soft min
+
+
+def test_a_controller_that_does_not_answer_is_one_clear_error():
+    master, slave = os.openpty()                           # a port with nothing behind it
+    try:
+        link = StepperLink(os.ttyname(slave), timeout_s=0.1)
+        with pytest.raises(DeviceError, match="did not answer STA"):
+            link.status()
+        link.ser.close()
+    finally:
+        os.close(master)
+        os.close(slave)
 
 
 def test_the_arm_port_on_both_controllers(board):

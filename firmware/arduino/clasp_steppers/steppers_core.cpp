@@ -66,9 +66,12 @@ void Controller::line(const char* text, uint32_t now_ms, Output& out) {
   if (n && buf[n - 1] == '\r') buf[--n] = 0;
   char* star = strrchr(buf, '*');
   if (!star || strlen(star) != 3) { reply(out, 0, "ERR FORMAT"); return; }
-  char* end;
-  long sum = strtol(star + 1, &end, 16);
-  if (*end || sum != checksum(buf, (uint8_t)(star - buf))) { reply(out, 0, "ERR CHECKSUM"); return; }
+  for (uint8_t i = 1; i <= 2; ++i) {          // two upper-case hex digits, nothing else
+    char h = star[i];
+    if (!((h >= '0' && h <= '9') || (h >= 'A' && h <= 'F'))) { reply(out, 0, "ERR FORMAT"); return; }
+  }
+  long sum = strtol(star + 1, nullptr, 16);
+  if (sum != checksum(buf, (uint8_t)(star - buf))) { reply(out, 0, "ERR CHECKSUM"); return; }
   *star = 0;
   char* p = buf;
   long seq;

@@ -154,6 +154,29 @@ int main() {
     CHECK(!c.axis[1].homing && c.axis[1].pos == -100);
     CHECK(out.last().find("EVT HOMED 1") == 0 || out.lines[out.lines.size() - 2].find("EVT HOMED 1") == 0);
   }
+  {  // fuzz: random bytes and truncated or corrupted valid lines never crash and never move an axis
+    Controller c;
+    c.line(framed("1 CFG 0 8000 1000 4000 -5000 5000").c_str(), now, out);
+    c.line(framed("2 CFG 1 8000 1000 4000 -5000 5000").c_str(), now, out);
+    unsigned seed = 12345;
+    auto rnd = [&seed]() { seed = seed * 1103515245u + 12345u; return (seed >> 16) & 0x7FFF; };
+    const char* valid[] = {"3 MOV 0 1200", "4 MOV 1 -800", "5 HOM 1", "6 CFG 0 8000 1000 4000 -5000 5000", "7 EST"};
+    bool moved = false;
+    for (int k = 0; k < 20000; ++k) {
+      std::string line;
+      if (k % 2) {                               // random bytes
+        int n = rnd() % 120;
+        for (int i = 0; i < n; ++i) line += (char)(1 + rnd() % 255);
+      } else {                                   // a valid line, truncated or with one byte changed
+        line = framed(valid[rnd() % 5]);
+        if (rnd() % 2) line = line.substr(0, rnd() % line.size());
+        else line[rnd() % line.size()] ^= (char)(1 + rnd() % 127);
+      }
+      c.line(line.c_str(), now, out);
+      for (uint8_t a = 0; a < AXES; ++a) moved |= c.axis[a].target != 0 || c.axis[a].homing || c.estopped;
+    }
+    CHECK(!moved);
+  }
   printf("%d passed, %d failed\n", passed, failed);
   return failed ? 1 : 0;
 }

@@ -82,6 +82,7 @@ class RobotModel:
     actuators: tuple[ActuatorSpec, ...]
     gripper: GripperSpec
     bus: "BusSpec"
+    steppers: "StepperSpec"
     source: Path
 
 
@@ -215,6 +216,43 @@ class BusSpec:
 GRIPPER_SERVOS = ("finger_left", "finger_right", "band_left", "band_right")
 
 
+@dataclass(frozen=True)
+class StepperJoint:
+    name: str
+    axis: int
+    steps_per_rev: int       # of the joint: pulses per motor turn x gearbox x belt
+
+
+@dataclass(frozen=True)
+class StepperSpec:
+    baud: int
+    joints: tuple[StepperJoint, ...]
+
+
+def _steppers(path: Path, st, joints: tuple[JointSpec, ...]) -> StepperSpec:
+    if not isinstance(st, dict):
+        raise fail(path, "steppers", "must be a mapping")
+    unknown_keys(path, "steppers", st, ("baud", "joints"))
+    entries = st.get("joints")
+    if not isinstance(entries, dict) or not entries:
+        raise fail(path, "steppers", "'joints' must map joint names to {axis, pulses_per_motor_rev, gearbox, belt}")
+    known = {j.name for j in joints}
+    out = []
+    for name, e in entries.items():
+        where = f"steppers.joints.{name}"
+        if name not in known:
+            raise fail(path, where, "not a joint of this robot")
+        if not isinstance(e, dict):
+            raise fail(path, where, "must be a mapping")
+        unknown_keys(path, where, e, ("axis", "pulses_per_motor_rev", "gearbox", "belt"))
+        steps = (number(path, where, e, "pulses_per_motor_rev", low=1) * number(path, where, e, "gearbox", low=1e-6)
+                 * number(path, where, e, "belt", low=1e-6))
+        out.append(StepperJoint(name, int(number(path, where, e, "axis", low=0, high=1)), int(round(steps))))
+    if len({j.axis for j in out}) != len(out):
+        raise fail(path, "steppers", "two joints on one axis")
+    return StepperSpec(int(number(path, "steppers", st, "baud", low=9600)), tuple(out))
+
+
 def _bus(path: Path, b, joints: tuple[JointSpec, ...], gripper: GripperSpec) -> BusSpec:
     from ..devices.hw.dynamixel_tables import MODELS
     if not isinstance(b, dict):
@@ -271,7 +309,7 @@ def read_robot_model(path: Path) -> RobotModel:
     """Parse and validate a robot file; every problem is a ConfigError naming file, row and field."""
     path = Path(path)
     doc = read_yaml_mapping(path, "robot file")
-    unknown_keys(path, "top level", doc, ("name", "joints", "ik", "actuators", "gripper", "bus"))
+    unknown_keys(path, "top level", doc, ("name", "joints", "ik", "actuators", "gripper", "bus", "steppers"))
     rows = doc.get("joints")
     if not isinstance(rows, list) or len(rows) != 6:
         count = len(rows) if isinstance(rows, list) else "no"
@@ -280,10 +318,11 @@ def read_robot_model(path: Path) -> RobotModel:
     names = [j.name for j in joints]
     if len(set(names)) != len(names):
         raise fail(path, "joints", "joint names must be unique")
-    for key in ("ik", "actuators", "gripper", "bus"):
+    for key in ("ik", "actuators", "gripper", "bus", "steppers"):
         if key not in doc:
             raise fail(path, "top level", f"missing key '{key}'")
     gripper = _gripper(path, doc["gripper"])
     return RobotModel(name=str(doc.get("name", path.stem)), joints=_mount_gripper(path, joints, gripper.mount_roll),
                       ik=_ik(path, doc["ik"], joints), actuators=_actuators(path, doc["actuators"], joints),
-                      gripper=gripper, bus=_bus(path, doc["bus"], joints, gripper), source=path)
+                      gripper=gripper, bus=_bus(path, doc["bus"], joints, gripper),
+                      steppers=_steppers(path, doc["steppers"], joints), source=path)

@@ -97,6 +97,11 @@ class StepperLink:
                 raise DeviceError(f"stepper controller refused {command}: {' '.join(fields[2:])}")
             return fields[2:]
         noise = f" ({self.garbled} garbled lines so far)" if self.garbled else ""
+        try:   # a lost line: make sure nothing goes on moving on a request the host gave up on
+            self.ser.write(frame(f"{(self.seq + 1) % 65536} STP"))
+            self.seq = (self.seq + 1) % 65536
+        except OSError:
+            pass
         raise DeviceError(f"stepper controller did not answer {command} within {self.timeout_s * 1000:.0f} ms{noise}")
 
     def status(self) -> tuple[bool, list[AxisStatus]]:
@@ -124,11 +129,34 @@ class StepperAxis:
         return self.steps_per_rev / (2 * math.pi)
 
 
+def stepper_axes(robot_model) -> list[StepperAxis]:
+    """The robot file's stepper joints with their limits and the actuators' speed limits."""
+    joints = {j.name: (i, j) for i, j in enumerate(robot_model.joints)}
+    out = []
+    for s in robot_model.steppers.joints:
+        i, j = joints[s.name]
+        a = robot_model.actuators[i]
+        out.append(StepperAxis(s.name, s.axis, s.steps_per_rev, j.lower, j.upper, a.max_speed, a.max_accel))
+    return out
+
+
+FAULT_EVENTS = ("WATCHDOG", "STALL", "LIMIT")
+
+
 class StepperJoints:
-    """The azimuth and elevation through the firmware, in joint units (rad)."""
+    """The azimuth and elevation through the firmware, in joint units (rad). A fault the
+    firmware reported (watchdog, stall, an unexpected limit switch) is raised once, at the
+    next call, after the firmware has already stopped the axes."""
 
     def __init__(self, link: StepperLink, axes: list[StepperAxis]):
         self.link, self.axes = link, {a.name: a for a in axes}
+        self._seen = 0
+
+    def _faults(self) -> None:
+        new, self._seen = self.link.events[self._seen:], len(self.link.events)
+        faults = [e for e in new if e.split()[0] in FAULT_EVENTS]
+        if faults:
+            raise DeviceError(f"stepper controller stopped the axes: {', '.join(faults)}")
 
     def configure(self) -> None:
         for a in self.axes.values():
@@ -143,10 +171,12 @@ class StepperJoints:
             v = min(max(value, a.lower), a.upper)
             self.link.request("MOV", a.axis, int(round(v * a.steps_per_rad)))
             sent[name] = v
+        self._faults()
         return sent
 
     def state(self) -> tuple[dict[str, float], dict[str, float]]:
         _, st = self.link.status()
+        self._faults()
         return ({n: st[a.axis].steps / a.steps_per_rad for n, a in self.axes.items()},
                 {n: st[a.axis].steps_per_s / a.steps_per_rad for n, a in self.axes.items()})
 
