@@ -76,3 +76,24 @@ def test_mount_roll_needs_a_last_row_that_it_can_fold_into(tmp_path):
     path.write_text(yaml.safe_dump(doc))
     with pytest.raises(ConfigError, match="mount_roll_deg"):
         load_robot(path)
+
+
+@pytest.mark.parametrize("change, message", [
+    (lambda d: d["bus"]["servos"]["wrist_yaw"].__setitem__("id", 3), "id 3 is used twice"),
+    (lambda d: d["bus"]["servos"]["wrist_yaw"].__setitem__("mode", 5), "no operating mode 5"),
+    (lambda d: d["bus"]["servos"].__setitem__("elbow", {"id": 20, "model": "XC330-M288", "mode": 3}), "bus.servos.elbow"),
+    (lambda d: d["steppers"]["joints"]["elevation"].__setitem__("axis", 0), "two joints on one axis"),
+    (lambda d: d["steppers"]["joints"]["azimuth"].__setitem__("gear", 47), "gear"),
+])
+def test_bus_and_stepper_sections_are_validated(tmp_path, change, message):
+    doc = yaml.safe_load((ROOT / "calib" / "robot.yaml").read_text())
+    change(doc)
+    path = tmp_path / "robot.yaml"
+    path.write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match=message):
+        load_robot(path)
+
+
+def test_stepper_gearing_from_the_robot_file(robot):
+    steps = {j.name: j.steps_per_rev for j in robot.model.steppers.joints}
+    assert steps == {"azimuth": 400 * 47, "elevation": 400 * 40}   # SPEC 1.2: 47:1 (+ belt), 40:1 worm

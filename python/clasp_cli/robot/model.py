@@ -229,22 +229,29 @@ class StepperSpec:
     joints: tuple[StepperJoint, ...]
 
 
-def _steppers(path: Path, st, joints: tuple[JointSpec, ...]) -> StepperSpec:
-    if not isinstance(st, dict):
-        raise fail(path, "steppers", "must be a mapping")
-    unknown_keys(path, "steppers", st, ("baud", "joints"))
-    entries = st.get("joints")
+def _entries(path: Path, section: str, doc, key: str, fields: tuple[str, ...], names):
+    """A section of the form {baud, KEY: {name: {fields}}}: (name, where, entry) for each,
+    every name among `names` and every entry a mapping of known fields."""
+    if not isinstance(doc, dict):
+        raise fail(path, section, "must be a mapping")
+    unknown_keys(path, section, doc, ("baud", key))
+    entries = doc.get(key)
     if not isinstance(entries, dict) or not entries:
-        raise fail(path, "steppers", "'joints' must map joint names to {axis, pulses_per_motor_rev, gearbox, belt}")
-    known = {j.name for j in joints}
-    out = []
+        raise fail(path, section, f"'{key}' must map names to {{{', '.join(fields)}}}")
     for name, e in entries.items():
-        where = f"steppers.joints.{name}"
-        if name not in known:
-            raise fail(path, where, "not a joint of this robot")
+        where = f"{section}.{key}.{name}"
+        if name not in names:
+            raise fail(path, where, f"not one of {', '.join(names)}")
         if not isinstance(e, dict):
             raise fail(path, where, "must be a mapping")
-        unknown_keys(path, where, e, ("axis", "pulses_per_motor_rev", "gearbox", "belt"))
+        unknown_keys(path, where, e, fields)
+        yield name, where, e
+
+
+def _steppers(path: Path, st, joints: tuple[JointSpec, ...]) -> StepperSpec:
+    out = []
+    for name, where, e in _entries(path, "steppers", st, "joints", ("axis", "pulses_per_motor_rev", "gearbox", "belt"),
+                                   [j.name for j in joints]):
         steps = (number(path, where, e, "pulses_per_motor_rev", low=1) * number(path, where, e, "gearbox", low=1e-6)
                  * number(path, where, e, "belt", low=1e-6))
         out.append(StepperJoint(name, int(number(path, where, e, "axis", low=0, high=1)), int(round(steps))))
@@ -255,21 +262,10 @@ def _steppers(path: Path, st, joints: tuple[JointSpec, ...]) -> StepperSpec:
 
 def _bus(path: Path, b, joints: tuple[JointSpec, ...], gripper: GripperSpec) -> BusSpec:
     from ..devices.hw.dynamixel_tables import MODELS
-    if not isinstance(b, dict):
-        raise fail(path, "bus", "must be a mapping")
-    unknown_keys(path, "bus", b, ("baud", "servos"))
-    servos = b.get("servos")
-    if not isinstance(servos, dict) or not servos:
-        raise fail(path, "bus", "'servos' must map names to {id, model, mode}")
     known = {j.name: j for j in joints}
     out, ids = [], set()
-    for name, e in servos.items():
-        where = f"bus.servos.{name}"
-        if name not in known and name not in GRIPPER_SERVOS:
-            raise fail(path, where, f"not a joint of this robot nor one of {', '.join(GRIPPER_SERVOS)}")
-        if not isinstance(e, dict):
-            raise fail(path, where, "must be a mapping")
-        unknown_keys(path, where, e, ("id", "model", "mode", "mm_per_rad"))
+    for name, where, e in _entries(path, "bus", b, "servos", ("id", "model", "mode", "mm_per_rad"),
+                                   [*known, *GRIPPER_SERVOS]):
         dxl_id = int(number(path, where, e, "id", low=0, high=252))
         if dxl_id in ids:
             raise fail(path, where, f"id {dxl_id} is used twice")
