@@ -158,3 +158,17 @@ def test_interrupt_or_fault_mid_move_ends_in_a_safe_stop_with_records(robot, tmp
     steps = read_session(tmp_path)["transitions"]
     assert [s["target"] for s in steps[-2:]] == ["safe_stop", "done"]
     assert steps[-2]["outcome"] == expected
+
+
+def test_a_session_on_emulated_devices(tmp_path):
+    """The same loop through the real drivers: the stepper firmware in simavr, the Dynamixel
+    chain on a pseudo-terminal (the field's gripper physics behind the fingers), wall time."""
+    out = tmp_path / "em"
+    res = CliRunner().invoke(cli, ["harvest", "--backend", "emulated", "--seed", "1", "--stops", "1", "--clusters", "1",
+                                   "--out", str(out), "--json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    s = json.loads(res.stdout)
+    assert s["clusters_presented"] == 1 and s["clusters_attempted"] == 1
+    assert s["wall_seconds"] >= s["sim_seconds"] * 0.9        # devices in real time
+    steps = read_session(out)["transitions"]
+    assert any(t["target"] == "grasp" for t in steps) and steps[-1]["target"] == "done"

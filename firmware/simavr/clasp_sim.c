@@ -30,11 +30,11 @@
 #define MUX_ADDR 0x70
 #define ENC_ADDR 0x36
 
-/* Arduino Mega pins: step 2 (PE4), 4 (PG5); dir 3 (PE5), 5 (PE3); limit 18 (PD3), 19 (PD2). */
-static const char STEP_PORT[AXES] = {'E', 'G'};
-static const int STEP_BIT[AXES] = {4, 5};
-static const char DIR_PORT[AXES] = {'E', 'E'};
-static const int DIR_BIT[AXES] = {5, 3};
+/* Arduino Mega pins: step 22 (PA0), 24 (PA2); dir 23 (PA1), 25 (PA3); limit 18 (PD3), 19 (PD2). */
+static const char STEP_PORT[AXES] = {'A', 'A'};
+static const int STEP_BIT[AXES] = {0, 2};
+static const char DIR_PORT[AXES] = {'A', 'A'};
+static const int DIR_BIT[AXES] = {1, 3};
 static const int LIMIT_BIT[AXES] = {3, 2}; /* port D */
 
 typedef struct {

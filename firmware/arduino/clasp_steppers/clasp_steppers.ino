@@ -5,8 +5,8 @@
 
 #include "steppers_core.h"
 
-const uint8_t STEP_PIN[clasp::AXES] = {2, 4};
-const uint8_t DIR_PIN[clasp::AXES] = {3, 5};
+const uint8_t STEP_PIN[clasp::AXES] = {22, 24};     // port A: no timer shares these pins
+const uint8_t DIR_PIN[clasp::AXES] = {23, 25};
 const uint8_t LIMIT_PIN[clasp::AXES] = {18, 19};     // to ground when pressed (pull-ups on)
 const uint8_t MUX_ADDRESS = 0x70, ENCODER_ADDRESS = 0x36, ENCODER_RAW_ANGLE = 0x0C;
 const uint32_t POLL_MS = 10;
@@ -29,14 +29,20 @@ class BufferedOut : public clasp::Output {
 };
 BufferedOut out;
 
+// The pins' port registers and masks, found once: digitalWrite is too slow for the interrupt.
+volatile uint8_t* step_port[clasp::AXES];
+volatile uint8_t* dir_port[clasp::AXES];
+uint8_t step_mask[clasp::AXES], dir_mask[clasp::AXES];
+
 ISR(TIMER1_COMPA_vect) {
   uint8_t bits = controller.tick();
   for (uint8_t a = 0; a < clasp::AXES; ++a) {
-    digitalWrite(DIR_PIN[a], (bits >> (2 * a + 1)) & 1);
+    if ((bits >> (2 * a + 1)) & 1) *dir_port[a] |= dir_mask[a];
+    else *dir_port[a] &= (uint8_t)~dir_mask[a];
     if ((bits >> (2 * a)) & 1) {
-      digitalWrite(STEP_PIN[a], HIGH);
+      *step_port[a] |= step_mask[a];
       delayMicroseconds(3);                      // the DM556Y needs a pulse of at least 2.5 us
-      digitalWrite(STEP_PIN[a], LOW);
+      *step_port[a] &= (uint8_t)~step_mask[a];
     }
   }
 }
@@ -61,6 +67,12 @@ void setup() {
     pinMode(STEP_PIN[a], OUTPUT);
     pinMode(DIR_PIN[a], OUTPUT);
     pinMode(LIMIT_PIN[a], INPUT_PULLUP);
+    digitalWrite(STEP_PIN[a], LOW);              // also takes the pins off their PWM timers
+    digitalWrite(DIR_PIN[a], LOW);
+    step_port[a] = portOutputRegister(digitalPinToPort(STEP_PIN[a]));
+    dir_port[a] = portOutputRegister(digitalPinToPort(DIR_PIN[a]));
+    step_mask[a] = digitalPinToBitMask(STEP_PIN[a]);
+    dir_mask[a] = digitalPinToBitMask(DIR_PIN[a]);
   }
   noInterrupts();
   TCCR1A = 0;

@@ -1,6 +1,5 @@
 #include "steppers_core.h"
 
-#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -42,8 +41,8 @@ void Controller::stop_all(bool immediate) {
       x.target = x.pos;
     } else {
       // the nearest stop the deceleration allows
-      float d = x.v * x.v / (2 * x.amax);
-      x.target = x.pos + (int32_t)(x.v > 0 ? d : -d);
+      int32_t d = (int32_t)((int64_t)x.v * x.v / (2 * x.amax));
+      x.target = x.pos + (x.v > 0 ? d : -d);
     }
   }
 }
@@ -107,8 +106,8 @@ void Controller::line(const char* text, uint32_t now_ms, Output& out) {
       return;
     }
     x.steps_per_rev = (uint32_t)args[1];
-    x.vmax = (float)args[2];
-    x.amax = (float)args[3];
+    x.vmax = args[2];
+    x.amax = args[3];
     x.min = args[4];
     x.max = args[5];
     x.configured = true;
@@ -151,32 +150,43 @@ void Controller::line(const char* text, uint32_t now_ms, Output& out) {
 }
 
 uint8_t Controller::tick() {
-  const float dt = 1.0f / TICK_HZ;
+  // Integer arithmetic only: this runs in the timer interrupt of an 8-bit MCU without an FPU.
+  // Speeds are in steps/s; `frac` counts a step as TICK_HZ units (one tick at 1 step/s).
   uint8_t bits = 0;
   for (uint8_t a = 0; a < AXES; ++a) {
     Axis& x = axis[a];
-    if (!x.configured || estopped) continue;
+    if (x.dir) bits |= (uint8_t)(1 << (2 * a + 1));
+    if (!x.configured || estopped || (x.pos == x.target && x.v == 0 && !x.homing)) continue;   // idle: cheap
     if (x.homing && x.target - x.pos > -(int32_t)(x.steps_per_rev / 2)) x.target = x.pos - (int32_t)x.steps_per_rev;
-    float e = (float)(x.target - x.pos) - x.frac;
-    float vmax = x.homing ? x.vmax / 4 : x.vmax;
-    // the fastest speed from which the target can still be reached without overshoot
-    float reach = sqrtf(2 * x.amax * (e > 0 ? e : -e));
-    float v_des = e > 0 ? (reach < vmax ? reach : vmax) : -(reach < vmax ? reach : vmax);
-    float dv = v_des - x.v, step = x.amax * dt;
-    x.v += dv > step ? step : (dv < -step ? -step : dv);
-    x.frac += x.v * dt;
-    if (x.frac >= 1.0f || x.frac <= -1.0f) {
+    int32_t e = x.target - x.pos;
+    int32_t vmax = x.homing ? x.vmax / 4 : x.vmax;
+    // the speed change per tick, with the remainder carried so that the acceleration is exact
+    x.dv_acc += x.amax;
+    int32_t dv = x.dv_acc / TICK_HZ;
+    x.dv_acc -= dv * TICK_HZ;
+    bool towards = e != 0 && ((e > 0) == (x.v > 0) || x.v == 0);
+    int32_t left = e > 0 ? e : -e, speed = x.v > 0 ? x.v : -x.v;
+    // Decelerate once the stopping distance v^2 / 2a reaches the distance left (no square root).
+    if (towards && (left > 1000000L || speed * speed < 2 * x.amax * left)) {
+      int32_t target_v = e > 0 ? vmax : -vmax;
+      if (x.v < target_v) x.v = x.v + dv < target_v ? x.v + dv : target_v;
+      else x.v = x.v - dv > target_v ? x.v - dv : target_v;
+    } else {
+      x.v = x.v > 0 ? (x.v > dv ? x.v - dv : 0) : (-x.v > dv ? x.v + dv : 0);
+      if (x.v == 0 && e != 0) x.v = e > 0 ? 1 : -1;   // creep the last steps in
+    }
+    x.frac += x.v;
+    if (x.frac >= (int32_t)TICK_HZ || x.frac <= -(int32_t)TICK_HZ) {
       bool positive = x.frac > 0;
       x.pos += positive ? 1 : -1;
-      x.frac += positive ? -1.0f : 1.0f;
+      x.frac += positive ? -(int32_t)TICK_HZ : (int32_t)TICK_HZ;
       x.dir = positive;
-      bits |= (uint8_t)(1 << (2 * a));
+      bits = (uint8_t)((bits & ~(1 << (2 * a + 1))) | (1 << (2 * a)) | (positive ? 1 << (2 * a + 1) : 0));
     }
-    if (x.pos == x.target && (x.v < 2 * step && x.v > -2 * step)) {
+    if (x.pos == x.target && (x.v <= dv + 1 && x.v >= -dv - 1)) {
       x.v = 0;
       x.frac = 0;
     }
-    if (x.dir) bits |= (uint8_t)(1 << (2 * a + 1));
   }
   return bits;
 }

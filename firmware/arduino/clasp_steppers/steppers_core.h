@@ -25,9 +25,10 @@ struct Axis {
   bool stalled = false;
   int32_t pos = 0;          // steps, as commanded
   int32_t target = 0;
-  float v = 0;              // steps/s, signed
-  float frac = 0;           // the step not yet taken
-  float vmax = 0, amax = 0; // steps/s, steps/s^2
+  int32_t v = 0;            // steps/s, signed
+  int32_t frac = 0;         // the step not yet taken, in 1/TICK_HZ of a step
+  int32_t dv_acc = 0;       // the acceleration's remainder carried between ticks
+  int32_t vmax = 0, amax = 0;   // steps/s, steps/s^2
   int32_t min = 0, max = 0; // soft limits, steps
   uint32_t steps_per_rev = 0;   // of the encoder's shaft
   int32_t enc_offset = 0;   // encoder counts at pos 0

@@ -74,19 +74,19 @@ int main() {
     Controller c;
     c.line(framed("1 CFG 0 8000 1000 4000 -5000 5000").c_str(), now, out);
     c.line(framed("2 MOV 0 1500").c_str(), now, out);
-    float vpeak = 0, vprev = 0, apeak = 0;
+    long vpeak = 0, vprev = 0; double apeak = 0;
     for (int k = 0; k < 2 * TICK_HZ; ++k) {
       c.tick();
-      float v = c.axis[0].v;
+      long v = c.axis[0].v;
       if (v > vpeak) vpeak = v;
-      float a = (v - vprev) * TICK_HZ;
+      double a = (double)(v - vprev) * TICK_HZ;
       if (a > apeak) apeak = a;
       vprev = v;
       if (k % 20 == 0) c.line(framed("9 STA").c_str(), now += 10, out);   // the host keeps talking
     }
     CHECK(c.axis[0].pos == 1500 && !c.moving(0));
-    CHECK(vpeak <= 1000.5f && vpeak > 900);
-    CHECK(apeak <= 4000.5f);
+    CHECK(vpeak <= 1000 && vpeak > 900);
+    CHECK(apeak <= 4000.5 + TICK_HZ);   // one step of rounding
   }
   {  // the watchdog stops both axes when the host falls silent
     Controller c;

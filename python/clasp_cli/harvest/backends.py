@@ -6,6 +6,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
+import numpy as np
+
 from ..devices.ports import Arm, Camera, Clock, Gripper
 from ..errors import InputError
 from ..robot import Robot
@@ -56,10 +58,124 @@ class SimBackend:
                            SimClock(world), count, world.field, world.picked, close)
 
 
+class SyncedCamera:
+    """A simulated camera on the emulated backend: the world shows the arm where the real
+    drivers report it, at every frame (the world's own arm physics does not run there)."""
+
+    def __init__(self, camera, world, arm):
+        self.camera, self.world, self.arm = camera, world, arm
+        self.name = camera.name
+
+    def intrinsics(self):
+        return self.camera.intrinsics()
+
+    def grab(self):
+        self.world.set_configuration(self.arm.state().q)
+        return self.camera.renderer.grab(self.camera.rng)
+
+    def close(self) -> None:
+        self.camera.close()
+
+
+class SyncedGripper:
+    """The gripper through its real driver on the emulated backend; as a grasp begins, the
+    world takes the arm's pose from the real drivers, so that what lies between the fingers
+    is what lies there for the arm as it is."""
+
+    def __init__(self, gripper, world, arm):
+        self.gripper, self.world, self.arm = gripper, world, arm
+
+    def state(self):
+        return self.gripper.state()
+
+    def set_fingers(self, position_m, current_limit_a) -> None:
+        if self.world.gripper_bench is None and np.any(np.asarray(position_m) > 1e-4):
+            self.world.set_configuration(self.arm.state().q)
+        self.gripper.set_fingers(position_m, current_limit_a)
+
+    def set_bands(self, velocity_m_s) -> None:
+        self.gripper.set_bands(velocity_m_s)
+
+    def relax(self) -> None:
+        self.gripper.relax()
+
+
+class EmulatedBackend:
+    """The real drivers against the emulators, the simulator's physics behind them: the
+    stepper firmware in simavr (azimuth, elevation), the robot's Dynamixel chain on a
+    pseudo-terminal (extension, wrist, and the gripper with the field's contact physics), the
+    simulated cameras following the arm. Wall time: a session runs in real time."""
+
+    name = "emulated"
+
+    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = 0.5, miss_rate: float = 0.2):
+        self.robot, self.site, self.seed = robot, site, seed
+        self.eye_scale, self.miss_rate = eye_scale, miss_rate
+
+    def open_stop(self, stop: int) -> StopDevices:
+        from ..devices.hw.arm import HardwareArm
+        from ..devices.hw.clock import WallClock
+        from ..devices.hw.dynamixel import DynamixelBus
+        from ..devices.hw.dynamixel_arm import DynamixelJoints
+        from ..devices.hw.dynamixel_gripper import DynamixelGripper, servo_specs
+        from ..devices.hw.stepper_link import StepperJoints, StepperLink, stepper_axes
+        from ..sim.adapters import SimCamera, SimGripper
+        from ..sim.emulators.gripper_servos import robot_chain
+        from ..sim.emulators.stepper_board import StepperBoard
+        from ..sim.world import SimWorld
+        m = self.robot.model
+        world = SimWorld(self.robot, self.site, self.seed, stop)
+        axes = stepper_axes(m)
+        board = StepperBoard(tuple(a.steps_per_rev for a in sorted(axes, key=lambda a: a.axis)))
+        closers = [board.close]
+        try:
+            link = StepperLink(board.port)
+            closers.insert(0, link.close)
+            steppers = StepperJoints(link, axes)
+            steppers.configure()
+
+            def step_gripper(dt):
+                if world.gripper_bench is not None:
+                    world.gripper_bench.step(dt)
+            sim_gripper = SimGripper(world, seed=self.seed * 1000 + stop)
+            chain = robot_chain(m, sim_gripper, step_gripper)
+            closers.append(chain.close)
+            bus = DynamixelBus(chain.port, m.bus.baud, servo_specs(m, [s.name for s in m.bus.servos]))
+            bus.connect()
+            closers.insert(0, bus.close)
+            joints = DynamixelJoints(bus, m)
+            joints.configure()
+            clock = WallClock()
+            arm = HardwareArm(self.robot.names, steppers, joints, clock)
+            cams = [SyncedCamera(SimCamera(world, "global", seed=stop), world, arm),
+                    SyncedCamera(SimCamera(world, "eye_in_hand", seed=stop, scale=self.eye_scale), world, arm)]
+            closers = [arm.stop, *[c.close for c in cams], *closers]
+        except Exception:
+            for close in closers:
+                close()
+            raise
+
+        def count() -> int:
+            bench = world.gripper_bench
+            return bench.vision_count(self.miss_rate) if bench is not None else 0
+
+        def close() -> None:
+            for c in closers:
+                try:
+                    c()
+                except Exception:  # closing down: report nothing more than what failed first
+                    pass
+
+        return StopDevices(stop, arm, SyncedGripper(DynamixelGripper(bus, clock), world, arm), cams[0], cams[1], clock,
+                           count, world.field, world.picked, close)
+
+
 def make_backend(name: str, robot: Robot, site: Site, seed: int):
     if name == "sim":
         return SimBackend(robot, site, seed)
+    if name == "emulated":
+        return EmulatedBackend(robot, site, seed)
     if name not in BACKENDS:
         raise InputError(f"unknown backend '{name}' ({', '.join(BACKENDS)})")
-    raise InputError(f"the {name} backend needs the Dynamixel, stepper and camera drivers (issues 8 and 9), "
-                     "not yet here; use --backend sim")
+    raise InputError("the hw backend needs the robot's ports (stepper controller, Dynamixel adapter, cameras) wired "
+                     "to a session: not yet; run --backend emulated to exercise the same drivers")

@@ -27,9 +27,10 @@ from .records import SessionRecords
 from .scanning import global_scan, local_look, wrist_search
 
 APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
-ARRIVAL_TOL_RAD = 0.02        # joint error at which a move counts as arrived (rad or m per joint)
+ARRIVAL_TOL_RAD, ARRIVAL_TOL_M = 0.01, 0.002   # joint error at which a move counts as arrived
 APPROACH_TOL_M = 0.01         # TCP this far from the planned harvest position: the approach was blocked
 SETTLE_S = 0.3
+LATE_FACTOR, LATE_S = 1.5, 2.0   # how long after its plan a move may still arrive
 GRIPPER_LIMIT_S = 90.0
 TRUTH_MATCH_M = 0.08          # a candidate region within this of a true cluster presents that cluster
 
@@ -104,6 +105,8 @@ class HarvestRun:
         self.lo, self.hi = lo, hi
         acts = robot.model.actuators
         self.vmax = np.array([a.max_speed for a in acts])
+        self.arrival_tol = np.array([ARRIVAL_TOL_M if j.type == "prismatic" else ARRIVAL_TOL_RAD
+                                     for j in robot.model.joints])
         self.amax = np.array([a.max_accel for a in acts])
         self.dev: StopDevices | None = None
         self.k: int | None = None
@@ -127,9 +130,17 @@ class HarvestRun:
         """Run a trajectory to its end; True when the arm arrived at its last sample."""
         dev = self.dev
         dev.arm.follow(traj.times, traj.path)
-        dev.clock.sleep_until(dev.clock.now() + traj.duration + SETTLE_S)
-        err = np.abs(dev.arm.state().q - traj.path[-1])
-        return bool(np.all(err < ARRIVAL_TOL_RAD))
+        start = dev.clock.now()
+        dev.clock.sleep_until(start + traj.duration + SETTLE_S)
+        # Real controllers may trail their plan: wait on until the arm has stopped (a joint
+        # still creeping in must not be left to itself while the host looks away), or clearly
+        # is not going to.
+        give_up = start + LATE_FACTOR * traj.duration + LATE_S
+        while True:
+            s = dev.arm.state()
+            if not s.moving or dev.clock.now() >= give_up:
+                return bool(np.all(np.abs(s.q - traj.path[-1]) < self.arrival_tol))
+            dev.clock.sleep_until(dev.clock.now() + 0.05)
 
     def _move(self, q_to, outcome_time: ClusterOutcome | None) -> bool:
         t0 = self.dev.clock.now()
@@ -174,8 +185,8 @@ class HarvestRun:
                 self.dev.gripper.set_bands(np.zeros(2))
                 self.dev.gripper.relax()
                 self.dev.arm.stop()
-            except ClaspError:
-                pass  # already reporting a fault: the devices may be the cause
+            except Exception:  # noqa: BLE001 - already reporting a fault: the devices may be its cause, or gone
+                pass
         if not self.machine.finished:
             if self.machine.state != Phase.SAFE_STOP:
                 self._go(outcome, cause)

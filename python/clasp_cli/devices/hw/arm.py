@@ -15,6 +15,7 @@ from .dynamixel_arm import DynamixelJoints
 from .stepper_link import StepperJoints
 
 STREAM_HZ = 50.0
+ARRIVED = 2e-3      # rad or m: a joint this close to its goal has arrived
 
 
 class HardwareArm:
@@ -27,9 +28,11 @@ class HardwareArm:
         self._thread: threading.Thread | None = None
         self._cancel = threading.Event()
         self.fault: str | None = None
+        self._last_sent: np.ndarray | None = None
 
     def _send(self, q: np.ndarray) -> None:
         targets = dict(zip(self.names, q))
+        self._last_sent = np.asarray(q, float).copy()
         with self._lock:
             self.steppers.command({n: targets[n] for n in self.steppers.axes})
             self.dynamixels.command({n: targets[n] for n in self.dynamixels.names})
@@ -42,7 +45,10 @@ class HardwareArm:
         q = np.array([pos[n] for n in self.names])
         qd = np.array([vel[n] for n in self.names])
         streaming = self._thread is not None and self._thread.is_alive()
-        return JointState(self.clock.now(), q, qd, streaming or bool(np.any(np.abs(qd) > 1e-3)),
+        # Still on its way while the last goal sent is not reached: a slow joint near its goal
+        # reports almost no speed.
+        en_route = self._last_sent is not None and bool(np.any(np.abs(q - self._last_sent) > ARRIVED))
+        return JointState(self.clock.now(), q, qd, streaming or en_route or bool(np.any(np.abs(qd) > 1e-3)),
                           (self.fault,) if self.fault else ())
 
     def command(self, q_target: np.ndarray) -> None:

@@ -4,7 +4,9 @@ servo's gearing, and a safe stop (torque off everywhere) on any fault."""
 
 from __future__ import annotations
 
+import functools
 import glob
+import threading
 import math
 import os
 from dataclasses import dataclass
@@ -49,6 +51,14 @@ def set_low_latency(port_name: str) -> str:
     return "latency timer: not an FTDI adapter"
 
 
+def _transaction(method):
+    @functools.wraps(method)
+    def locked(self, *args, **kwargs):
+        with self.lock:
+            return method(self, *args, **kwargs)
+    return locked
+
+
 class DynamixelBus:
     def __init__(self, port: str, baud: int, servos: list[ServoSpec]):
         import dynamixel_sdk as sdk
@@ -59,6 +69,7 @@ class DynamixelBus:
         self.ph = sdk.PacketHandler(2.0)
         self.latency_note = ""
         self.connected = False
+        self.lock = threading.RLock()   # one transaction at a time (the arm streams from a thread)
 
     # -- connection ---------------------------------------------------------------------------
     def open(self) -> None:
@@ -131,12 +142,14 @@ class DynamixelBus:
         raise DeviceError(f"{s.name} (id {s.id}) hardware error: {detail or f'status {status}'}; torque is off, "
                           "reboot the servo once the cause is cleared")
 
+    @_transaction
     def _write(self, s: ServoSpec, item: str, value: int) -> None:
         it = ITEMS[item]
         fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx, 4: self.ph.write4ByteTxRx}[it.size]
         result, error = fn(self.port, s.id, it.address, int(value) & ((1 << (8 * it.size)) - 1))
         self._check(s, result, error, f"writing {item}")
 
+    @_transaction
     def read(self, name: str, item: str) -> int:
         s, it = self.servos[name], ITEMS[item]
         fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx, 4: self.ph.read4ByteTxRx}[it.size]
@@ -148,6 +161,7 @@ class DynamixelBus:
         for s in self.servos.values():
             self._write(s, "torque_enable", int(on))
 
+    @_transaction
     def safe_stop(self) -> None:
         """Torque off on every servo that still answers; never raises."""
         for s in self.servos.values():
@@ -156,18 +170,18 @@ class DynamixelBus:
             except Exception:  # a port that is gone: nothing more can be done from here
                 pass
 
+    @_transaction
     def feedback(self, names: list[str]) -> dict[str, Feedback]:
         """One sync read of current (or load), velocity and position; the status packets'
         error bytes are checked, so an alert is seen at once."""
         servos = [self.servos[n] for n in names]
-        param = [s.id for s in servos]
-        result = self.ph.syncReadTx(self.port, FEEDBACK_ADDRESS, FEEDBACK_SIZE, param, len(param), False)
-        if result != self.sdk.COMM_SUCCESS:
-            self.safe_stop()
-            raise DeviceError(f"sync read: {self.ph.getTxRxResult(result)}")
+        for attempt in (1, 2):   # one lost status packet is a retry; two in a row, a fault
+            replies = self._sync_read(servos)
+            if all(r[1] == self.sdk.COMM_SUCCESS for r in replies.values()) or attempt == 2:
+                break
         out = {}
         for s in servos:
-            data, result, error = self.ph.readRx(self.port, s.id, FEEDBACK_SIZE)
+            data, result, error = replies[s.name]
             self._check(s, result, error, "sync read")
             raw = bytes(data)
             current = int.from_bytes(raw[0:2], "little", signed=True)
@@ -177,6 +191,24 @@ class DynamixelBus:
                                    current * 0.001 if s.model.has_current else None)
         return out
 
+    def _sync_read(self, servos: list[ServoSpec]) -> dict:
+        param = [s.id for s in servos]
+        result = self.ph.syncReadTx(self.port, FEEDBACK_ADDRESS, FEEDBACK_SIZE, param, len(param), False)
+        if result != self.sdk.COMM_SUCCESS:
+            self.safe_stop()
+            raise DeviceError(f"sync read: {self.ph.getTxRxResult(result)}")
+        replies = {}
+        for s in servos:
+            replies[s.name] = self.ph.readRx(self.port, s.id, FEEDBACK_SIZE)
+            if replies[s.name][1] != self.sdk.COMM_SUCCESS:
+                # the rest of this read is lost with it; drain the line before a retry
+                for rest in servos[len(replies):]:
+                    replies[rest.name] = ([], self.sdk.COMM_RX_TIMEOUT, 0)
+                self.port.clearPort()
+                break
+        return replies
+
+    @_transaction
     def write_goals(self, item: str, values: dict[str, int]) -> None:
         """One sync write of an item to several servos (raw units)."""
         it = ITEMS[item]

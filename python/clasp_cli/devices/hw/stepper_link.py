@@ -68,7 +68,11 @@ class StepperLink:
 
     def _lines(self, deadline: float):
         while time.monotonic() < deadline:
-            chunk = self.ser.read(256)
+            # one byte (or the short timeout), then whatever else is there: a read of a fixed
+            # size would wait out the timeout on every short reply
+            chunk = self.ser.read(1)
+            if chunk and self.ser.in_waiting:
+                chunk += self.ser.read(self.ser.in_waiting)
             self._buffer += chunk
             while b"\n" in self._buffer:
                 line, self._buffer = self._buffer.split(b"\n", 1)
