@@ -47,3 +47,4 @@ bench: setup
 	$(PY) bench/dexterity.py
 	$(PY) bench/sim.py
 	$(PY) bench/devices.py
+	$(PY) bench/harvest.py

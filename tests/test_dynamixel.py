@@ -228,3 +228,16 @@ def test_the_hardware_gripper_test_path_on_a_port():
     states = [t["to"] for t in res.summary["transitions"]]
     assert "harvest" in states and res.summary["termination"] in ("current", "time limit")
     assert res.summary["mature_detached"] == 3 and res.summary["duration_s"] > 0
+
+
+def test_hands_on_commands_through_the_driver():
+    import json
+    from click.testing import CliRunner
+    from clasp_cli.cli.main import cli
+    run = lambda *a: json.loads(CliRunner().invoke(cli, ["gripper", *a, "--backend", "emulated", "--json"],  # noqa: E731
+                                                   catch_exceptions=False).stdout)
+    mu = run("calibrate")["mu_ma"]
+    closed = run("close", "--seconds", "0.8")
+    assert 20 <= min(mu) <= 30                                  # the XC330s' friction current, through the wire
+    assert min(closed["finger_position_mm"]) > 20 and min(closed["finger_current_ma"]) > max(mu) + 10
+    assert CliRunner().invoke(cli, ["gripper", "open", "--backend", "hw"]).exit_code != 0   # no port: one clear error

@@ -16,12 +16,6 @@ def gripper_group():
     """Gripper tests (SPEC 5.4)."""
 
 
-def _sim_only(backend: str) -> None:
-    if backend != "sim":
-        raise InputError(f"this command runs on the simulated bench only for now; {backend} is for `gripper test` "
-                         "and `devices check`")
-
-
 @gripper_group.command("test")
 @click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
 @click.option("--site", default="lab", show_default=True)
@@ -84,23 +78,25 @@ def test_command(ctx, backend, site, seed, cluster, offset_ma, port, sweep_file,
 
 @gripper_group.command("calibrate")
 @click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@click.option("--port", default=None, help="Dynamixel adapter for --backend hw.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @robot_option
 @click.option("--json", "as_json", is_flag=True)
-def calibrate_command(backend, seed, robot_file, as_json):
+def calibrate_command(backend, port, seed, robot_file, as_json):
     """Measure each finger's unloaded current mu_i (fingers open, nothing between them)."""
-    _sim_only(backend)
     import numpy as np
 
     from ..control.gripper import GripperController, GripperParams, GripperSample, State
+    from ..harvest.gripper_ports import gripper_on
     from ..sim.gripper_physics import GripperBench
     robot = load_robot(robot_file)
-    bench = GripperBench(robot.model, seed)
     ctl = GripperController(GripperParams(finger_travel_m=robot.model.gripper.finger_stroke_m))
-    while ctl.state == State.CALIBRATE:
-        cmd = ctl.tick(GripperSample(float(bench.data.time), bench.finger_current(), bench.finger_position()))
-        bench.set_fingers(np.zeros(2), cmd.finger_current_a)
-        bench.step(1 / ctl.p.rate_hz)
+    with gripper_on(backend, robot, GripperBench(robot.model, seed), port) as (gripper, clock):
+        while ctl.state == State.CALIBRATE:
+            s = gripper.state()
+            cmd = ctl.tick(GripperSample(s.t, s.finger_current, s.finger_position))
+            gripper.set_fingers(np.zeros(2), cmd.finger_current_a)
+            clock.sleep_until(s.t + 1 / ctl.p.rate_hz)
     out = {"mu_ma": (ctl.mu * 1000).tolist()}
     if as_json:
         emit_json(out)
@@ -108,25 +104,29 @@ def calibrate_command(backend, seed, robot_file, as_json):
         stdout.print(f"unloaded currents: {out['mu_ma'][0]:.1f} mA, {out['mu_ma'][1]:.1f} mA")
 
 
-def _hands_on(action: str, backend: str, current_ma: float, seconds: float, seed: int, robot_file, as_json: bool) -> None:
-    """Open, close or roll for `seconds` on the simulated bench (a sphere of 30 mm between the
+def _hands_on(action: str, backend: str, port, current_ma: float, seconds: float, seed: int, robot_file,
+              as_json: bool) -> None:
+    """Open, close or roll for `seconds` (on sim and emulated a 30 mm sphere is between the
     fingers), then report where the fingers are and what they draw."""
-    _sim_only(backend)
     import numpy as np
 
-    from ..sim.gripper_physics import GripperBench
+    from ..harvest.gripper_ports import gripper_on
+    from ..sim.gripper_physics import BAND_SPEED_M_S, GripperBench
     robot = load_robot(robot_file)
-    bench = GripperBench(robot.model, seed, sphere_d_m=0.030)
     stroke = robot.model.gripper.finger_stroke_m
-    goal = np.zeros(2) if action == "open" else np.full(2, stroke)
-    bench.set_fingers(goal, bench.mu_true + current_ma / 1000)
-    bench.step(seconds if action != "roll" else 0.5)
-    if action == "roll":
-        bench.set_bands(bench.band_speed)
-        bench.step(seconds)
-    out = {"action": action, "finger_position_mm": (bench.finger_position() * 1000).tolist(),
-           "finger_current_ma": (bench.finger_current() * 1000).tolist(),
-           "band_speed_mm_s": bench.band_speed * 1000 if bench.bands_on else 0.0}
+    with gripper_on(backend, robot, GripperBench(robot.model, seed, sphere_d_m=0.030), port) as (gripper, clock):
+        mu = gripper.state().finger_current               # open and unloaded: the friction current
+        goal = np.zeros(2) if action == "open" else np.full(2, stroke)
+        gripper.set_fingers(goal, mu + current_ma / 1000)
+        clock.sleep_until(clock.now() + (seconds if action != "roll" else 0.5))
+        if action == "roll":
+            gripper.set_bands(np.full(2, BAND_SPEED_M_S))
+            clock.sleep_until(clock.now() + seconds)
+        s = gripper.state()
+        gripper.set_bands(np.zeros(2))
+    out = {"action": action, "finger_position_mm": (s.finger_position * 1000).tolist(),
+           "finger_current_ma": (s.finger_current * 1000).tolist(),
+           "band_speed_mm_s": float(np.max(s.band_velocity)) * 1000}
     if as_json:
         emit_json(out)
     else:
@@ -138,6 +138,7 @@ def _hands_on(action: str, backend: str, current_ma: float, seconds: float, seed
 def hands_on_options(f):
     for option in reversed([
         click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True),
+        click.option("--port", default=None, help="Dynamixel adapter for --backend hw."),
         click.option("--current-ma", type=float, default=20.0, show_default=True, help="Goal current above unloaded."),
         click.option("--seconds", type=float, default=1.0, show_default=True),
         click.option("--seed", type=int, default=0, show_default=True),
@@ -150,20 +151,20 @@ def hands_on_options(f):
 
 @gripper_group.command("open")
 @hands_on_options
-def open_command(backend, current_ma, seconds, seed, robot_file, as_json):
-    """Open the fingers (a hands-on check; the simulated bench until the drivers land)."""
-    _hands_on("open", backend, current_ma, seconds, seed, robot_file, as_json)
+def open_command(backend, port, current_ma, seconds, seed, robot_file, as_json):
+    """Open the fingers (a hands-on check)."""
+    _hands_on("open", backend, port, current_ma, seconds, seed, robot_file, as_json)
 
 
 @gripper_group.command("close")
 @hands_on_options
-def close_command(backend, current_ma, seconds, seed, robot_file, as_json):
+def close_command(backend, port, current_ma, seconds, seed, robot_file, as_json):
     """Close the fingers under a current limit (a hands-on check)."""
-    _hands_on("close", backend, current_ma, seconds, seed, robot_file, as_json)
+    _hands_on("close", backend, port, current_ma, seconds, seed, robot_file, as_json)
 
 
 @gripper_group.command("roll")
 @hands_on_options
-def roll_command(backend, current_ma, seconds, seed, robot_file, as_json):
+def roll_command(backend, port, current_ma, seconds, seed, robot_file, as_json):
     """Close, then run the bands (a hands-on check)."""
-    _hands_on("roll", backend, current_ma, seconds, seed, robot_file, as_json)
+    _hands_on("roll", backend, port, current_ma, seconds, seed, robot_file, as_json)

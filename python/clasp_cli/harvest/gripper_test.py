@@ -12,9 +12,9 @@ from ..control.gripper import GripperController, GripperParams, State
 from ..errors import InputError
 from ..robot import Robot
 from ..sim.field import generate_field
-from ..sim.adapters import BenchClock, BenchGripper
 from ..sim.gripper_physics import GripperBench, hand_aligned
 from .gripper_cycle import run_cycle
+from .gripper_ports import gripper_on
 from ..site import Site
 
 
@@ -52,27 +52,6 @@ def offset_for_width(sweep_summary: dict, width_m: float) -> float:
     return float(np.exp(c) * w ** k)
 
 
-def _on_emulated_servos(robot: Robot, bench: GripperBench, ctl: GripperController, max_s: float) -> float:
-    """The real Dynamixel driver against the four XC330s emulated on a pseudo-terminal, the
-    bench's physics behind them, in wall time."""
-    from ..devices.hw.clock import WallClock
-    from ..devices.hw.dynamixel import DynamixelBus
-    from ..devices.hw.dynamixel_gripper import BANDS, FINGERS, DynamixelGripper, servo_specs
-    from ..sim.emulators.gripper_servos import gripper_chain
-    with gripper_chain(robot.model, bench) as chain:
-        bus = DynamixelBus(chain.port, robot.model.bus.baud, servo_specs(robot.model, (*FINGERS, *BANDS)))
-        bus.connect()
-        try:
-            bus.configure()
-            clock = WallClock()
-            gripper = DynamixelGripper(bus, clock)
-            # the controller's clock is the bench's: the emulated servos step it as wall time passes
-            run_cycle(gripper, clock, ctl, bench.vision_count, max_s)
-            return clock.now()
-        finally:
-            bus.close()
-
-
 def _timing(ctl: GripperController, end_now: float) -> tuple[float | None, float]:
     """Time from closing to contact, and the harvest's duration (from its onset to the end)."""
     first = {}
@@ -90,23 +69,14 @@ def gripper_test_hw(robot: Robot, site: Site, port: str, offset_ma: float | None
     """The gripper test on the real gripper: a person holds a cluster between the fingers. No
     eye-in-hand detector is wired here, so the harvest ends by current (or the time limit);
     `count()` asks what went into the net."""
-    from ..devices.hw.clock import WallClock
-    from ..devices.hw.dynamixel import DynamixelBus
-    from ..devices.hw.dynamixel_gripper import BANDS, FINGERS, DynamixelGripper, servo_specs
     values = {**site.gripper_controller, "vision_period_s": 1e9}
     if offset_ma is not None:
         values["current_offset_ma"] = offset_ma
     params = GripperParams.from_mapping(values, robot.model.gripper.finger_stroke_m, where=f"{site.source}: gripper_controller")
     ctl = GripperController(params)
-    bus = DynamixelBus(port, robot.model.bus.baud, servo_specs(robot.model, (*FINGERS, *BANDS)))
-    bus.connect()
-    try:
-        bus.configure()
-        clock = WallClock()
-        run_cycle(DynamixelGripper(bus, clock), clock, ctl, lambda: 0, max_s)
+    with gripper_on("hw", robot, None, port) as (gripper, clock):
+        run_cycle(gripper, clock, ctl, lambda: 0, max_s)
         end_now = clock.now()
-    finally:
-        bus.close()
     time_to_contact, duration = _timing(ctl, end_now)
     counted = count()
     mature = counted.get("mature_detached", 0)
@@ -129,13 +99,12 @@ def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_m
     bench = GripperBench(robot.model, seed * 1009 + cluster, grasp=hand_aligned(c, [field.berries[i] for i in c.berries]))
     params = controller_params(robot, site, offset_ma)
     ctl = GripperController(params)
-    if backend == "sim":
-        run_cycle(BenchGripper(bench), BenchClock(bench), ctl, bench.vision_count, max_s)
-        end_now = float(bench.data.time)
-    elif backend == "emulated":
-        end_now = _on_emulated_servos(robot, bench, ctl, max_s)
-    else:
+    if backend not in ("sim", "emulated"):
         raise InputError("on hardware the gripper test runs through gripper_test_hw (a real cluster, counted by hand)")
+    # on emulated, the servos step the bench as wall time passes
+    with gripper_on(backend, robot, bench) as (gripper, clock):
+        run_cycle(gripper, clock, ctl, bench.vision_count, max_s)
+        end_now = clock.now()
     time_to_contact, duration = _timing(ctl, end_now)
     detached = [bb for bb in bench.berries if not bb.attached]
     mature_det = sum(bb.berry.mature for bb in detached)
