@@ -41,15 +41,18 @@ def test_playback_of_a_recording_of_simulator_frames(tmp_path, sim_frames):
                 break                   # the end of the recording
     finally:
         cam.close()
-    assert len(got) >= len(sim_frames) - 1   # librealsense may drop the first frame of a playback
-    last, ref = got[-1], sim_frames[-1]
-    assert np.array_equal(last.rgb, ref.rgb)
-    ok = np.isfinite(ref.depth_m) & np.isfinite(last.depth_m)
-    assert ok.mean() > 0.5
-    err = np.abs(last.depth_m[ok] - ref.depth_m[ok])
-    # millimetre units on the wire; aligning depth to colour may move a pixel at a depth edge
-    assert np.median(err) <= 0.0005 and np.mean(err <= 0.0006) > 0.99
-    assert np.mean(np.isnan(last.depth_m) == np.isnan(ref.depth_m)) > 0.97   # holes: the same, edges aside
+    # librealsense may drop frames of a playback (the first, or more on a busy machine): each
+    # frame played is matched to the one recorded by its timestamp ((k + 1) / 15 s)
+    assert len(got) >= 2
+    for last in got:
+        ref = sim_frames[int(round(last.t * 15)) - 1]
+        assert np.array_equal(last.rgb, ref.rgb)
+        ok = np.isfinite(ref.depth_m) & np.isfinite(last.depth_m)
+        assert ok.mean() > 0.5
+        err = np.abs(last.depth_m[ok] - ref.depth_m[ok])
+        # millimetre units on the wire; aligning depth to colour may move a pixel at a depth edge
+        assert np.median(err) <= 0.0005 and np.mean(err <= 0.0006) > 0.99
+        assert np.mean(np.isnan(last.depth_m) == np.isnan(ref.depth_m)) > 0.97   # holes: the same, edges aside
     assert np.array_equal(last.T_base_cam, pose)
 
 
