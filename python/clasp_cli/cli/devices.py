@@ -179,10 +179,10 @@ def check_command(backend, port, as_json, robot_file, netft, steppers):
     devices.append(_check_steppers(backend, steppers))
     ok = all(d["ok"] for d in devices)
     if as_json:
-        emit_json({"ok": ok, "port": p, "devices": devices,
+        emit_json({"ok": ok, "port": p, "latency": bus.latency_note, "devices": devices,
                    "not_checked": "the cameras (checked by grabbing a frame through their drivers)"})
         return
-    t = Table(title=f"devices on {p}: {'all answer' if ok else 'PROBLEMS'}")
+    t = Table(title=f"devices on {p} ({bus.latency_note}): {'all answer' if ok else 'PROBLEMS'}")
     for col in ("name", "kind", "model", "id", "ok", "detail"):
         t.add_column(col)
     for d in devices:

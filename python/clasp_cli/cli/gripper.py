@@ -91,7 +91,7 @@ def calibrate_command(backend, port, seed, robot_file, as_json):
     from ..sim.gripper_physics import GripperBench
     robot = load_robot(robot_file)
     ctl = GripperController(GripperParams(finger_travel_m=robot.model.gripper.finger_stroke_m))
-    with gripper_on(backend, robot, GripperBench(robot.model, seed), port) as (gripper, clock):
+    with gripper_on(backend, robot.model, GripperBench(robot.model, seed), port) as (gripper, clock):
         while ctl.state == State.CALIBRATE:
             s = gripper.state()
             cmd = ctl.tick(GripperSample(s.t, s.finger_current, s.finger_position))
@@ -114,7 +114,7 @@ def _hands_on(action: str, backend: str, port, current_ma: float, seconds: float
     from ..sim.gripper_physics import BAND_SPEED_M_S, GripperBench
     robot = load_robot(robot_file)
     stroke = robot.model.gripper.finger_stroke_m
-    with gripper_on(backend, robot, GripperBench(robot.model, seed, sphere_d_m=0.030), port) as (gripper, clock):
+    with gripper_on(backend, robot.model, GripperBench(robot.model, seed, sphere_d_m=0.030), port) as (gripper, clock):
         mu = gripper.state().finger_current               # open and unloaded: the friction current
         goal = np.zeros(2) if action == "open" else np.full(2, stroke)
         gripper.set_fingers(goal, mu + current_ma / 1000)

@@ -4,15 +4,12 @@ on hw against the devices themselves (a person places each sphere on the sensor)
 
 from __future__ import annotations
 
-from contextlib import contextmanager
 from typing import Callable
 
 import numpy as np
 
-from ..devices.hw.clock import WallClock
-from ..devices.hw.dynamixel import DynamixelBus
-from ..devices.hw.dynamixel_gripper import BANDS, FINGERS, DynamixelGripper, servo_specs
 from ..devices.hw.netft import NetFT, read_calibration
+from ..harvest.gripper_ports import gripper_on
 from ..robot.model import RobotModel
 from .sweep import CLOSE_S, FT_RATE_HZ, ROLL_S
 
@@ -45,7 +42,6 @@ def trial_on_devices(gripper, clock, sensor, stroke_m: float, offset_a: float, b
 
 
 def emulated_trial(robot: RobotModel, d_m: float, offset_a: float, seed: int, gravity_world=(0, 0, -9.81)) -> dict:
-    from ..sim.emulators.gripper_servos import gripper_chain
     from ..sim.emulators.netft_box import NetFTBox
     from ..sim.gripper_physics import BAND_SPEED_M_S, GripperBench
     import tempfile
@@ -55,28 +51,10 @@ def emulated_trial(robot: RobotModel, d_m: float, offset_a: float, seed: int, gr
         fz = bench.fz_log.fz[-1] if bench.fz_log.fz else 0.0
         return np.array([0.0, 0.0, fz, 0.0, 0.0, 0.0])
 
-    with gripper_chain(robot, bench) as chain, NetFTBox(wrench, rate_hz=FT_RATE_HZ) as box, \
-            tempfile.TemporaryDirectory() as tmp:
-        with devices(robot, chain.port, box.host, str(box.netftapi2_xml(tmp)), box.port) as (gripper, clock, sensor):
-            return trial_on_devices(gripper, clock, sensor, robot.gripper.finger_stroke_m, offset_a, BAND_SPEED_M_S)
-
-
-@contextmanager
-def devices(robot: RobotModel, port: str, netft_host: str, calibration: str, netft_port: int | None = None):
-    """The gripper and the force sensor through their drivers; made safe on the way out."""
-    bus = DynamixelBus(port, robot.bus.baud, servo_specs(robot, (*FINGERS, *BANDS)))
-    bus.connect()
-    sensor = None
-    try:
-        bus.configure()
-        clock = WallClock()
-        kwargs = {"port": netft_port} if netft_port else {}
-        sensor = NetFT(netft_host, read_calibration(calibration), **kwargs)
-        yield DynamixelGripper(bus, clock), clock, sensor
-    finally:
-        if sensor is not None:
-            sensor.close()
-        bus.close()
+    with NetFTBox(wrench, rate_hz=FT_RATE_HZ) as box, tempfile.TemporaryDirectory() as tmp, \
+            gripper_on("emulated", robot, bench) as (gripper, clock), \
+            NetFT(box.host, read_calibration(str(box.netftapi2_xml(tmp))), port=box.port) as sensor:
+        return trial_on_devices(gripper, clock, sensor, robot.gripper.finger_stroke_m, offset_a, BAND_SPEED_M_S)
 
 
 def hw_trials(robot: RobotModel, port: str, netft_host: str, diameters_mm, offsets_ma, reps: int,
@@ -84,7 +62,8 @@ def hw_trials(robot: RobotModel, port: str, netft_host: str, diameters_mm, offse
     """The real sweep: `place(d_mm)` lets the operator put the next sphere on the sensor."""
     from ..sim.gripper_physics import BAND_SPEED_M_S
     trials = []
-    with devices(robot, port, netft_host, f"http://{netft_host}/netftapi2.xml") as (gripper, clock, sensor):
+    with gripper_on("hw", robot, None, port) as (gripper, clock), \
+            NetFT(netft_host, read_calibration(f"http://{netft_host}/netftapi2.xml")) as sensor:
         for d in diameters_mm:
             place(d)
             sensor.bias()

@@ -30,6 +30,14 @@ class StopDevices:
     close: Callable[[], None] = lambda: None
 
 
+def vision_counter(world, miss_rate: float) -> Callable[[], int]:
+    """The detector's count of mature berries left on the gripped cluster, its misses included."""
+    def count() -> int:
+        bench = world.gripper_bench
+        return bench.vision_count(miss_rate) if bench is not None else 0
+    return count
+
+
 class SimBackend:
     """Each stop a fresh simulated world of the site's field at (seed, stop)."""
 
@@ -45,17 +53,12 @@ class SimBackend:
         world = SimWorld(self.robot, self.site, self.seed, stop)
         cams = [SimCamera(world, "global", seed=stop), SimCamera(world, "eye_in_hand", seed=stop, scale=self.eye_scale)]
 
-        def count() -> int:
-            # The detector's count of mature berries left on the gripped cluster (its misses included).
-            bench = world.gripper_bench
-            return bench.vision_count(self.miss_rate) if bench is not None else 0
-
         def close() -> None:
             for c in cams:
                 c.close()
 
         return StopDevices(stop, SimArm(world), SimGripper(world, seed=self.seed * 1000 + stop), cams[0], cams[1],
-                           SimClock(world), count, world.field, world.picked, close)
+                           SimClock(world), vision_counter(world, self.miss_rate), world.field, world.picked, close)
 
 
 class SyncedCamera:
@@ -155,10 +158,6 @@ class EmulatedBackend:
                 close()
             raise
 
-        def count() -> int:
-            bench = world.gripper_bench
-            return bench.vision_count(self.miss_rate) if bench is not None else 0
-
         def close() -> None:
             for c in closers:
                 try:
@@ -167,7 +166,7 @@ class EmulatedBackend:
                     pass
 
         return StopDevices(stop, arm, SyncedGripper(DynamixelGripper(bus, clock), world, arm), cams[0], cams[1], clock,
-                           count, world.field, world.picked, close)
+                           vision_counter(world, self.miss_rate), world.field, world.picked, close)
 
 
 def make_backend(name: str, robot: Robot, site: Site, seed: int):

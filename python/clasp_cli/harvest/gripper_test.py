@@ -74,7 +74,7 @@ def gripper_test_hw(robot: Robot, site: Site, port: str, offset_ma: float | None
         values["current_offset_ma"] = offset_ma
     params = GripperParams.from_mapping(values, robot.model.gripper.finger_stroke_m, where=f"{site.source}: gripper_controller")
     ctl = GripperController(params)
-    with gripper_on("hw", robot, None, port) as (gripper, clock):
+    with gripper_on("hw", robot.model, None, port) as (gripper, clock):
         run_cycle(gripper, clock, ctl, lambda: 0, max_s)
         end_now = clock.now()
     time_to_contact, duration = _timing(ctl, end_now)
@@ -102,7 +102,7 @@ def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_m
     if backend not in ("sim", "emulated"):
         raise InputError("on hardware the gripper test runs through gripper_test_hw (a real cluster, counted by hand)")
     # on emulated, the servos step the bench as wall time passes
-    with gripper_on(backend, robot, bench) as (gripper, clock):
+    with gripper_on(backend, robot.model, bench) as (gripper, clock):
         run_cycle(gripper, clock, ctl, bench.vision_count, max_s)
         end_now = clock.now()
     time_to_contact, duration = _timing(ctl, end_now)

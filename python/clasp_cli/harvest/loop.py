@@ -16,10 +16,10 @@ from ..control.harvest import HarvestMachine, Phase
 from ..errors import ClaspError
 from ..perception.geometry import axis_error_rad
 from ..planning.grasp import plan_grasp
-from ..planning.motion import Trajectory, staged_move, straight_move
 from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..site import Site
+from .arm_moves import ArmMover
 from .backends import StopDevices
 from .gripper_cycle import run_cycle
 from .gripper_test import controller_params, offset_for_width
@@ -27,12 +27,18 @@ from .records import SessionRecords
 from .scanning import global_scan, local_look, wrist_search
 
 APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
-ARRIVAL_TOL_RAD, ARRIVAL_TOL_M = 0.01, 0.002   # joint error at which a move counts as arrived
 APPROACH_TOL_M = 0.01         # TCP this far from the planned harvest position: the approach was blocked
-SETTLE_S = 0.3
-LATE_FACTOR, LATE_S = 1.5, 2.0   # how long after its plan a move may still arrive
 GRIPPER_LIMIT_S = 90.0
 TRUTH_MATCH_M = 0.08          # a candidate region within this of a true cluster presents that cluster
+
+
+def nearest_truth(field_, p: np.ndarray, exclude=()):
+    """The simulator's cluster a point presents (within TRUTH_MATCH_M), for scoring only."""
+    if field_ is None:
+        return None
+    best = min((c for c in field_.clusters if c.id not in exclude),
+               key=lambda c: float(np.linalg.norm(c.centroid - p)), default=None)
+    return best if best is not None and np.linalg.norm(best.centroid - p) <= TRUTH_MATCH_M else None
 
 
 @dataclass
@@ -58,7 +64,6 @@ class ClusterOutcome:
     perception_s: float = 0.0
     motion_s: float = 0.0
     gripping_s: float = 0.0
-    attempted: bool = False
 
     def row(self) -> dict:
         return dict(vars(self))
@@ -101,13 +106,7 @@ class HarvestRun:
         self.machine = HarvestMachine()
         self.live = Live()
         self.result = HarvestResult()
-        lo, hi = robot.limits
-        self.lo, self.hi = lo, hi
-        acts = robot.model.actuators
-        self.vmax = np.array([a.max_speed for a in acts])
-        self.arrival_tol = np.array([ARRIVAL_TOL_M if j.type == "prismatic" else ARRIVAL_TOL_RAD
-                                     for j in robot.model.joints])
-        self.amax = np.array([a.max_accel for a in acts])
+        self.mover = ArmMover(robot)
         self.dev: StopDevices | None = None
         self.k: int | None = None
         self.sweep = json.loads(site.force_sweep.read_text()) if site.force_sweep is not None else None
@@ -126,26 +125,9 @@ class HarvestRun:
         return sum(c.truth_cluster is not None for c in self.result.clusters)
 
     # -- arm ------------------------------------------------------------------------------------
-    def _follow(self, traj: Trajectory) -> bool:
-        """Run a trajectory to its end; True when the arm arrived at its last sample."""
-        dev = self.dev
-        dev.arm.follow(traj.times, traj.path)
-        start = dev.clock.now()
-        dev.clock.sleep_until(start + traj.duration + SETTLE_S)
-        # Real controllers may trail their plan: wait on until the arm has stopped (a joint
-        # still creeping in must not be left to itself while the host looks away), or clearly
-        # is not going to.
-        give_up = start + LATE_FACTOR * traj.duration + LATE_S
-        while True:
-            s = dev.arm.state()
-            if not s.moving or dev.clock.now() >= give_up:
-                return bool(np.all(np.abs(s.q - traj.path[-1]) < self.arrival_tol))
-            dev.clock.sleep_until(dev.clock.now() + 0.05)
-
     def _move(self, q_to, outcome_time: ClusterOutcome | None) -> bool:
         t0 = self.dev.clock.now()
-        ok = self._follow(staged_move(self.dev.arm.state().q.clip(self.lo, self.hi), q_to, self.vmax, self.amax,
-                                      self.lo, self.hi))
+        ok = self.mover.staged(self.dev, q_to)
         if outcome_time is not None:
             outcome_time.motion_s += self.dev.clock.now() - t0
         return ok
@@ -233,20 +215,11 @@ class HarvestRun:
                           [{"candidate": r.candidate, "reason": r.reason} for r in rejected])
 
     # -- one cluster ------------------------------------------------------------------------------
-    def _truth_for(self, p_region: np.ndarray, used: set[int]):
-        field_ = self.dev.truth
-        if field_ is None:
-            return None
-        best = min((c for c in field_.clusters if c.id not in used),
-                   key=lambda c: float(np.linalg.norm(c.centroid - p_region)), default=None)
-        if best is None or np.linalg.norm(best.centroid - p_region) > TRUTH_MATCH_M:
-            return None
-        used.add(best.id)
-        return best
-
     def _cluster(self, stop: int, k: int, p_region, q_scan, truth_used: set[int]) -> ClusterOutcome:
         dev = self.dev
-        truth = self._truth_for(p_region, truth_used)
+        truth = nearest_truth(dev.truth, p_region, truth_used)
+        if truth is not None:
+            truth_used.add(truth.id)
         out = ClusterOutcome(stop, k, [float(v) for v in p_region], truth.id if truth is not None else None,
                              t_start=dev.clock.now())
         if truth is not None:
@@ -295,10 +268,8 @@ class HarvestRun:
             self._go("rejected", out.reason)
             return
         self._go("planned", f"beta {out.beta_deg:.1f} deg, gamma {out.gamma_deg:.1f} deg")
-        out.attempted = True
         t0 = dev.clock.now()
-        arrived = self._move(plan.q_approach, None) and self._follow(
-            straight_move(dev.arm.state().q.clip(self.lo, self.hi), plan.q_harvest, self.vmax, self.amax))
+        arrived = self._move(plan.q_approach, None) and self.mover.straight(dev, plan.q_harvest)
         out.motion_s += dev.clock.now() - t0
         reached = np.linalg.norm(self.robot.fk(dev.arm.state().q)[:3, 3] - self.robot.fk(plan.q_harvest)[:3, 3])
         if not arrived or reached > APPROACH_TOL_M:
@@ -308,7 +279,7 @@ class HarvestRun:
             self._go("at harvest pose")
             self._grip(out, shape.width_m)
         t0 = dev.clock.now()
-        self._follow(straight_move(dev.arm.state().q.clip(self.lo, self.hi), plan.q_approach, self.vmax, self.amax))
+        self.mover.straight(dev, plan.q_approach)
         self._move(q_scan, None)
         out.motion_s += dev.clock.now() - t0
         self._go("at scan pose")
@@ -359,9 +330,10 @@ class HarvestRun:
         dev.gripper.set_bands(np.zeros(2))
         end = dev.clock.now() + 2.0
         while dev.clock.now() < end:
+            is_open = bool(np.all(dev.gripper.state().finger_position < 0.002))
+            # asked once more when open: the simulated gripper hands back its berries then
             dev.gripper.set_fingers(np.zeros(2), mu + params.approach_current_offset_a)
-            if np.all(dev.gripper.state().finger_position < 0.002):
-                dev.gripper.set_fingers(np.zeros(2), mu + params.approach_current_offset_a)
+            if is_open:
                 break
             dev.clock.sleep_until(dev.clock.now() + 1.0 / params.rate_hz)
 

@@ -14,11 +14,11 @@ from ..perception.geometry import axis_error_rad
 from ..perception.global_stage import candidate_recall
 from ..perception.ply import write_ply
 from ..planning.grasp import plan_grasp
-from ..planning.motion import staged_move
 from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..sim.render import cluster_visibility
-from .loop import APPROACH_STANDOFF_M, TRUTH_MATCH_M
+from .arm_moves import ArmMover
+from .loop import APPROACH_STANDOFF_M, nearest_truth
 from .scanning import global_scan, local_look, wrist_search
 
 
@@ -54,16 +54,12 @@ def _quantile(v, q):
 def perceive(robot: Robot, backend, detector, stops: int, out: Path,
              on_stop: Callable[[int], None] = lambda k: None) -> PerceiveResult:
     res = PerceiveResult()
-    lo, hi = robot.limits
-    acts = robot.model.actuators
-    vmax, amax = np.array([a.max_speed for a in acts]), np.array([a.max_accel for a in acts])
+    mover = ArmMover(robot)
     for stop in range(stops):
         dev = backend.open_stop(stop)
         try:
             def move(q):
-                traj = staged_move(dev.arm.state().q.clip(lo, hi), q, vmax, amax, lo, hi)
-                dev.arm.follow(traj.times, traj.path)
-                dev.clock.sleep_until(dev.clock.now() + traj.duration + 0.3)
+                mover.staged(dev, q)
 
             scan = global_scan(dev.global_camera, detector)
             visible = cluster_visibility(dev.truth, scan.frame.extra["labels"])
@@ -83,8 +79,7 @@ def perceive(robot: Robot, backend, detector, stops: int, out: Path,
                 if shape is None:
                     shape, look2 = wrist_search(robot, move, lambda: dev.arm.state().q, dev.eye_camera, detector, p)
                     look = look2 or look
-                truth = min(dev.truth.clusters, key=lambda c: float(np.linalg.norm(c.centroid - p)))
-                matched = truth if np.linalg.norm(truth.centroid - p) <= TRUTH_MATCH_M else None
+                matched = nearest_truth(dev.truth, p)
                 r = ScanResult(stop, k, [float(v) for v in p], matched.id if matched else None, shape is not None)
                 if shape is not None:
                     near = min(dev.truth.clusters, key=lambda c: float(np.linalg.norm(c.centroid - shape.centroid)))

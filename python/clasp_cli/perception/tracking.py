@@ -35,11 +35,9 @@ class ClusterTracker:
     def __init__(self, gate_m: float = GATE_M):
         self.gate_m = gate_m
         self.tracks: list[Track] = []
-        self.frames = 0
 
     def update(self, shapes: list[ClusterShape]) -> None:
         """Greedy nearest-first association of this frame's clusters to the tracks."""
-        self.frames += 1
         pairs = sorted(((float(np.linalg.norm(s.centroid - t.centroid)), i, j)
                         for i, s in enumerate(shapes) for j, t in enumerate(self.tracks)))
         used_s, used_t = set(), set()

@@ -68,7 +68,6 @@ class DynamixelBus:
         self.port = sdk.PortHandler(port)
         self.ph = sdk.PacketHandler(2.0)
         self.latency_note = ""
-        self.connected = False
         self.lock = threading.RLock()   # one transaction at a time (the arm streams from a thread)
 
     # -- connection ---------------------------------------------------------------------------
@@ -107,7 +106,6 @@ class DynamixelBus:
         if problems:
             self.port.closePort()
             raise DeviceError(f"{self.port_name}: " + "; ".join(problems))
-        self.connected = True
 
     def configure(self) -> None:
         """Torque off, operating modes, torque on (EEPROM items only change with the torque off)."""

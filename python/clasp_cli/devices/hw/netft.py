@@ -96,6 +96,12 @@ class NetFT:
         self.stop()
         self.sock.close()
 
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
     def bias(self) -> None:
         """Software bias: the box zeroes its output at the present load."""
         self.sock.sendto(request(CMD_BIAS), self.address)

@@ -56,7 +56,6 @@ class RealSenseCamera:
         self.align = rs.align(rs.stream.color)
         color = profile.get_stream(rs.stream.color).as_video_stream_profile().get_intrinsics()
         self._intrinsics = Intrinsics(color.width, color.height, color.fx, color.fy, color.ppx, color.ppy)
-        self.frames = 0
 
     def intrinsics(self) -> Intrinsics:
         return self._intrinsics
@@ -71,7 +70,6 @@ class RealSenseCamera:
             raise DeviceError("RealSense: a frame set without both depth and colour")
         z = np.asanyarray(depth.get_data()).astype(np.float32) * self.depth_scale
         z[z <= 0] = np.nan                        # 0 is "no depth" on the wire
-        self.frames += 1
         return CameraFrame(color.get_timestamp() / 1000.0, np.asanyarray(color.get_data()).copy(), z,
                            self._intrinsics, np.asarray(self.pose(), float))
 

@@ -170,7 +170,6 @@ class DynamixelChain:
         self.servos = {s.id: s for s in servos}
         self.plant = plant
         self.silent = False                 # a chain that stops answering (cable pulled)
-        self.packets = 0
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)             # no echo, no line discipline: a serial line
         self.port = os.ttyname(self._slave)
@@ -244,7 +243,6 @@ class DynamixelChain:
             if len(self._buffer) < total:
                 return
             raw, self._buffer = self._buffer[:total], self._buffer[total:]
-            self.packets += 1
             yield from self._handle(raw)
 
     def _handle(self, raw: bytes):
