@@ -5,8 +5,8 @@ width: 1280
 height: 720
 fx: 920.0
 fy: 920.0
-cx: 640.0
-cy: 360.0
+cx: 639.5
+cy: 359.5
 depth:
   min_m: 0.195                 # the D435's min-Z with 848 x 480 depth aligned to colour (0.28 m at 1280 x 720 depth)
   max_m: 10.0

@@ -5,8 +5,8 @@ width: 1280
 height: 720
 fx: 527.0
 fy: 527.0
-cx: 640.0
-cy: 360.0
+cx: 639.5
+cy: 359.5
 depth:
   min_m: 0.3
   max_m: 20.0

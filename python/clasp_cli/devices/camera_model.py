@@ -41,9 +41,10 @@ def load_camera_model(model: str, folder: Path | None = None) -> CameraModel:
     unknown_keys(path, "top level", doc, ("model", "width", "height", "fx", "fy", "cx", "cy", "depth"))
     w, h = (int(number(path, "top level", doc, k, low=16, high=8192)) for k in ("width", "height"))
     intr = Intrinsics(w, h, *(number(path, "top level", doc, k, low=0) for k in ("fx", "fy", "cx", "cy")))
-    if abs(intr.fx - intr.fy) > 1e-6 * intr.fx or abs(intr.cx - w / 2) > 0.5 or abs(intr.cy - h / 2) > 0.5:
+    if abs(intr.fx - intr.fy) > 1e-6 * intr.fx or abs(intr.cx - (w - 1) / 2) > 0.5 or abs(intr.cy - (h - 1) / 2) > 0.5:
         # The renderer is a centred pinhole with square pixels (fovy only).
-        raise fail(path, "top level", "the simulator needs fx = fy and the principal point at the image centre")
+        raise fail(path, "top level", "the simulator needs fx = fy and the principal point at the image centre "
+                                      "((width - 1) / 2, (height - 1) / 2: OpenCV's pixel convention)")
     d = mapping(path, "top level", doc, "depth")
     keys = ("min_m", "max_m", "noise_a", "noise_b_per_m", "edge_jump_m", "edge_hole_probability")
     unknown_keys(path, "depth", d, keys)

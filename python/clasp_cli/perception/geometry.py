@@ -25,13 +25,13 @@ def backproject(depth_m: np.ndarray, intr: Intrinsics, mask: np.ndarray | None =
         valid &= np.asarray(mask, bool)
     v, u = np.nonzero(valid)
     z = depth[v, u]
-    return np.column_stack([(u + 0.5 - intr.cx) * z / intr.fx, (v + 0.5 - intr.cy) * z / intr.fy, z])
+    return np.column_stack([(u - intr.cx) * z / intr.fx, (v - intr.cy) * z / intr.fy, z])
 
 
 def project(points_cam: np.ndarray, intr: Intrinsics) -> np.ndarray:
-    """Pixel coordinates (u, v) of camera-frame points, pixel centres at k + 0.5."""
+    """Pixel coordinates (u, v) of camera-frame points (OpenCV's: pixel k's centre at k)."""
     p = np.asarray(points_cam, float)
-    return np.column_stack([intr.fx * p[:, 0] / p[:, 2] + intr.cx - 0.5, intr.fy * p[:, 1] / p[:, 2] + intr.cy - 0.5])
+    return np.column_stack([intr.fx * p[:, 0] / p[:, 2] + intr.cx, intr.fy * p[:, 1] / p[:, 2] + intr.cy])
 
 
 def towards_centres(points_cam: np.ndarray, berry_radius_m: float) -> np.ndarray:

@@ -35,7 +35,7 @@ def detection_points(frame: CameraFrame, boxes, berry_radius_m: float = BERRY_RA
         if z.size == 0:
             continue  # no depth there (an edge hole, out of range): the box gives no point
         depth = float(np.median(z))
-        u, v = (x0 + x1 + 1) / 2, (y0 + y1 + 1) / 2
+        u, v = (x0 + x1) / 2, (y0 + y1) / 2   # the box centre (inclusive pixel bounds)
         p_cam = np.array([(u - intr.cx) * depth / intr.fx, (v - intr.cy) * depth / intr.fy, depth])
         p_cam = towards_centres(p_cam[None], berry_radius_m)[0]
         pts.append(frame.T_base_cam[:3, :3] @ p_cam + frame.T_base_cam[:3, 3])

@@ -36,7 +36,7 @@ def berry_centres(frame: CameraFrame, boxes) -> tuple[np.ndarray, list[int], lis
         ok = np.isfinite(z)
         if not ok.any():
             continue
-        z, us, vs = z[ok], us[ok] + 0.5, vs[ok] + 0.5
+        z, us, vs = z[ok], us[ok], vs[ok]
         pts = np.column_stack([(us - intr.cx) * z / intr.fx, (vs - intr.cy) * z / intr.fy, z])
         radius = (x1 - x0 + 1) * float(np.median(z)) / (2 * intr.fx)
         centres.append(np.median(towards_centres(pts, radius), axis=0))

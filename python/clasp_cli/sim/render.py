@@ -48,8 +48,11 @@ class CameraRenderer:
         self.close()
 
     def intrinsics(self) -> Intrinsics:
+        # OpenGL's image centre lies between pixels: at (W - 1) / 2 in OpenCV's convention, where
+        # pixel k's centre is at k (board corners rendered here land within 0.02 px of it).
         k = self.model.intrinsics
-        return Intrinsics(self.width, self.height, k.fx * self.scale, k.fy * self.scale, self.width / 2, self.height / 2)
+        return Intrinsics(self.width, self.height, k.fx * self.scale, k.fy * self.scale,
+                          (self.width - 1) / 2, (self.height - 1) / 2)
 
     def _render(self, mode: str) -> np.ndarray:
         r = self.renderer
@@ -107,12 +110,13 @@ def project(T_base_cam: np.ndarray, intr, p_base: np.ndarray) -> np.ndarray:
 
 
 def expected_pixels(u, v, r_px, width, height) -> int:
-    """Pixels of the projected disc that fall inside the image (pixel centres at k + 0.5)."""
+    """Pixels of the projected disc that fall inside the image (OpenCV's convention: pixel
+    k's centre at k)."""
     x0, x1 = max(0, int(np.floor(u - r_px))), min(width - 1, int(np.ceil(u + r_px)))
     y0, y1 = max(0, int(np.floor(v - r_px))), min(height - 1, int(np.ceil(v + r_px)))
     if x1 < x0 or y1 < y0:
         return 0
-    xs, ys = np.meshgrid(np.arange(x0, x1 + 1) + 0.5, np.arange(y0, y1 + 1) + 0.5)
+    xs, ys = np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1))
     return int(np.count_nonzero((xs - u) ** 2 + (ys - v) ** 2 <= r_px ** 2))
 
 
