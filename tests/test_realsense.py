@@ -19,7 +19,7 @@ def sim_frames():
     scans, _, _ = plan_scans(robot, [c.centroid for c in world.field.clusters], np.zeros(6))
     world.set_configuration(scans[0].q)         # looking at a cluster on the bench
     cam = SimCamera(world, "eye_in_hand", seed=0, scale=0.25)
-    frames = [cam.grab() for _ in range(4)]
+    frames = [cam.grab() for _ in range(8)]   # spares: a busy machine may see several dropped
     cam.close()
     return frames
 

@@ -44,6 +44,7 @@ cameras:
     rpy_deg: [-36.0, 0.0, 180.0]   # tool frame to optical frame (x right, y down, z forward), tilted
                                    # down so its axis meets z_T 140 mm ahead of the TCP (the scan stand-off),
                                    # looking over the upper finger
+    handeye: calib/handeye/eye-in-hand.yaml   # T_flange_cam as calibrated: what perception uses
 
 force_sweep: calib/force/sim_sweep.json   # grip setpoint by cluster width (calib/force/README.md)
 

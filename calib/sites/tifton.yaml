@@ -43,12 +43,14 @@ cameras:
     model: zed2
     xyz_m: [-0.30, 0.35, 1.10]
     look_at_m: [1.05, 0.0, 0.65]
+    handeye: calib/handeye/eye-to-hand.yaml   # the calibrated mount perception uses (`clasp calib handeye`)
   eye_in_hand:                 # D435 above the gripper, looking along the approach z_T
     model: d435
     xyz_mm: [0.0, 160.0, -80.0]   # in the tool frame: 160 mm above the tool axis, 80 mm behind the TCP
     rpy_deg: [-36.0, 0.0, 180.0]   # tool frame to optical frame (x right, y down, z forward), tilted
                                    # down so its axis meets z_T 140 mm ahead of the TCP (the scan stand-off),
                                    # looking over the upper finger
+    handeye: calib/handeye/eye-in-hand.yaml   # T_flange_cam as calibrated: what perception uses
 
 force_sweep: calib/force/sim_sweep.json   # grip setpoint by cluster width (calib/force/README.md)
 

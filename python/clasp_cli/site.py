@@ -57,7 +57,15 @@ class Light:
 @dataclass(frozen=True)
 class CameraMount:
     model: str
-    T: np.ndarray  # (4, 4): T_base_cam (global) or T_tool_cam (eye-in-hand), OpenCV optical frame
+    T: np.ndarray  # (4, 4): T_base_cam (global) or T_tool_cam (eye-in-hand), OpenCV optical frame: as built
+    # the hand-eye calibration's answer (same frames), which perception uses where given
+    T_calibrated: np.ndarray | None = None
+    handeye: Path | None = None
+
+    @property
+    def T_believed(self) -> np.ndarray:
+        """The mount perception works with: the calibration's where there is one."""
+        return self.T if self.T_calibrated is None else self.T_calibrated
 
 
 @dataclass(frozen=True)
@@ -163,14 +171,20 @@ def _mount(path, cams, key) -> CameraMount:
     where = f"cameras.{key}"
     model = text(path, where, m, "model")
     if key == "global":
-        unknown_keys(path, where, m, ("model", "xyz_m", "look_at_m"))
+        unknown_keys(path, where, m, ("model", "xyz_m", "look_at_m", "handeye"))
         T = look_at(vector(path, where, m, "xyz_m", 3), vector(path, where, m, "look_at_m", 3))
     else:
-        unknown_keys(path, where, m, ("model", "xyz_mm", "rpy_deg"))
+        unknown_keys(path, where, m, ("model", "xyz_mm", "rpy_deg", "handeye"))
         T = np.eye(4)
         T[:3, :3] = rpy_matrix(*np.radians(vector(path, where, m, "rpy_deg", 3)))
         T[:3, 3] = np.array(vector(path, where, m, "xyz_mm", 3)) / 1000
-    return CameraMount(model, T)
+    if "handeye" not in m:
+        return CameraMount(model, T)
+    from .calib.handeye_file import load_result
+    handeye = project_root() / text(path, where, m, "handeye")
+    if not handeye.is_file():
+        raise fail(path, f"{where}.handeye", f"{handeye} does not exist (`clasp calib handeye solve` writes it)")
+    return CameraMount(model, T, load_result(handeye, "eye-to-hand" if key == "global" else "eye-in-hand"), handeye)
 
 
 def _force_sweep(path: Path, doc) -> Path | None:

@@ -8,6 +8,7 @@ import click
 
 from .. import __version__
 from ..errors import ClaspError
+from .calib import calib_group
 from .devices import devices_group
 from .dexterity import dexterity_group
 from .force import force_group
@@ -35,6 +36,7 @@ cli.add_command(force_group)
 cli.add_command(gripper_group)
 cli.add_command(harvest_group)
 cli.add_command(perceive_command)
+cli.add_command(calib_group)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -38,20 +38,30 @@ def vision_counter(world, miss_rate: float) -> Callable[[], int]:
     return count
 
 
+def sim_cameras(world, site: Site, stop: int, eye_scale: float) -> list:
+    """The global and the eye-in-hand camera, their frames posed by the site's hand-eye
+    calibration where it has one."""
+    from ..sim.adapters import SimCamera
+    return [SimCamera(world, "global", seed=stop, T_mount=site.global_camera.T_calibrated),
+            SimCamera(world, "eye_in_hand", seed=stop, scale=eye_scale, T_mount=site.eye_in_hand_camera.T_calibrated)]
+
+
 class SimBackend:
     """Each stop a fresh simulated world of the site's field at (seed, stop)."""
 
     name = "sim"
 
-    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = 0.5, miss_rate: float = 0.2):
+    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = 0.5, miss_rate: float = 0.2,
+                 world_options: dict | None = None):
         self.robot, self.site, self.seed = robot, site, seed
         self.eye_scale, self.miss_rate = eye_scale, miss_rate
+        self.world_options = world_options or {}   # SimWorld's: a bare field, a calibration board
 
     def open_stop(self, stop: int) -> StopDevices:
-        from ..sim.adapters import SimArm, SimCamera, SimClock, SimGripper
+        from ..sim.adapters import SimArm, SimClock, SimGripper
         from ..sim.world import SimWorld
-        world = SimWorld(self.robot, self.site, self.seed, stop)
-        cams = [SimCamera(world, "global", seed=stop), SimCamera(world, "eye_in_hand", seed=stop, scale=self.eye_scale)]
+        world = SimWorld(self.robot, self.site, self.seed, stop, **self.world_options)
+        cams = sim_cameras(world, self.site, stop, self.eye_scale)
 
         def close() -> None:
             for c in cams:
@@ -73,8 +83,9 @@ class SyncedCamera:
         return self.camera.intrinsics()
 
     def grab(self):
-        self.world.set_configuration(self.arm.state().q)
-        return self.camera.renderer.grab(self.camera.rng)
+        q = self.arm.state().q
+        self.world.set_configuration(q)
+        return self.camera.believed(self.camera.renderer.grab(self.camera.rng), q)
 
     def close(self) -> None:
         self.camera.close()
@@ -111,9 +122,11 @@ class EmulatedBackend:
 
     name = "emulated"
 
-    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = 0.5, miss_rate: float = 0.2):
+    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = 0.5, miss_rate: float = 0.2,
+                 world_options: dict | None = None):
         self.robot, self.site, self.seed = robot, site, seed
         self.eye_scale, self.miss_rate = eye_scale, miss_rate
+        self.world_options = world_options or {}   # SimWorld's: a bare field, a calibration board
 
     def open_stop(self, stop: int) -> StopDevices:
         from ..devices.hw.arm import HardwareArm
@@ -122,12 +135,12 @@ class EmulatedBackend:
         from ..devices.hw.dynamixel_arm import DynamixelJoints
         from ..devices.hw.dynamixel_gripper import DynamixelGripper, servo_specs
         from ..devices.hw.stepper_link import StepperJoints, StepperLink, stepper_axes
-        from ..sim.adapters import SimCamera, SimGripper
+        from ..sim.adapters import SimGripper
         from ..sim.emulators.gripper_servos import robot_chain
         from ..sim.emulators.stepper_board import StepperBoard
         from ..sim.world import SimWorld
         m = self.robot.model
-        world = SimWorld(self.robot, self.site, self.seed, stop)
+        world = SimWorld(self.robot, self.site, self.seed, stop, **self.world_options)
         axes = stepper_axes(m)
         board = StepperBoard(tuple(a.steps_per_rev for a in sorted(axes, key=lambda a: a.axis)))
         closers = [board.close]
@@ -150,8 +163,7 @@ class EmulatedBackend:
             joints.configure()
             clock = WallClock()
             arm = HardwareArm(self.robot.names, steppers, joints, clock)
-            cams = [SyncedCamera(SimCamera(world, "global", seed=stop), world, arm),
-                    SyncedCamera(SimCamera(world, "eye_in_hand", seed=stop, scale=self.eye_scale), world, arm)]
+            cams = [SyncedCamera(c, world, arm) for c in sim_cameras(world, self.site, stop, self.eye_scale)]
             closers = [arm.stop, *[c.close for c in cams], *closers]
         except Exception:
             for close in closers:
@@ -169,11 +181,11 @@ class EmulatedBackend:
                            vision_counter(world, self.miss_rate), world.field, world.picked, close)
 
 
-def make_backend(name: str, robot: Robot, site: Site, seed: int):
+def make_backend(name: str, robot: Robot, site: Site, seed: int, **options):
     if name == "sim":
-        return SimBackend(robot, site, seed)
+        return SimBackend(robot, site, seed, **options)
     if name == "emulated":
-        return EmulatedBackend(robot, site, seed)
+        return EmulatedBackend(robot, site, seed, **options)
     if name not in BACKENDS:
         raise InputError(f"unknown backend '{name}' ({', '.join(BACKENDS)})")
     raise InputError("the hw backend needs the robot's ports (stepper controller, Dynamixel adapter, cameras) wired "

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from ..devices.ports import CameraFrame, GripperState, Intrinsics, JointState
@@ -135,24 +137,36 @@ class BenchClock:
 
 
 class SimCamera:
-    """A camera port over a renderer; `seed` makes the depth noise repeatable."""
+    """A camera port over a renderer; `seed` makes the depth noise repeatable. Frames carry the
+    pose perception would work with: from `T_mount` (the site's hand-eye calibration: T_tool_cam
+    on the arm, T_base_cam on the platform) and the arm's joints where given, else the true one."""
 
-    def __init__(self, world: SimWorld, which: str, seed: int = 0, scale: float = 1.0):
+    def __init__(self, world: SimWorld, which: str, seed: int = 0, scale: float = 1.0,
+                 T_mount: np.ndarray | None = None):
         if which not in ("global", "eye_in_hand"):
             raise InputError(f"no camera '{which}' in the simulator (global, eye_in_hand)")
         self.name = which
         model = world.global_model if which == "global" else world.eye_model
         self.renderer = CameraRenderer(world, which, model, scale)
         self.rng = np.random.default_rng([world.seed, world.stop, seed, 0 if which == "global" else 1])
+        self.T_mount = T_mount
 
     def intrinsics(self) -> Intrinsics:
         return self.renderer.intrinsics()
 
+    def believed(self, frame: CameraFrame, q: np.ndarray) -> CameraFrame:
+        """The frame with the pose that the calibration and the joints `q` give."""
+        if self.T_mount is None:
+            return frame
+        T = self.renderer.world.robot.fk(q) @ self.T_mount if self.name == "eye_in_hand" else self.T_mount
+        return replace(frame, T_base_cam=T)
+
     def grab(self) -> CameraFrame:
         """The next frame: a real camera delivers one per frame period, and the world runs on
         meanwhile (simulated time passes while the robot looks)."""
-        self.renderer.world.run_until(self.renderer.world.time + FRAME_PERIOD_S)
-        return self.renderer.grab(self.rng)
+        world = self.renderer.world
+        world.run_until(world.time + FRAME_PERIOD_S)
+        return self.believed(self.renderer.grab(self.rng), world.joint_positions())
 
     def close(self) -> None:
         self.renderer.close()

@@ -196,3 +196,8 @@ def generate_field(site: Site, seed: int, stop: int = 0) -> Field:
                            L * c.leaf_width_ratio))
 
     return Field(site.name, seed, stop, _sun_hour(rng, site), berries, clusters, leaves, canes, twigs, ground)
+
+
+def bare_field(site: Site, seed: int) -> Field:
+    """The site's ground with no bush on it: a calibration in the open."""
+    return Field(site.name, seed, 0, float(site.light.solar_noon), [], [], [], [], [], -site.platform_height_m)

@@ -9,6 +9,7 @@ joint i+1. MuJoCo's camera looks along its -z with y up; the site gives OpenCV o
 from __future__ import annotations
 
 import math
+from typing import Callable
 from xml.etree import ElementTree as ET
 
 import numpy as np
@@ -159,7 +160,9 @@ def sun(site: Site, hour: float) -> tuple[np.ndarray, float]:
     return -to_sun, 0.35 + 0.65 * math.sin(elevation)
 
 
-def scene_mjcf(robot: RobotModel, site: Site, f: Field, global_cam: CameraModel, eye_cam: CameraModel) -> str:
+def scene_mjcf(robot: RobotModel, site: Site, f: Field, global_cam: CameraModel, eye_cam: CameraModel,
+               extras: Callable[[ET.Element], None] | None = None) -> str:
+    """The scene of one stop; `extras` adds to it (a calibration board) before it is written."""
     root = _root(f"{site.name}-stop{f.stop}")
     width = max(global_cam.intrinsics.width, eye_cam.intrinsics.width)
     height = max(global_cam.intrinsics.height, eye_cam.intrinsics.height)
@@ -205,6 +208,8 @@ def scene_mjcf(robot: RobotModel, site: Site, f: Field, global_cam: CameraModel,
         ET.SubElement(world, "geom", name=f"leaf{k}", type="ellipsoid", pos=fmt(leaf.p), quat=fmt(quat_wxyz(leaf.R)),
                       size=fmt([leaf.length_m / 2, leaf.width_m / 2, 0.0006]),
                       rgba=fmt(np.clip(np.array([0.2, 0.42, 0.14]) * shade, 0, 1)) + " 1", **NO_COLLISION)
+    if extras is not None:
+        extras(root)
     actuators(root, robot)
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"

@@ -67,13 +67,17 @@ class ProfileFollower:
 
 class SimWorld:
     def __init__(self, robot: Robot, site: Site, seed: int, stop: int = 0, field: Field | None = None,
-                 q0: np.ndarray | None = None):
+                 q0: np.ndarray | None = None, board=None):
         self.robot, self.site, self.seed, self.stop = robot, site, seed, stop
         self.field = field or generate_field(site, seed, stop)
         self.global_model = load_camera_model(site.global_camera.model)
         self.eye_model = load_camera_model(site.eye_in_hand_camera.model)
-        self.xml = scene_mjcf(robot.model, site, self.field, self.global_model, self.eye_model)
-        self.model = mujoco.MjModel.from_xml_string(self.xml)
+        extras, assets = None, {}
+        if board is not None:   # a calibration board (sim/calib_board.py)
+            from .calib_board import TEXTURE_FILE, add_board, texture_png
+            extras, assets = (lambda root: add_board(root, board)), {TEXTURE_FILE: texture_png(board)}
+        self.xml = scene_mjcf(robot.model, site, self.field, self.global_model, self.eye_model, extras)
+        self.model = mujoco.MjModel.from_xml_string(self.xml, assets)
         self.data = mujoco.MjData(self.model)
         names = robot.names
         self.qpos_adr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in names])

@@ -1,0 +1,138 @@
+"""Choosing the arm poses of a hand-eye capture: every pose inside the joint limits, the whole
+board in view from a sensible distance and angle (judged with the nominal mounts), and the
+set as diverse in rotation as the arm allows, since diversity fixes the answer far more than
+the number of views does. The wrist alone turns little, so azimuth and elevation move too."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..devices.ports import Intrinsics
+from . import transforms as tf
+from .rig import CameraRig
+
+CANDIDATES = 6000
+IMAGE_MARGIN_PX = 30
+TARGET_AXIS_SPREAD_DEG = 30.0     # relative rotations wanted about each camera axis
+# how far from home the base joints may go when sampling (the wrist uses its full range)
+AZIMUTH_SPAN_RAD, ELEVATION_SPAN_RAD, EXTENSION_SPAN_M = math.radians(30), math.radians(22), 0.25
+
+
+@dataclass
+class Plan:
+    camera: str
+    poses: np.ndarray                 # (N, 6) rad / m, in visiting order
+    axis_spread_deg: np.ndarray       # (3,) the largest relative rotation about camera x, y, z
+    distances_m: np.ndarray           # (N,) camera to board centre, nominal
+    view_angles_deg: np.ndarray       # (N,)
+    warnings: list[str] = field(default_factory=list)
+
+
+class ViewModel:
+    """Where the board appears for a configuration, with the nominal mounts."""
+
+    def __init__(self, robot, rig: CameraRig, intr: Intrinsics, T_mount_nominal: np.ndarray, max_angle_rad: float,
+                 min_square_px: float):
+        self.robot, self.rig, self.intr = robot, rig, intr
+        self.max_angle_rad, self.min_square_px = max_angle_rad, min_square_px
+        self.T_mount = T_mount_nominal   # T_tool_cam (eye-in-hand) or T_base_cam (eye-to-hand)
+        self.corners = rig.board.corners_board()
+        if rig.camera == "eye-in-hand":
+            self.T_base_board = rig.board_at_home(robot.fk(rig.home_q) @ T_mount_nominal)
+
+    def T_cam_board(self, q: np.ndarray) -> np.ndarray:
+        T = self.robot.fk(q)
+        if self.rig.camera == "eye-in-hand":
+            return tf.inv(T @ self.T_mount) @ self.T_base_board
+        return tf.inv(self.T_mount) @ T @ self.rig.T_tool_board
+
+    def judge(self, q: np.ndarray) -> tuple[bool, float, float]:
+        """(board fully in view, large enough and not too oblique; distance m; view angle rad)."""
+        C = self.T_cam_board(q)
+        p = self.corners @ C[:3, :3].T + C[:3, 3]
+        w, h = self.rig.board.size_m
+        centre = C[:3, :3] @ np.array([w / 2, h / 2, 0]) + C[:3, 3]
+        distance = float(np.linalg.norm(centre))
+        # the board's front faces -z_board: the angle between the view ray and that normal
+        angle = float(np.arccos(np.clip(-(C[:3, 2] @ (-centre / distance)), -1, 1)))
+        square_px = self.intr.fx * self.rig.board.square_m * math.cos(angle) / distance
+        if np.any(p[:, 2] <= 0.05) or angle > self.max_angle_rad or square_px < self.min_square_px:
+            return False, distance, angle
+        u = self.intr.fx * p[:, 0] / p[:, 2] + self.intr.cx
+        v = self.intr.fy * p[:, 1] / p[:, 2] + self.intr.cy
+        m = IMAGE_MARGIN_PX
+        inside = (u.min() >= m and v.min() >= m and u.max() <= self.intr.width - 1 - m and v.max() <= self.intr.height - 1 - m)
+        near, far = self.rig.view_distance_m
+        return bool(inside and near <= distance <= far), distance, angle
+
+
+def axis_spread_deg(rotations: np.ndarray) -> np.ndarray:
+    """The largest relative rotation about each camera axis over all pairs of views
+    (components of the relative rotation vector in the camera frame)."""
+    from scipy.spatial.transform import Rotation
+    best = np.zeros(3)
+    for i in range(len(rotations)):
+        rel = Rotation.from_matrix(rotations[i] @ np.swapaxes(rotations[i + 1:], 1, 2)).as_rotvec() if i + 1 < len(rotations) else np.zeros((0, 3))
+        if len(rel):
+            best = np.maximum(best, np.abs(np.degrees(rel)).max(axis=0))
+    return best
+
+
+def _candidates(robot, home: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
+    lo, hi = robot.limits
+    span = np.array([AZIMUTH_SPAN_RAD, ELEVATION_SPAN_RAD, EXTENSION_SPAN_M, *(hi[3:] - lo[3:]) / 2])
+    q = home + rng.uniform(-1, 1, (n, 6)) * span
+    q[:, 3:] = rng.uniform(lo[3:], hi[3:], (n, 3))
+    return np.clip(q, lo, hi)
+
+
+def _visiting_order(poses: np.ndarray, vmax: np.ndarray, start: np.ndarray) -> np.ndarray:
+    """Nearest next pose by the slowest joint's travel time, from `start`."""
+    left, order, here = list(range(len(poses))), [], start
+    while left:
+        k = min(left, key=lambda i: float(np.max(np.abs(poses[i] - here) / vmax)))
+        order.append(k)
+        left.remove(k)
+        here = poses[k]
+    return poses[order]
+
+
+def plan_poses(robot, rig: CameraRig, view: ViewModel, n_poses: int, seed: int = 0) -> Plan:
+    if n_poses < 3:
+        raise ValueError("a hand-eye capture needs at least 3 poses")
+    rng = np.random.default_rng([seed, 0xCA1B])
+    cands = np.vstack([rig.home_q[None], _candidates(robot, rig.home_q, rng, CANDIDATES)])
+    ok, C_rot, dist, ang = [], [], [], []
+    for q in cands:
+        visible, d, a = view.judge(q)
+        if visible:
+            ok.append(q)
+            C_rot.append(view.T_cam_board(q)[:3, :3])
+            dist.append(d)
+            ang.append(a)
+    warnings = []
+    if len(ok) < n_poses:
+        raise ValueError(f"only {len(ok)} of {len(cands)} sampled poses see the whole board: move the board or "
+                         "the home pose (calib/handeye/rig.yaml)")
+    ok, C_rot = np.array(ok), np.array(C_rot)
+    # greedy farthest-point choice in rotation, starting from the most frontal view
+    chosen = [int(np.argmin(ang))]
+    gap = np.full(len(ok), np.inf)
+    for _ in range(n_poses - 1):
+        last = C_rot[chosen[-1]]
+        rel = np.einsum("nij,kj->nik", C_rot, last)  # R_k R_last^T
+        gap = np.minimum(gap, np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))))
+        gap[chosen] = -1
+        chosen.append(int(np.argmax(gap)))
+    poses = _visiting_order(ok[chosen], np.array([a.max_speed for a in robot.model.actuators]), rig.home_q)
+    rots = np.array([view.T_cam_board(q)[:3, :3] for q in poses])
+    spread = axis_spread_deg(rots)
+    for axis, s in zip("xyz", spread):
+        if s < TARGET_AXIS_SPREAD_DEG:
+            warnings.append(f"low diversity: relative rotations about the camera's {axis} axis reach only {s:.0f} deg "
+                            f"(want {TARGET_AXIS_SPREAD_DEG:.0f}); expect a less certain result")
+    judged = [view.judge(q) for q in poses]
+    return Plan(rig.camera, poses, spread, np.array([j[1] for j in judged]), np.degrees([j[2] for j in judged]), warnings)

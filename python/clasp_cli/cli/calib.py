@@ -1,0 +1,284 @@
+"""`clasp calib handeye [plan|capture|solve]` and `clasp calib intrinsics`: placing the
+cameras in the arm's frames."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+import yaml
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from ..errors import InputError
+from ..robot import load_robot
+from .kinematics import robot_option
+from .output import emit_json, stderr, stdout
+from .runs import new_run_dir, write_json
+
+CAMERA_CHOICE = click.Choice(["eye-in-hand", "eye-to-hand"])
+camera_option = click.option("--camera", type=CAMERA_CHOICE, help="eye-in-hand (the D435) or eye-to-hand (the ZED 2).")
+site_option = click.option("--site", default="tifton", show_default=True, help="Site (its camera mounts are the nominal ones).")
+rig_option = click.option("--rig", "rig_file", type=click.Path(dir_okay=False), default=None,
+                          help="Calibration rig file (default calib/handeye/rig.yaml).")
+
+
+def _setup(robot_file, site, rig_file, camera):
+    from ..calib.handeye import camera_setup
+    from ..calib.rig import load_rig
+    from ..site import load_site
+    robot = load_robot(robot_file)
+    return robot, load_site(site), camera_setup(load_site(site), load_rig(robot, rig_file), camera)
+
+
+def _progress(label: str):
+    return Progress(TextColumn(label), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
+                    console=stderr, transient=True)
+
+
+def _capture(robot, site, setup, poses, folder: Path, backend: str, seed: int, joint_noise_deg: float | None):
+    """Capture on the simulator or the emulated devices; the true mount for comparison."""
+    from ..calib.handeye import capture, sim_joint_noise, sim_world_options
+    from ..harvest.backends import make_backend
+    options, truth = sim_world_options(robot, site, setup, seed) if backend != "hw" else ({}, None)
+    be = make_backend(backend, robot, site, seed, eye_scale=1.0, world_options=options)
+    noise = sim_joint_noise(robot, setup, joint_noise_deg) if backend == "sim" else None
+    dev = be.open_stop(0)
+    try:
+        with _progress(f"capturing {setup.camera} on {backend}") as bar:
+            task = bar.add_task("", total=len(poses))
+            problems = capture(dev, robot, setup, poses, folder, backend, noise, seed,
+                               lambda k, n: bar.update(task, completed=k))
+    finally:
+        dev.arm.stop()
+        dev.close()
+    for p in problems:
+        stderr.print(f"[yellow]warning:[/] {p}")
+    return truth
+
+
+def _solve(robot, setup, folder: Path, truth=None):
+    from ..calib.capture_folder import read_capture
+    from ..calib.handeye import summary
+    from ..calib.solve import solve
+    cap = read_capture(folder, robot)
+    if cap.camera != setup.camera:
+        raise InputError(f"{folder}: a capture of the {cap.camera} camera, not the {setup.camera} one")
+    with stderr.status(f"solving {len(cap.poses)} views (closed forms, then the bundle adjustment)"):
+        result = solve(cap, robot, setup.sigma_q, setup.working_distance_m, setup.T_nominal)
+    return result, summary(result, truth)
+
+
+def _show(s: dict, folder: Path, as_json: bool) -> None:
+    from ..report.handeye_figure import handeye_figure
+    write_json(folder / "result.json", s)
+    handeye_figure(folder / "handeye.png", s)
+    stderr.print(f"wrote {folder}/result.json, handeye.png")
+    for v in s["views"]:
+        if v["rejected"]:
+            stderr.print(f"[yellow]view rejected:[/] {v['image']}: {v['rejected']}")
+    for w in s["warnings"]:
+        stderr.print(f"[yellow]warning:[/] {w}")
+    if as_json:
+        emit_json({**s, "out": str(folder)})
+        return
+    truth = "rot_err_deg" in s
+    table = Table(title=f"{s['camera']}: {s['frame']} from {s['poses_used']} of {s['poses']} views")
+    cols = ["method", "AX=XB rot [deg]", "AX=XB trans [mm]", "reproj. RMS [px]"]
+    if truth:
+        cols += ["rot err [deg]", "trans err [mm]"]
+    for c in cols:
+        table.add_column(c, justify="right")
+    for name, m in s["methods"].items():
+        if m["discarded"]:
+            table.add_row(name, m["discarded"], *[""] * (len(cols) - 2))
+            continue
+        row = [name, f"{m['ax_xb_rot_deg']:.3f}", f"{m['ax_xb_trans_mm']:.2f}", f"{m['reprojection_rms_px']:.3f}"]
+        if truth:
+            row += [f"{m['rot_err_deg']:.4f}", f"{m['trans_err_mm']:.3f}"]
+        table.add_row(*row, style="bold" if name == s["method"] else None)
+    stdout.print(table)
+    u = s["uncertainty"]
+    stdout.print(f"{s['method']}: 1 sigma {u['rotation_deg_1sigma']:.3f} deg, {u['translation_mm_1sigma']:.2f} mm; "
+                 f"{u['position_mm_1sigma_at_working_distance']:.2f} mm at the working distance "
+                 f"({u['working_distance_m'] * 1000:.0f} mm)")
+
+
+def _save(result, camera: str, source: str, to: str | None) -> None:
+    from ..calib.handeye_file import handeye_file, save_result
+    path = Path(to) if to else handeye_file(camera)
+    save_result(result, path, source)
+    stderr.print(f"saved {path}")
+
+
+@click.group("calib")
+def calib_group():
+    """Camera calibration: intrinsics and hand-eye."""
+
+
+@calib_group.group("handeye", invoke_without_command=True)
+@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@camera_option
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--poses", type=int, default=15, show_default=True)
+@click.option("--joint-noise-deg", type=float, default=0.1, show_default=True,
+              help="Encoder noise added to the recorded joints (simulator).")
+@click.option("--save", is_flag=True, help="Also save the result to calib/handeye/<camera>.yaml.")
+@site_option
+@rig_option
+@robot_option
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def handeye_group(ctx, backend, camera, seed, poses, joint_noise_deg, save, site, rig_file, robot_file, out, name,
+                  as_json):
+    """Hand-eye calibration. Without a subcommand: plan, capture and solve in one go on the
+    simulator (or the emulated devices), compared with the simulator's true mount.
+
+    Writes runs/calib/handeye/<name>/: capture/ (the capture folder), result.json, handeye.png.
+    Example: clasp calib handeye --backend sim --camera eye-in-hand --seed 3
+    """
+    if ctx.invoked_subcommand is not None:
+        return
+    if camera is None:
+        raise click.UsageError("--camera is needed (eye-in-hand or eye-to-hand)")
+    if backend == "hw":
+        raise InputError("on the robot, run the steps one by one: plan, capture --backend hw, solve")
+    from ..calib.handeye import make_plan
+    robot, site_obj, setup = _setup(robot_file, site, rig_file, camera)
+    folder = new_run_dir("calib/handeye", out, name or f"{camera}-{backend}-{seed}", ctx.params)
+    plan = make_plan(robot, setup, poses, seed)
+    for w in plan.warnings:
+        stderr.print(f"[yellow]warning:[/] {w}")
+    truth = _capture(robot, site_obj, setup, plan.poses, folder / "capture", backend, seed, joint_noise_deg)
+    result, s = _solve(robot, setup, folder / "capture", truth)
+    _show(s, folder, as_json)
+    if save:
+        _save(result, camera, f"simulator: clasp calib handeye --backend {backend} --camera {camera} --seed {seed} "
+                              f"--poses {poses} --joint-noise-deg {joint_noise_deg:g}", None)
+
+
+@handeye_group.command("plan")
+@camera_option
+@click.option("--poses", type=int, default=20, show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
+@site_option
+@rig_option
+@robot_option
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name, as_json):
+    """Choose diverse poses that see the whole board, each inside the joint limits.
+
+    Writes runs/calib/plan/<name>/plan.yaml (joints in deg and mm), the input of `capture --plan`.
+    Example: clasp calib handeye plan --camera eye-in-hand --poses 20
+    """
+    from ..calib.handeye import make_plan, plan_doc
+    if camera is None:
+        raise click.UsageError("--camera is needed")
+    robot, _, setup = _setup(robot_file, site, rig_file, camera)
+    plan = make_plan(robot, setup, poses, seed)
+    folder = new_run_dir("calib/plan", out, name or camera, ctx.params)
+    doc = plan_doc(robot, plan)
+    (folder / "plan.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
+    stderr.print(f"wrote {folder}/plan.yaml")
+    for w in plan.warnings:
+        stderr.print(f"[yellow]warning:[/] {w}")
+    if as_json:
+        emit_json({**doc, "distances_m": plan.distances_m.tolist(), "view_angles_deg": plan.view_angles_deg.tolist(),
+                   "out": str(folder)})
+        return
+    stdout.print(f"{len(plan.poses)} poses; relative rotations up to {plan.axis_spread_deg[0]:.0f} / "
+                 f"{plan.axis_spread_deg[1]:.0f} / {plan.axis_spread_deg[2]:.0f} deg about the camera's x / y / z; "
+                 f"board {plan.distances_m.min() * 1000:.0f}-{plan.distances_m.max() * 1000:.0f} mm away, "
+                 f"at most {plan.view_angles_deg.max():.0f} deg off its normal")
+
+
+@handeye_group.command("capture")
+@camera_option
+@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@click.option("--plan", "plan_file", type=click.Path(dir_okay=False, exists=True), default=None,
+              help="A plan.yaml from `plan` (default: plan one now).")
+@click.option("--poses", type=int, default=20, show_default=True, help="Poses when planning now.")
+@click.option("--seed", type=int, default=0, show_default=True)
+@click.option("--joint-noise-deg", type=float, default=0.1, show_default=True,
+              help="Encoder noise added to the recorded joints (simulator).")
+@site_option
+@rig_option
+@robot_option
+@click.option("--out", type=click.Path(file_okay=False), required=True, help="The capture folder to write.")
+def capture_command(camera, backend, plan_file, poses, seed, joint_noise_deg, site, rig_file, robot_file, out):
+    """Move through the plan, settle, and record an image and the joints at each pose.
+
+    Writes the capture folder (capture.yaml, board.yaml, intrinsics.yaml, poses.yaml, images/):
+    see python/clasp_cli/calib/capture_folder.py for the format.
+    Example: clasp calib handeye capture --camera eye-in-hand --out runs/calib/cap1
+    """
+    from ..calib.handeye import make_plan, read_plan
+    if camera is None:
+        raise click.UsageError("--camera is needed")
+    robot, site_obj, setup = _setup(robot_file, site, rig_file, camera)
+    q = read_plan(Path(plan_file), robot, camera) if plan_file else make_plan(robot, setup, poses, seed).poses
+    _capture(robot, site_obj, setup, q, Path(out), backend, seed, joint_noise_deg)
+    stderr.print(f"wrote the capture folder {out} ({len(q)} poses)")
+
+
+@handeye_group.command("solve")
+@click.argument("folder", type=click.Path(file_okay=False))
+@click.option("--save/--no-save", default=True, show_default=True, help="Save to calib/handeye/<camera>.yaml.")
+@click.option("--save-to", type=click.Path(dir_okay=False), default=None, help="Save there instead.")
+@site_option
+@rig_option
+@robot_option
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def solve_command(ctx, folder, save, save_to, site, rig_file, robot_file, out, name, as_json):
+    """Detect, PnP, every closed form, then the joint-aware bundle adjustment (the result).
+
+    Writes runs/calib/solve/<name>/result.json and handeye.png, and calib/handeye/<camera>.yaml.
+    Example: clasp calib handeye solve runs/calib/cap1
+    """
+    from ..calib.capture_folder import read_capture
+    robot = load_robot(robot_file)
+    camera = read_capture(Path(folder), robot).camera
+    robot, _, setup = _setup(robot_file, site, rig_file, camera)
+    result, s = _solve(robot, setup, Path(folder))
+    run = new_run_dir("calib/solve", out, name or Path(folder).name, ctx.params)
+    _show(s, run, as_json)
+    if save or save_to:
+        _save(result, camera, str(folder), save_to)
+
+
+@calib_group.command("intrinsics")
+@click.argument("folder", type=click.Path(file_okay=False, exists=True))
+@click.option("--no-distortion", is_flag=True, help="Fit a pinhole only (fx, fy, cx, cy).")
+@click.option("--write", "write_to", type=click.Path(dir_okay=False), default=None,
+              help="Write the intrinsics.yaml here (default FOLDER/intrinsics.yaml).")
+@click.option("--json", "as_json", is_flag=True)
+def intrinsics_command(folder, no_distortion, write_to, as_json):
+    """ChArUco camera calibration from FOLDER/board.yaml and FOLDER/images/.
+
+    Writes FOLDER/intrinsics.yaml (the capture folder's format).
+    Example: clasp calib intrinsics runs/calib/cap1 --write runs/calib/d435-intrinsics.yaml
+    """
+    from ..calib.intrinsics import calibrate_intrinsics
+    res = calibrate_intrinsics(Path(folder), no_distortion)
+    path = Path(write_to) if write_to else Path(folder) / "intrinsics.yaml"
+    path.write_text(yaml.safe_dump(res.calibration.doc(), sort_keys=False))
+    for name, why in res.rejected.items():
+        stderr.print(f"[yellow]view rejected:[/] {name}: {why}")
+    stderr.print(f"wrote {path}")
+    out = {**res.calibration.doc(), "rms_px": res.rms_px, "per_view_rms_px": res.per_view_rms_px,
+           "rejected": res.rejected, "out": str(path)}
+    if as_json:
+        emit_json(out)
+        return
+    c = res.calibration.doc()
+    stdout.print(f"fx {c['fx']:.2f}  fy {c['fy']:.2f}  cx {c['cx']:.2f}  cy {c['cy']:.2f}  distortion "
+                 f"{', '.join(f'{d:.4f}' for d in c['distortion'])}; RMS {res.rms_px:.3f} px over "
+                 f"{len(res.per_view_rms_px)} views")
