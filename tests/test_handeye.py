@@ -240,3 +240,19 @@ def test_sim_one_go_against_the_true_mount(camera, tmp_path, capsys):
         m = out["methods"][name]
         assert m["discarded"] or ("rot_err_deg" in m and "trans_err_mm" in m)
     assert (tmp_path / camera / "handeye.png").stat().st_size > 10_000
+
+
+def test_plan_poses_are_reachable_diverse_and_read_back(robot, setup, tmp_path, capsys):
+    _, s = setup
+    main(["calib", "handeye", "plan", "--camera", "eye-in-hand", "--poses", "12", "--out", str(tmp_path), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert len(out["poses"]) == 12 and out["warnings"] == []
+    assert min(out["axis_spread_deg"]) >= 30
+    q = he.read_plan(tmp_path / "plan.yaml", robot, "eye-in-hand")
+    lo, hi = robot.limits
+    view = s.view_model(robot)
+    for qi in q:
+        assert np.all(qi >= lo - 1e-9) and np.all(qi <= hi + 1e-9)
+        assert view.judge(qi)[0]            # the whole board in view, near enough, not too oblique
+    with pytest.raises(ConfigError, match="not eye-to-hand"):
+        he.read_plan(tmp_path / "plan.yaml", robot, "eye-to-hand")

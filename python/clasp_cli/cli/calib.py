@@ -23,6 +23,15 @@ rig_option = click.option("--rig", "rig_file", type=click.Path(dir_okay=False), 
                           help="Calibration rig file (default calib/handeye/rig.yaml).")
 
 
+def run_options(command):
+    """The options every command that writes a run folder takes: site, rig, robot, where to write."""
+    for option in reversed((site_option, rig_option, robot_option,
+                            click.option("--out", type=click.Path(file_okay=False), default=None),
+                            click.option("--name", default=None), click.option("--json", "as_json", is_flag=True))):
+        command = option(command)
+    return command
+
+
 def _setup(robot_file, site, rig_file, camera):
     from ..calib.handeye import camera_setup
     from ..calib.rig import load_rig
@@ -124,12 +133,7 @@ def calib_group():
 @click.option("--joint-noise-deg", type=float, default=0.1, show_default=True,
               help="Encoder noise added to the recorded joints (simulator).")
 @click.option("--save", is_flag=True, help="Also save the result to calib/handeye/<camera>.yaml.")
-@site_option
-@rig_option
-@robot_option
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
+@run_options
 @click.pass_context
 def handeye_group(ctx, backend, camera, seed, poses, joint_noise_deg, save, site, rig_file, robot_file, out, name,
                   as_json):
@@ -163,12 +167,7 @@ def handeye_group(ctx, backend, camera, seed, poses, joint_noise_deg, save, site
 @camera_option
 @click.option("--poses", type=int, default=20, show_default=True)
 @click.option("--seed", type=int, default=0, show_default=True)
-@site_option
-@rig_option
-@robot_option
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
+@run_options
 @click.pass_context
 def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name, as_json):
     """Choose diverse poses that see the whole board, each inside the joint limits.
@@ -230,12 +229,7 @@ def capture_command(camera, backend, plan_file, poses, seed, joint_noise_deg, si
 @click.argument("folder", type=click.Path(file_okay=False))
 @click.option("--save/--no-save", default=True, show_default=True, help="Save to calib/handeye/<camera>.yaml.")
 @click.option("--save-to", type=click.Path(dir_okay=False), default=None, help="Save there instead.")
-@site_option
-@rig_option
-@robot_option
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
+@run_options
 @click.pass_context
 def solve_command(ctx, folder, save, save_to, site, rig_file, robot_file, out, name, as_json):
     """Detect, PnP, every closed form, then the joint-aware bundle adjustment (the result).
