@@ -94,7 +94,7 @@ def _synthetic_views(robot, setup, seed, joint_noise, px_noise=0.03):
     plan = he.make_plan(robot, setup, 15, seed)
     P = setup.rig.board.corners_board()
     K = setup.intrinsics.matrix()
-    Y = setup.view_model(robot).T_base_board   # where the planner puts the board
+    Y = setup.view_model(robot).T_board   # where the planner puts the board
     views, C = [], []
     for q in plan.poses:
         T = tf.inv(X_TRUE) @ tf.inv(robot.fk(q)) @ Y

@@ -85,7 +85,7 @@ class Bundle:
             parts.append((dq / self.sigma_q).ravel())
         return np.concatenate(parts)
 
-    def _jacobian(self, x, views, X0, Y0, with_dq):
+    def jacobian(self, x, views, X0, Y0, with_dq):
         """Forward differences, dense, using the structure: a view's corners depend on X, Y and
         its own dq only, so one evaluation moves joint j of every view at once; the prior's
         rows are 1 / sigma_q on the diagonal."""
@@ -109,7 +109,7 @@ class Bundle:
         return J
 
     def _least_squares(self, x0, views, X0, Y0, joint_correction, loss):
-        return least_squares(self._residuals, x0, jac=self._jacobian, args=(views, X0, Y0, joint_correction),
+        return least_squares(self._residuals, x0, jac=self.jacobian, args=(views, X0, Y0, joint_correction),
                              loss=loss, f_scale=HUBER_SIGMAS, x_scale="jac", method="trf", tr_solver="exact",
                              xtol=1e-12, ftol=1e-12, max_nfev=MAX_EVALUATIONS)
 

@@ -96,7 +96,7 @@ def read_plan(path: Path, robot, camera: str) -> np.ndarray:
 
 def make_plan(robot, setup: Setup, n_poses: int, seed: int) -> Plan:
     try:
-        return plan_poses(robot, setup.rig, setup.view_model(robot), n_poses, seed)
+        return plan_poses(robot, setup.rig, setup.view_model(robot), n_poses, setup.sigma_q, setup.working_distance_m, seed)
     except ValueError as exc:
         raise ClaspError(str(exc)) from None
 
@@ -144,7 +144,7 @@ def sim_world_options(robot, site, setup: Setup, seed: int) -> tuple[dict, np.nd
     extent = (-margin, -margin, board.size_m[0] + margin, board.size_m[1] + margin)
     image = board.image(BOARD_PX_PER_SQUARE, BOARD_MARGIN_SQUARES)
     if setup.camera == "eye-in-hand":
-        T = setup.view_model(robot).T_base_board @ _jitter(rng, STAND_ERROR_M, STAND_ERROR_RAD)
+        T = setup.view_model(robot).T_board @ _jitter(rng, STAND_ERROR_M, STAND_ERROR_RAD)
         placement = BoardPlacement(image, extent, "world", T)
     else:
         placement = BoardPlacement(image, extent, "tool", setup.rig.T_tool_board @ _jitter(rng, PLATE_ERROR_M, PLATE_ERROR_RAD))

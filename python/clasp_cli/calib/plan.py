@@ -1,21 +1,26 @@
 """Choosing the arm poses of a hand-eye capture: every pose inside the joint limits, the whole
 board in view from a sensible distance and angle (judged with the nominal mounts), and the
-set as diverse in rotation as the arm allows, since diversity fixes the answer far more than
-the number of views does. The wrist alone turns little, so azimuth and elevation move too."""
+set chosen for what it tells the bundle adjustment: greedily, the pose that most lowers the
+predicted error of the mount, given the encoders' noise. That favours diverse rotations, which
+fix the answer far more than the number of views does; the wrist alone turns little, so
+azimuth and elevation move too. Picking for rotation spread alone gave 2x the error in trials."""
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
 
+import cv2
 import numpy as np
 
 from ..devices.ports import Intrinsics
 from . import transforms as tf
+from .bundle import Bundle, View, point_error_mm, translation_sigma_mm
 from .rig import CameraRig
 
 CANDIDATES = 6000
 IMAGE_MARGIN_PX = 30
+PLAN_SIGMA_PX = 0.1               # the corners' noise the planner assumes
 TARGET_AXIS_SPREAD_DEG = 30.0     # relative rotations wanted about each camera axis
 # how far from home the base joints may go when sampling (the wrist uses its full range)
 AZIMUTH_SPAN_RAD, ELEVATION_SPAN_RAD, EXTENSION_SPAN_M = math.radians(30), math.radians(22), 0.25
@@ -28,6 +33,8 @@ class Plan:
     axis_spread_deg: np.ndarray       # (3,) the largest relative rotation about camera x, y, z
     distances_m: np.ndarray           # (N,) camera to board centre, nominal
     view_angles_deg: np.ndarray       # (N,)
+    predicted_position_mm: float      # 1 sigma at the working distance, if the noise is as the rig says
+    predicted_translation_mm: float
     warnings: list[str] = field(default_factory=list)
 
 
@@ -40,14 +47,17 @@ class ViewModel:
         self.max_angle_rad, self.min_square_px = max_angle_rad, min_square_px
         self.T_mount = T_mount_nominal   # T_tool_cam (eye-in-hand) or T_base_cam (eye-to-hand)
         self.corners = rig.board.corners_board()
+        # the board's nominal pose: in the base frame (eye-in-hand) or the tool frame (eye-to-hand)
         if rig.camera == "eye-in-hand":
-            self.T_base_board = rig.board_at_home(robot.fk(rig.home_q) @ T_mount_nominal)
+            self.T_board = rig.board_at_home(robot.fk(rig.home_q) @ T_mount_nominal)
+        else:
+            self.T_board = rig.T_tool_board
 
     def T_cam_board(self, q: np.ndarray) -> np.ndarray:
         T = self.robot.fk(q)
         if self.rig.camera == "eye-in-hand":
-            return tf.inv(T @ self.T_mount) @ self.T_base_board
-        return tf.inv(self.T_mount) @ T @ self.rig.T_tool_board
+            return tf.inv(T @ self.T_mount) @ self.T_board
+        return tf.inv(self.T_mount) @ T @ self.T_board
 
     def judge(self, q: np.ndarray) -> tuple[bool, float, float]:
         """(board fully in view, large enough and not too oblique; distance m; view angle rad)."""
@@ -100,33 +110,57 @@ def _visiting_order(poses: np.ndarray, vmax: np.ndarray, start: np.ndarray) -> n
     return poses[order]
 
 
-def plan_poses(robot, rig: CameraRig, view: ViewModel, n_poses: int, seed: int = 0) -> Plan:
+def view_information(robot, view: ViewModel, q: np.ndarray, sigma_q: np.ndarray) -> np.ndarray:
+    """(12, 12) information one view gives on the mount X and the board Y, its own joint
+    correction marginalised out: the bundle adjustment's Jacobian at the nominal answer, on the
+    corners where the nominal mounts put them."""
+    C = view.T_cam_board(q)
+    K, dist = view.intr.matrix(), np.zeros(5)
+    uv, _ = cv2.projectPoints(view.corners, cv2.Rodrigues(C[:3, :3])[0], C[:3, 3], K, dist)
+    b = Bundle(robot, view.rig.camera, [View(q, np.arange(len(view.corners)), uv.reshape(-1, 2))], view.corners, K,
+               dist, sigma_q, PLAN_SIGMA_PX)
+    J = b.jacobian(np.zeros(18), b.views, view.T_mount, view.T_board, True)
+    H = J.T @ J
+    return H[:12, :12] - H[:12, 12:] @ np.linalg.solve(H[12:, 12:], H[12:, :12])
+
+
+def _most_informative(robot, view, candidates, first, n_poses, sigma_q, working_distance_m):
+    """Greedy choice: each next pose the one that most lowers the predicted position error at
+    the working distance (and the mount's translation error); returns the chosen indices and
+    the predicted covariance of X."""
+    info = np.array([view_information(robot, view, q, sigma_q) for q in candidates])
+    H = np.eye(12) + info[first]   # a prior of 1 m and 1 rad: nothing against the views, but the first sums invert
+    chosen = [first]
+    p = np.array([0.0, 0.0, working_distance_m])
+    for _ in range(n_poses - 1):
+        cov = np.linalg.inv(H[None] + info)[:, :6, :6]
+        score = np.array([point_error_mm(view.T_mount, c, p) ** 2 + translation_sigma_mm(c) ** 2 for c in cov])
+        score[chosen] = np.inf
+        score[~np.isfinite(score)] = np.inf
+        k = int(np.argmin(score))
+        chosen.append(k)
+        H = H + info[k]
+    return chosen, np.linalg.inv(H)[:6, :6]
+
+
+def plan_poses(robot, rig: CameraRig, view: ViewModel, n_poses: int, sigma_q: np.ndarray, working_distance_m: float,
+               seed: int = 0) -> Plan:
     if n_poses < 3:
         raise ValueError("a hand-eye capture needs at least 3 poses")
     rng = np.random.default_rng([seed, 0xCA1B])
     cands = np.vstack([rig.home_q[None], _candidates(robot, rig.home_q, rng, CANDIDATES)])
-    ok, C_rot, dist, ang = [], [], [], []
+    ok, ang = [], []
     for q in cands:
-        visible, d, a = view.judge(q)
+        visible, _, a = view.judge(q)
         if visible:
             ok.append(q)
-            C_rot.append(view.T_cam_board(q)[:3, :3])
-            dist.append(d)
             ang.append(a)
     warnings = []
     if len(ok) < n_poses:
         raise ValueError(f"only {len(ok)} of {len(cands)} sampled poses see the whole board: move the board or "
                          "the home pose (calib/handeye/rig.yaml)")
-    ok, C_rot = np.array(ok), np.array(C_rot)
-    # greedy farthest-point choice in rotation, starting from the most frontal view
-    chosen = [int(np.argmin(ang))]
-    gap = np.full(len(ok), np.inf)
-    for _ in range(n_poses - 1):
-        last = C_rot[chosen[-1]]
-        rel = np.einsum("nij,kj->nik", C_rot, last)  # R_k R_last^T
-        gap = np.minimum(gap, np.degrees(np.arccos(np.clip((np.trace(rel, axis1=1, axis2=2) - 1) / 2, -1, 1))))
-        gap[chosen] = -1
-        chosen.append(int(np.argmax(gap)))
+    ok = np.array(ok)
+    chosen, cov_X = _most_informative(robot, view, ok, int(np.argmin(ang)), n_poses, sigma_q, working_distance_m)
     poses = _visiting_order(ok[chosen], np.array([a.max_speed for a in robot.model.actuators]), rig.home_q)
     rots = np.array([view.T_cam_board(q)[:3, :3] for q in poses])
     spread = axis_spread_deg(rots)
@@ -135,4 +169,6 @@ def plan_poses(robot, rig: CameraRig, view: ViewModel, n_poses: int, seed: int =
             warnings.append(f"low diversity: relative rotations about the camera's {axis} axis reach only {s:.0f} deg "
                             f"(want {TARGET_AXIS_SPREAD_DEG:.0f}); expect a less certain result")
     judged = [view.judge(q) for q in poses]
-    return Plan(rig.camera, poses, spread, np.array([j[1] for j in judged]), np.degrees([j[2] for j in judged]), warnings)
+    return Plan(rig.camera, poses, spread, np.array([j[1] for j in judged]), np.degrees([j[2] for j in judged]),
+                point_error_mm(view.T_mount, cov_X, np.array([0.0, 0.0, working_distance_m])),
+                translation_sigma_mm(cov_X), warnings)
