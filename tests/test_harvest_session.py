@@ -172,3 +172,32 @@ def test_a_session_on_emulated_devices(tmp_path):
     assert s["wall_seconds"] >= s["sim_seconds"] * 0.9        # devices in real time
     steps = read_session(out)["transitions"]
     assert any(t["target"] == "grasp" for t in steps) and steps[-1]["target"] == "done"
+
+
+def test_the_robot_backend_brings_the_arm_up_on_its_two_ports(robot):
+    """HardwareBackend on the emulators' ports: the same bring-up as on the robot (stepper
+    controller, Dynamixel bus), no camera asked for, and a safe close."""
+    from clasp_cli.errors import DeviceError
+    from clasp_cli.harvest.backends import HardwareBackend
+    from clasp_cli.devices.hw.stepper_link import stepper_axes
+    from clasp_cli.sim.adapters import SimGripper
+    from clasp_cli.sim.emulators.gripper_servos import robot_chain
+    from clasp_cli.sim.emulators.stepper_board import StepperBoard
+    from clasp_cli.sim.world import SimWorld
+    site = load_site("lab")
+    axes = sorted(stepper_axes(robot.model), key=lambda a: a.axis)
+    board = StepperBoard(tuple(a.steps_per_rev for a in axes))
+    chain = robot_chain(robot.model, SimGripper(SimWorld(robot, site, 0)), lambda dt: None)
+    try:
+        dev = HardwareBackend(robot, site, board.port, chain.port, cameras=()).open_stop(0)
+        try:
+            s = dev.arm.state()
+            assert s.q.shape == (6,) and np.all(np.abs(s.q) < 1e-2) and not s.faults
+            assert dev.eye_camera is None and dev.global_camera is None
+            with pytest.raises(DeviceError, match="detector"):
+                dev.vision_count()
+        finally:
+            dev.close()
+    finally:
+        chain.close()
+        board.close()

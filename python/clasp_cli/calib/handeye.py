@@ -73,13 +73,17 @@ def camera_setup(site, rig: Rig, camera: str) -> Setup:
 def plan_doc(robot, plan: Plan) -> dict:
     return {"camera": plan.camera, "robot": robot.model.name,
             "joint_order": [f"{j.name}_{'mm' if j.type == 'prismatic' else 'deg'}" for j in robot.model.joints],
-            "axis_spread_deg": [round(float(s), 2) for s in plan.axis_spread_deg], "warnings": plan.warnings,
+            "axis_spread_deg": [round(float(s), 2) for s in plan.axis_spread_deg],
+            "predicted_1sigma_mm": {"position_at_working_distance": round(plan.predicted_position_mm, 3),
+                                    "translation": round(plan.predicted_translation_mm, 3)},
+            "warnings": plan.warnings,
             "poses": [[round(v, 4) for v in joints_deg_mm(robot, q)] for q in plan.poses]}
 
 
 def read_plan(path: Path, robot, camera: str) -> np.ndarray:
     doc = read_yaml_mapping(path, "calibration plan")
-    unknown_keys(path, "top level", doc, ("camera", "robot", "joint_order", "axis_spread_deg", "warnings", "poses"))
+    unknown_keys(path, "top level", doc, ("camera", "robot", "joint_order", "axis_spread_deg", "predicted_1sigma_mm",
+                                          "warnings", "poses"))
     if text(path, "top level", doc, "camera", CAMERAS) != camera:
         raise fail(path, "camera", f"the plan is for {doc['camera']}, not {camera}")
     if not isinstance(doc.get("poses"), list) or len(doc["poses"]) < 3:

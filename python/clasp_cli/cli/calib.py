@@ -45,12 +45,17 @@ def _progress(label: str):
                     console=stderr, transient=True)
 
 
-def _capture(robot, site, setup, poses, folder: Path, backend: str, seed: int, joint_noise_deg: float | None):
-    """Capture on the simulator or the emulated devices; the true mount for comparison."""
-    from ..calib.handeye import capture, sim_joint_noise, sim_world_options
-    from ..harvest.backends import make_backend
-    options, truth = sim_world_options(robot, site, setup, seed) if backend != "hw" else ({}, None)
-    be = make_backend(backend, robot, site, seed, eye_scale=1.0, world_options=options)
+def _capture(robot, site, setup, poses, folder: Path, backend: str, seed: int, joint_noise_deg: float | None,
+             ports: tuple[str | None, str | None] = (None, None)):
+    """Capture on the simulator, the emulated devices or the robot (`ports`: the stepper
+    controller's and the Dynamixel adapter's); the true mount where there is one."""
+    from ..calib.handeye import SIM_CAMERA, capture, sim_joint_noise, sim_world_options
+    from ..harvest.backends import HardwareBackend, make_backend
+    if backend == "hw":
+        be, truth = HardwareBackend(robot, site, *ports, cameras=(SIM_CAMERA[setup.camera],)), None
+    else:
+        options, truth = sim_world_options(robot, site, setup, seed)
+        be = make_backend(backend, robot, site, seed, eye_scale=1.0, world_options=options)
     noise = sim_joint_noise(robot, setup, joint_noise_deg) if backend == "sim" else None
     dev = be.open_stop(0)
     try:
@@ -193,7 +198,9 @@ def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name
     stdout.print(f"{len(plan.poses)} poses; relative rotations up to {plan.axis_spread_deg[0]:.0f} / "
                  f"{plan.axis_spread_deg[1]:.0f} / {plan.axis_spread_deg[2]:.0f} deg about the camera's x / y / z; "
                  f"board {plan.distances_m.min() * 1000:.0f}-{plan.distances_m.max() * 1000:.0f} mm away, "
-                 f"at most {plan.view_angles_deg.max():.0f} deg off its normal")
+                 f"at most {plan.view_angles_deg.max():.0f} deg off its normal; predicted 1 sigma "
+                 f"{plan.predicted_translation_mm:.2f} mm in translation, {plan.predicted_position_mm:.2f} mm at the "
+                 "working distance")
 
 
 @handeye_group.command("capture")
@@ -205,15 +212,19 @@ def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--joint-noise-deg", type=float, default=0.1, show_default=True,
               help="Encoder noise added to the recorded joints (simulator).")
+@click.option("--steppers", default=None, help="The stepper controller's serial port (hw), e.g. /dev/ttyACM0.")
+@click.option("--port", default=None, help="The Dynamixel adapter's serial port (hw), e.g. /dev/ttyUSB0.")
 @site_option
 @rig_option
 @robot_option
 @click.option("--out", type=click.Path(file_okay=False), required=True, help="The capture folder to write.")
-def capture_command(camera, backend, plan_file, poses, seed, joint_noise_deg, site, rig_file, robot_file, out):
+def capture_command(camera, backend, plan_file, poses, seed, joint_noise_deg, steppers, port, site, rig_file,
+                    robot_file, out):
     """Move through the plan, settle, and record an image and the joints at each pose.
 
     Writes the capture folder (capture.yaml, board.yaml, intrinsics.yaml, poses.yaml, images/):
-    see python/clasp_cli/calib/capture_folder.py for the format.
+    see python/clasp_cli/calib/capture_folder.py for the format. On hw: the arm through the
+    stepper controller (--steppers) and the Dynamixel bus (--port), the D435 or the ZED 2.
     Example: clasp calib handeye capture --camera eye-in-hand --out runs/calib/cap1
     """
     from ..calib.handeye import make_plan, read_plan
@@ -221,7 +232,7 @@ def capture_command(camera, backend, plan_file, poses, seed, joint_noise_deg, si
         raise click.UsageError("--camera is needed")
     robot, site_obj, setup = _setup(robot_file, site, rig_file, camera)
     q = read_plan(Path(plan_file), robot, camera) if plan_file else make_plan(robot, setup, poses, seed).poses
-    _capture(robot, site_obj, setup, q, Path(out), backend, seed, joint_noise_deg)
+    _capture(robot, site_obj, setup, q, Path(out), backend, seed, joint_noise_deg, (steppers, port))
     stderr.print(f"wrote the capture folder {out} ({len(q)} poses)")
 
 

@@ -9,7 +9,7 @@ from typing import Callable
 import numpy as np
 
 from ..devices.ports import Arm, Camera, Clock, Gripper
-from ..errors import InputError
+from ..errors import DeviceError, InputError
 from ..robot import Robot
 from ..site import Site
 
@@ -129,15 +129,10 @@ class EmulatedBackend:
         self.world_options = world_options or {}   # SimWorld's: a bare field, a calibration board
 
     def open_stop(self, stop: int) -> StopDevices:
-        from ..devices.hw.arm import HardwareArm
-        from ..devices.hw.clock import WallClock
-        from ..devices.hw.dynamixel import DynamixelBus
-        from ..devices.hw.dynamixel_arm import DynamixelJoints
-        from ..devices.hw.dynamixel_gripper import DynamixelGripper, servo_specs
-        from ..devices.hw.stepper_link import StepperJoints, StepperLink, stepper_axes
         from ..sim.adapters import SimGripper
         from ..sim.emulators.gripper_servos import robot_chain
         from ..sim.emulators.stepper_board import StepperBoard
+        from ..devices.hw.stepper_link import stepper_axes
         from ..sim.world import SimWorld
         m = self.robot.model
         world = SimWorld(self.robot, self.site, self.seed, stop, **self.world_options)
@@ -145,43 +140,95 @@ class EmulatedBackend:
         board = StepperBoard(tuple(a.steps_per_rev for a in sorted(axes, key=lambda a: a.axis)))
         closers = [board.close]
         try:
-            link = StepperLink(board.port)
-            closers.insert(0, link.close)
-            steppers = StepperJoints(link, axes)
-            steppers.configure()
-
             def step_gripper(dt):
                 if world.gripper_bench is not None:
                     world.gripper_bench.step(dt)
-            sim_gripper = SimGripper(world, seed=self.seed * 1000 + stop)
-            chain = robot_chain(m, sim_gripper, step_gripper)
+            chain = robot_chain(m, SimGripper(world, seed=self.seed * 1000 + stop), step_gripper)
             closers.append(chain.close)
-            bus = DynamixelBus(chain.port, m.bus.baud, servo_specs(m, [s.name for s in m.bus.servos]))
-            bus.connect()
-            closers.insert(0, bus.close)
-            joints = DynamixelJoints(bus, m)
-            joints.configure()
-            clock = WallClock()
-            arm = HardwareArm(self.robot.names, steppers, joints, clock)
+            arm, gripper, clock = robot_on_ports(self.robot, board.port, chain.port, closers)
             cams = [SyncedCamera(c, world, arm) for c in sim_cameras(world, self.site, stop, self.eye_scale)]
-            closers = [arm.stop, *[c.close for c in cams], *closers]
+            closers[1:1] = [c.close for c in cams]   # after the arm's safe stop
         except Exception:
-            for close in closers:
-                close()
+            close_all(closers)
+            raise
+        return StopDevices(stop, arm, SyncedGripper(gripper, world, arm), cams[0], cams[1], clock,
+                           vision_counter(world, self.miss_rate), world.field, world.picked, lambda: close_all(closers))
+
+
+def close_all(closers) -> None:
+    for close in closers:
+        try:
+            close()
+        except Exception:  # closing down: report nothing more than what failed first
+            pass
+
+
+def robot_on_ports(robot: Robot, stepper_port: str, dynamixel_port: str, closers: list):
+    """The arm and the gripper through the real drivers on two serial ports (the stepper
+    controller, the Dynamixel adapter), whatever stands behind them; each device's close is
+    put on `closers` as it opens, the arm's safe stop first."""
+    from ..devices.hw.arm import HardwareArm
+    from ..devices.hw.clock import WallClock
+    from ..devices.hw.dynamixel import DynamixelBus
+    from ..devices.hw.dynamixel_arm import DynamixelJoints
+    from ..devices.hw.dynamixel_gripper import DynamixelGripper, servo_specs
+    from ..devices.hw.stepper_link import StepperJoints, StepperLink, stepper_axes
+    m = robot.model
+    link = StepperLink(stepper_port, m.steppers.baud)
+    closers.insert(0, link.close)
+    steppers = StepperJoints(link, stepper_axes(m))
+    steppers.configure()
+    bus = DynamixelBus(dynamixel_port, m.bus.baud, servo_specs(m, [s.name for s in m.bus.servos]))
+    bus.connect()
+    closers.insert(0, bus.close)
+    joints = DynamixelJoints(bus, m)
+    joints.configure()
+    clock = WallClock()
+    arm = HardwareArm(robot.names, steppers, joints, clock)
+    closers.insert(0, arm.stop)
+    return arm, DynamixelGripper(bus, clock), clock
+
+
+class HardwareBackend:
+    """The robot: the stepper controller and the Dynamixel adapter on their serial ports, the
+    D435 (and the ZED 2 when asked for) posed by the site's hand-eye calibration. Opens only
+    the cameras a command needs. Wall time."""
+
+    name = "hw"
+
+    def __init__(self, robot: Robot, site: Site, stepper_port: str, dynamixel_port: str,
+                 cameras: tuple[str, ...] = ("global", "eye_in_hand")):
+        if not stepper_port or not dynamixel_port:
+            raise InputError("the robot needs --steppers PORT (the Arduino) and --port PORT (the Dynamixel adapter)")
+        self.robot, self.site, self.cameras = robot, site, cameras
+        self.stepper_port, self.dynamixel_port = stepper_port, dynamixel_port
+
+    def open_stop(self, stop: int) -> StopDevices:
+        from ..devices.hw.realsense import RealSenseCamera
+        from ..devices.hw.zed import ZedCamera
+        closers: list = []
+        try:
+            arm, gripper, clock = robot_on_ports(self.robot, self.stepper_port, self.dynamixel_port, closers)
+            T_tool_cam = self.site.eye_in_hand_camera.T_believed
+            eye = glob = None
+            if "eye_in_hand" in self.cameras:
+                eye = RealSenseCamera(lambda: self.robot.fk(arm.state().q) @ T_tool_cam)
+                closers.insert(1, eye.close)
+            if "global" in self.cameras:
+                glob = ZedCamera(self.site.global_camera.T_believed)
+                closers.insert(1, glob.close)
+        except Exception:
+            close_all(closers)
             raise
 
-        def close() -> None:
-            for c in closers:
-                try:
-                    c()
-                except Exception:  # closing down: report nothing more than what failed first
-                    pass
+        def no_vision_count() -> int:
+            raise DeviceError("counting berries on the robot needs the detector (not yet shipped)")
 
-        return StopDevices(stop, arm, SyncedGripper(DynamixelGripper(bus, clock), world, arm), cams[0], cams[1], clock,
-                           vision_counter(world, self.miss_rate), world.field, world.picked, close)
+        return StopDevices(stop, arm, gripper, glob, eye, clock, no_vision_count, close=lambda: close_all(closers))
 
 
 def make_backend(name: str, robot: Robot, site: Site, seed: int, **options):
+    """A simulated or emulated backend by name; the robot's is HardwareBackend, built with its ports."""
     if name == "sim":
         return SimBackend(robot, site, seed, **options)
     if name == "emulated":
