@@ -15,12 +15,13 @@ import numpy as np
 
 from ..devices.ports import Intrinsics
 from . import transforms as tf
-from .bundle import Bundle, View, point_error_mm, translation_sigma_mm
+from .bundle import Bundle, View, point_error_mm, rotation_sigma_deg, translation_sigma_mm
 from .rig import CameraRig
 
 CANDIDATES = 6000
 IMAGE_MARGIN_PX = 30
 PLAN_SIGMA_PX = 0.1               # the corners' noise the planner assumes
+MM_PER_DEG = 0.5 / 0.06           # how the planner weighs rotation against translation (the targets' ratio)
 TARGET_AXIS_SPREAD_DEG = 30.0     # relative rotations wanted about each camera axis
 # how far from home the base joints may go when sampling (the wrist uses its full range)
 AZIMUTH_SPAN_RAD, ELEVATION_SPAN_RAD, EXTENSION_SPAN_M = math.radians(30), math.radians(22), 0.25
@@ -125,8 +126,8 @@ def view_information(robot, view: ViewModel, q: np.ndarray, sigma_q: np.ndarray)
 
 
 def _most_informative(robot, view, candidates, first, n_poses, sigma_q, working_distance_m):
-    """Greedy choice: each next pose the one that most lowers the predicted position error at
-    the working distance (and the mount's translation error); returns the chosen indices and
+    """Greedy choice: each next pose the one that most lowers the predicted errors of the mount
+    (position at the working distance, translation, rotation); returns the chosen indices and
     the predicted covariance of X."""
     info = np.array([view_information(robot, view, q, sigma_q) for q in candidates])
     H = np.eye(12) + info[first]   # a prior of 1 m and 1 rad: nothing against the views, but the first sums invert
@@ -134,7 +135,8 @@ def _most_informative(robot, view, candidates, first, n_poses, sigma_q, working_
     p = np.array([0.0, 0.0, working_distance_m])
     for _ in range(n_poses - 1):
         cov = np.linalg.inv(H[None] + info)[:, :6, :6]
-        score = np.array([point_error_mm(view.T_mount, c, p) ** 2 + translation_sigma_mm(c) ** 2 for c in cov])
+        score = np.array([point_error_mm(view.T_mount, c, p) ** 2 + translation_sigma_mm(c) ** 2
+                          + (rotation_sigma_deg(c) * MM_PER_DEG) ** 2 for c in cov])
         score[chosen] = np.inf
         score[~np.isfinite(score)] = np.inf
         k = int(np.argmin(score))
