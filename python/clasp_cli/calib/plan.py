@@ -21,7 +21,6 @@ from .rig import CameraRig
 CANDIDATES = 6000
 IMAGE_MARGIN_PX = 30
 PLAN_SIGMA_PX = 0.1               # the corners' noise the planner assumes
-MM_PER_DEG = 0.5 / 0.06           # how the planner weighs rotation against translation (the targets' ratio)
 TARGET_AXIS_SPREAD_DEG = 30.0     # relative rotations wanted about each camera axis
 # how far from home the base joints may go when sampling (the wrist uses its full range)
 AZIMUTH_SPAN_RAD, ELEVATION_SPAN_RAD, EXTENSION_SPAN_M = math.radians(30), math.radians(22), 0.25
@@ -136,7 +135,7 @@ def _most_informative(robot, view, candidates, first, n_poses, sigma_q, working_
     for _ in range(n_poses - 1):
         cov = np.linalg.inv(H[None] + info)[:, :6, :6]
         score = np.array([point_error_mm(view.T_mount, c, p) ** 2 + translation_sigma_mm(c) ** 2
-                          + (rotation_sigma_deg(c) * MM_PER_DEG) ** 2 for c in cov])
+                          + (rotation_sigma_deg(c) * view.rig.rotation_weight_mm_per_deg) ** 2 for c in cov])
         score[chosen] = np.inf
         score[~np.isfinite(score)] = np.inf
         k = int(np.argmin(score))

@@ -25,6 +25,7 @@ class CameraRig:
     view_distance_m: tuple[float, float]
     board_distance_m: float | None      # eye-in-hand: the stand's distance from the camera at home
     T_tool_board: np.ndarray | None     # eye-to-hand: the board on the gripper
+    rotation_weight_mm_per_deg: float   # how the planner weighs the mount's rotation against translation
 
     def board_at_home(self, T_base_cam_home: np.ndarray) -> np.ndarray:
         """Eye-in-hand: T_base_board of a board facing the camera at home, centred on its axis."""
@@ -62,7 +63,8 @@ def load_rig(robot, path: Path | None = None) -> Rig:
     cams = {}
     for cam in CAMERAS:
         c = mapping(path, "top level", doc, cam)
-        keys = ("board", "home", "view_distance_mm", "board_distance_mm" if cam == "eye-in-hand" else "board_on_tool")
+        keys = ("board", "home", "view_distance_mm", "rotation_weight_mm_per_deg",
+                "board_distance_mm" if cam == "eye-in-hand" else "board_on_tool")
         unknown_keys(path, cam, c, keys)
         home = joints_si(robot, vector(path, cam, c, "home", 6))
         lo, hi = robot.limits
@@ -82,7 +84,8 @@ def load_rig(robot, path: Path | None = None) -> Rig:
             centre = np.array(vector(path, f"{cam}.board_on_tool", m, "centre_mm", 3)) / 1000
             w, h = board.size_m
             T_tool_board = tf.make(R, centre - R @ np.array([w / 2, h / 2, 0.0]))
-        cams[cam] = CameraRig(cam, board, home, (near / 1000, far / 1000), distance, T_tool_board)
+        cams[cam] = CameraRig(cam, board, home, (near / 1000, far / 1000), distance, T_tool_board,
+                              number(path, cam, c, "rotation_weight_mm_per_deg", low=0))
     noise_deg = number(path, "top level", doc, "joint_noise_deg", low=0)
     noise_mm = number(path, "top level", doc, "joint_noise_mm", low=0)
     sigma_q = np.array([noise_mm / 1000 if j.type == "prismatic" else math.radians(noise_deg) for j in robot.model.joints])
