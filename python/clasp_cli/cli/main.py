@@ -9,6 +9,7 @@ import click
 from .. import __version__
 from ..errors import ClaspError
 from .calib import calib_group
+from .detect import detect_group
 from .devices import devices_group
 from .dexterity import dexterity_group
 from .force import force_group
@@ -37,6 +38,7 @@ cli.add_command(gripper_group)
 cli.add_command(harvest_group)
 cli.add_command(perceive_command)
 cli.add_command(calib_group)
+cli.add_command(detect_group)
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,0 +1,1 @@
+"""Datasets: importing field images and augmenting them for the detector."""
