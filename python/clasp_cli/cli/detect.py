@@ -1,7 +1,10 @@
-"""`clasp detect import|augment`: the detector's dataset from field images (SPEC 4)."""
+"""`clasp detect import|augment|train|eval`: the detector's dataset from field images, its
+training and its evaluation (SPEC 4)."""
 
 from __future__ import annotations
 
+import contextlib
+import sys
 from pathlib import Path
 
 import click
@@ -12,7 +15,7 @@ from .sim import parse_split
 
 @click.group("detect")
 def detect_group():
-    """The berry detector's data (SPEC 4)."""
+    """The berry detector: data, training, evaluation (SPEC 4)."""
 
 
 @detect_group.command("import")
@@ -64,3 +67,61 @@ def augment_command(folder, copies, seed, as_json):
         emit_json({"originals": rep.originals, "written": rep.written, "problems": rep.problems})
         return
     stdout.print(f"{rep.written} augmented images from {rep.originals} train images")
+
+
+@detect_group.command("train", context_settings={"ignore_unknown_options": False})
+@click.option("--data", type=click.Path(dir_okay=False), required=True, help="The dataset's data.yaml.")
+@click.option("--model", default="yolo26n.yaml", show_default=True, help="A model definition (.yaml) or weights (.pt).")
+@click.option("--imgsz", type=int, default=1280, show_default=True)
+@click.option("--epochs", type=int, default=300, show_default=True)
+@click.option("--device", default="cpu", show_default=True, help="cpu, or a GPU index such as 0.")
+@click.option("--name", default="train", show_default=True, help="Run name under runs/detect/.")
+@click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Any Ultralytics train argument.")
+def train_command(data, model, imgsz, epochs, device, name, overrides):
+    """Train YOLO26n with SPEC 4's recipe (AdamW, cosine lr 1e-3 to 1e-5, patience 50, ...).
+
+    Writes runs/detect/<name>/ (weights/best.pt, results.csv, args.yaml); progress on the terminal.
+    Example: clasp detect train --data datasets/field/data.yaml --device 0 --set batch=16
+    """
+    from ..data.training import parse_overrides, train
+    with contextlib.redirect_stdout(sys.stderr):   # progress on the terminal, as every command's
+        folder = train(Path(data), model, name, device, {"imgsz": imgsz, "epochs": epochs, **parse_overrides(overrides)})
+    stderr.print(f"wrote {folder} (weights/best.pt)")
+
+
+@detect_group.command("eval")
+@click.option("--model", required=True, help="Weights (.pt) or an exported .onnx.")
+@click.option("--data", type=click.Path(dir_okay=False, exists=True), required=True)
+@click.option("--split", default="test", show_default=True, type=click.Choice(["train", "val", "test"]))
+@click.option("--imgsz", type=int, default=1280, show_default=True)
+@click.option("--device", default="cpu", show_default=True)
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
+    """The published table on a split: per class and all, P/R/F1 at max F1, mAP50, mAP50-95.
+
+    Writes runs/detect-eval/<name>/eval.json, pr.png, confusion.png.
+    Example: clasp detect eval --model models/yolo26n-sim.pt --data datasets/sim/data.yaml
+    """
+    from rich.table import Table
+    from ..data.evaluation import evaluate
+    from ..report.detect_figures import confusion_figure, pr_figure
+    from .runs import new_run_dir, write_json
+    folder = new_run_dir("detect-eval", out, name or Path(model).stem, ctx.params)
+    with contextlib.redirect_stdout(sys.stderr):   # Ultralytics' progress bars: stdout is for --json
+        ev = evaluate(model, Path(data), split, imgsz, device, folder / "ultralytics")
+    write_json(folder / "eval.json", ev)
+    pr_figure(folder / "pr.png", ev)
+    confusion_figure(folder / "confusion.png", ev)
+    stderr.print(f"wrote {folder}/eval.json, pr.png, confusion.png")
+    if as_json:
+        emit_json({k: v for k, v in ev.items() if k != "pr_curves"} | {"out": str(folder)})
+        return
+    t = Table(title=f"{model} on {split} ({imgsz} px)")
+    for c in ("class", "images", "instances", "P", "R", "F1", "mAP50", "mAP50-95"):
+        t.add_column(c, justify="right")
+    for cls, row in ev["classes"].items():
+        t.add_row(cls, str(row["images"]), str(row["instances"]), *(f"{row[k]:.3f}" for k in ("p", "r", "f1", "map50", "map50_95")))
+    stdout.print(t)

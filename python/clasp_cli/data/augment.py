@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from PIL import Image, UnidentifiedImageError
+from PIL import Image
 
 from ..errors import InputError
 
@@ -55,7 +55,7 @@ def augment_dataset(folder: Path, copies: int = 1, seed: int = 0) -> AugmentRepo
         try:
             with Image.open(img) as im:
                 rgb = np.asarray(im.convert("RGB"))
-        except (OSError, UnidentifiedImageError) as exc:
+        except Exception as exc:  # a decoder's any failure (Ultralytics' HEIF hook turns some into ImportError)
             problems.append(f"{img}: not a readable image ({type(exc).__name__}); not augmented")
             continue
         label = labels / f"{img.stem}.txt"

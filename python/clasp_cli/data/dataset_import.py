@@ -19,7 +19,7 @@ from pathlib import Path
 
 import numpy as np
 import yaml
-from PIL import Image, ImageOps, UnidentifiedImageError
+from PIL import Image, ImageOps
 
 from ..errors import InputError
 
@@ -234,7 +234,7 @@ def import_dataset(src: Path, out: Path, split: tuple[float, float, float] | Non
             for it, s in zip(items, splits):
                 try:
                     im = _load_image(it.image)
-                except (OSError, UnidentifiedImageError) as exc:
+                except Exception as exc:  # a decoder's any failure (Ultralytics' HEIF hook turns some into ImportError)
                     report.problems.append(f"{it.image}: not a readable image ({type(exc).__name__}); left out")
                     continue
                 stem = it.image.stem if names[it.image.stem] == 0 else f"{it.image.stem}_{names[it.image.stem]}"

@@ -1,0 +1,110 @@
+"""`clasp detect eval`: the published table (SPEC 4) — per class and all: images, instances,
+P, R and F1 at the max-F1 operating point, mAP50, mAP50-95 — with PR curves and a confusion
+matrix normalised per ground-truth column, counted at a usable confidence (Ultralytics counts
+its own at the validation confidence, 0.001, which floods it with background boxes)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .dataset_import import CLASSES
+from .yolo import load_model
+
+CONFUSION_CONF = 0.25
+CONFUSION_IOU = 0.5
+
+
+def table(p, r, ap50, ap, instances, images: int) -> dict:
+    """Per-class rows and the "all" row: P, R and the mAPs averaged over classes (as Ultralytics
+    and the paper report them), F1 from the averaged P and R, instances summed."""
+    rows = {}
+    for k, name in enumerate(CLASSES):
+        f1 = 2 * p[k] * r[k] / (p[k] + r[k]) if p[k] + r[k] > 0 else 0.0
+        rows[name] = {"images": images, "instances": int(instances[k]), "p": float(p[k]), "r": float(r[k]),
+                      "f1": float(f1), "map50": float(ap50[k]), "map50_95": float(ap[k])}
+    P, R = float(np.mean(p)), float(np.mean(r))
+    rows["all"] = {"images": images, "instances": int(np.sum(instances)), "p": P, "r": R,
+                   "f1": 2 * P * R / (P + R) if P + R > 0 else 0.0, "map50": float(np.mean(ap50)),
+                   "map50_95": float(np.mean(ap))}
+    return rows
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(n, m) IoU of boxes (x0, y0, x1, y1)."""
+    x0 = np.maximum(a[:, None, 0], b[None, :, 0])
+    y0 = np.maximum(a[:, None, 1], b[None, :, 1])
+    x1 = np.minimum(a[:, None, 2], b[None, :, 2])
+    y1 = np.minimum(a[:, None, 3], b[None, :, 3])
+    inter = np.clip(x1 - x0, 0, None) * np.clip(y1 - y0, 0, None)
+    area = lambda z: (z[:, 2] - z[:, 0]) * (z[:, 3] - z[:, 1])  # noqa: E731
+    return inter / (area(a)[:, None] + area(b)[None, :] - inter + 1e-12)
+
+
+def confusion(pred_boxes, pred_cls, true_boxes, true_cls, n_classes: int = len(CLASSES),
+              iou_min: float = CONFUSION_IOU) -> np.ndarray:
+    """Counts [predicted, true] with a background row and column (index n_classes): each truth
+    matched greedily to its best unmatched prediction at IoU >= iou_min, whatever the classes."""
+    m = np.zeros((n_classes + 1, n_classes + 1), int)
+    pb, tb = np.asarray(pred_boxes, float).reshape(-1, 4), np.asarray(true_boxes, float).reshape(-1, 4)
+    used = np.zeros(len(pb), bool)
+    if len(pb) and len(tb):
+        overlaps = iou(tb, pb)
+        for t in np.argsort(-overlaps.max(axis=1)):
+            cand = np.where(~used & (overlaps[t] >= iou_min))[0]
+            if len(cand):
+                k = cand[np.argmax(overlaps[t, cand])]
+                used[k] = True
+                m[pred_cls[k], true_cls[t]] += 1
+            else:
+                m[n_classes, true_cls[t]] += 1
+    else:
+        for t in range(len(tb)):
+            m[n_classes, true_cls[t]] += 1
+    for k in np.where(~used)[0]:
+        m[pred_cls[k], n_classes] += 1
+    return m
+
+
+def per_true_column(m: np.ndarray) -> np.ndarray:
+    s = m.sum(axis=0, keepdims=True)
+    return np.divide(m, s, out=np.zeros(m.shape, float), where=s > 0)
+
+
+def _labels(label_file: Path, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
+    rows = [list(map(float, line.split())) for line in label_file.read_text().splitlines() if line.strip()] \
+        if label_file.is_file() else []
+    a = np.array(rows, float).reshape(-1, 5)
+    boxes = np.column_stack([(a[:, 1] - a[:, 3] / 2) * w, (a[:, 2] - a[:, 4] / 2) * h,
+                             (a[:, 1] + a[:, 3] / 2) * w, (a[:, 2] + a[:, 4] / 2) * h])
+    return boxes, a[:, 0].astype(int)
+
+
+def evaluate(model: str, data: Path, split: str, imgsz: int, device: str, out: Path) -> dict:
+    import yaml
+    yolo = load_model(model)
+    v = yolo.val(data=str(data), split=split, imgsz=imgsz, device=device, plots=False, verbose=False,
+                 project=str(out.parent), name=out.name, exist_ok=True)
+    box = v.box
+    # per-class arrays cover the classes present; fill the absent ones with zeros
+    p, r, ap50, ap = (np.zeros(len(CLASSES)) for _ in range(4))
+    for j, c in enumerate(box.ap_class_index):
+        p[c], r[c], ap50[c], ap[c] = box.p[j], box.r[j], box.ap50[j], box.ap[j]
+    doc = yaml.safe_load(Path(data).read_text())
+    root = Path(doc.get("path") or Path(data).parent)
+    images = sorted((root / doc[split]).glob("*.*"))
+    counts = np.zeros((len(CLASSES) + 1, len(CLASSES) + 1), int)
+    instances = np.zeros(len(CLASSES), int)
+    for res in yolo.predict([str(p) for p in images], imgsz=imgsz, conf=CONFUSION_CONF, device=device,
+                            verbose=False, stream=True):
+        path = Path(res.path)
+        h, w = res.orig_shape
+        tb, tc = _labels(path.parents[2] / "labels" / path.parent.name / f"{path.stem}.txt", w, h)
+        instances += np.bincount(tc, minlength=len(CLASSES))[:len(CLASSES)]
+        counts += confusion(res.boxes.xyxy.cpu().numpy(), res.boxes.cls.cpu().numpy().astype(int), tb, tc)
+    curves = {"recall": box.px.tolist() if hasattr(box, "px") else [],
+              "precision": np.asarray(box.curves_results[0][1]).tolist() if box.curves_results else []}
+    return {"classes": table(p, r, ap50, ap, instances, len(images)), "confusion_counts": counts.tolist(),
+            "confusion_per_true": per_true_column(counts).tolist(), "confusion_conf": CONFUSION_CONF,
+            "pr_curves": curves, "split": split, "imgsz": imgsz, "model": model}

@@ -1,0 +1,89 @@
+"""The detector's training and evaluation through Ultralytics, offline, on a tiny synthetic set;
+the published table's maths and the confusion matrix on arrays with known answers."""
+
+import json
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image, ImageDraw
+
+from clasp_cli.cli import main
+from clasp_cli.data.evaluation import confusion, per_true_column, table
+from clasp_cli.errors import InputError
+
+
+def test_the_published_all_row_follows_from_the_class_rows():
+    """SPEC 4's table: its "all" row is the class mean of P, R and the mAPs, F1 from those."""
+    rows = table(p=[0.799, 0.795], r=[0.649, 0.699], ap50=[0.742, 0.792], ap=[0.478, 0.574],
+                 instances=[1665, 1134], images=68)
+    a = rows["all"]
+    assert a["instances"] == 2799 and a["images"] == 68
+    assert (a["p"], a["r"], a["f1"], a["map50"], a["map50_95"]) == pytest.approx((0.797, 0.674, 0.730, 0.767, 0.526), abs=5e-4)
+    assert rows["mature"]["f1"] == pytest.approx(0.744, abs=5e-4) and rows["immature"]["f1"] == pytest.approx(0.716, abs=5e-4)
+
+
+def test_confusion_matrix_counts_and_normalises_per_true_column():
+    truth = np.array([[0, 0, 10, 10], [20, 20, 30, 30], [40, 40, 50, 50], [60, 60, 70, 70]])
+    t_cls = np.array([0, 1, 1, 0])
+    pred = np.array([[0, 0, 10, 10], [21, 21, 31, 31], [80, 80, 90, 90], [40, 40, 50, 50]])
+    p_cls = np.array([0, 0, 1, 1])
+    m = confusion(pred, p_cls, truth, t_cls)
+    # truth 0 found as 0; truth 1 (20..30) found as 0 (IoU 0.68); truth 2 found as 1; truth 3 missed;
+    # the prediction at 80..90 is a false positive
+    assert m.tolist() == [[1, 1, 0], [0, 1, 1], [1, 0, 0]]
+    n = per_true_column(m)
+    assert n[:, 0].sum() == pytest.approx(1) and n[:, 1].tolist() == [0.5, 0.5, 0.0]
+
+
+@pytest.fixture(scope="module")
+def tiny_dataset(tmp_path_factory):
+    """Blue and green discs on a noisy background, labelled as mature and immature."""
+    root = tmp_path_factory.mktemp("tiny")
+    rng = np.random.default_rng(0)
+    for split, n in (("train", 8), ("val", 4), ("test", 4)):
+        (root / "images" / split).mkdir(parents=True)
+        (root / "labels" / split).mkdir(parents=True)
+        for k in range(n):
+            im = Image.fromarray(rng.integers(90, 140, (96, 160, 3), dtype=np.uint8))
+            d, lines = ImageDraw.Draw(im), []
+            for _ in range(4):
+                cls, r = int(rng.integers(0, 2)), int(rng.integers(6, 12))
+                x, y = int(rng.integers(r, 160 - r)), int(rng.integers(r, 96 - r))
+                d.ellipse([x - r, y - r, x + r, y + r], fill=(40, 60, 140) if cls else (90, 170, 60))
+                lines.append(f"{cls} {x / 160:.5f} {y / 96:.5f} {2 * r / 160:.5f} {2 * r / 96:.5f}")
+            im.save(root / "images" / split / f"{k}.jpg")
+            (root / "labels" / split / f"{k}.txt").write_text("\n".join(lines) + "\n")
+    (root / "data.yaml").write_text(yaml.safe_dump({"path": str(root), "train": "images/train", "val": "images/val",
+                                                    "test": "images/test", "names": {0: "immature", 1: "mature"}}))
+    return root
+
+
+def test_one_epoch_of_training_then_the_eval_table(tiny_dataset, tmp_path, capsys, monkeypatch):
+    from clasp_cli import paths
+    monkeypatch.setattr(paths, "project_root", lambda: tmp_path)          # runs/ under the test's folder
+    main(["detect", "train", "--data", str(tiny_dataset / "data.yaml"), "--imgsz", "160", "--epochs", "1",
+          "--name", "tiny", "--set", "batch=4", "--set", "workers=0", "--set", "plots=false"])
+    weights = tmp_path / "runs" / "detect" / "tiny" / "weights" / "best.pt"
+    assert weights.is_file()
+    capsys.readouterr()
+    main(["detect", "eval", "--model", str(weights), "--data", str(tiny_dataset / "data.yaml"), "--split", "test",
+          "--imgsz", "160", "--out", str(tmp_path / "eval"), "--json"])
+    out = json.loads(capsys.readouterr().out)                            # stdout: the JSON alone
+    assert set(out["classes"]) == {"immature", "mature", "all"}
+    for row in out["classes"].values():
+        assert set(row) >= {"p", "r", "f1", "map50", "map50_95", "instances"}
+        assert 0 <= row["map50_95"] <= row["map50"] <= 1
+    assert out["classes"]["all"]["instances"] == 16 and out["classes"]["all"]["images"] == 4
+    assert np.asarray(out["confusion_counts"]).sum(axis=0)[:2].sum() == 16   # every truth counted once
+    assert (tmp_path / "eval" / "pr.png").is_file() and (tmp_path / "eval" / "confusion.png").is_file()
+
+
+def test_missing_weights_and_unknown_arguments_are_one_clear_line(tiny_dataset, capsys):
+    with pytest.raises(SystemExit):
+        main(["detect", "eval", "--model", "yolo26n.pt", "--data", str(tiny_dataset / "data.yaml")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no such weights file" in err[0] and "yolo26n.pt" in err[0]
+    from clasp_cli.data.training import parse_overrides
+    with pytest.raises(InputError):
+        parse_overrides(("batch",))
