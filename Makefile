@@ -48,3 +48,4 @@ bench: setup
 	$(PY) bench/sim.py
 	$(PY) bench/devices.py
 	$(PY) bench/harvest.py
+	$(PY) bench/detect.py

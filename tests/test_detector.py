@@ -77,6 +77,23 @@ def test_one_epoch_of_training_then_the_eval_table(tiny_dataset, tmp_path, capsy
     assert out["classes"]["all"]["instances"] == 16 and out["classes"]["all"]["images"] == 4
     assert np.asarray(out["confusion_counts"]).sum(axis=0)[:2].sum() == 16   # every truth counted once
     assert (tmp_path / "eval" / "pr.png").is_file() and (tmp_path / "eval" / "confusion.png").is_file()
+    main(["detect", "predict", str(tiny_dataset / "images" / "val"), "--model", str(weights), "--imgsz", "160",
+          "--conf", "0.001", "--out", str(tmp_path / "pred"), "--json"])
+    pred = json.loads(capsys.readouterr().out)
+    assert len(pred["images"]) == 4 and len(list((tmp_path / "pred").glob("*.jpg"))) == 4
+    for row in pred["images"]:
+        assert sum(row["counts"].values()) == len(row["boxes"])
+    # the model on ONNX Runtime: exported, then predicting through the same command
+    main(["detect", "export", "--model", str(weights), "--imgsz", "160"])
+    onnx = weights.with_suffix(".onnx")
+    assert onnx.is_file()
+    capsys.readouterr()
+    main(["detect", "predict", str(tiny_dataset / "images" / "val"), "--model", str(onnx), "--imgsz", "160",
+          "--conf", "0.001", "--out", str(tmp_path / "pred-onnx"), "--json"])
+    pred_onnx = json.loads(capsys.readouterr().out)
+    assert [r["image"] for r in pred_onnx["images"]] == [r["image"] for r in pred["images"]]
+    for row in pred_onnx["images"]:
+        assert sum(row["counts"].values()) == len(row["boxes"])
 
 
 def test_missing_weights_and_unknown_arguments_are_one_clear_line(tiny_dataset, capsys):

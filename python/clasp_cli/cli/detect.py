@@ -125,3 +125,54 @@ def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
     for cls, row in ev["classes"].items():
         t.add_row(cls, str(row["images"]), str(row["instances"]), *(f"{row[k]:.3f}" for k in ("p", "r", "f1", "map50", "map50_95")))
     stdout.print(t)
+
+
+@detect_group.command("predict")
+@click.argument("src", type=click.Path(exists=True))
+@click.option("--model", required=True, help="Weights (.pt) or an exported .onnx.")
+@click.option("--imgsz", type=int, default=1280, show_default=True)
+@click.option("--conf", type=float, default=0.25, show_default=True)
+@click.option("--device", default="cpu", show_default=True)
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def predict_command(ctx, src, model, imgsz, conf, device, out, name, as_json):
+    """Boxes and per-class counts for an image or a folder of images; annotated copies saved.
+
+    Writes runs/detect-predict/<name>/ (annotated images, predictions.json).
+    Example: clasp detect predict datasets/field/images/test --model runs/detect/field/weights/best.pt
+    """
+    from ..data.dataset_import import IMAGE_SUFFIXES
+    from ..data.evaluation import predict
+    from ..errors import InputError
+    from .runs import new_run_dir, write_json
+    path = Path(src)
+    sources = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES) if path.is_dir() else [path]
+    if not sources:
+        raise InputError(f"{src}: no images")
+    folder = new_run_dir("detect-predict", out, name or path.stem, ctx.params)
+    with contextlib.redirect_stdout(sys.stderr):
+        rows = predict(model, sources, imgsz, conf, device, folder)
+    write_json(folder / "predictions.json", rows)
+    stderr.print(f"wrote {folder}/predictions.json and {len(rows)} annotated images")
+    if as_json:
+        emit_json({"images": rows, "out": str(folder)})
+        return
+    for r in rows:
+        stdout.print(f"{Path(r['image']).name}: immature {r['counts']['immature']}, mature {r['counts']['mature']}")
+
+
+@detect_group.command("export")
+@click.option("--model", required=True, help="Weights (.pt).")
+@click.option("--format", "fmt", type=click.Choice(["onnx"]), default="onnx", show_default=True)
+@click.option("--imgsz", type=int, default=1280, show_default=True)
+def export_command(model, fmt, imgsz):
+    """The model for ONNX Runtime (eval and predict take the .onnx as --model).
+
+    Writes <model>.onnx beside the weights. Example: clasp detect export --model runs/detect/field/weights/best.pt
+    """
+    from ..data.evaluation import export_onnx
+    with contextlib.redirect_stdout(sys.stderr):
+        path = export_onnx(model, imgsz)
+    stderr.print(f"wrote {path}")

@@ -108,3 +108,23 @@ def evaluate(model: str, data: Path, split: str, imgsz: int, device: str, out: P
     return {"classes": table(p, r, ap50, ap, instances, len(images)), "confusion_counts": counts.tolist(),
             "confusion_per_true": per_true_column(counts).tolist(), "confusion_conf": CONFUSION_CONF,
             "pr_curves": curves, "split": split, "imgsz": imgsz, "model": model}
+
+
+def predict(model: str, sources: list[Path], imgsz: int, conf: float, device: str, out: Path) -> list[dict]:
+    """Boxes and per-class counts per image; annotated copies written to `out`."""
+    from PIL import Image
+    yolo = load_model(model)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for res in yolo.predict([str(p) for p in sources], imgsz=imgsz, conf=conf, device=device, verbose=False, stream=True):
+        cls = res.boxes.cls.cpu().numpy().astype(int)
+        Image.fromarray(res.plot()[..., ::-1]).save(out / f"{Path(res.path).stem}.jpg", quality=90)
+        rows.append({"image": res.path, "counts": {c: int(np.count_nonzero(cls == k)) for k, c in enumerate(CLASSES)},
+                     "boxes": [{"class": CLASSES[c], "conf": float(s), "xyxy": [float(v) for v in b]}
+                               for b, c, s in zip(res.boxes.xyxy.cpu().numpy(), cls, res.boxes.conf.cpu().numpy())]})
+    return rows
+
+
+def export_onnx(model: str, imgsz: int) -> Path:
+    """The model as ONNX (static input imgsz, simplified) beside its weights; runs on ONNX Runtime."""
+    return Path(load_model(model).export(format="onnx", imgsz=imgsz, dynamic=False, simplify=True))
