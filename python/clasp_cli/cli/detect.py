@@ -89,16 +89,21 @@ def train_command(data, model, imgsz, epochs, device, name, overrides):
     stderr.print(f"wrote {folder} (weights/best.pt)")
 
 
+def model_run_options(command):
+    """What eval and predict share: the model, how it runs, where results go."""
+    for option in reversed((click.option("--model", required=True, help="Weights (.pt) or an exported .onnx."),
+                            click.option("--imgsz", type=int, default=1280, show_default=True),
+                            click.option("--device", default="cpu", show_default=True),
+                            click.option("--out", type=click.Path(file_okay=False), default=None),
+                            click.option("--name", default=None), click.option("--json", "as_json", is_flag=True))):
+        command = option(command)
+    return click.pass_context(command)
+
+
 @detect_group.command("eval")
-@click.option("--model", required=True, help="Weights (.pt) or an exported .onnx.")
 @click.option("--data", type=click.Path(dir_okay=False, exists=True), required=True)
 @click.option("--split", default="test", show_default=True, type=click.Choice(["train", "val", "test"]))
-@click.option("--imgsz", type=int, default=1280, show_default=True)
-@click.option("--device", default="cpu", show_default=True)
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
-@click.pass_context
+@model_run_options
 def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
     """The published table on a split: per class and all, P/R/F1 at max F1, mAP50, mAP50-95.
 
@@ -129,14 +134,8 @@ def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
 
 @detect_group.command("predict")
 @click.argument("src", type=click.Path(exists=True))
-@click.option("--model", required=True, help="Weights (.pt) or an exported .onnx.")
-@click.option("--imgsz", type=int, default=1280, show_default=True)
 @click.option("--conf", type=float, default=0.25, show_default=True)
-@click.option("--device", default="cpu", show_default=True)
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
-@click.pass_context
+@model_run_options
 def predict_command(ctx, src, model, imgsz, conf, device, out, name, as_json):
     """Boxes and per-class counts for an image or a folder of images; annotated copies saved.
 
