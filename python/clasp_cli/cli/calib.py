@@ -32,12 +32,13 @@ def run_options(command):
     return command
 
 
-def _setup(robot_file, site, rig_file, camera):
+def _setup(robot_file, site, rig_file, camera, robot=None):
     from ..calib.handeye import camera_setup
     from ..calib.rig import load_rig
     from ..site import load_site
-    robot = load_robot(robot_file)
-    return robot, load_site(site), camera_setup(load_site(site), load_rig(robot, rig_file), camera)
+    robot = robot or load_robot(robot_file)
+    site_obj = load_site(site)
+    return robot, site_obj, camera_setup(site_obj, load_rig(robot, rig_file), camera)
 
 
 def _progress(label: str):
@@ -71,11 +72,11 @@ def _capture(robot, site, setup, poses, folder: Path, backend: str, seed: int, j
     return truth
 
 
-def _solve(robot, setup, folder: Path, truth=None):
+def _solve(robot, setup, folder: Path, truth=None, cap=None):
     from ..calib.capture_folder import read_capture
     from ..calib.handeye import summary
     from ..calib.solve import solve
-    cap = read_capture(folder, robot)
+    cap = cap or read_capture(folder, robot)
     if cap.camera != setup.camera:
         raise InputError(f"{folder}: a capture of the {cap.camera} camera, not the {setup.camera} one")
     with stderr.status(f"solving {len(cap.poses)} views (closed forms, then the bundle adjustment)"):
@@ -250,13 +251,13 @@ def solve_command(ctx, folder, save, save_to, site, rig_file, robot_file, out, n
     """
     from ..calib.capture_folder import read_capture
     robot = load_robot(robot_file)
-    camera = read_capture(Path(folder), robot).camera
-    robot, _, setup = _setup(robot_file, site, rig_file, camera)
-    result, s = _solve(robot, setup, Path(folder))
+    cap = read_capture(Path(folder), robot)
+    _, _, setup = _setup(robot_file, site, rig_file, cap.camera, robot)
+    result, s = _solve(robot, setup, Path(folder), cap=cap)
     run = new_run_dir("calib/solve", out, name or Path(folder).name, ctx.params)
     _show(s, run, as_json)
     if save or save_to:
-        _save(result, camera, str(folder), save_to)
+        _save(result, cap.camera, str(folder), save_to)
 
 
 @calib_group.command("intrinsics")

@@ -235,5 +235,5 @@ def make_backend(name: str, robot: Robot, site: Site, seed: int, **options):
         return EmulatedBackend(robot, site, seed, **options)
     if name not in BACKENDS:
         raise InputError(f"unknown backend '{name}' ({', '.join(BACKENDS)})")
-    raise InputError("the hw backend needs the robot's ports (stepper controller, Dynamixel adapter, cameras) wired "
-                     "to a session: not yet; run --backend emulated to exercise the same drivers")
+    raise InputError("harvesting on the robot needs the detector to count berries (not yet shipped); run --backend "
+                     "emulated to exercise the same drivers")
