@@ -111,8 +111,10 @@ def parse_split(text: str) -> tuple[float, float, float]:
 @click.option("--out", type=click.Path(file_okay=False), required=True, help="Dataset folder (must not exist).")
 @click.option("--imgsz", type=int, default=1280, show_default=True, help="Image width in pixels (aspect kept).")
 @click.option("--split", default="0.7,0.2,0.1", show_default=True, help="train,val,test fractions (by stop).")
+@click.option("--cameras", default="global,eye_in_hand", show_default=True,
+              help="Which cameras' views to render (comma-separated).")
 @click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
-def dataset(site, seed, robot_file, images, out, imgsz, split, as_json):
+def dataset(site, seed, robot_file, images, out, imgsz, split, cameras, as_json):
     """A YOLO detection dataset (immature, mature) from randomised simulated stops.
 
     Example: clasp sim dataset --site tifton --images 400 --seed 1 --out datasets/sim-tifton
@@ -124,7 +126,8 @@ def dataset(site, seed, robot_file, images, out, imgsz, split, as_json):
                   TimeElapsedColumn(), TimeRemainingColumn(), console=stderr) as bar:
         task = bar.add_task("images", total=images)
         summary = write_dataset(load_robot(robot_file), site_obj, images, seed, Path(out), imgsz, parse_split(split),
-                                progress=lambda done, total: bar.update(task, completed=done))
+                                progress=lambda done, total: bar.update(task, completed=done),
+                                cameras=[c.strip() for c in cameras.split(",") if c.strip()])
     stderr.print(f"wrote {out}/data.yaml, images/, labels/ ({summary['images']} images)")
     if as_json:
         emit_json(summary)

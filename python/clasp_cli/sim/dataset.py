@@ -29,6 +29,7 @@ from .world import SimWorld
 CLASSES = ("immature", "mature")
 SPLITS = ("train", "val", "test")
 VIEWS_PER_STOP = 4          # one global view and three eye-in-hand views share each world
+CAMERAS = ("global", "eye_in_hand")
 MAX_STOPS_FACTOR = 10
 ATTEMPTS_PER_CLUSTER = 3
 GLOBAL_JITTER_M = 0.06
@@ -50,17 +51,22 @@ def _split_of_stop(k: int, n_stops: int, fractions) -> str:
     return SPLITS[int(np.searchsorted(edges, k, side="right"))] if k < n_stops else SPLITS[-1]
 
 
-def _views(robot: Robot, world: SimWorld, rng: np.random.Generator):
+def _views(robot: Robot, world: SimWorld, rng: np.random.Generator, cameras=CAMERAS):
     """(camera, configuration or None) for the views of one stop: the global camera from a
     jittered mount, then eye-in-hand views before random clusters at random stand-offs and
-    yaw/pitch offsets (up to 40 deg, as the wrist search of SPEC 5.1 does)."""
-    yield "global", None
+    yaw/pitch offsets (up to 40 deg, as the wrist search of SPEC 5.1 does). With the eye-in-hand
+    camera alone, all VIEWS_PER_STOP views are its own."""
+    if "global" in cameras:
+        yield "global", None
+    if "eye_in_hand" not in cameras:
+        return
+    wanted = VIEWS_PER_STOP - ("global" in cameras)
     clusters = list(world.field.clusters)
     rng.shuffle(clusters)
     made = 0
     for c in clusters:
         for _ in range(ATTEMPTS_PER_CLUSTER):
-            if made == VIEWS_PER_STOP - 1:
+            if made == wanted:
                 return
             q = scan_configuration(robot, c.centroid, standoff_m=float(rng.uniform(0.08, 0.40)),
                                    yaw_rad=math.radians(rng.uniform(-40, 40)), pitch_rad=math.radians(rng.uniform(-25, 25)))
@@ -81,9 +87,13 @@ def _jitter_global(world: SimWorld, site: Site, rng: np.random.Generator) -> Non
 
 
 def write_dataset(robot: Robot, site: Site, images: int, seed: int, out: Path, imgsz: int,
-                  split=(0.7, 0.2, 0.1), progress: Callable[[int, int], None] | None = None) -> dict:
-    """Render `images` labelled images into `out` (which must not exist yet)."""
+                  split=(0.7, 0.2, 0.1), progress: Callable[[int, int], None] | None = None,
+                  cameras=CAMERAS) -> dict:
+    """Render `images` labelled images from `cameras` into `out` (which must not exist yet)."""
     out = Path(out)
+    cameras = tuple(cameras)
+    if not cameras or set(cameras) - set(CAMERAS):
+        raise InputError(f"cameras must be among {', '.join(CAMERAS)}, got {', '.join(cameras) or 'none'}")
     if out.exists():
         raise InputError(f"{out} already exists: give a new folder (a dataset is written whole or not at all)")
     if images < 1:
@@ -109,7 +119,7 @@ def write_dataset(robot: Robot, site: Site, images: int, seed: int, out: Path, i
                 raise InputError(f"only {made} of {images} views could be posed at site {site.name}")
             world = SimWorld(robot, site, seed, stop=1000 + k)  # stops apart from `clasp sim field`'s
             split_name = _split_of_stop(made * n_stops // images, n_stops, split)
-            for view, q in _views(robot, world, rng):
+            for view, q in _views(robot, world, rng, cameras):
                 if made >= images:
                     break
                 if view == "global":
@@ -135,10 +145,12 @@ def write_dataset(robot: Robot, site: Site, images: int, seed: int, out: Path, i
                     progress(made, images)
             k += 1
         (tmp / "data.yaml").write_text(
-            f"# rendered by `clasp sim dataset --site {site.name} --images {images} --seed {seed} --imgsz {imgsz}`\n"
+            f"# rendered by `clasp sim dataset --site {site.name} --images {images} --seed {seed} --imgsz {imgsz}"
+            f" --cameras {','.join(cameras)}`\n"
             f"path: {out.resolve()}\ntrain: images/train\nval: images/val\ntest: images/test\n"
             f"names:\n  0: immature\n  1: mature\n")
-        summary = {"site": site.name, "seed": seed, "images": made, "imgsz": imgsz, "classes": list(CLASSES),
+        summary = {"site": site.name, "seed": seed, "images": made, "imgsz": imgsz, "cameras": list(cameras),
+                   "classes": list(CLASSES),
                    "splits": counts, "out": str(out)}
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         tmp.rename(out)
