@@ -69,6 +69,33 @@ def augment_command(folder, copies, seed, as_json):
     stdout.print(f"{rep.written} augmented images from {rep.originals} train images")
 
 
+@detect_group.command("tile")
+@click.argument("folder", type=click.Path(file_okay=False, exists=True))
+@click.option("--out", type=click.Path(file_okay=False), required=True, help="The tiled dataset folder to write.")
+@click.option("--size", type=int, default=320, show_default=True, help="Tile side in pixels.")
+@click.option("--overlap", type=int, default=64, show_default=True, help="Least overlap of neighbouring tiles (px).")
+@click.option("--min-kept", type=float, default=0.5, show_default=True,
+              help="A box cut by a tile edge is kept when this share of its area is inside.")
+@click.option("--json", "as_json", is_flag=True)
+def tile_command(folder, out, size, overlap, min_kept, as_json):
+    """Train and val images cut into square tiles at their own scale (test split kept whole).
+
+    Trains small objects at a small imgsz: train with --imgsz SIZE, evaluate whole frames at
+    their width. Writes OUT/images/..., OUT/labels/..., OUT/data.yaml, OUT/tile_report.json.
+    Example: clasp detect tile datasets/sim-tifton-eih --out datasets/sim-tifton-eih-tiles --size 320
+    """
+    from ..data.tiles import tile_dataset
+    rep = tile_dataset(Path(folder), Path(out), size, overlap, min_kept)
+    for p in rep.problems:
+        stderr.print(f"[yellow]skipped:[/] {p}")
+    stderr.print(f"wrote {out}/data.yaml")
+    if as_json:
+        emit_json({**rep.__dict__, "out": str(out)})
+        return
+    stdout.print("; ".join(f"{s}: {rep.images[s]} images -> {rep.tiles[s]} tiles" for s in rep.images)
+                 + f"; {len(rep.problems)} problems")
+
+
 @detect_group.command("train", context_settings={"ignore_unknown_options": False})
 @click.option("--data", type=click.Path(dir_okay=False), required=True, help="The dataset's data.yaml.")
 @click.option("--model", default="yolo26n.yaml", show_default=True, help="A model definition (.yaml) or weights (.pt).")

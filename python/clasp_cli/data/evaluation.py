@@ -10,7 +10,8 @@ from pathlib import Path
 import numpy as np
 
 from .dataset_import import CLASSES
-from .yolo import load_model
+from .labels import read_boxes
+from ..perception.yolo import load_model
 
 CONFUSION_CONF = 0.25
 CONFUSION_IOU = 0.5
@@ -72,15 +73,6 @@ def per_true_column(m: np.ndarray) -> np.ndarray:
     return np.divide(m, s, out=np.zeros(m.shape, float), where=s > 0)
 
 
-def _labels(label_file: Path, w: int, h: int) -> tuple[np.ndarray, np.ndarray]:
-    rows = [list(map(float, line.split())) for line in label_file.read_text().splitlines() if line.strip()] \
-        if label_file.is_file() else []
-    a = np.array(rows, float).reshape(-1, 5)
-    boxes = np.column_stack([(a[:, 1] - a[:, 3] / 2) * w, (a[:, 2] - a[:, 4] / 2) * h,
-                             (a[:, 1] + a[:, 3] / 2) * w, (a[:, 2] + a[:, 4] / 2) * h])
-    return boxes, a[:, 0].astype(int)
-
-
 def evaluate(model: str, data: Path, split: str, imgsz: int, device: str, out: Path) -> dict:
     import yaml
     yolo = load_model(model)
@@ -100,7 +92,7 @@ def evaluate(model: str, data: Path, split: str, imgsz: int, device: str, out: P
                             verbose=False, stream=True):
         path = Path(res.path)
         h, w = res.orig_shape
-        tb, tc = _labels(path.parents[2] / "labels" / path.parent.name / f"{path.stem}.txt", w, h)
+        tb, tc = read_boxes(path.parents[2] / "labels" / path.parent.name / f"{path.stem}.txt", w, h)
         instances += np.bincount(tc, minlength=len(CLASSES))[:len(CLASSES)]
         counts += confusion(res.boxes.xyxy.cpu().numpy(), res.boxes.cls.cpu().numpy().astype(int), tb, tc)
     curves = {"recall": box.px.tolist() if hasattr(box, "px") else [],

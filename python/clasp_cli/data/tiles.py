@@ -1,0 +1,127 @@
+"""`clasp detect tile`: a dataset's train and val images cut into overlapping square tiles at
+their own scale, the test split left whole.
+
+Why: Ultralytics resizes each image's long side to imgsz, so training small berries at 1280 px
+costs a 1280 x 1280 canvas a sample. Tiles of `size` px keep the berries' pixel size while each
+sample costs (size / 1280)^2 of that; the model, being convolutional, then runs on whole frames
+at the frames' own width (`clasp detect eval --imgsz <width>`). A box cut by a tile edge is kept,
+clipped, when at least `min_kept` of its area lies inside; a berry cut more than that is left
+unlabelled there, as an annotator would leave a sliver.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+from PIL import Image
+
+from ..errors import InputError
+from .labels import format_boxes, read_boxes
+
+TILED_SPLITS = ("train", "val")
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
+
+
+def tile_origins(length: int, size: int, overlap: int) -> list[int]:
+    """Evenly spaced tile starts covering [0, length) with tiles of `size` overlapping by at
+    least `overlap`; one tile (of the whole length) when it is no longer than `size`."""
+    if length <= size:
+        return [0]
+    n = math.ceil((length - overlap) / (size - overlap))
+    return [round(i * (length - size) / (n - 1)) for i in range(n)]
+
+
+def crop_boxes(boxes: np.ndarray, classes: np.ndarray, x0: int, y0: int, w: int, h: int,
+               min_kept: float) -> tuple[np.ndarray, np.ndarray]:
+    """The boxes inside the window (x0, y0, w, h), clipped and shifted into it."""
+    clipped = np.column_stack([np.clip(boxes[:, 0] - x0, 0, w), np.clip(boxes[:, 1] - y0, 0, h),
+                               np.clip(boxes[:, 2] - x0, 0, w), np.clip(boxes[:, 3] - y0, 0, h)])
+    area = lambda b: np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None)
+    full = area(boxes)
+    keep = (full > 0) & (area(clipped) >= min_kept * np.where(full > 0, full, 1))
+    return clipped[keep], classes[keep]
+
+
+@dataclass
+class TileReport:
+    images: dict[str, int] = field(default_factory=dict)
+    tiles: dict[str, int] = field(default_factory=dict)
+    instances: dict[str, int] = field(default_factory=dict)
+    problems: list[str] = field(default_factory=list)
+
+
+def tile_dataset(src: Path, out: Path, size: int = 320, overlap: int = 64, min_kept: float = 0.5) -> TileReport:
+    """Write `out` (which must not exist) from the dataset whose data.yaml is in `src`."""
+    src, out = Path(src), Path(out)
+    if not (src / "data.yaml").is_file():
+        raise InputError(f"{src}: no data.yaml (a `clasp detect import` or `clasp sim dataset` folder)")
+    if out.exists():
+        raise InputError(f"{out} already exists: give a new folder")
+    if not 0 <= overlap < size:
+        raise InputError(f"--overlap must be at least 0 and below --size ({size}), got {overlap}")
+    if not 0 < min_kept <= 1:
+        raise InputError(f"--min-kept must be in (0, 1], got {min_kept}")
+    doc = yaml.safe_load((src / "data.yaml").read_text())
+    root = Path(doc.get("path") or src)
+    tmp = out.with_name(f".{out.name}.partial-{os.getpid()}")
+    shutil.rmtree(tmp, ignore_errors=True)
+    rep = TileReport()
+    try:
+        for split in ("train", "val", "test"):
+            images = root / doc[split] if doc.get(split) else None
+            if images is None or not images.is_dir():
+                continue
+            labels = images.parents[1] / "labels" / images.name
+            (tmp / "images" / split).mkdir(parents=True)
+            (tmp / "labels" / split).mkdir(parents=True)
+            files = sorted(p for p in images.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
+            rep.images[split] = len(files)
+            if split not in TILED_SPLITS:
+                for p in files:
+                    shutil.copyfile(p, tmp / "images" / split / p.name)
+                    if (labels / f"{p.stem}.txt").is_file():
+                        shutil.copyfile(labels / f"{p.stem}.txt", tmp / "labels" / split / f"{p.stem}.txt")
+                rep.tiles[split] = len(files)
+                continue
+            rep.tiles[split] = rep.instances[split] = 0
+            for p in files:
+                try:
+                    with Image.open(p) as im:
+                        rgb = im.convert("RGB")
+                except Exception as exc:  # any decoder failure (Ultralytics' HEIF hook turns some into ImportError)
+                    rep.problems.append(f"{p}: not a readable image ({type(exc).__name__}); not tiled")
+                    continue
+                W, H = rgb.size
+                try:
+                    boxes, classes = read_boxes(labels / f"{p.stem}.txt", W, H)
+                except ValueError as exc:
+                    rep.problems.append(f"{labels / (p.stem + '.txt')}: unreadable label file ({exc}); not tiled")
+                    continue
+                for y0 in tile_origins(H, size, overlap):
+                    for x0 in tile_origins(W, size, overlap):
+                        w, h = min(size, W), min(size, H)
+                        b, c = crop_boxes(boxes, classes, x0, y0, w, h, min_kept)
+                        stem = f"{p.stem}_t{x0}_{y0}"
+                        rgb.crop((x0, y0, x0 + w, y0 + h)).save(tmp / "images" / split / f"{stem}.jpg", quality=95)
+                        (tmp / "labels" / split / f"{stem}.txt").write_text(format_boxes(b, c, w, h))
+                        rep.tiles[split] += 1
+                        rep.instances[split] += len(c)
+        doc_out = {k: v for k, v in doc.items() if k not in ("path", "train", "val", "test")}
+        (tmp / "data.yaml").write_text(
+            f"# {size} px tiles (overlap {overlap}) of {src}'s train and val by `clasp detect tile`; test whole\n"
+            + yaml.safe_dump({"path": str(out.resolve()), "train": "images/train", "val": "images/val",
+                              "test": "images/test", **doc_out}, sort_keys=False))
+        (tmp / "tile_report.json").write_text(json.dumps({"source": str(src), "size": size, "overlap": overlap,
+                                                          "min_kept": min_kept, **rep.__dict__}, indent=2) + "\n")
+        tmp.rename(out)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return rep
