@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from clasp_cli.data.yolo import ultralytics
+from clasp_cli.perception.yolo import ultralytics
 
 RESOLUTIONS = {"D435 / ZED 2 colour 1280x720": (720, 1280), "D435 depth-aligned 848x480": (480, 848)}
 

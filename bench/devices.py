@@ -15,7 +15,7 @@ import statistics
 import time
 
 from clasp_cli.devices.hw.dynamixel import DynamixelBus
-from clasp_cli.devices.hw.dynamixel_gripper import BANDS, FINGERS, DynamixelGripper, servo_specs
+from clasp_cli.devices.hw.dynamixel_gripper import DynamixelGripper, servo_specs
 from clasp_cli.devices.hw.dynamixel_tables import FEEDBACK_ADDRESS, FEEDBACK_SIZE, model
 from clasp_cli.devices.hw.clock import WallClock
 from clasp_cli.robot import load_robot

@@ -18,7 +18,7 @@ from clasp_cli.errors import ClaspError
 from clasp_cli.harvest.backends import SimBackend
 from clasp_cli.harvest.loop import HarvestRun, HarvestSettings
 from clasp_cli.harvest.records import SessionRecords, read_session
-from clasp_cli.sim.oracle import OracleDetector
+from clasp_cli.perception.detector_choice import camera_detectors
 from clasp_cli.site import load_site
 from conftest import ROOT
 
@@ -147,7 +147,7 @@ def test_interrupt_or_fault_mid_move_ends_in_a_safe_stop_with_records(robot, tmp
     backend = Backend(robot, site, exc)
     records = SessionRecords(tmp_path / "session.db")
     records.begin("t", "tifton", "sim", 1, {}, time.time())
-    run = HarvestRun(robot, site, backend, OracleDetector(seed=1), records, HarvestSettings(stops=1))
+    run = HarvestRun(robot, site, backend, camera_detectors("oracle", site, 1), records, HarvestSettings(stops=1))
     if expected == "fault":
         with pytest.raises(ClaspError, match="bus silent"):
             run.run()

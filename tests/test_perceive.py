@@ -11,7 +11,7 @@ from clasp_cli.devices.ports import CameraFrame, Intrinsics
 from clasp_cli.errors import InputError
 from clasp_cli.perception.local_stage import local_clusters
 from clasp_cli.perception.ply import read_ply, write_ply
-from clasp_cli.sim.oracle import Detection
+from clasp_cli.perception.detections import Detection
 
 KEYS = ("clusters", "candidate_recall", "local_detect_rate", "centroid_err_mm_median", "centroid_err_mm_p90",
         "axis_err_deg_median", "axis_err_deg_p90", "planned", "rejected")

@@ -254,7 +254,7 @@ def test_sim_dataset_is_yolo_and_atomic(tmp_path):
 
 
 def test_oracle_detector_misses_and_confuses_at_its_rates(global_frame):
-    from clasp_cli.sim.oracle import OracleDetector, OracleRates
+    from clasp_cli.perception.oracle import OracleDetector, OracleRates
     labels = global_frame.extra["labels"]
     truth = {lab.berry: lab.mature for lab in labels}
     kept = confused = 0
@@ -275,7 +275,7 @@ def test_oracle_detector_misses_and_confuses_at_its_rates(global_frame):
 
 def test_global_stage_finds_the_clusters_the_global_camera_sees(world, global_frame):
     from clasp_cli.perception.global_stage import candidate_recall, detection_points, global_candidates
-    from clasp_cli.sim.oracle import OracleDetector, OracleRates
+    from clasp_cli.perception.oracle import OracleDetector, OracleRates
     dets = OracleDetector(OracleRates(0, 0, 0, 0)).detect(global_frame)
     pts, used = detection_points(global_frame, [d.box for d in dets])
     truth = np.array([world.field.berries[dets[k].berry].p for k in used])
@@ -297,7 +297,7 @@ def test_local_stage_estimates_the_scanned_cluster(robot, tifton):
     import collections
 
     from clasp_cli.perception.local_stage import local_clusters
-    from clasp_cli.sim.oracle import OracleDetector, OracleRates
+    from clasp_cli.perception.oracle import OracleDetector, OracleRates
     from clasp_cli.sim.snapshot import take_snapshot
     from clasp_cli.perception.local_stage import berry_centres
     for stop in range(6):  # the first stop whose scanned cluster shows 4 berries through the leaves

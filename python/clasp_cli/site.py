@@ -69,6 +69,13 @@ class CameraMount:
 
 
 @dataclass(frozen=True)
+class DetectorSettings:
+    weights: Path              # exported .onnx (ONNX Runtime) or .pt (PyTorch)
+    conf: float
+    imgsz: dict[str, int]      # per camera ("global", "eye_in_hand"): the frame's long side at the model's input
+
+
+@dataclass(frozen=True)
 class Site:
     name: str
     kind: str
@@ -83,6 +90,7 @@ class Site:
     eye_in_hand_camera: CameraMount
     gripper_controller: dict   # SPEC 5.4 parameters (site units); control.gripper.GripperParams reads it
     force_sweep: Path | None   # a `clasp force sweep` summary: grip setpoints by cluster width
+    detector: DetectorSettings | None   # the learned detector (`--detector yolo`)
     source: Path
 
 
@@ -196,6 +204,23 @@ def _force_sweep(path: Path, doc) -> Path | None:
     return sweep
 
 
+def _detector(path: Path, doc) -> DetectorSettings | None:
+    if "detector" not in doc:
+        return None
+    d = mapping(path, "top level", doc, "detector")
+    unknown_keys(path, "detector", d, ("weights", "conf", "imgsz"))
+    sizes = mapping(path, "detector", d, "imgsz")
+    unknown_keys(path, "detector.imgsz", sizes, ("global", "eye_in_hand"))
+    imgsz = {}
+    for cam in ("global", "eye_in_hand"):
+        n = number(path, "detector.imgsz", sizes, cam, low=32)
+        if n % 32:
+            raise fail(path, f"detector.imgsz.{cam}", f"must be a multiple of 32 (the model's stride), got {n:g}")
+        imgsz[cam] = int(n)
+    return DetectorSettings(project_root() / text(path, "detector", d, "weights"),
+                            number(path, "detector", d, "conf", low=0, high=1), imgsz)
+
+
 def load_site(name_or_path: str | Path) -> Site:
     """A site by name (calib/sites/<name>.yaml) or by path; validated."""
     p = Path(name_or_path)
@@ -203,7 +228,7 @@ def load_site(name_or_path: str | Path) -> Site:
     doc = read_yaml_mapping(path, "site file")
     unknown_keys(path, "top level", doc, ("name", "kind", "description", "platform_height_m", "cultivars",
                                           "semi_mature_share", "detachment_force_n", "canopy", "light", "cameras",
-                                          "gripper_controller", "force_sweep"))
+                                          "gripper_controller", "force_sweep", "detector"))
     controller = doc.get("gripper_controller", {})
     if not isinstance(controller, dict):
         raise fail(path, "gripper_controller", "must be a mapping")
@@ -231,5 +256,6 @@ def load_site(name_or_path: str | Path) -> Site:
         eye_in_hand_camera=_mount(path, cams, "eye_in_hand"),
         gripper_controller=dict(controller),
         force_sweep=_force_sweep(path, doc),
+        detector=_detector(path, doc),
         source=path,
     )

@@ -9,22 +9,11 @@ import click
 from rich.live import Live as RichLive
 from rich.table import Table
 
-from ..errors import InputError
+from ..perception.detector_choice import DETECTORS
 from ..robot import load_robot
 from .kinematics import robot_option
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
-
-DETECTORS = ("oracle", "yolo")
-
-
-def make_detector(name: str, seed: int):
-    from ..sim.oracle import OracleDetector
-    if name == "oracle":
-        return OracleDetector(seed=seed)
-    raise InputError("the yolo detector needs shipped weights in models/ (the detector issue has not landed); "
-                     "use --detector oracle")
-
 
 def _live_table(live) -> Table:
     t = Table(show_header=False, box=None)
@@ -107,11 +96,12 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, robot_fil
         return
     from ..harvest.backends import make_backend
     from ..harvest.loop import HarvestRun, HarvestSettings
+    from ..perception.detector_choice import camera_detectors
     from ..harvest.records import SessionRecords
     from ..site import load_site
     robot, site_ = load_robot(robot_file), load_site(site)
     backend_ = make_backend(backend, robot, site_, seed)
-    det = make_detector(detector, seed)
+    det = camera_detectors(detector, site_, seed)
     folder = new_run_dir("harvest", out, name or site, ctx.params)
     records = SessionRecords(folder / "session.db")
     wall0 = time.time()

@@ -8,7 +8,7 @@ from rich.table import Table
 
 from ..errors import InputError
 from ..robot import load_robot
-from .harvest import DETECTORS, make_detector
+from ..perception.detector_choice import DETECTORS, camera_detectors
 from .kinematics import robot_option
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
@@ -39,7 +39,7 @@ def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, out,
     folder = new_run_dir("perceive", out, name or site, ctx.params)
     with Progress(console=stderr, transient=True) as bar:
         task = bar.add_task("stops", total=stops)
-        res = perceive(robot, make_backend(backend, robot, site_, seed), make_detector(detector, seed), stops, folder,
+        res = perceive(robot, make_backend(backend, robot, site_, seed), camera_detectors(detector, site_, seed), stops, folder,
                        on_stop=lambda k: bar.advance(task))
     summary = perceive_summary(res)
     write_json(folder / "summary.json", summary)

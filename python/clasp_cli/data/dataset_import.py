@@ -22,8 +22,8 @@ import yaml
 from PIL import Image, ImageOps
 
 from ..errors import InputError
+from ..perception.detections import CLASSES
 
-CLASSES = ("immature", "mature")          # the detector's classes, in index order
 MERGED = {"semi-mature": "immature"}      # SPEC 4: visually ambiguous, counted as immature
 SPLITS = ("train", "val", "test")
 SPLIT_ALIASES = {"train": "train", "valid": "val", "val": "val", "test": "test"}

@@ -9,7 +9,7 @@ import yaml
 
 from ..errors import InputError
 from ..paths import project_root
-from .yolo import load_model
+from ..perception.yolo import load_model
 
 # SPEC 4 (AdamW, cosine 1e-3 -> 1e-5, up to 300 epochs, patience 50, hue 0.015, saturation and
 # brightness 0.5, mosaic and mixup off for the last 15 epochs), imgsz 1280 for small berries

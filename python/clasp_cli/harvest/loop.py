@@ -14,6 +14,7 @@ import numpy as np
 from ..control.gripper import GripperController, State
 from ..control.harvest import HarvestMachine, Phase
 from ..errors import ClaspError
+from ..perception.detections import CameraDetectors
 from ..perception.geometry import axis_error_rad
 from ..planning.grasp import plan_grasp
 from ..planning.scan import plan_scans
@@ -99,9 +100,9 @@ class HarvestResult:
 
 
 class HarvestRun:
-    def __init__(self, robot: Robot, site: Site, backend, detector, records: SessionRecords,
+    def __init__(self, robot: Robot, site: Site, backend, detectors: CameraDetectors, records: SessionRecords,
                  settings: HarvestSettings, on_update: Callable[[Live], None] = lambda live: None):
-        self.robot, self.site, self.backend, self.detector = robot, site, backend, detector
+        self.robot, self.site, self.backend, self.detectors = robot, site, backend, detectors
         self.records, self.settings, self.on_update = records, settings, on_update
         self.machine = HarvestMachine()
         self.live = Live()
@@ -178,7 +179,7 @@ class HarvestRun:
         dev, k_done = self.dev, 0
         self.k = None
         t_start = dev.clock.now()
-        scan = global_scan(dev.global_camera, self.detector)
+        scan = global_scan(dev.global_camera, self.detectors.global_camera)
         self.live.detections = len(scan.detections)
         if not scan.candidates:
             self.records.stop(stop, t_start, dev.clock.now(), len(scan.detections), 0, 0, [])
@@ -240,12 +241,12 @@ class HarvestRun:
             return
         self._go("arrived")
         t0 = dev.clock.now()
-        look = local_look(dev.eye_camera, self.detector)
+        look = local_look(dev.eye_camera, self.detectors.eye_in_hand)
         shape = look.cluster_near(p_region)
         if shape is None:
             self._go("nothing seen", f"no cluster near the region in {len(look.frames)} frames")
             shape, _ = wrist_search(self.robot, lambda q: self._move(q, out), lambda: dev.arm.state().q,
-                                    dev.eye_camera, self.detector, p_region)
+                                    dev.eye_camera, self.detectors.eye_in_hand, p_region)
             if shape is None:
                 out.perception_s += dev.clock.now() - t0
                 out.reason = "not seen by the eye-in-hand camera"

@@ -10,6 +10,7 @@ from typing import Callable
 
 import numpy as np
 
+from ..perception.detections import CameraDetectors
 from ..perception.geometry import axis_error_rad
 from ..perception.global_stage import candidate_recall
 from ..perception.ply import write_ply
@@ -51,7 +52,7 @@ def _quantile(v, q):
     return float(np.percentile(v, q)) if v else None
 
 
-def perceive(robot: Robot, backend, detector, stops: int, out: Path,
+def perceive(robot: Robot, backend, detectors: CameraDetectors, stops: int, out: Path,
              on_stop: Callable[[int], None] = lambda k: None) -> PerceiveResult:
     res = PerceiveResult()
     mover = ArmMover(robot)
@@ -61,7 +62,7 @@ def perceive(robot: Robot, backend, detector, stops: int, out: Path,
             def move(q):
                 mover.staged(dev, q)
 
-            scan = global_scan(dev.global_camera, detector)
+            scan = global_scan(dev.global_camera, detectors.global_camera)
             visible = cluster_visibility(dev.truth, scan.frame.extra["labels"])
             truth_visible = [c.centroid for c in dev.truth.clusters
                              if visible.get(c.id) and any(dev.truth.berries[b].mature for b in c.berries)]
@@ -74,10 +75,10 @@ def perceive(robot: Robot, backend, detector, stops: int, out: Path,
             for k, sp in enumerate(scans):
                 p = regions[sp.candidate]
                 move(sp.q)
-                look = local_look(dev.eye_camera, detector)
+                look = local_look(dev.eye_camera, detectors.eye_in_hand)
                 shape = look.cluster_near(p)
                 if shape is None:
-                    shape, look2 = wrist_search(robot, move, lambda: dev.arm.state().q, dev.eye_camera, detector, p)
+                    shape, look2 = wrist_search(robot, move, lambda: dev.arm.state().q, dev.eye_camera, detectors.eye_in_hand, p)
                     look = look2 or look
                 matched = nearest_truth(dev.truth, p)
                 r = ScanResult(stop, k, [float(v) for v in p], matched.id if matched else None, shape is not None)

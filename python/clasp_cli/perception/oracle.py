@@ -10,16 +10,8 @@ import numpy as np
 
 from ..devices.ports import CameraFrame
 from ..errors import InputError
+from .detections import Detection
 
-CLASSES = ("immature", "mature")
-
-
-@dataclass(frozen=True)
-class Detection:
-    box: tuple[int, int, int, int]   # x0, y0, x1, y1 (pixels, inclusive)
-    cls: int                         # 0 immature, 1 mature
-    score: float
-    berry: int                       # the simulator's berry id (ground truth, for evaluation only)
 
 
 @dataclass(frozen=True)

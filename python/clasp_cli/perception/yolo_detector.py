@@ -1,0 +1,40 @@
+"""The learned berry detector on camera frames: YOLO26n through Ultralytics' predictor, on ONNX
+Runtime when given the exported .onnx (x1.3 faster than PyTorch on this CPU, bench/detect.py)
+or on PyTorch with the .pt."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ..devices.ports import CameraFrame
+from ..errors import InputError
+from .detections import Detection
+from .yolo import load_model
+
+
+class YoloDetector:
+    def __init__(self, weights: Path, imgsz: int, conf: float = 0.25, device: str = "cpu"):
+        if imgsz < 32 or imgsz % 32:
+            raise InputError(f"detector imgsz must be a multiple of 32 (the model's stride), got {imgsz}")
+        self.weights, self.imgsz, self.conf, self.device = Path(weights), imgsz, conf, device
+        with contextlib.redirect_stdout(sys.stderr):   # Ultralytics prints; stdout is for --json
+            self.model = load_model(str(self.weights))
+
+    def detect(self, frame: CameraFrame) -> list[Detection]:
+        h, w = frame.rgb.shape[:2]
+        bgr = np.ascontiguousarray(frame.rgb[..., ::-1])     # Ultralytics takes arrays as OpenCV's BGR
+        with contextlib.redirect_stdout(sys.stderr):
+            res = self.model.predict(bgr, imgsz=self.imgsz, conf=self.conf, device=self.device, verbose=False)[0]
+        out = []
+        for (x0, y0, x1, y1), c, s in zip(res.boxes.xyxy.cpu().numpy(), res.boxes.cls.cpu().numpy().astype(int),
+                                         res.boxes.conf.cpu().numpy()):
+            # edges to inclusive pixel indices, as the labels and the depth projection use them
+            box = (max(0, int(np.floor(x0))), max(0, int(np.floor(y0))),
+                   min(w - 1, int(np.ceil(x1)) - 1), min(h - 1, int(np.ceil(y1)) - 1))
+            if box[2] >= box[0] and box[3] >= box[1]:
+                out.append(Detection(box, int(c), float(s)))
+        return out
