@@ -9,6 +9,7 @@ from pathlib import Path
 
 import click
 
+from .kinematics import robot_option
 from .output import emit_json, stderr, stdout
 from .sim import parse_split
 
@@ -160,24 +161,53 @@ def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
 
 
 @detect_group.command("predict")
-@click.argument("src", type=click.Path(exists=True))
+@click.argument("src", type=click.Path(exists=True), required=False)
+@click.option("--camera", type=click.Choice(["global", "eye_in_hand"]), default=None,
+              help="Frames from a camera instead of SRC.")
+@click.option("--backend", type=click.Choice(["sim", "hw"]), default="sim", show_default=True,
+              help="The camera's: simulated (eye-in-hand posed before each cluster) or the robot's.")
+@click.option("--frames", type=click.IntRange(1), default=4, show_default=True, help="Camera frames to grab.")
+@click.option("--site", default="tifton", show_default=True)
+@click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--conf", type=float, default=0.25, show_default=True)
+@robot_option
 @model_run_options
-def predict_command(ctx, src, model, imgsz, conf, device, out, name, as_json):
-    """Boxes and per-class counts for an image or a folder of images; annotated copies saved.
+def predict_command(ctx, src, camera, backend, frames, site, seed, conf, robot_file, model, imgsz, device, out, name,
+                    as_json):
+    """Boxes and per-class counts for an image, a folder of images or a camera's frames;
+    annotated copies saved.
 
-    Writes runs/detect-predict/<name>/ (annotated images, predictions.json).
-    Example: clasp detect predict datasets/field/images/test --model runs/detect/field/weights/best.pt
+    Writes runs/detect-predict/<name>/ (annotated images, predictions.json; frames/ with the
+    camera's raw frames).
+    Examples: clasp detect predict datasets/field/images/test --model runs/detect/field/weights/best.pt
+              clasp detect predict --camera eye_in_hand --frames 4 --model models/berry-yolo26n.onnx --imgsz 640
     """
+    from PIL import Image
     from ..data.dataset_import import IMAGE_SUFFIXES
     from ..data.evaluation import predict
     from ..errors import InputError
     from .runs import new_run_dir, write_json
-    path = Path(src)
-    sources = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES) if path.is_dir() else [path]
-    if not sources:
-        raise InputError(f"{src}: no images")
-    folder = new_run_dir("detect-predict", out, name or path.stem, ctx.params)
+    if (src is None) == (camera is None):
+        raise InputError("give SRC (an image or a folder) or --camera, not both or neither")
+    folder = new_run_dir("detect-predict", out, name or camera or Path(src).stem, ctx.params)
+    if camera:
+        from ..data.camera_frames import camera_frames
+        from ..robot import load_robot
+        from ..site import load_site
+        (folder / "frames").mkdir()
+        grabbed = camera_frames(camera, backend, load_robot(robot_file), load_site(site), seed, frames)
+
+        def saved_frames():
+            for k, rgb in enumerate(grabbed):
+                path = folder / "frames" / f"{camera}_{k:03d}.png"
+                Image.fromarray(rgb).save(path)
+                yield path
+        sources = saved_frames()
+    else:
+        path = Path(src)
+        sources = sorted(p for p in path.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES) if path.is_dir() else [path]
+        if not sources:
+            raise InputError(f"{src}: no images")
     with contextlib.redirect_stdout(sys.stderr):
         rows = predict(model, sources, imgsz, conf, device, folder)
     write_json(folder / "predictions.json", rows)

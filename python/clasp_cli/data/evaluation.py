@@ -6,12 +6,13 @@ its own at the validation confidence, 0.001, which floods it with background box
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Iterable
 
 import numpy as np
 
 from .dataset_import import CLASSES
 from .labels import read_boxes
-from ..perception.yolo import load_model
+from ..perception.yolo import load_model, ready_model
 
 CONFUSION_CONF = 0.25
 CONFUSION_IOU = 0.5
@@ -102,13 +103,15 @@ def evaluate(model: str, data: Path, split: str, imgsz: int, device: str, out: P
             "pr_curves": curves, "split": split, "imgsz": imgsz, "model": model}
 
 
-def predict(model: str, sources: list[Path], imgsz: int, conf: float, device: str, out: Path) -> list[dict]:
-    """Boxes and per-class counts per image; annotated copies written to `out`."""
+def predict(model: str, sources: Iterable[Path], imgsz: int, conf: float, device: str, out: Path) -> list[dict]:
+    """Boxes and per-class counts per image; annotated copies written to `out`. `sources` may
+    be lazy (a camera's frames saved as they are grabbed): the model is ready before the first."""
     from PIL import Image
-    yolo = load_model(model)
+    yolo = ready_model(model, imgsz, device)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
-    for res in yolo.predict([str(p) for p in sources], imgsz=imgsz, conf=conf, device=device, verbose=False, stream=True):
+    for src in sources:
+        res = yolo.predict(str(src), imgsz=imgsz, conf=conf, device=device, verbose=False)[0]
         cls = res.boxes.cls.cpu().numpy().astype(int)
         Image.fromarray(res.plot()[..., ::-1]).save(out / f"{Path(res.path).stem}.jpg", quality=90)
         rows.append({"image": res.path, "counts": {c: int(np.count_nonzero(cls == k)) for k, c in enumerate(CLASSES)},

@@ -23,10 +23,11 @@ import yaml
 from PIL import Image
 
 from ..errors import InputError
+from .dataset_import import IMAGE_SUFFIXES
 from .labels import format_boxes, read_boxes
 
 TILED_SPLITS = ("train", "val")
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png")
+
 
 
 def tile_origins(length: int, size: int, overlap: int) -> list[int]:

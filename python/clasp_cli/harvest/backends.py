@@ -46,12 +46,17 @@ def sim_cameras(world, site: Site, stop: int, eye_scale: float) -> list:
             SimCamera(world, "eye_in_hand", seed=stop, scale=eye_scale, T_mount=site.eye_in_hand_camera.T_calibrated)]
 
 
+# The simulated D435 renders at half its 1280 x 720 (640 x 360): perception's pixels per berry
+# are the same as on the robot's frames at the detector's input size (the site's detector imgsz).
+EYE_SCALE = 0.5
+
+
 class SimBackend:
     """Each stop a fresh simulated world of the site's field at (seed, stop)."""
 
     name = "sim"
 
-    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = 0.5, miss_rate: float = 0.2,
+    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = EYE_SCALE, miss_rate: float = 0.2,
                  world_options: dict | None = None):
         self.robot, self.site, self.seed = robot, site, seed
         self.eye_scale, self.miss_rate = eye_scale, miss_rate
@@ -122,7 +127,7 @@ class EmulatedBackend:
 
     name = "emulated"
 
-    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = 0.5, miss_rate: float = 0.2,
+    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = EYE_SCALE, miss_rate: float = 0.2,
                  world_options: dict | None = None):
         self.robot, self.site, self.seed = robot, site, seed
         self.eye_scale, self.miss_rate = eye_scale, miss_rate

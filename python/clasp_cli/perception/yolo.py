@@ -43,3 +43,14 @@ def load_model(model: str):
     if path.suffix == ".onnx" and not path.is_file():
         raise InputError(f"{model}: no such ONNX file (clasp detect export writes one)")
     return ul.YOLO(model, task="detect")
+
+
+def ready_model(model: str, imgsz: int, device: str = "cpu"):
+    """load_model, then one prediction on a blank frame, before any frame is rendered. The first
+    prediction imports the rest of torch, triton among it, whose LLVM crashes the process when
+    Mesa's (MuJoCo's offscreen GL) is already loaded; imported first, both live. It also keeps
+    the one-off set-up time out of the first real frame's latency."""
+    import numpy as np
+    yolo = load_model(model)
+    yolo.predict(np.zeros((imgsz, imgsz, 3), np.uint8), imgsz=imgsz, device=device, verbose=False)
+    return yolo

@@ -13,7 +13,7 @@ import numpy as np
 from ..devices.ports import CameraFrame
 from ..errors import InputError
 from .detections import Detection
-from .yolo import load_model
+from .yolo import ready_model
 
 
 class YoloDetector:
@@ -22,7 +22,7 @@ class YoloDetector:
             raise InputError(f"detector imgsz must be a multiple of 32 (the model's stride), got {imgsz}")
         self.weights, self.imgsz, self.conf, self.device = Path(weights), imgsz, conf, device
         with contextlib.redirect_stdout(sys.stderr):   # Ultralytics prints; stdout is for --json
-            self.model = load_model(str(self.weights))
+            self.model = ready_model(str(self.weights), imgsz, device)
 
     def detect(self, frame: CameraFrame) -> list[Detection]:
         h, w = frame.rgb.shape[:2]
