@@ -53,10 +53,11 @@ def _square_dataset(root, rng):
                                                     "test": "images/test", "names": {0: "immature", 1: "mature"}}))
 
 
-def test_labels_mark_the_same_pixels_in_every_tile(tmp_path):
+@pytest.mark.parametrize("scale,tiles_per_frame", [(1.0, 3 * 2), (2.0, 5 * 3)])
+def test_labels_mark_the_same_pixels_in_every_tile(tmp_path, scale, tiles_per_frame):
     _square_dataset(tmp_path / "ds", np.random.default_rng(3))
-    rep = tile_dataset(tmp_path / "ds", tmp_path / "tiles", size=320, overlap=64, min_kept=0.5)
-    assert rep.tiles == {"train": 12, "val": 12, "test": 2} and not rep.problems
+    rep = tile_dataset(tmp_path / "ds", tmp_path / "tiles", size=320, overlap=64, min_kept=0.5, scale=scale)
+    assert rep.tiles == {"train": 2 * tiles_per_frame, "val": 2 * tiles_per_frame, "test": 2} and not rep.problems
     for tile in (tmp_path / "tiles/images/train").iterdir():
         with Image.open(tile) as im:
             img = np.asarray(im.convert("L")).astype(float)

@@ -77,8 +77,10 @@ def augment_command(folder, copies, seed, as_json):
 @click.option("--overlap", type=int, default=64, show_default=True, help="Least overlap of neighbouring tiles (px).")
 @click.option("--min-kept", type=float, default=0.5, show_default=True,
               help="A box cut by a tile edge is kept when this share of its area is inside.")
+@click.option("--scale", type=float, default=1.0, show_default=True,
+              help="Resize the frames by this first (the model then runs at imgsz = scale x frame width).")
 @click.option("--json", "as_json", is_flag=True)
-def tile_command(folder, out, size, overlap, min_kept, as_json):
+def tile_command(folder, out, size, overlap, min_kept, scale, as_json):
     """Train and val images cut into square tiles at their own scale (test split kept whole).
 
     Trains small objects at a small imgsz: train with --imgsz SIZE, evaluate whole frames at
@@ -86,7 +88,7 @@ def tile_command(folder, out, size, overlap, min_kept, as_json):
     Example: clasp detect tile datasets/sim-tifton-eih --out datasets/sim-tifton-eih-tiles --size 320
     """
     from ..data.tiles import tile_dataset
-    rep = tile_dataset(Path(folder), Path(out), size, overlap, min_kept)
+    rep = tile_dataset(Path(folder), Path(out), size, overlap, min_kept, scale)
     for p in rep.problems:
         stderr.print(f"[yellow]skipped:[/] {p}")
     stderr.print(f"wrote {out}/data.yaml")

@@ -1,12 +1,14 @@
 """`clasp detect tile`: a dataset's train and val images cut into overlapping square tiles at
-their own scale, the test split left whole.
+the scale the model will see them, the test split left whole.
 
 Why: Ultralytics resizes each image's long side to imgsz, so training small berries at 1280 px
 costs a 1280 x 1280 canvas a sample. Tiles of `size` px keep the berries' pixel size while each
 sample costs (size / 1280)^2 of that; the model, being convolutional, then runs on whole frames
-at the frames' own width (`clasp detect eval --imgsz <width>`). A box cut by a tile edge is kept,
-clipped, when at least `min_kept` of its area lies inside; a berry cut more than that is left
-unlabelled there, as an annotator would leave a sliver.
+at imgsz = scale x their width (`clasp detect eval --imgsz`). `scale` resizes the frames first
+(bilinear, as the predictor's letterbox does), so that a camera whose berries are a few pixels
+wide can be trained and run enlarged. A box cut by a tile edge is kept, clipped, when at least
+`min_kept` of its area lies inside; a berry cut more than that is left unlabelled there, as an
+annotator would leave a sliver.
 """
 
 from __future__ import annotations
@@ -58,7 +60,8 @@ class TileReport:
     problems: list[str] = field(default_factory=list)
 
 
-def tile_dataset(src: Path, out: Path, size: int = 320, overlap: int = 64, min_kept: float = 0.5) -> TileReport:
+def tile_dataset(src: Path, out: Path, size: int = 320, overlap: int = 64, min_kept: float = 0.5,
+                 scale: float = 1.0) -> TileReport:
     """Write `out` (which must not exist) from the dataset whose data.yaml is in `src`."""
     src, out = Path(src), Path(out)
     if not (src / "data.yaml").is_file():
@@ -69,6 +72,8 @@ def tile_dataset(src: Path, out: Path, size: int = 320, overlap: int = 64, min_k
         raise InputError(f"--overlap must be at least 0 and below --size ({size}), got {overlap}")
     if not 0 < min_kept <= 1:
         raise InputError(f"--min-kept must be in (0, 1], got {min_kept}")
+    if not 0.1 <= scale <= 8:
+        raise InputError(f"--scale must be within [0.1, 8], got {scale}")
     doc = yaml.safe_load((src / "data.yaml").read_text())
     root = Path(doc.get("path") or src)
     tmp = out.with_name(f".{out.name}.partial-{os.getpid()}")
@@ -99,6 +104,8 @@ def tile_dataset(src: Path, out: Path, size: int = 320, overlap: int = 64, min_k
                 except Exception as exc:  # any decoder failure (Ultralytics' HEIF hook turns some into ImportError)
                     rep.problems.append(f"{p}: not a readable image ({type(exc).__name__}); not tiled")
                     continue
+                if scale != 1:
+                    rgb = rgb.resize((round(rgb.width * scale), round(rgb.height * scale)), Image.BILINEAR)
                 W, H = rgb.size
                 try:
                     boxes, classes = read_boxes(labels / f"{p.stem}.txt", W, H)
@@ -116,11 +123,13 @@ def tile_dataset(src: Path, out: Path, size: int = 320, overlap: int = 64, min_k
                         rep.instances[split] += len(c)
         doc_out = {k: v for k, v in doc.items() if k not in ("path", "train", "val", "test")}
         (tmp / "data.yaml").write_text(
-            f"# {size} px tiles (overlap {overlap}) of {src}'s train and val by `clasp detect tile`; test whole\n"
+            f"# {size} px tiles (overlap {overlap}, frames scaled x{scale:g}) of {src}'s train and val by "
+            f"`clasp detect tile`; test whole\n"
             + yaml.safe_dump({"path": str(out.resolve()), "train": "images/train", "val": "images/val",
                               "test": "images/test", **doc_out}, sort_keys=False))
         (tmp / "tile_report.json").write_text(json.dumps({"source": str(src), "size": size, "overlap": overlap,
-                                                          "min_kept": min_kept, **rep.__dict__}, indent=2) + "\n")
+                                                          "min_kept": min_kept, "scale": scale,
+                                                          **rep.__dict__}, indent=2) + "\n")
         tmp.rename(out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)
