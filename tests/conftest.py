@@ -1,3 +1,4 @@
+import contextlib
 import math
 from pathlib import Path
 
@@ -51,3 +52,10 @@ def random_q(robot):
         lo, hi = robot.limits
         return lo + (hi - lo) * np.random.default_rng(seed).random((n, 6))
     return draw
+
+
+# The detector's first prediction imports triton, whose LLVM segfaults the process when Mesa's
+# (MuJoCo's offscreen GL) is already loaded. The commands ready the model before they render
+# (perception/yolo.ready_model); the test session, which renders in many tests, does it here.
+with contextlib.suppress(ImportError):
+    import torch._dynamo  # noqa: F401,E402

@@ -56,8 +56,9 @@ def _square_dataset(root, rng):
 @pytest.mark.parametrize("scale,tiles_per_frame", [(1.0, 3 * 2), (2.0, 5 * 3)])
 def test_labels_mark_the_same_pixels_in_every_tile(tmp_path, scale, tiles_per_frame):
     _square_dataset(tmp_path / "ds", np.random.default_rng(3))
-    rep = tile_dataset(tmp_path / "ds", tmp_path / "tiles", size=320, overlap=64, min_kept=0.5, scale=scale)
-    assert rep.tiles == {"train": 2 * tiles_per_frame, "val": 2 * tiles_per_frame, "test": 2} and not rep.problems
+    rep = tile_dataset([(tmp_path / "ds", scale)], tmp_path / "tiles", size=320, overlap=64, min_kept=0.5)
+    assert rep.tiles == {"train": 2 * tiles_per_frame, "val": 2 * tiles_per_frame} and not rep.problems
+    assert rep.images == {"train": 2, "val": 2, "test": 2}
     for tile in (tmp_path / "tiles/images/train").iterdir():
         with Image.open(tile) as im:
             img = np.asarray(im.convert("L")).astype(float)
@@ -80,3 +81,30 @@ def test_tile_command_refuses_an_existing_folder_and_writes_a_report(tmp_path, c
     with pytest.raises(SystemExit):
         main(["detect", "tile", str(tmp_path / "ds"), "--out", str(tmp_path / "t")])
     assert "already exists" in capsys.readouterr().err
+
+
+def test_two_datasets_at_their_own_scales_share_one_tiled_set(tmp_path, capsys):
+    _square_dataset(tmp_path / "a", np.random.default_rng(5))
+    _square_dataset(tmp_path / "b", np.random.default_rng(6))
+    main(["detect", "tile", str(tmp_path / "a"), str(tmp_path / "b"), "--scale", "1,2", "--out", str(tmp_path / "t"),
+          "--json"])
+    rep = json.loads(capsys.readouterr().out)
+    assert rep["tiles"] == {"train": 2 * 6 + 2 * 15, "val": 2 * 6 + 2 * 15}
+    doc = yaml.safe_load((tmp_path / "t/data.yaml").read_text())
+    assert "test" not in doc                  # frames that want different input sizes: each evaluated on its own
+    with pytest.raises(SystemExit):
+        main(["detect", "tile", str(tmp_path / "a"), str(tmp_path / "b"), "--scale", "1,2,3", "--out",
+              str(tmp_path / "u")])
+    assert "3 factors for 2 folders" in capsys.readouterr().err
+
+
+def test_keep_empty_thins_the_tiles_without_berries_only(tmp_path):
+    _square_dataset(tmp_path / "ds", np.random.default_rng(7))
+    for split in ("train", "val"):           # a third frame with nothing on it: all its tiles are empty
+        Image.fromarray(np.zeros((360, 640, 3), np.uint8)).save(tmp_path / f"ds/images/{split}/blank.png")
+    full = tile_dataset([(tmp_path / "ds", 2.0)], tmp_path / "full")
+    thin = tile_dataset([(tmp_path / "ds", 2.0)], tmp_path / "thin", keep_empty=0.0)
+    assert thin.instances == full.instances                       # every labelled tile kept
+    labelled = lambda d: sum(1 for f in (d / "labels/train").iterdir() if f.read_text())  # noqa: E731
+    assert labelled(tmp_path / "thin") == labelled(tmp_path / "full") == len(list((tmp_path / "thin/labels/train").iterdir()))
+    assert full.tiles["train"] - thin.tiles["train"] >= 15         # the blank frame's tiles, at least, are gone

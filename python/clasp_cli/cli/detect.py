@@ -71,31 +71,47 @@ def augment_command(folder, copies, seed, as_json):
 
 
 @detect_group.command("tile")
-@click.argument("folder", type=click.Path(file_okay=False, exists=True))
+@click.argument("folders", nargs=-1, required=True, type=click.Path(file_okay=False, exists=True))
 @click.option("--out", type=click.Path(file_okay=False), required=True, help="The tiled dataset folder to write.")
 @click.option("--size", type=int, default=320, show_default=True, help="Tile side in pixels.")
 @click.option("--overlap", type=int, default=64, show_default=True, help="Least overlap of neighbouring tiles (px).")
 @click.option("--min-kept", type=float, default=0.5, show_default=True,
               help="A box cut by a tile edge is kept when this share of its area is inside.")
-@click.option("--scale", type=float, default=1.0, show_default=True,
-              help="Resize the frames by this first (the model then runs at imgsz = scale x frame width).")
+@click.option("--scale", default="1", show_default=True,
+              help="Resize each folder's frames by this first, one factor or one per folder (comma-separated); "
+                   "the model then runs on them at imgsz = scale x frame width.")
+@click.option("--keep-empty", type=float, default=1.0, show_default=True,
+              help="Share of the tiles without a box to keep (drawn by --seed).")
+@click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--json", "as_json", is_flag=True)
-def tile_command(folder, out, size, overlap, min_kept, scale, as_json):
-    """Train and val images cut into square tiles at their own scale (test split kept whole).
+def tile_command(folders, out, size, overlap, min_kept, scale, keep_empty, seed, as_json):
+    """Train and val images of one or more datasets cut into square tiles at the scale the model
+    will see them (one dataset's test split is kept whole; several are evaluated on their own).
 
     Trains small objects at a small imgsz: train with --imgsz SIZE, evaluate whole frames at
-    their width. Writes OUT/images/..., OUT/labels/..., OUT/data.yaml, OUT/tile_report.json.
-    Example: clasp detect tile datasets/sim-tifton-eih --out datasets/sim-tifton-eih-tiles --size 320
+    scale x their width. Writes OUT/images/..., OUT/labels/..., OUT/data.yaml, OUT/tile_report.json.
+    Example: clasp detect tile datasets/sim-eye datasets/sim-global --scale 1,2 --out datasets/sim-tiles
     """
     from ..data.tiles import tile_dataset
-    rep = tile_dataset(Path(folder), Path(out), size, overlap, min_kept, scale)
+    from ..errors import InputError
+    try:
+        scales = [float(v) for v in scale.split(",")]
+    except ValueError:
+        raise InputError(f"--scale: numbers separated by commas, got {scale!r}") from None
+    if len(scales) == 1:
+        scales *= len(folders)
+    if len(scales) != len(folders):
+        raise InputError(f"--scale gives {len(scales)} factors for {len(folders)} folders")
+    rep = tile_dataset([(Path(f), s) for f, s in zip(folders, scales)], Path(out), size, overlap, min_kept,
+                       keep_empty, seed)
     for p in rep.problems:
         stderr.print(f"[yellow]skipped:[/] {p}")
     stderr.print(f"wrote {out}/data.yaml")
     if as_json:
         emit_json({**rep.__dict__, "out": str(out)})
         return
-    stdout.print("; ".join(f"{s}: {rep.images[s]} images -> {rep.tiles[s]} tiles" for s in rep.images)
+    stdout.print("; ".join(f"{s}: {rep.images[s]} images" + (f" -> {rep.tiles[s]} tiles" if s in rep.tiles else " (whole)")
+                           for s in rep.images)
                  + f"; {len(rep.problems)} problems")
 
 
@@ -200,9 +216,9 @@ def predict_command(ctx, src, camera, backend, frames, site, seed, conf, robot_f
         grabbed = camera_frames(camera, backend, load_robot(robot_file), load_site(site), seed, frames)
 
         def saved_frames():
-            for k, rgb in enumerate(grabbed):
+            for k, frame in enumerate(grabbed):
                 path = folder / "frames" / f"{camera}_{k:03d}.png"
-                Image.fromarray(rgb).save(path)
+                Image.fromarray(frame.rgb).save(path)
                 yield path
         sources = saved_frames()
     else:

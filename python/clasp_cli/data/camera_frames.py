@@ -8,6 +8,7 @@ from typing import Iterator
 
 import numpy as np
 
+from ..devices.ports import CameraFrame
 from ..errors import InputError
 from ..robot import Robot
 from ..site import Site
@@ -15,7 +16,7 @@ from ..site import Site
 CAMERAS = ("global", "eye_in_hand")
 
 
-def _sim_frames(camera: str, robot: Robot, site: Site, seed: int, frames: int) -> Iterator[np.ndarray]:
+def _sim_frames(camera: str, robot: Robot, site: Site, seed: int, frames: int) -> Iterator[CameraFrame]:
     from ..harvest.backends import EYE_SCALE, sim_cameras
     from ..sim.snapshot import scan_configuration
     from ..sim.world import SimWorld
@@ -25,7 +26,7 @@ def _sim_frames(camera: str, robot: Robot, site: Site, seed: int, frames: int) -
         glob, eye = sim_cameras(world, site, stop, EYE_SCALE)
         try:
             if camera == "global":
-                yield glob.grab().rgb
+                yield glob.grab()
                 made += 1
             else:
                 for cluster in world.field.clusters:
@@ -33,7 +34,7 @@ def _sim_frames(camera: str, robot: Robot, site: Site, seed: int, frames: int) -
                     if q is None:
                         continue
                     world.set_configuration(q)
-                    yield eye.grab().rgb
+                    yield eye.grab()
                     made += 1
                     if made == frames:
                         break
@@ -45,7 +46,7 @@ def _sim_frames(camera: str, robot: Robot, site: Site, seed: int, frames: int) -
             raise InputError(f"the simulated arm reached no cluster in {stop} stops at site {site.name}")
 
 
-def _robot_frames(camera: str, frames: int) -> Iterator[np.ndarray]:
+def _robot_frames(camera: str, frames: int) -> Iterator[CameraFrame]:
     if camera == "eye_in_hand":
         from ..devices.hw.realsense import RealSenseCamera
         cam = RealSenseCamera(lambda: np.eye(4))       # the pose does not matter to boxes
@@ -54,13 +55,13 @@ def _robot_frames(camera: str, frames: int) -> Iterator[np.ndarray]:
         cam = ZedCamera(np.eye(4))
     try:
         for _ in range(frames):
-            yield cam.grab().rgb
+            yield cam.grab()
     finally:
         cam.close()
 
 
-def camera_frames(camera: str, backend: str, robot: Robot, site: Site, seed: int, frames: int) -> Iterator[np.ndarray]:
-    """`frames` RGB frames from `camera` on the simulator (`sim`) or the robot (`hw`)."""
+def camera_frames(camera: str, backend: str, robot: Robot, site: Site, seed: int, frames: int) -> Iterator[CameraFrame]:
+    """`frames` frames from `camera` on the simulator (`sim`) or the robot (`hw`)."""
     if camera not in CAMERAS:
         raise InputError(f"unknown camera {camera!r}: one of {', '.join(CAMERAS)}")
     if frames < 1:

@@ -1,0 +1,80 @@
+"""The shipped detector (models/, SPEC 4) on simulated frames it was not trained on (seed 7; it
+was trained on seed 1): it finds the berries the simulator's segmentation labels, on ONNX
+Runtime and PyTorch alike, and the site wires it into perception per camera."""
+
+import json
+
+import numpy as np
+import pytest
+from click.testing import CliRunner
+
+from clasp_cli.cli.main import cli
+from clasp_cli.data.camera_frames import camera_frames
+from clasp_cli.data.evaluation import iou
+from clasp_cli.errors import InputError
+from clasp_cli.paths import project_root
+from clasp_cli.perception.detector_choice import camera_detectors
+from clasp_cli.perception.yolo_detector import YoloDetector
+from clasp_cli.robot import load_robot
+from clasp_cli.site import load_site
+
+MODELS = project_root() / "models"
+
+
+@pytest.fixture(scope="module")
+def eye_frames():
+    return list(camera_frames("eye_in_hand", "sim", load_robot(), load_site("tifton"), seed=7, frames=4))
+
+
+def _matched(detections, labels, min_iou=0.5):
+    """Labels (pixel-inclusive boxes) found by a detection of the same class, and detections
+    that found one."""
+    if not detections or not labels:
+        return 0, 0
+    t = np.array([lab.box for lab in labels], float) + [0, 0, 1, 1]
+    p = np.array([d.box for d in detections], float) + [0, 0, 1, 1]
+    same = np.array([[d.cls == int(lab.mature) for d in detections] for lab in labels])
+    hit = (iou(t, p) >= min_iou) & same
+    return int(hit.any(axis=1).sum()), int(hit.any(axis=0).sum())
+
+
+@pytest.mark.parametrize("weights", ["berry-yolo26n.onnx", "berry-yolo26n.pt"])
+def test_the_shipped_model_finds_the_labelled_berries(eye_frames, weights):
+    det = YoloDetector(MODELS / weights, imgsz=640)
+    found = labelled = true_dets = n_dets = 0
+    for frame in eye_frames:
+        dets = det.detect(frame)
+        h, w = frame.rgb.shape[:2]
+        assert all(0 <= d.box[0] <= d.box[2] < w and 0 <= d.box[1] <= d.box[3] < h for d in dets)
+        f, t = _matched(dets, frame.extra["labels"])
+        found, labelled, true_dets, n_dets = found + f, labelled + len(frame.extra["labels"]), true_dets + t, n_dets + len(dets)
+    assert labelled >= 10
+    # the issue's bar is mAP50 0.80 on the test split; at one operating point, on four unseen
+    # frames, recall and precision of at least 0.6 each leave room for the frames' spread
+    assert found / labelled >= 0.6 and true_dets / max(n_dets, 1) >= 0.6
+
+
+def test_the_site_gives_each_camera_its_input_size():
+    site = load_site("tifton")
+    dets = camera_detectors("yolo", site, seed=0)
+    assert dets.global_camera.imgsz == site.detector.imgsz["global"] > dets.eye_in_hand.imgsz
+    assert dets.eye_in_hand.weights == site.detector.weights
+
+
+def test_missing_weights_are_one_clear_error(tmp_path):
+    text = (project_root() / "calib/sites/tifton.yaml").read_text()
+    site_file = tmp_path / "site.yaml"
+    site_file.write_text(text.replace("models/berry-yolo26n.onnx", "models/nothing-here.onnx"))
+    with pytest.raises(InputError, match="nothing-here.onnx: no such detector weights"):
+        camera_detectors("yolo", load_site(site_file), seed=0)
+
+
+def test_predict_from_the_simulated_eye_in_hand_camera(tmp_path):
+    out = tmp_path / "p"
+    res = CliRunner().invoke(cli, ["detect", "predict", "--camera", "eye_in_hand", "--frames", "2", "--seed", "7",
+                                   "--model", str(MODELS / "berry-yolo26n.onnx"), "--imgsz", "640", "--out", str(out),
+                                   "--json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    rows = json.loads(res.stdout)["images"]
+    assert len(rows) == 2 and sum(r["counts"]["mature"] + r["counts"]["immature"] for r in rows) > 0
+    assert len(list((out / "frames").glob("*.png"))) == 2 and len(list(out.glob("*.jpg"))) == 2
