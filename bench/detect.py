@@ -1,9 +1,10 @@
 """Detector inference latency per frame on this CPU, PyTorch against ONNX Runtime (the peer) in
-the same run, for the cameras' colour frames: 1280 x 720 (D435 colour and ZED 2 HD720) and
-848 x 480 (the D435's depth-aligned mode). YOLO26n untrained (yolo26n.yaml): latency does not
-depend on the weights.
+the same run, at the input sizes the harvest uses (the site's `detector.imgsz`): the eye-in-hand
+D435 frame at the eye-in-hand size, the ZED 2's 1280 x 720 at the global size. The ONNX model is
+the shipped dynamic export, so one file serves both sizes; latency does not depend on the
+weights, so an untrained YOLO26n stands in when --model is not given.
 
-    .venv/bin/python bench/detect.py [--imgsz 1280] [--frames 20]
+    .venv/bin/python bench/detect.py [--model models/berry-yolo26n.pt] [--site tifton] [--frames 20]
 """
 
 from __future__ import annotations
@@ -17,13 +18,14 @@ from pathlib import Path
 
 import numpy as np
 
-from clasp_cli.perception.yolo import ultralytics
+from clasp_cli.perception.yolo import load_model, ready_model
+from clasp_cli.site import load_site
 
-RESOLUTIONS = {"D435 / ZED 2 colour 1280x720": (720, 1280), "D435 depth-aligned 848x480": (480, 848)}
+FRAMES = {"global": ("ZED 2 HD720", (720, 1280)), "eye_in_hand": ("D435 colour", (720, 1280))}
 
 
 def median_ms(model, frame, imgsz: int, frames: int) -> float:
-    model.predict(frame, imgsz=imgsz, device="cpu", verbose=False)          # warm-up
+    model.predict(frame, imgsz=imgsz, device="cpu", verbose=False)          # warm-up at this size
     times = []
     for _ in range(frames):
         t = time.perf_counter()
@@ -34,25 +36,34 @@ def median_ms(model, frame, imgsz: int, frames: int) -> float:
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--imgsz", type=int, default=1280)
+    ap.add_argument("--model", default=None, help="a .pt (default: an untrained yolo26n.yaml)")
+    ap.add_argument("--site", default="tifton")
     ap.add_argument("--frames", type=int, default=20)
     args = ap.parse_args()
-    ul = ultralytics()
+    sizes = load_site(args.site).detector.imgsz
     with tempfile.TemporaryDirectory() as tmp, contextlib.redirect_stdout(sys.stderr):
-        torch_model = ul.YOLO("yolo26n.yaml", task="detect")
-        pt = Path(tmp) / "yolo26n-untrained.pt"
-        torch_model.save(str(pt))
-        onnx_model = ul.YOLO(ul.YOLO(str(pt)).export(format="onnx", imgsz=args.imgsz, dynamic=False, simplify=True),
-                             task="detect")
+        pt = args.model
+        if pt is None:
+            pt = str(Path(tmp) / "yolo26n-untrained.pt")
+            load_model("yolo26n.yaml").save(pt)
+        torch_model = ready_model(pt, min(sizes.values()))
+        # the shipped .onnx beside the .pt; for the stand-in, its own export made the same way
+        onnx = load_model(pt).export(format="onnx", imgsz=min(sizes.values()), dynamic=True,
+                                     simplify=True) if args.model is None else None
+        onnx_model = ready_model(onnx or str(Path(pt).with_suffix(".onnx")), min(sizes.values()))
         rng = np.random.default_rng(0)
         rows = []
-        for name, shape in RESOLUTIONS.items():
+        for cam, imgsz in sizes.items():
+            name, shape = FRAMES[cam]
             frame = rng.integers(0, 255, (*shape, 3), dtype=np.uint8)
-            rows.append((name, median_ms(torch_model, frame, args.imgsz, args.frames),
-                         median_ms(onnx_model, frame, args.imgsz, args.frames)))
-    print(f"YOLO26n at imgsz {args.imgsz}, median of {args.frames} frames, 2-core CPU")
+            rows.append((f"{cam} ({name} {shape[1]}x{shape[0]} at imgsz {imgsz})",
+                         median_ms(torch_model, frame, imgsz, args.frames),
+                         median_ms(onnx_model, frame, imgsz, args.frames)))
+    print(f"YOLO26n ({args.model or 'untrained'}), median of {args.frames} frames, 2-core CPU")
     for name, t_torch, t_onnx in rows:
-        print(f"{name}: PyTorch {t_torch:.0f} ms, ONNX Runtime {t_onnx:.0f} ms (ONNX Runtime x{t_torch / t_onnx:.2f} faster)")
+        faster = "ONNX Runtime" if t_onnx < t_torch else "PyTorch"
+        print(f"{name}: PyTorch {t_torch:.0f} ms, ONNX Runtime {t_onnx:.0f} ms "
+              f"({faster} x{max(t_torch, t_onnx) / min(t_torch, t_onnx):.2f} faster)")
 
 
 if __name__ == "__main__":

@@ -77,7 +77,7 @@ def test_the_database_survives_a_kill(tmp_path):
     out = tmp_path / "killed"
     env = {**os.environ, "CLASP_ROOT": str(ROOT)}
     proc = subprocess.Popen([sys.executable, "-c", "from clasp_cli.cli.main import main; main()", "harvest",
-                             "--seed", "2", "--stops", "3", "--out", str(out), "--json"], env=env,
+                             "--seed", "2", "--stops", "3", "--detector", "oracle", "--out", str(out), "--json"], env=env,
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     db = out / "session.db"
     deadline = time.time() + 120
@@ -165,7 +165,7 @@ def test_a_session_on_emulated_devices(tmp_path):
     chain on a pseudo-terminal (the field's gripper physics behind the fingers), wall time."""
     out = tmp_path / "em"
     res = CliRunner().invoke(cli, ["harvest", "--backend", "emulated", "--seed", "1", "--stops", "1", "--clusters", "1",
-                                   "--out", str(out), "--json"], catch_exceptions=False)
+                                   "--detector", "oracle", "--out", str(out), "--json"], catch_exceptions=False)
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout)
     assert s["clusters_presented"] == 1 and s["clusters_attempted"] == 1

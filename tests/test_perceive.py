@@ -19,8 +19,8 @@ KEYS = ("clusters", "candidate_recall", "local_detect_rate", "centroid_err_mm_me
 
 def test_perceive_scores_a_stop_against_ground_truth(tmp_path):
     out = tmp_path / "p"
-    res = CliRunner().invoke(cli, ["perceive", "--site", "tifton", "--seed", "3", "--stops", "1", "--out", str(out),
-                                   "--json"], catch_exceptions=False)
+    res = CliRunner().invoke(cli, ["perceive", "--site", "tifton", "--seed", "3", "--stops", "1", "--detector", "oracle",
+                                   "--out", str(out), "--json"], catch_exceptions=False)
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout)
     assert all(k in s for k in KEYS)

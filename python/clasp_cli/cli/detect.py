@@ -240,13 +240,14 @@ def predict_command(ctx, src, camera, backend, frames, site, seed, conf, robot_f
 @detect_group.command("export")
 @click.option("--model", required=True, help="Weights (.pt).")
 @click.option("--format", "fmt", type=click.Choice(["onnx"]), default="onnx", show_default=True)
-@click.option("--imgsz", type=int, default=1280, show_default=True)
-def export_command(model, fmt, imgsz):
+@click.option("--imgsz", type=int, default=1280, show_default=True, help="The input size (the least one, --dynamic).")
+@click.option("--dynamic", is_flag=True, help="Any input size (one file for cameras that run at different sizes).")
+def export_command(model, fmt, imgsz, dynamic):
     """The model for ONNX Runtime (eval and predict take the .onnx as --model).
 
     Writes <model>.onnx beside the weights. Example: clasp detect export --model runs/detect/field/weights/best.pt
     """
     from ..data.evaluation import export_onnx
     with contextlib.redirect_stdout(sys.stderr):
-        path = export_onnx(model, imgsz)
+        path = export_onnx(model, imgsz, dynamic)
     stderr.print(f"wrote {path}")

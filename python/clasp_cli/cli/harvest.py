@@ -81,7 +81,8 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--stops", type=click.IntRange(1), default=8, show_default=True, help="Most stops to visit.")
 @click.option("--clusters", type=click.IntRange(1), default=None, help="Stop once this many clusters were presented.")
-@click.option("--detector", type=click.Choice(DETECTORS), default="oracle", show_default=True)
+@click.option("--detector", type=click.Choice(DETECTORS), default="yolo", show_default=True,
+              help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.")
 @robot_option
 @click.option("--out", type=click.Path(file_okay=False), default=None)
 @click.option("--name", default=None)

@@ -20,7 +20,8 @@ from .runs import new_run_dir, write_json
               help="Scoring needs the simulator's ground truth.")
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--stops", type=click.IntRange(1), default=3, show_default=True)
-@click.option("--detector", type=click.Choice(DETECTORS), default="oracle", show_default=True)
+@click.option("--detector", type=click.Choice(DETECTORS), default="yolo", show_default=True,
+              help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.")
 @robot_option
 @click.option("--out", type=click.Path(file_okay=False), default=None)
 @click.option("--name", default=None)

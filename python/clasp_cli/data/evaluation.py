@@ -120,6 +120,7 @@ def predict(model: str, sources: Iterable[Path], imgsz: int, conf: float, device
     return rows
 
 
-def export_onnx(model: str, imgsz: int) -> Path:
-    """The model as ONNX (static input imgsz, simplified) beside its weights; runs on ONNX Runtime."""
-    return Path(load_model(model).export(format="onnx", imgsz=imgsz, dynamic=False, simplify=True))
+def export_onnx(model: str, imgsz: int, dynamic: bool = False) -> Path:
+    """The model as ONNX (simplified; input imgsz, or any size when dynamic) beside its weights;
+    runs on ONNX Runtime."""
+    return Path(load_model(model).export(format="onnx", imgsz=imgsz, dynamic=dynamic, simplify=True))

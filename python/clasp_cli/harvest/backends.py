@@ -227,7 +227,8 @@ class HardwareBackend:
             raise
 
         def no_vision_count() -> int:
-            raise DeviceError("counting berries on the robot needs the detector (not yet shipped)")
+            raise DeviceError("counting berries on the robot needs the detector run on the D435 during the grip, "
+                              "which the hw backend does not do yet")
 
         return StopDevices(stop, arm, gripper, glob, eye, clock, no_vision_count, close=lambda: close_all(closers))
 
@@ -240,5 +241,5 @@ def make_backend(name: str, robot: Robot, site: Site, seed: int, **options):
         return EmulatedBackend(robot, site, seed, **options)
     if name not in BACKENDS:
         raise InputError(f"unknown backend '{name}' ({', '.join(BACKENDS)})")
-    raise InputError("harvesting on the robot needs the detector to count berries (not yet shipped); run --backend "
-                     "emulated to exercise the same drivers")
+    raise InputError("harvesting on the robot is not wired yet (no robot ports on `clasp harvest`, and no berry count "
+                     "from the D435 during the grip); run --backend emulated to exercise the same drivers")
