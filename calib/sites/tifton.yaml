@@ -57,9 +57,9 @@ force_sweep: calib/force/sim_sweep.json   # grip setpoint by cluster width (cali
 detector:                      # `--detector yolo`: the learned detector (models/README.md says how it was made)
   weights: models/berry-yolo26n.onnx   # ONNX Runtime; the .pt beside it runs on PyTorch
   conf: 0.25
-  imgsz:                       # each camera's frames at the model's input: berries at the size it was trained on
-    global: 2560
-    eye_in_hand: 640
+  imgsz:                       # each camera's frames at the model's input, chosen on the held-out splits (models/README.md)
+    global: 3840
+    eye_in_hand: 960
 
 gripper_controller:            # SPEC 5.4's table; currents in mA
   closure_step: 0.01
