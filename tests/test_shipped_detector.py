@@ -60,6 +60,7 @@ def test_the_site_gives_each_camera_its_input_size():
     dets = camera_detectors("yolo", site, seed=0)
     assert dets.global_camera.imgsz == site.detector.imgsz["global"] > dets.eye_in_hand.imgsz
     assert dets.eye_in_hand.weights == site.detector.weights
+    assert dets.global_camera.model is dets.eye_in_hand.model       # one model loaded, two input sizes
 
 
 def test_missing_weights_are_one_clear_error(tmp_path):

@@ -97,8 +97,8 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, robot_fil
         return
     from ..harvest.backends import make_backend
     from ..harvest.loop import HarvestRun, HarvestSettings
-    from ..perception.detector_choice import camera_detectors
     from ..harvest.records import SessionRecords
+    from ..perception.detector_choice import camera_detectors
     from ..site import load_site
     robot, site_ = load_robot(robot_file), load_site(site)
     backend_ = make_backend(backend, robot, site_, seed)

@@ -40,8 +40,8 @@ def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, out,
     folder = new_run_dir("perceive", out, name or site, ctx.params)
     with Progress(console=stderr, transient=True) as bar:
         task = bar.add_task("stops", total=stops)
-        res = perceive(robot, make_backend(backend, robot, site_, seed), camera_detectors(detector, site_, seed), stops, folder,
-                       on_stop=lambda k: bar.advance(task))
+        res = perceive(robot, make_backend(backend, robot, site_, seed), camera_detectors(detector, site_, seed), stops,
+                       folder, on_stop=lambda k: bar.advance(task))
     summary = perceive_summary(res)
     write_json(folder / "summary.json", summary)
     if not summary["clusters"]:

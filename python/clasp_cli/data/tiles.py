@@ -19,6 +19,7 @@ import json
 import math
 import os
 import shutil
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -56,17 +57,14 @@ def crop_boxes(boxes: np.ndarray, classes: np.ndarray, x0: int, y0: int, w: int,
 
 @dataclass
 class TileReport:
-    images: dict[str, int] = field(default_factory=dict)
-    tiles: dict[str, int] = field(default_factory=dict)
-    instances: dict[str, int] = field(default_factory=dict)
+    images: Counter = field(default_factory=Counter)      # per split
+    tiles: Counter = field(default_factory=Counter)
+    instances: Counter = field(default_factory=Counter)
     problems: list[str] = field(default_factory=list)
 
-    def add(self, key: dict, split: str, n: int) -> None:
-        key[split] = key.get(split, 0) + n
 
-
-def _split_folders(src: Path) -> dict[str, tuple[Path, Path]]:
-    """(images, labels) folder per split of a dataset folder."""
+def _split_folders(src: Path) -> tuple[dict, dict[str, tuple[Path, Path]]]:
+    """A dataset folder's data.yaml, and its (images, labels) folders per split."""
     if not (src / "data.yaml").is_file():
         raise InputError(f"{src}: no data.yaml (a `clasp detect import` or `clasp sim dataset` folder)")
     doc = yaml.safe_load((src / "data.yaml").read_text())
@@ -76,15 +74,15 @@ def _split_folders(src: Path) -> dict[str, tuple[Path, Path]]:
         images = root / doc[split] if isinstance(doc.get(split), str) else None
         if images is not None and images.is_dir():
             out[split] = (images, images.parents[1] / "labels" / images.name)
-    return out
+    return doc, out
 
 
 def _tile_split(images: Path, labels: Path, dest: Path, size: int, overlap: int, min_kept: float, scale: float,
                 keep_empty: float, rng: np.random.Generator, split: str, rep: TileReport) -> None:
     files = sorted(p for p in images.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
-    rep.add(rep.images, split, len(files))
-    rep.add(rep.tiles, split, 0)
-    rep.add(rep.instances, split, 0)
+    rep.images[split] += len(files)
+    rep.tiles[split] += 0          # the split is listed even where nothing is written
+    rep.instances[split] += 0
     for p in files:
         try:
             with Image.open(p) as im:
@@ -109,8 +107,8 @@ def _tile_split(images: Path, labels: Path, dest: Path, size: int, overlap: int,
                 stem = f"{p.stem}_t{x0}_{y0}"
                 rgb.crop((x0, y0, x0 + w, y0 + h)).save(dest / "images" / split / f"{stem}.jpg", quality=95)
                 (dest / "labels" / split / f"{stem}.txt").write_text(format_boxes(b, c, w, h))
-                rep.add(rep.tiles, split, 1)
-                rep.add(rep.instances, split, len(c))
+                rep.tiles[split] += 1
+                rep.instances[split] += len(c)
 
 
 def tile_dataset(sources, out: Path, size: int = 320, overlap: int = 64, min_kept: float = 0.5,
@@ -134,10 +132,10 @@ def tile_dataset(sources, out: Path, size: int = 320, overlap: int = 64, min_kep
     for _, scale in sources:
         if not 0.1 <= scale <= 8:
             raise InputError(f"--scale must be within [0.1, 8], got {scale:g}")
-    folders = [_split_folders(src) for src, _ in sources]
-    names = yaml.safe_load((sources[0][0] / "data.yaml").read_text()).get("names")
-    for src, _ in sources[1:]:
-        if yaml.safe_load((src / "data.yaml").read_text()).get("names") != names:
+    docs, folders = zip(*(_split_folders(src) for src, _ in sources))
+    names = docs[0].get("names")
+    for (src, _), doc in zip(sources[1:], docs[1:]):
+        if doc.get("names") != names:
             raise InputError(f"{src}: its class names differ from {sources[0][0]}'s; datasets must share them")
     tmp = out.with_name(f".{out.name}.partial-{os.getpid()}")
     shutil.rmtree(tmp, ignore_errors=True)
@@ -156,7 +154,7 @@ def tile_dataset(sources, out: Path, size: int = 320, overlap: int = 64, min_kep
                 shutil.copyfile(p, tmp / "images" / "test" / p.name)
                 if (labels / f"{p.stem}.txt").is_file():
                     shutil.copyfile(labels / f"{p.stem}.txt", tmp / "labels" / "test" / f"{p.stem}.txt")
-                rep.add(rep.images, "test", 1)
+                rep.images["test"] += 1
         described = ", ".join(f"{src} x{scale:g}" for src, scale in sources)
         doc = {"path": str(out.resolve()), "train": "images/train", "val": "images/val"}
         if rep.images.get("test"):
@@ -167,7 +165,8 @@ def tile_dataset(sources, out: Path, size: int = 320, overlap: int = 64, min_kep
             + yaml.safe_dump({**doc, "names": names}, sort_keys=False))
         (tmp / "tile_report.json").write_text(json.dumps(
             {"sources": [{"folder": str(src), "scale": scale} for src, scale in sources], "size": size,
-             "overlap": overlap, "min_kept": min_kept, "keep_empty": keep_empty, "seed": seed, **rep.__dict__}, indent=2) + "\n")
+             "overlap": overlap, "min_kept": min_kept, "keep_empty": keep_empty, "seed": seed, **rep.__dict__},
+            indent=2) + "\n")
         tmp.rename(out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -78,7 +78,8 @@ def perceive(robot: Robot, backend, detectors: CameraDetectors, stops: int, out:
                 look = local_look(dev.eye_camera, detectors.eye_in_hand)
                 shape = look.cluster_near(p)
                 if shape is None:
-                    shape, look2 = wrist_search(robot, move, lambda: dev.arm.state().q, dev.eye_camera, detectors.eye_in_hand, p)
+                    shape, look2 = wrist_search(robot, move, lambda: dev.arm.state().q, dev.eye_camera,
+                                                detectors.eye_in_hand, p)
                     look = look2 or look
                 matched = nearest_truth(dev.truth, p)
                 r = ScanResult(stop, k, [float(v) for v in p], matched.id if matched else None, shape is not None)

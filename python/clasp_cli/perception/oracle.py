@@ -13,7 +13,6 @@ from ..errors import InputError
 from .detections import Detection
 
 
-
 @dataclass(frozen=True)
 class OracleRates:
     miss_mature: float = 0.20        # SPEC 4: 20% of mature go to background

@@ -1,5 +1,5 @@
 """The learned berry detector on camera frames: YOLO26n through Ultralytics' predictor, on ONNX
-Runtime when given the exported .onnx (x1.3 faster than PyTorch on this CPU, bench/detect.py)
+Runtime when given the exported .onnx (2-3x faster than PyTorch on this CPU, bench/detect.py)
 or on PyTorch with the .pt."""
 
 from __future__ import annotations
@@ -11,18 +11,20 @@ from pathlib import Path
 import numpy as np
 
 from ..devices.ports import CameraFrame
-from ..errors import InputError
 from .detections import Detection
 from .yolo import ready_model
 
 
 class YoloDetector:
-    def __init__(self, weights: Path, imgsz: int, conf: float = 0.25, device: str = "cpu"):
-        if imgsz < 32 or imgsz % 32:
-            raise InputError(f"detector imgsz must be a multiple of 32 (the model's stride), got {imgsz}")
+    """`model`: these weights already loaded by another YoloDetector (one model, several input
+    sizes: a dynamic .onnx serves every camera)."""
+
+    def __init__(self, weights: Path, imgsz: int, conf: float = 0.25, device: str = "cpu", model=None):
         self.weights, self.imgsz, self.conf, self.device = Path(weights), imgsz, conf, device
-        with contextlib.redirect_stdout(sys.stderr):   # Ultralytics prints; stdout is for --json
-            self.model = ready_model(str(self.weights), imgsz, device)
+        if model is None:
+            with contextlib.redirect_stdout(sys.stderr):   # Ultralytics prints; stdout is for --json
+                model = ready_model(str(self.weights), imgsz, device)
+        self.model = model
 
     def detect(self, frame: CameraFrame) -> list[Detection]:
         h, w = frame.rgb.shape[:2]
