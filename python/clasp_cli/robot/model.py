@@ -56,6 +56,11 @@ class ActuatorSpec:
     max_accel: float
 
 
+# Which side of the closure axis x_T each finger servo sits on (finger 0 = left, 1 = right):
+# a finger closes towards the other, so finger i moves along -FINGER_SIDES_X[i] x_T.
+FINGER_SIDES_X = (1.0, -1.0)
+
+
 @dataclass(frozen=True)
 class GripperSpec:
     opening_m: float

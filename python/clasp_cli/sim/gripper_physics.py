@@ -9,9 +9,11 @@ The gripper is the arm's own (mjcf.gripper_bodies), fixed with y_T up and z_T ho
   object's width (a sphere's diameter, a cluster's width). SPEC 6 reports force as the
   equivalent single-side force on one berry: a berry in a band's contact zone resists that
   band's whole traction through its pedicel until it lets go.
-- Berries are bodies welded to the stem; a berry detaches when its pull exceeds its
-  detachment force (the weld is released), then the band carries it off and it drops into
-  the net.
+- Berries are bodies welded to their cluster, which hangs from its top (where the peduncle
+  leaves the twig) on a ball joint with a spring: a finger that meets the cluster first pushes
+  it over towards the other, as a hanging cluster gives way in the field, instead of holding it
+  where it hung. A berry detaches when its pull exceeds its detachment force (the weld is
+  released), then the band carries it off and it drops into the net.
 
 Calibration constants and the figure that fixes each (SPEC 6):
 - K_F = 0.1 N/mA and MU_EFF_23 = 0.9: their product is the 0.09 N/mA slope at 23 mm.
@@ -25,6 +27,10 @@ Calibration constants and the figure that fixes each (SPEC 6):
   5.4 controller ends by vision every 5 s: 0.7 s keeps hand-aligned lab clusters at 96% mature /
   4% immature detached but harvests 52 berries/min (the field trial: 32); 2.75 s gives about 30
   berries/min at 93% mature on the lab bench but 78% on tifton clusters.
+- CLUSTER_SWAY_N_PER_M = 50: how hard a cluster resists a sideways push at its centroid. SPEC
+  gives no figure; a fruiting twig 2.5 mm thick and 5-10 cm long, as green wood (E about
+  2 GPa), bends at 10-90 N/m (3EI/L^3). Attached berries are carried weightless (gravcomp):
+  the drawn pose is already the one they hang in.
 """
 
 from __future__ import annotations
@@ -50,6 +56,9 @@ UNLOADED_SPREAD_A = 0.003    # the two fingers differ
 CURRENT_NOISE_A = 0.0015
 FT_NOISE_N = 0.005           # Nano17 resolution scale
 ROLL_OFF_S = 0.7             # at BAND_SPEED_M_S
+CLUSTER_SWAY_N_PER_M = 50.0
+CLUSTER_SWAY_DAMPING = 0.2   # of critical: a pushed cluster settles within a swing or two
+BERRY_MASS_KG = 0.002
 BAND_SPEED_M_S = 0.06
 TIMESTEP = 0.002
 # Tool frame in the bench's world: y_T up (the cluster hangs along -y_T), z_T horizontal.
@@ -87,11 +96,12 @@ class BenchBerry:
 
 @dataclass(frozen=True)
 class GraspContents:
-    """What lies between the fingers: berries at tool-frame positions, and the width that sets
-    the bands' traction (the cluster's)."""
+    """What lies between the fingers: berries at tool-frame positions, the tops their clusters
+    hang from, and the width that sets the bands' traction (the cluster's)."""
     berries: list[Berry]
     p_tool: np.ndarray           # (N, 3)
     width_m: float
+    tops_tool: dict[int, np.ndarray] = field(default_factory=dict)   # cluster id -> its top
 
 
 def hand_aligned(cluster: Cluster, berries: list[Berry]) -> GraspContents:
@@ -101,7 +111,8 @@ def hand_aligned(cluster: Cluster, berries: list[Berry]) -> GraspContents:
     v, c = np.cross(s, target), float(np.dot(s, target))
     K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
     R_align = np.eye(3) + K + K @ K / (1 + c) if c > -0.999 else np.diag([1.0, -1.0, -1.0])
-    return GraspContents(berries, np.array([R_align @ (b.p - cluster.centroid) for b in berries]), cluster.width_m)
+    return GraspContents(berries, np.array([R_align @ (b.p - cluster.centroid) for b in berries]), cluster.width_m,
+                         {cluster.id: R_align @ (cluster.top - cluster.centroid)})
 
 
 def in_the_jaws(robot: RobotModel, T_base_tool: np.ndarray, berries: list[Berry], clusters: list[Cluster]) -> GraspContents:
@@ -124,7 +135,8 @@ def in_the_jaws(robot: RobotModel, T_base_tool: np.ndarray, berries: list[Berry]
     for b in inside:
         counts[b.cluster] = counts.get(b.cluster, 0) + 1
     width = clusters[max(counts, key=counts.get)].width_m if counts else 0.0
-    return GraspContents(inside, np.array(p_tool).reshape(-1, 3), width)
+    return GraspContents(inside, np.array(p_tool).reshape(-1, 3), width,
+                         {k: R.T @ (clusters[k].top - t) for k in counts})
 
 
 @dataclass
@@ -178,16 +190,31 @@ class GripperBench:
         mujoco.mj_forward(self.model, self.data)
 
     def _add_berries(self, root, world, grasp: "GraspContents") -> None:
-        """Each berry a body on a free joint at its tool-frame position, welded to the stem."""
+        """Each berry a body on a free joint at its tool-frame position, welded to its cluster's
+        body, which swings about the cluster's top (see CLUSTER_SWAY_N_PER_M)."""
         eq = ET.SubElement(root, "equality")
         self.width_m = grasp.width_m
+        for cid, top in grasp.tops_tool.items():
+            mine = np.array([p for b, p in zip(grasp.berries, grasp.p_tool) if b.cluster == cid]).reshape(-1, 3)
+            arm = float(np.linalg.norm(mine.mean(axis=0) - top)) if len(mine) else 0.0
+            # a push F at the centroid turns the cluster by F * arm / k: k = sway * arm^2 moves it F / sway
+            stiffness = CLUSTER_SWAY_N_PER_M * arm ** 2
+            inertia = BERRY_MASS_KG * len(mine) * arm ** 2
+            damping = CLUSTER_SWAY_DAMPING * 2 * np.sqrt(stiffness * inertia)
+            body = ET.SubElement(world, "body", name=f"c{cid}", pos=fmt(R_WORLD_TOOL @ top), gravcomp="1")
+            ET.SubElement(body, "joint", type="ball", stiffness=f"{stiffness:.6g}", damping=f"{damping:.6g}")
+            # the berries' inertia about the top, on the body itself: through the soft welds
+            # alone, the spring would swing a near-massless body unstably fast
+            ET.SubElement(body, "inertial", pos="0 0 0", mass=f"{BERRY_MASS_KG * max(len(mine), 1)}",
+                          diaginertia=fmt([max(inertia, 1e-8)] * 3))
         for b, p_tool in zip(grasp.berries, grasp.p_tool):
-            body = ET.SubElement(world, "body", name=f"b{b.id}", pos=fmt(R_WORLD_TOOL @ p_tool))
+            body = ET.SubElement(world, "body", name=f"b{b.id}", pos=fmt(R_WORLD_TOOL @ p_tool), gravcomp="1")
             ET.SubElement(body, "freejoint")
-            ET.SubElement(body, "geom", name=f"b{b.id}", type="sphere", size=f"{b.diameter_m / 2:.5g}", mass="0.002",
-                          rgba="0.2 0.24 0.42 1" if b.mature else "0.47 0.66 0.3 1", contype="1", conaffinity="1",
-                          friction="0.8 0.01 0.001")
-            ET.SubElement(eq, "weld", name=f"w{b.id}", body1=f"b{b.id}", solref="0.004 1")
+            ET.SubElement(body, "geom", name=f"b{b.id}", type="sphere", size=f"{b.diameter_m / 2:.5g}",
+                          mass=f"{BERRY_MASS_KG}", rgba="0.2 0.24 0.42 1" if b.mature else "0.47 0.66 0.3 1",
+                          contype="1", conaffinity="1", friction="0.8 0.01 0.001")
+            hung = {"body2": f"c{b.cluster}"} if b.cluster in grasp.tops_tool else {}
+            ET.SubElement(eq, "weld", name=f"w{b.id}", body1=f"b{b.id}", solref="0.004 1", **hung)
             self.berries.append(BenchBerry(b, -1, -1, -1))
 
     # -- the servo and band models -----------------------------------------------------------
@@ -245,6 +272,7 @@ class GripperBench:
                                     bb.attached = False
                                     bb.detached_at = float(self.data.time)
                                     self.data.eq_active[bb.weld] = 0
+                                    self.model.body_gravcomp[bb.body] = 0.0   # it falls
                             if not bb.attached:  # the band carries it off towards the net
                                 self.data.xfrc_applied[bb.body, :3] += down_band * min(pulls[side], 0.05)
             mujoco.mj_step(self.model, self.data)

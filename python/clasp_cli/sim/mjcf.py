@@ -15,7 +15,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from ..devices.camera_model import CameraModel
-from ..robot.model import RobotModel
+from ..robot.model import FINGER_SIDES_X, RobotModel
 from ..robot.urdf import row_fixed_transform
 from .field import Field
 from ..site import Site
@@ -72,7 +72,7 @@ def gripper_bodies(tool: ET.Element, robot: RobotModel, finger_gravcomp: bool = 
                   **ARM_COLLISION)
     # The fingers close along x_T. Their four-bar linkages move the band surfaces on a nearly
     # straight path over this stroke, modelled as slides; the band surfaces face each other.
-    for side, sign in (("left", 1.0), ("right", -1.0)):
+    for side, sign in zip(("left", "right"), FINGER_SIDES_X):
         finger = ET.SubElement(tool, "body", name=f"finger_{side}", pos=fmt([sign * half_open, 0, 0]),
                                gravcomp="1" if finger_gravcomp else "0")
         ET.SubElement(finger, "joint", name=f"finger_{side}", type="slide", axis=fmt([-sign, 0, 0]),
