@@ -23,6 +23,7 @@ class Phase(str, Enum):
     PLAN_GRASP = "plan_grasp"
     APPROACH = "approach"
     GRASP = "grasp"
+    RECENTRE = "recentre"
     HARVEST = "harvest"
     INSPECT = "inspect"
     RETREAT = "retreat"
@@ -55,6 +56,9 @@ TABLE: dict[tuple[Phase, str], Phase] = {
     (Phase.APPROACH, "blocked"): Phase.RETREAT,
     (Phase.GRASP, "contact"): Phase.HARVEST,
     (Phase.GRASP, "no contact"): Phase.RETREAT,
+    (Phase.GRASP, "off centre"): Phase.RECENTRE,
+    (Phase.RECENTRE, "re-centred"): Phase.GRASP,
+    (Phase.RECENTRE, "blocked"): Phase.RETREAT,
     (Phase.HARVEST, "terminated"): Phase.INSPECT,
     (Phase.INSPECT, "inspected"): Phase.RETREAT,
     (Phase.RETREAT, "at scan pose"): Phase.NEXT_CLUSTER,

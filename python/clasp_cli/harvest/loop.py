@@ -6,6 +6,7 @@ gripper sample goes to the session records as it happens."""
 from __future__ import annotations
 
 import json
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -16,7 +17,7 @@ from ..control.harvest import HarvestMachine, Phase
 from ..errors import ClaspError
 from ..perception.detections import CameraDetectors
 from ..perception.geometry import axis_error_rad
-from ..planning.grasp import plan_grasp
+from ..planning.grasp import plan_grasp, recentring_shift
 from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..site import Site
@@ -30,6 +31,8 @@ from .scanning import global_scan, local_look, wrist_search
 APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
 APPROACH_TOL_M = 0.01         # TCP this far from the planned harvest position: the approach was blocked
 GRIPPER_LIMIT_S = 90.0
+MAX_RECENTRES = 2             # x_T shifts after a grip that only one finger found the cluster in
+POSITION_WINDOW = 25          # the finger positions of the last half second of a cycle
 TRUTH_MATCH_M = 0.08          # a candidate region within this of a true cluster presents that cluster
 
 
@@ -278,23 +281,51 @@ class HarvestRun:
             self._go("blocked", out.reason)
         else:
             self._go("at harvest pose")
-            self._grip(out, shape.width_m)
+            previous = None
+            for attempt in range(MAX_RECENTRES + 1):
+                shift = self._grip(out, shape.width_m, may_recentre=attempt < MAX_RECENTRES)
+                if shift is not None and previous is not None and shift * previous < 0:
+                    shift = -previous / 2   # overshot: the cluster's centre lies between the last two TCPs
+                if shift is None or not self._recentre(out, shift):
+                    break
+                previous = shift
         t0 = dev.clock.now()
         self.mover.straight(dev, plan.q_approach)
         self._move(q_scan, None)
         out.motion_s += dev.clock.now() - t0
         self._go("at scan pose")
 
+    def _recentre(self, out: ClusterOutcome, shift_m: float) -> bool:
+        """Fingers open, move the TCP `shift_m` along x_T (a short straight move)."""
+        dev = self.dev
+        t0 = dev.clock.now()
+        q = dev.arm.state().q
+        T = self.robot.fk(q)
+        T[:3, 3] += shift_m * T[:3, 0]
+        res = self.robot.ik(T, q0=q, mode="task")
+        moved = res.position_error_m <= self.robot.model.ik.position_m and self.mover.straight(dev, np.array(res.q))
+        out.motion_s += dev.clock.now() - t0
+        if not moved:
+            out.reason = f"no bilateral contact; re-centring {shift_m * 1000:+.0f} mm along x_T out of reach"
+            self._go("blocked", out.reason)
+            return False
+        self._go("re-centred", f"TCP moved {shift_m * 1000:+.1f} mm along x_T")
+        return True
+
     # -- the gripper -------------------------------------------------------------------------------
-    def _grip(self, out: ClusterOutcome, width_m: float) -> None:
+    def _grip(self, out: ClusterOutcome, width_m: float, may_recentre: bool = False) -> float | None:
+        """One gripper cycle. Returns the x_T shift to try again with when only one finger
+        found the cluster (planning.grasp.recentring_shift) and `may_recentre`, else None."""
         dev = self.dev
         offset_ma = offset_for_width(self.sweep, width_m) if self.sweep is not None else None
         params = controller_params(self.robot, self.site, offset_ma)
         ctl = GripperController(params)
         t0 = dev.clock.now()
         samples, onset = [], []
+        positions = deque(maxlen=POSITION_WINDOW)
 
         def on_tick(s, cmd):
+            positions.append(s.finger_position)
             if ctl.state == State.HARVEST and not onset:
                 onset.append(s.t)
                 self._go("contact", "bilateral contact confirmed")
@@ -310,14 +341,22 @@ class HarvestRun:
         self.records.gripper_samples(out.stop, out.k, samples[len(samples) // 50 * 50:])
         contact = bool(onset)
         termination = ctl.termination
+        shift = None
         if not contact:
             out.outcome, out.reason = "failed", f"no bilateral contact ({termination})"
-            self._go("no contact", out.reason)
+            if may_recentre and termination == "empty":
+                # the contacted finger dithers about where it met the cluster
+                shift = recentring_shift(ctl.contact, np.median(np.array(positions), axis=0),
+                                         self.robot.model.gripper.opening_m, width_m)
+            if shift is None:
+                self._go("no contact", out.reason)
+            else:
+                self._go("off centre", f"finger {int(np.argmax(ctl.contact))} alone met the cluster")
         else:
-            out.outcome = "grasped"
+            out.outcome, out.reason = "grasped", ""
             self._go("terminated", termination)
         self._open_fingers(params, ctl.mu)
-        out.gripping_s = dev.clock.now() - t0
+        out.gripping_s += dev.clock.now() - t0
         self.records.attempt(out.stop, out.k, t0, dev.clock.now(), termination, contact,
                              [{"t": tr.t, "from": tr.source.value, "to": tr.target.value, "cause": tr.cause}
                               for tr in ctl.transitions])
@@ -325,6 +364,7 @@ class HarvestRun:
             self._inspect(out)
             self._go("inspected", f"mature {out.mature_harvested}/{out.mature_total}, "
                                   f"immature detached {out.immature_detached}")
+        return shift
 
     def _open_fingers(self, params, mu: np.ndarray) -> None:
         dev = self.dev

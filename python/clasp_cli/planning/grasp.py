@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import InputError
+from ..robot.model import FINGER_SIDES_X
 
 # "beta = 0" up to what the arm can set: task-mode IK trades a few degrees of beta against the
 # straight-insertion term, and the axis estimate itself is good to about 10 deg.
@@ -99,21 +100,37 @@ class GraspPlan:
     admissibility: Admissibility | None  # of the tool orientation the arm actually reaches
 
 
-def grasp_target(s, centroid, origin=None) -> np.ndarray:
+def grasp_target(s, centroid, origin=None, swing_rad: float = 0.0) -> np.ndarray:
     """The ideal harvest tool pose for a cluster (SPEC 5.2): z_T normal to s towards the
-    cluster, y_T in the plane of s and z_T (beta = 0), the TCP at the centroid."""
+    cluster (turned `swing_rad` about s, which keeps it normal), y_T in the plane of s and
+    z_T (beta = 0), the TCP at the centroid."""
     z = approach_axis(s, centroid, origin)
+    if swing_rad:
+        z = _rotate_about(z, _unit(s), swing_rad)
     T = np.eye(4)
     T[:3, :3] = roll_aligning(s, z)
     T[:3, 3] = centroid
     return T
 
 
+def _rotate_about(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
+    """Rodrigues' rotation of v about a unit axis."""
+    return (v * np.cos(angle) + np.cross(axis, v) * np.sin(angle)
+            + axis * np.dot(axis, v) * (1 - np.cos(angle)))
+
+
+# Approach directions tried, by how far they turn about s from the boom's line: the first
+# (smallest turn) that the arm reaches admissibly wins. Any normal to s is a valid z_T; the
+# wrist's +/-30 deg of roll often cannot zero beta on the straight line but can a little aside.
+APPROACH_SWINGS_DEG = (0.0, 10.0, -10.0, 20.0, -20.0, 30.0, -30.0)
+
+
 def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.ndarray,
                standoff_m: float) -> GraspPlan:
     """Harvest and approach configurations for a cluster by task-mode IK (SPEC 2.1), judged by
     SPEC 5.2 on the orientation reached. Cluster axes are unoriented: y_T along s or -s,
-    whichever the arm reaches with the smaller misalignment.
+    whichever the arm reaches with the smaller misalignment; z_T from the boom's line to the
+    cluster, or turned about s by APPROACH_SWINGS_DEG when that line is inadmissible.
 
     The position must be met within eps_p; the orientation is judged by admissibility rather
     than by IK's eps_R. The straight-insertion term pulls z_T towards the boom, so the reached
@@ -125,16 +142,19 @@ def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.n
     # term agrees with the orientation asked for and the solver need not trade beta for it.
     pivot = robot.frames(np.clip(np.zeros(6), *robot.limits))[2][:3, 3]
     best = None
-    for sign in (1.0, -1.0):
-        T = grasp_target(sign * np.asarray(s, float), centroid, pivot)
-        harvest = robot.ik(T, q0=q_from, mode="task")
-        R_reached = robot.fk(harvest.q)[:3, :3]
-        beta, gamma = misalignment(s, R_reached)
-        adm = admissible(length_m, width_m, beta, gamma, g.opening_m, g.band_contact_length_m)
-        reached = harvest.position_error_m <= eps_p
-        key = (reached, adm.ok, -beta - gamma)
-        if best is None or key > best[0]:
-            best = (key, T, harvest, adm)
+    for swing in np.radians(APPROACH_SWINGS_DEG):
+        for sign in (1.0, -1.0):
+            T = grasp_target(sign * np.asarray(s, float), centroid, pivot, swing)
+            harvest = robot.ik(T, q0=q_from, mode="task")
+            R_reached = robot.fk(harvest.q)[:3, :3]
+            beta, gamma = misalignment(s, R_reached)
+            adm = admissible(length_m, width_m, beta, gamma, g.opening_m, g.band_contact_length_m)
+            reached = harvest.position_error_m <= eps_p
+            key = (reached, adm.ok, -beta - gamma)
+            if best is None or key > best[0]:
+                best = (key, T, harvest, adm)
+        if best[0][0] and best[0][1]:
+            break
     (reached, _, _), T, harvest, adm = best
     if not reached:
         return GraspPlan(False, (f"harvest pose out of reach ({harvest.position_error_m * 1000:.0f} mm off)",),
@@ -149,3 +169,21 @@ def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.n
         return GraspPlan(False, (f"approach pose out of reach ({approach.position_error_m * 1000:.0f} mm off)",),
                          None, None, T, adm)
     return GraspPlan(True, (), np.array(harvest.q), np.array(approach.q), T, adm)
+
+
+def recentring_shift(contact, finger_position_m, opening_m: float, width_m: float) -> float | None:
+    """The TCP shift along x_T that centres a cluster of width `width_m` that only one finger
+    found.
+
+    When one finger meets the cluster and the other closes all the way to the middle without
+    it, the whole cluster was on the first finger's side: its centre at least half its width
+    from the middle (the first finger's push only moved it towards the other), and, if it did
+    not give way, at least half the span left between the middle and that finger's band.
+    The larger bound is the shift towards that finger. None when both or neither finger made
+    contact."""
+    contact = np.asarray(contact, bool)
+    if contact.sum() != 1:
+        return None
+    i = int(np.argmax(contact))
+    span = opening_m / 2 - float(np.asarray(finger_position_m, float)[i])
+    return FINGER_SIDES_X[i] * max(width_m, span) / 2
