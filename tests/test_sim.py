@@ -217,6 +217,20 @@ def test_sim_adapters_implement_the_ports(world):
         SimCamera(world, "zed-mini")
 
 
+def test_frames_without_labels_render_no_segmentation_and_the_oracle_says_so(world):
+    from clasp_cli.perception.oracle import OracleDetector
+    with_labels, bare = SimCamera(world, "global", scale=0.25), SimCamera(world, "global", scale=0.25, labels=False)
+    try:
+        a, b = with_labels.grab(), bare.grab()
+        assert "labels" in a.extra and "labels" not in b.extra and "berry_map" not in b.extra
+        assert np.array_equal(a.rgb.shape, b.rgb.shape)
+        with pytest.raises(InputError, match="labels"):
+            OracleDetector().detect(b)
+    finally:
+        with_labels.close()
+        bare.close()
+
+
 def test_sim_field_command_json(tmp_path):
     result = CliRunner().invoke(cli, ["sim", "field", "--site", "lab", "--seed", "2", "--out", str(tmp_path / "f"), "--json"],
                                 catch_exceptions=False)

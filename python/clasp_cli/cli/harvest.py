@@ -101,7 +101,8 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, robot_fil
     from ..perception.detector_choice import camera_detectors
     from ..site import load_site
     robot, site_ = load_robot(robot_file), load_site(site)
-    backend_ = make_backend(backend, robot, site_, seed)
+    # the learned detector needs no simulator labels: one render a frame fewer
+    backend_ = make_backend(backend, robot, site_, seed, labels=detector == "oracle")
     det = camera_detectors(detector, site_, seed)
     folder = new_run_dir("harvest", out, name or site, ctx.params)
     records = SessionRecords(folder / "session.db")

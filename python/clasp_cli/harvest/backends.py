@@ -38,12 +38,13 @@ def vision_counter(world, miss_rate: float) -> Callable[[], int]:
     return count
 
 
-def sim_cameras(world, site: Site, stop: int, eye_scale: float) -> list:
+def sim_cameras(world, site: Site, stop: int, eye_scale: float, labels: bool) -> list:
     """The global and the eye-in-hand camera, their frames posed by the site's hand-eye
-    calibration where it has one."""
+    calibration where it has one (with the simulator's berry labels if `labels`)."""
     from ..sim.adapters import SimCamera
-    return [SimCamera(world, "global", seed=stop, T_mount=site.global_camera.T_calibrated),
-            SimCamera(world, "eye_in_hand", seed=stop, scale=eye_scale, T_mount=site.eye_in_hand_camera.T_calibrated)]
+    return [SimCamera(world, "global", seed=stop, T_mount=site.global_camera.T_calibrated, labels=labels),
+            SimCamera(world, "eye_in_hand", seed=stop, scale=eye_scale, T_mount=site.eye_in_hand_camera.T_calibrated,
+                      labels=labels)]
 
 
 # The simulated D435 renders at half its 1280 x 720 (640 x 360): perception's pixels per berry
@@ -51,22 +52,27 @@ def sim_cameras(world, site: Site, stop: int, eye_scale: float) -> list:
 EYE_SCALE = 0.5
 
 
-class SimBackend:
-    """Each stop a fresh simulated world of the site's field at (seed, stop)."""
-
-    name = "sim"
+class _SimulatedField:
+    """What the simulated and the emulated backend share: the site's field at (seed, stop)."""
 
     def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = EYE_SCALE, miss_rate: float = 0.2,
-                 world_options: dict | None = None):
+                 world_options: dict | None = None, labels: bool = True):
         self.robot, self.site, self.seed = robot, site, seed
         self.eye_scale, self.miss_rate = eye_scale, miss_rate
         self.world_options = world_options or {}   # SimWorld's: a bare field, a calibration board
+        self.labels = labels   # frames carry berry labels: the oracle detector and scoring need them
+
+
+class SimBackend(_SimulatedField):
+    """Each stop a fresh simulated world of the site's field at (seed, stop)."""
+
+    name = "sim"
 
     def open_stop(self, stop: int) -> StopDevices:
         from ..sim.adapters import SimArm, SimClock, SimGripper
         from ..sim.world import SimWorld
         world = SimWorld(self.robot, self.site, self.seed, stop, **self.world_options)
-        cams = sim_cameras(world, self.site, stop, self.eye_scale)
+        cams = sim_cameras(world, self.site, stop, self.eye_scale, self.labels)
 
         def close() -> None:
             for c in cams:
@@ -90,7 +96,7 @@ class SyncedCamera:
     def grab(self):
         q = self.arm.state().q
         self.world.set_configuration(q)
-        return self.camera.believed(self.camera.renderer.grab(self.camera.rng), q)
+        return self.camera.believed(self.camera.renderer.grab(self.camera.rng, with_labels=self.camera.labels), q)
 
     def close(self) -> None:
         self.camera.close()
@@ -119,19 +125,13 @@ class SyncedGripper:
         self.gripper.relax()
 
 
-class EmulatedBackend:
+class EmulatedBackend(_SimulatedField):
     """The real drivers against the emulators, the simulator's physics behind them: the
     stepper firmware in simavr (azimuth, elevation), the robot's Dynamixel chain on a
     pseudo-terminal (extension, wrist, and the gripper with the field's contact physics), the
     simulated cameras following the arm. Wall time: a session runs in real time."""
 
     name = "emulated"
-
-    def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = EYE_SCALE, miss_rate: float = 0.2,
-                 world_options: dict | None = None):
-        self.robot, self.site, self.seed = robot, site, seed
-        self.eye_scale, self.miss_rate = eye_scale, miss_rate
-        self.world_options = world_options or {}   # SimWorld's: a bare field, a calibration board
 
     def open_stop(self, stop: int) -> StopDevices:
         from ..sim.adapters import SimGripper
@@ -151,7 +151,7 @@ class EmulatedBackend:
             chain = robot_chain(m, SimGripper(world, seed=self.seed * 1000 + stop), step_gripper)
             closers.append(chain.close)
             arm, gripper, clock = robot_on_ports(self.robot, board.port, chain.port, closers)
-            cams = [SyncedCamera(c, world, arm) for c in sim_cameras(world, self.site, stop, self.eye_scale)]
+            cams = [SyncedCamera(c, world, arm) for c in sim_cameras(world, self.site, stop, self.eye_scale, self.labels)]
             closers[1:1] = [c.close for c in cams]   # after the arm's safe stop
         except Exception:
             close_all(closers)

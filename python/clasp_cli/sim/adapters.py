@@ -142,7 +142,7 @@ class SimCamera:
     on the arm, T_base_cam on the platform) and the arm's joints where given, else the true one."""
 
     def __init__(self, world: SimWorld, which: str, seed: int = 0, scale: float = 1.0,
-                 T_mount: np.ndarray | None = None):
+                 T_mount: np.ndarray | None = None, labels: bool = True):
         if which not in ("global", "eye_in_hand"):
             raise InputError(f"no camera '{which}' in the simulator (global, eye_in_hand)")
         self.name = which
@@ -150,6 +150,7 @@ class SimCamera:
         self.renderer = CameraRenderer(world, which, model, scale)
         self.rng = np.random.default_rng([world.seed, world.stop, seed, 0 if which == "global" else 1])
         self.T_mount = T_mount
+        self.labels = labels     # frames carry the simulator's berry labels (CameraRenderer.grab)
 
     def intrinsics(self) -> Intrinsics:
         return self.renderer.intrinsics()
@@ -166,7 +167,7 @@ class SimCamera:
         meanwhile (simulated time passes while the robot looks)."""
         world = self.renderer.world
         world.run_until(world.time + FRAME_PERIOD_S)
-        return self.believed(self.renderer.grab(self.rng), world.joint_positions())
+        return self.believed(self.renderer.grab(self.rng, with_labels=self.labels), world.joint_positions())
 
     def close(self) -> None:
         self.renderer.close()

@@ -89,13 +89,16 @@ class CameraRenderer:
                             self.intrinsics(), self.world.camera_pose(self.name), extra={"berry_map": self.berry_map()})
         return berry_labels(self.world, frame)
 
-    def grab(self, rng: np.random.Generator, with_depth: bool = True) -> CameraFrame:
+    def grab(self, rng: np.random.Generator, with_depth: bool = True, with_labels: bool = True) -> CameraFrame:
+        """A frame; with its berry map and labels (one more render) unless `with_labels` is
+        off: the learned detector and the harvest need neither, only the oracle and scoring."""
         rgb = self._render("rgb")
-        berry_map = self.berry_map()
         depth = self.noisy_depth(self._render("depth"), rng) if with_depth else np.full(rgb.shape[:2], np.nan, np.float32)
         T = self.world.camera_pose(self.name)
-        frame = CameraFrame(self.world.time, rgb, depth, self.intrinsics(), T, extra={"berry_map": berry_map})
-        frame.extra["labels"] = berry_labels(self.world, frame)
+        frame = CameraFrame(self.world.time, rgb, depth, self.intrinsics(), T)
+        if with_labels:
+            frame.extra["berry_map"] = self.berry_map()
+            frame.extra["labels"] = berry_labels(self.world, frame)
         return frame
 
 
