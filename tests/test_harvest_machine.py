@@ -109,3 +109,32 @@ def test_tracking_associates_by_distance_and_fuses_unoriented_axes():
     tr.update([shape(a + [0.2, 0, 0])])                      # far from both: a new track
     assert len(tr.tracks) == 3
     assert tr.nearest(a, min_frames=4) is None
+
+
+def test_on_the_robot_the_vision_check_counts_mature_detections_and_every_served_cluster_is_presented():
+    from clasp_cli.harvest.scanning import mature_in_view
+    from clasp_cli.harvest.summary import summarise
+    from clasp_cli.perception.detections import CLASSES, Detection
+
+    class Camera:
+        grabs = 0
+
+        def grab(self):
+            Camera.grabs += 1
+            return "frame"
+
+    class Detector:
+        def detect(self, frame):
+            assert frame == "frame"
+            m, i = CLASSES.index("mature"), CLASSES.index("immature")
+            return [Detection((0, 0, 9, 9), m, 0.9), Detection((20, 0, 29, 9), i, 0.8), Detection((40, 0, 49, 9), m, 0.7)]
+
+    assert mature_in_view(Camera(), Detector()) == 2 and Camera.grabs == 1
+    row = dict(truth_cluster=None, outcome="grasped", reason="", mature_total=0, mature_harvested=0, immature_total=0,
+               immature_detached=0, gripping_s=10.0, t_start=0.0, t_end=30.0, perception_s=1.0, motion_s=5.0,
+               centroid_err_mm=None, axis_err_deg=None)
+    failed = {**row, "outcome": "failed", "reason": "no bilateral contact (empty)"}
+    robot = summarise([row, failed], 60.0, 60.0, 1, has_truth=False)
+    assert robot["clusters_presented"] == 2 and robot["success_rate"] == 0.5
+    sim = summarise([row, failed], 60.0, 60.0, 1)   # the simulator matched neither to a cluster: spurious
+    assert sim["clusters_presented"] == 0 and sim["spurious_candidates"] == 2

@@ -177,7 +177,6 @@ def test_a_session_on_emulated_devices(tmp_path):
 def test_the_robot_backend_brings_the_arm_up_on_its_two_ports(robot):
     """HardwareBackend on the emulators' ports: the same bring-up as on the robot (stepper
     controller, Dynamixel bus), no camera asked for, and a safe close."""
-    from clasp_cli.errors import DeviceError
     from clasp_cli.harvest.backends import HardwareBackend
     from clasp_cli.devices.hw.stepper_link import stepper_axes
     from clasp_cli.sim.adapters import SimGripper
@@ -194,8 +193,7 @@ def test_the_robot_backend_brings_the_arm_up_on_its_two_ports(robot):
             s = dev.arm.state()
             assert s.q.shape == (6,) and np.all(np.abs(s.q) < 1e-2) and not s.faults
             assert dev.eye_camera is None and dev.global_camera is None
-            with pytest.raises(DeviceError, match="detector"):
-                dev.vision_count()
+            assert dev.vision_count is None   # the harvest counts with the detector on D435 frames
         finally:
             dev.close()
     finally:

@@ -9,6 +9,7 @@ import click
 from rich.live import Live as RichLive
 from rich.table import Table
 
+from ..errors import InputError
 from ..perception.detector_choice import DETECTORS
 from ..robot import load_robot
 from .kinematics import robot_option
@@ -38,7 +39,7 @@ def write_report(folder: Path) -> dict:
     s = session["session"]
     wall = (s["ended_wall"] or time.time()) - s["started_wall"]
     sim_seconds = s["sim_seconds"] if s["sim_seconds"] is not None else sum((st["t_end"] or 0) for st in session["stops"])
-    summary = summarise(session["clusters"], sim_seconds, wall, len(session["stops"]))
+    summary = summarise(session["clusters"], sim_seconds, wall, len(session["stops"]), has_truth=s["backend"] != "hw")
     summary["interrupted"] = (json.loads(s["summary"]).get("interrupted") if s["summary"] else "session did not end")
     write_json(folder / "summary.json", summary)
     if session["clusters"]:
@@ -83,15 +84,18 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @click.option("--clusters", type=click.IntRange(1), default=None, help="Stop once this many clusters were presented.")
 @click.option("--detector", type=click.Choice(DETECTORS), default="yolo", show_default=True,
               help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.")
+@click.option("--steppers", default=None, help="The stepper controller's serial port (hw), e.g. /dev/ttyACM0.")
+@click.option("--port", default=None, help="The Dynamixel adapter's serial port (hw), e.g. /dev/ttyUSB0.")
 @robot_option
 @click.option("--out", type=click.Path(file_okay=False), default=None)
 @click.option("--name", default=None)
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
-def harvest_group(ctx, site, backend, seed, stops, clusters, detector, robot_file, out, name, as_json):
+def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers, port, robot_file, out, name, as_json):
     """The autonomous harvest loop, stop after stop (simulator by default).
 
     Example: clasp harvest --site tifton --seed 1 --clusters 25
+    On the robot: clasp harvest --backend hw --steppers /dev/ttyACM0 --port /dev/ttyUSB0
     """
     if ctx.invoked_subcommand is not None:
         return
@@ -101,8 +105,13 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, robot_fil
     from ..perception.detector_choice import camera_detectors
     from ..site import load_site
     robot, site_ = load_robot(robot_file), load_site(site)
-    # the learned detector needs no simulator labels: one render a frame fewer
-    backend_ = make_backend(backend, robot, site_, seed, labels=detector == "oracle")
+    if backend == "hw":
+        if detector == "oracle":
+            raise InputError("the oracle detector reads the simulator's labels: on the robot use --detector yolo")
+        backend_ = make_backend(backend, robot, site_, seed, stepper_port=steppers, dynamixel_port=port)
+    else:
+        # the learned detector needs no simulator labels: one render a frame fewer
+        backend_ = make_backend(backend, robot, site_, seed, labels=detector == "oracle")
     det = camera_detectors(detector, site_, seed)
     folder = new_run_dir("harvest", out, name or site, ctx.params)
     records = SessionRecords(folder / "session.db")
@@ -117,7 +126,8 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, robot_fil
     finally:
         from ..harvest.summary import summarise
         rows = [c.row() for c in run.result.clusters]
-        partial = summarise(rows, run.result.sim_seconds, time.time() - wall0, run.result.stops_done)
+        partial = summarise(rows, run.result.sim_seconds, time.time() - wall0, run.result.stops_done,
+                            has_truth=backend_.has_truth)
         partial["interrupted"] = run.result.interrupted
         records.end(time.time(), run.result.sim_seconds, partial)
         records.close()

@@ -9,7 +9,7 @@ from typing import Callable
 import numpy as np
 
 from ..devices.ports import Arm, Camera, Clock, Gripper
-from ..errors import DeviceError, InputError
+from ..errors import InputError
 from ..robot import Robot
 from ..site import Site
 
@@ -24,7 +24,9 @@ class StopDevices:
     global_camera: Camera
     eye_camera: Camera
     clock: Clock
-    vision_count: Callable[[], int]   # mature berries the eye-in-hand view counts on the gripped cluster
+    # mature berries the eye-in-hand view counts on the gripped cluster; None: count them with
+    # the detector on the eye-in-hand camera (the robot's way: scanning.mature_in_view)
+    vision_count: Callable[[], int] | None
     truth: object | None = None       # the simulator's Field
     picked: set | None = None         # berry ids in the net (simulator)
     close: Callable[[], None] = lambda: None
@@ -54,6 +56,8 @@ EYE_SCALE = 0.5
 
 class _SimulatedField:
     """What the simulated and the emulated backend share: the site's field at (seed, stop)."""
+
+    has_truth = True   # the simulator knows where every cluster is: sessions are scored against it
 
     def __init__(self, robot: Robot, site: Site, seed: int, eye_scale: float = EYE_SCALE, miss_rate: float = 0.2,
                  world_options: dict | None = None, labels: bool = True):
@@ -200,6 +204,7 @@ class HardwareBackend:
     the cameras a command needs. Wall time."""
 
     name = "hw"
+    has_truth = False
 
     def __init__(self, robot: Robot, site: Site, stepper_port: str, dynamixel_port: str,
                  cameras: tuple[str, ...] = ("global", "eye_in_hand")):
@@ -226,20 +231,16 @@ class HardwareBackend:
             close_all(closers)
             raise
 
-        def no_vision_count() -> int:
-            raise DeviceError("counting berries on the robot needs the detector run on the D435 during the grip, "
-                              "which the hw backend does not do yet")
-
-        return StopDevices(stop, arm, gripper, glob, eye, clock, no_vision_count, close=lambda: close_all(closers))
+        return StopDevices(stop, arm, gripper, glob, eye, clock, None, close=lambda: close_all(closers))
 
 
-def make_backend(name: str, robot: Robot, site: Site, seed: int, **options):
-    """A simulated or emulated backend by name; the robot's is HardwareBackend, built with its ports."""
+def make_backend(name: str, robot: Robot, site: Site, seed: int, stepper_port: str | None = None,
+                 dynamixel_port: str | None = None, **options):
+    """The simulated, emulated or robot backend by name; the robot's on its two serial ports."""
     if name == "sim":
         return SimBackend(robot, site, seed, **options)
     if name == "emulated":
         return EmulatedBackend(robot, site, seed, **options)
-    if name not in BACKENDS:
-        raise InputError(f"unknown backend '{name}' ({', '.join(BACKENDS)})")
-    raise InputError("harvesting on the robot is not wired yet (no robot ports on `clasp harvest`, and no berry count "
-                     "from the D435 during the grip); run --backend emulated to exercise the same drivers")
+    if name == "hw":
+        return HardwareBackend(robot, site, stepper_port, dynamixel_port)
+    raise InputError(f"unknown backend '{name}' ({', '.join(BACKENDS)})")

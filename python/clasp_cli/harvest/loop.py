@@ -26,7 +26,8 @@ from .backends import StopDevices
 from .gripper_cycle import run_cycle
 from .gripper_test import controller_params, offset_for_width
 from .records import SessionRecords
-from .scanning import global_scan, local_look, wrist_search
+from .summary import is_presented
+from .scanning import global_scan, local_look, mature_in_view, wrist_search
 
 APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
 APPROACH_TOL_M = 0.01         # TCP this far from the planned harvest position: the approach was blocked
@@ -126,7 +127,8 @@ class HarvestRun:
 
     @property
     def presented(self) -> int:
-        return sum(c.truth_cluster is not None for c in self.result.clusters)
+        """Clusters served that are real (the simulator tells); on the robot, every one served."""
+        return sum(is_presented(c.truth_cluster, self.backend.has_truth) for c in self.result.clusters)
 
     # -- arm ------------------------------------------------------------------------------------
     def _move(self, q_to, outcome_time: ClusterOutcome | None) -> bool:
@@ -337,7 +339,8 @@ class HarvestRun:
                 self.records.gripper_samples(out.stop, out.k, samples[-50:])
                 self.on_update(self.live)
 
-        run_cycle(dev.gripper, dev.clock, ctl, dev.vision_count, GRIPPER_LIMIT_S, on_tick)
+        count = dev.vision_count or (lambda: mature_in_view(dev.eye_camera, self.detectors.eye_in_hand))
+        run_cycle(dev.gripper, dev.clock, ctl, count, GRIPPER_LIMIT_S, on_tick)
         self.records.gripper_samples(out.stop, out.k, samples[len(samples) // 50 * 50:])
         contact = bool(onset)
         termination = ctl.termination

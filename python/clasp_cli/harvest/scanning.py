@@ -9,6 +9,7 @@ from typing import Callable
 import numpy as np
 
 from ..devices.ports import Camera, CameraFrame
+from ..perception.detections import CLASSES
 from ..perception.geometry import ClusterShape
 from ..perception.global_stage import Candidate, global_candidates
 from ..perception.local_stage import LocalCluster, local_clusters
@@ -33,6 +34,12 @@ def global_scan(camera: Camera, detector) -> GlobalScan:
     frame = camera.grab()
     detections = detector.detect(frame)
     return GlobalScan(frame, detections, global_candidates(frame, detections))
+
+
+def mature_in_view(camera: Camera, detector) -> int:
+    """One eye-in-hand frame's count of mature berries (SPEC 5.4's vision check on the robot:
+    the gripper has opened, the cluster hangs in front of the camera)."""
+    return sum(CLASSES[d.cls] == "mature" for d in detector.detect(camera.grab()))
 
 
 @dataclass

@@ -15,8 +15,14 @@ def _median(values) -> float | None:
     return float(np.median(v)) if v else None
 
 
-def summarise(clusters: list[dict], sim_seconds: float, wall_seconds: float, stops: int) -> dict:
-    presented = [c for c in clusters if c["truth_cluster"] is not None]
+def is_presented(truth_cluster: int | None, has_truth: bool) -> bool:
+    """A served candidate presents a cluster when the simulator matches it to one; on the
+    robot nothing can tell a spurious candidate, so every one served counts."""
+    return truth_cluster is not None or not has_truth
+
+
+def summarise(clusters: list[dict], sim_seconds: float, wall_seconds: float, stops: int, has_truth: bool = True) -> dict:
+    presented = [c for c in clusters if is_presented(c["truth_cluster"], has_truth)]
     attempted = [c for c in presented if c["outcome"] in ("grasped", "failed")]
     grasped = [c for c in presented if c["outcome"] == "grasped"]
     mature_on_grasped = sum(c["mature_total"] for c in grasped)
