@@ -114,6 +114,7 @@ class HarvestRun:
         self.mover = ArmMover(robot)
         self.dev: StopDevices | None = None
         self.k: int | None = None
+        self._on_cluster: list = []      # the served cluster's berries not yet picked (simulator)
         self.sweep = json.loads(site.force_sweep.read_text()) if site.force_sweep is not None else None
 
     # -- bookkeeping ------------------------------------------------------------------------
@@ -228,10 +229,11 @@ class HarvestRun:
             truth_used.add(truth.id)
         out = ClusterOutcome(stop, k, [float(v) for v in p_region], truth.id if truth is not None else None,
                              t_start=dev.clock.now())
+        self._on_cluster = []
         if truth is not None:
-            berries = [dev.truth.berries[b] for b in truth.berries if b not in dev.picked]
-            out.mature_total = sum(b.mature for b in berries)
-            out.immature_total = sum(not b.mature for b in berries)
+            self._on_cluster = [dev.truth.berries[b] for b in truth.berries if b not in dev.picked]
+            out.mature_total = sum(b.mature for b in self._on_cluster)
+            out.immature_total = sum(not b.mature for b in self._on_cluster)
         try:
             self._serve(out, p_region, q_scan, truth)
         finally:
@@ -386,6 +388,8 @@ class HarvestRun:
         dev = self.dev
         if out.truth_cluster is None or dev.truth is None:
             return
-        berries = [dev.truth.berries[b] for b in dev.truth.clusters[out.truth_cluster].berries]
+        # of the berries still on the cluster when it was served: a neighbour's grip may have
+        # taken some before, which are neither in its totals nor this harvest's
+        berries = self._on_cluster
         out.mature_harvested = sum(b.mature and b.id in dev.picked for b in berries)
         out.immature_detached = sum((not b.mature) and b.id in dev.picked for b in berries)
