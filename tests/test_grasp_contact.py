@@ -104,3 +104,41 @@ def test_machine_recentres_then_grasps_or_retreats():
               "at harvest pose", "off centre", "blocked"]:
         m.report(0.0, o, "why")
     assert m.state == Phase.RETREAT
+
+
+def rolled_gravity(roll_deg: float) -> np.ndarray:
+    """Gravity in the tool frame with the gripper rolled about z_T from upright (y_T up)."""
+    r = np.radians(roll_deg)
+    return 9.81 * np.array([np.sin(r), -np.cos(r), 0.0])
+
+
+@pytest.mark.parametrize("roll_deg", [-25.0, 20.0])
+def test_open_fingers_draw_the_current_that_holds_their_weight(robot, roll_deg):
+    from clasp_cli.sim.gripper_physics import holding_current
+    bench = GripperBench(robot.model, 5, gravity_world=R_WORLD_TOOL @ rolled_gravity(roll_deg), unloaded_a=np.zeros(2))
+    bench.set_fingers(np.zeros(2), np.full(2, 0.030))
+    bench.step(0.5)
+    measured = np.mean([bench.finger_current() for _ in range(200)], axis=0)
+    # the physics' actuator force and the open-finger formula the field's gripper reports agree
+    assert measured == pytest.approx(holding_current(rolled_gravity(roll_deg)), abs=0.0015)
+    assert np.sign(measured[0]) == -np.sign(measured[1])       # one finger is held back, the other up
+
+
+def test_a_rolled_gripper_squeezes_with_its_setpoint_on_both_sides(robot, lab_cluster):
+    """Signed currents: mu_i measured in the pose takes the fingers' weight in, so both bands
+    press the cluster with K_F x offset however the wrist is rolled."""
+    import clasp_cli.sim.gripper_physics as gp
+    normals = []
+    original = gp.traction
+    gp.traction = lambda n, d, grip=1.0: (normals.append(n), original(n, d, grip))[1]
+    try:
+        bench = GripperBench(robot.model, 3, grasp=lab_cluster, gravity_world=R_WORLD_TOOL @ rolled_gravity(25.0))
+        ctl = GripperController(controller_params(robot, load_site("lab"), None))
+        with gripper_on("sim", robot.model, bench) as (gripper, clock):
+            run_cycle(gripper, clock, ctl, bench.vision_count, 20.0)
+    finally:
+        gp.traction = original
+    n = np.array(normals).reshape(-1, 2)
+    setpoint = gp.K_F_N_PER_A * ctl.p.current_offset_a
+    assert ctl.termination in ("current", "vision")
+    assert np.median(n, axis=0) == pytest.approx([setpoint, setpoint], rel=0.12)

@@ -201,8 +201,8 @@ class GripperController:
             return "servo error"
         if self._last_t is not None and (s.t <= self._last_t or s.t - self._last_t > self.p.stale_s):
             return f"stale samples ({s.t - self._last_t:+.3f} s since the last)"
-        if np.any(np.asarray(s.current_a) > self.p.overcurrent_a):
-            return f"over-current ({np.max(s.current_a) * 1000:.0f} mA)"
+        if np.any(np.abs(s.current_a) > self.p.overcurrent_a):   # signed: either way
+            return f"over-current ({np.max(np.abs(s.current_a)) * 1000:.0f} mA)"
         if s.t - self._t0 > self.p.timeout_s:
             return f"timeout ({self.p.timeout_s:g} s)"
         return None

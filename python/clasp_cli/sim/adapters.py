@@ -8,7 +8,7 @@ import numpy as np
 
 from ..devices.ports import CameraFrame, GripperState, Intrinsics, JointState
 from ..errors import InputError
-from .gripper_physics import CURRENT_NOISE_A, GripperBench, unloaded_current
+from .gripper_physics import CURRENT_NOISE_A, GripperBench, holding_current, unloaded_current
 from .render import CameraRenderer
 from .world import SimWorld
 
@@ -69,8 +69,9 @@ class SimGripper:
 
     def state(self) -> GripperState:
         w, bench = self.world, self.world.gripper_bench
-        if bench is None:
-            current = self.unloaded_a + w.rng.normal(0, CURRENT_NOISE_A, 2)
+        if bench is None:   # open: the servos hold the fingers' weight (the bench does once closing)
+            gravity_tool = w.tool_pose()[:3, :3].T @ w.model.opt.gravity
+            current = self.unloaded_a + holding_current(gravity_tool) + w.rng.normal(0, CURRENT_NOISE_A, 2)
             return GripperState(w.time, w.data.qpos[w.finger_qpos].copy(), current, np.zeros(2))
         bands = np.full(2, bench.band_speed if bench.bands_on else 0.0)
         return GripperState(w.time, bench.finger_position(), bench.finger_current(), bands)

@@ -1,9 +1,10 @@
 """Gripper physics on a MuJoCo bench: the finger servos, the bands, and berry detachment.
 
 The gripper is the arm's own (mjcf.gripper_bodies), fixed with y_T up and z_T horizontal.
-- Finger servo (XC330, current-based position mode): a position actuator whose force limit
-  is K_F * (goal current - unloaded current); its present current is the unloaded friction
-  current (with noise) + |actuator force| / K_F.
+- Finger servo (XC330, current-based position mode): a position actuator whose closing force
+  is limited to K_F * (goal current - unloaded current); its present current is the unloaded
+  friction current (with noise) + actuator force / K_F, signed (positive closing), so that a
+  finger holding its own weight shows it (the gripper is fixed here; gravity turns instead).
 - Bands: while rolling, each band drives what it touches along -y_T with the traction
   T = min(mu_eff(d) * N, F_sat(d)), N the finger's contact normal force from MuJoCo, d the
   object's width (a sphere's diameter, a cluster's width). SPEC 6 reports force as the
@@ -21,6 +22,8 @@ Calibration constants and the figure that fixes each (SPEC 6):
 - F_SAT_23 = 2.34 N, F_SAT_EXP = 0.66: saturation 2.34 N at 23 mm and 3.09 N at 35 mm.
 - TRACTION_CV = 0.03: the band's grip varies from grasp to grasp (1.4-3.7% repeatability).
 - UNLOADED_MA = 25, CURRENT_NOISE_MA = 1.5: XC330 friction current at this load and noise.
+  The finger servos' present current is signed (see finger_current): with the wrist rolled, a
+  finger's weight along x_T (0.12 kg, up to 1.2 N) is in mu_i, not in the grip.
 - ROLL_OFF_S: under a pull above its detachment force a berry is rolled off its pedicel, which
   twists over several band passes: each berry lets go after an exponential time of this mean
   (scaled by the band speed). It trades throughput against the mature share, because the SPEC
@@ -41,9 +44,9 @@ from xml.etree import ElementTree as ET
 import mujoco
 import numpy as np
 
-from ..robot.model import RobotModel
+from ..robot.model import FINGER_SIDES_X, RobotModel
 from .field import Berry, Cluster
-from .mjcf import fmt, gripper_bodies, quat_wxyz
+from .mjcf import FINGER_MASS_KG, fmt, gripper_bodies, quat_wxyz
 
 K_F_N_PER_A = 100.0          # 0.1 N/mA
 MU_EFF_23 = 0.9
@@ -76,6 +79,14 @@ def f_sat(d_m: float) -> float:
 def unloaded_current(rng: np.random.Generator) -> np.ndarray:
     """The two finger servos' friction currents (they differ)."""
     return UNLOADED_A + rng.uniform(-UNLOADED_SPREAD_A, UNLOADED_SPREAD_A, 2)
+
+
+def holding_current(gravity_tool: np.ndarray) -> np.ndarray:
+    """What each open finger servo draws, above its friction current, to hold the finger's
+    weight where it is: gravity's part along the finger's closing direction (-FINGER_SIDES_X[i]
+    x_T), over the servo's force constant, with the sign that holds it back."""
+    along_closing = -np.asarray(FINGER_SIDES_X) * float(np.asarray(gravity_tool, float)[0])
+    return -FINGER_MASS_KG * along_closing / K_F_N_PER_A
 
 
 def traction(normal_n: float, d_m: float, grip: float = 1.0) -> float:
@@ -219,9 +230,12 @@ class GripperBench:
 
     # -- the servo and band models -----------------------------------------------------------
     def set_fingers(self, position_m: np.ndarray, goal_current_a: np.ndarray) -> None:
+        # The goal current bounds the present current's magnitude, mu + F / K_F (F > 0 closing):
+        # the closing force up to K_F (goal - mu), the opening one down to -K_F (goal + mu).
         self.goal_current = np.asarray(goal_current_a, float)
-        f_max = K_F_N_PER_A * np.clip(self.goal_current - self.mu_true, 0.0, None)
-        self.model.actuator_forcerange[self.act] = np.column_stack([-np.maximum(f_max, 0.05), np.maximum(f_max, 1e-4)])
+        closing = K_F_N_PER_A * np.clip(self.goal_current - self.mu_true, 0.0, None)
+        opening = K_F_N_PER_A * (np.abs(self.goal_current) + self.mu_true)
+        self.model.actuator_forcerange[self.act] = np.column_stack([-opening, np.maximum(closing, 1e-4)])
         self.data.ctrl[self.act] = np.clip(position_m, 0.0, self.robot.gripper.finger_stroke_m)
 
     def set_bands(self, speed_m_s: float) -> None:
@@ -229,7 +243,10 @@ class GripperBench:
         self.bands_on = self.band_speed > 0
 
     def finger_current(self) -> np.ndarray:
-        force = np.abs(self.data.actuator_force[self.act])
+        """Signed, positive closing, as an XC330 reports it: a finger that holds its own weight
+        back, or up, draws that current too, so mu_i measured in the grasp pose takes gravity
+        in and the setpoints above it are forces on the cluster whichever way the wrist turns."""
+        force = self.data.actuator_force[self.act]
         return self.mu_true + force / K_F_N_PER_A + self.rng.normal(0, CURRENT_NOISE_A, 2)
 
     def finger_position(self) -> np.ndarray:

@@ -64,6 +64,12 @@ def camera_element(parent: ET.Element, name: str, T_parent_cam_cv: np.ndarray, c
                   quat=fmt(quat_wxyz(T_parent_cam_cv[:3, :3] @ CV_TO_MJ)), fovy=f"{cam.vertical_fov_deg:.6g}")
 
 
+# The fingers' travel reaches a little behind "open" (0): open is where the servo holds the
+# finger, not an end stop that would carry its weight for it (and hide that from its current).
+FINGER_OPEN_SLACK_M = 0.003
+FINGER_MASS_KG = 0.12        # a finger with its band and the band's XC330
+
+
 def gripper_bodies(tool: ET.Element, robot: RobotModel, finger_gravcomp: bool = True) -> None:
     g = robot.gripper
     half_open, c, h = g.opening_m / 2, g.band_contact_length_m, g.finger_height_m
@@ -76,10 +82,10 @@ def gripper_bodies(tool: ET.Element, robot: RobotModel, finger_gravcomp: bool = 
         finger = ET.SubElement(tool, "body", name=f"finger_{side}", pos=fmt([sign * half_open, 0, 0]),
                                gravcomp="1" if finger_gravcomp else "0")
         ET.SubElement(finger, "joint", name=f"finger_{side}", type="slide", axis=fmt([-sign, 0, 0]),
-                      range=fmt([0, g.finger_stroke_m]), damping="2", armature="0.01")
+                      range=fmt([-FINGER_OPEN_SLACK_M, g.finger_stroke_m]), damping="2", armature="0.01")
         ET.SubElement(finger, "geom", name=f"band_{side}", type="box",
                       pos=fmt([sign * FINGER_THICKNESS_M / 2, 0, 0]), size=fmt([FINGER_THICKNESS_M / 2, c / 2, h / 2]),
-                      rgba="0.15 0.15 0.15 1", mass="0.12", friction="1.2 0.02 0.001", **ARM_COLLISION)
+                      rgba="0.15 0.15 0.15 1", mass=f"{FINGER_MASS_KG}", friction="1.2 0.02 0.001", **ARM_COLLISION)
     # The catch net beyond the band end (-y_T), open towards the bands.
     ET.SubElement(tool, "geom", name="net", type="box", pos=fmt([0, -(c / 2 + 0.045), -0.01]),
                   size=fmt([half_open, 0.04, 0.03]), rgba="0.9 0.9 0.9 0.35", mass="0.05", **NO_COLLISION)

@@ -35,7 +35,7 @@ class ServoSpec:
 class Feedback:
     position: float             # joint unit
     velocity: float             # joint unit per s
-    current_a: float | None     # None where the model has no current sensing (XC430, 2XC430)
+    current_a: float | None     # signed, positive driving the joint positive; None without current sensing (XC430, 2XC430)
 
 
 def set_low_latency(port_name: str) -> str:
@@ -186,7 +186,7 @@ class DynamixelBus:
             velocity = int.from_bytes(raw[2:6], "little", signed=True)
             position = int.from_bytes(raw[6:10], "little", signed=True)
             out[s.name] = Feedback((position - s.zero_tick) * RAD_PER_TICK * s.scale, velocity * RAD_S_PER_UNIT * s.scale,
-                                   current * 0.001 if s.model.has_current else None)
+                                   current * 0.001 * math.copysign(1.0, s.scale) if s.model.has_current else None)
         return out
 
     def _sync_read(self, servos: list[ServoSpec]) -> dict:
