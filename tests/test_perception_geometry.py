@@ -48,6 +48,23 @@ def test_pca_axis_and_extent_with_noise_outliers_and_sign():
     assert axis_error_rad(axis, -axis) == pytest.approx(0.0, abs=1e-7)  # unoriented
 
 
+def test_the_hanging_prior_leaves_elongated_clouds_and_steadies_round_ones():
+    rng = np.random.default_rng(4)
+    tilted = np.array([math.sin(math.radians(50)), 0.0, -math.cos(math.radians(50))])
+    # a cluster six times longer than wide, tilted 50 deg: its own axis wins
+    long = np.outer(rng.uniform(-0.03, 0.03, 60), tilted) + rng.normal(0, 0.003, (60, 3))
+    with_prior = cluster_shape(long, hanging_prior=2.0)
+    assert math.degrees(axis_error_rad(with_prior.axis, tilted)) < 6
+    # a round cloud has no axis of its own: plain PCA picks noise, the prior hangs it
+    errs_pca, errs_prior = [], []
+    for _ in range(30):
+        ball = rng.normal(0, 0.01, (12, 3))
+        errs_pca.append(math.degrees(axis_error_rad(cluster_shape(ball).axis, [0, 0, 1])))
+        errs_prior.append(math.degrees(axis_error_rad(cluster_shape(ball, hanging_prior=2.0).axis, [0, 0, 1])))
+    assert np.median(errs_prior) < 25 < np.median(errs_pca)
+    assert cluster_shape(ball, hanging_prior=2.0).axis[2] < 0     # oriented down, as without it
+
+
 def test_surface_points_move_back_by_the_radius():
     p = np.array([[0.0, 0.0, 0.3], [0.1, 0.0, 0.5]])
     c = towards_centres(p, 0.007)

@@ -65,18 +65,27 @@ class ClusterShape:
     points: int
 
 
-def cluster_shape(points: np.ndarray, down=(0.0, 0.0, -1.0)) -> ClusterShape:
+def cluster_shape(points: np.ndarray, down=(0.0, 0.0, -1.0), hanging_prior: float = 0.0) -> ClusterShape:
     """PCA of a cluster cloud. Axes are unoriented (s ~ -s); the sign returned points along
-    `down` (clusters hang), so that repeated estimates agree."""
+    `down` (clusters hang), so that repeated estimates agree.
+
+    `hanging_prior` > 0 adds the belief that clusters hang along `down` to the cloud's
+    covariance, weighed as that many times its second principal variance: a clearly elongated
+    cloud keeps its own axis, a roundish one (a few berries, a short cluster), whose leading
+    direction is noise, leans to hanging."""
     p = np.asarray(points, float)
     if len(p) < 3 or not np.all(np.isfinite(p)):
         raise InputError(f"a cluster needs at least 3 finite points, got {len(p)}")
     c = p.mean(axis=0)
-    _, _, vt = np.linalg.svd(p - c, full_matrices=False)
-    axis = vt[0] if np.dot(vt[0], down) >= 0 else -vt[0]
+    scatter = (p - c).T @ (p - c)
+    w, v = np.linalg.eigh(scatter)          # ascending: v[:, 2] leads
+    if hanging_prior > 0:
+        d = np.asarray(down, float) / np.linalg.norm(down)
+        w, v = np.linalg.eigh(scatter + hanging_prior * w[1] * np.outer(d, d))
+    axis = v[:, 2] if np.dot(v[:, 2], down) >= 0 else -v[:, 2]
     along = (p - c) @ axis
     across = p - c - np.outer(along, axis)
-    width = max(np.ptp(across @ vt[1]), np.ptp(across @ vt[2])) if len(vt) > 2 else np.ptp(across @ vt[1])
+    width = max(np.ptp(across @ v[:, 1]), np.ptp(across @ v[:, 0]))
     return ClusterShape(c, axis, float(np.ptp(along)), float(width), len(p))
 
 

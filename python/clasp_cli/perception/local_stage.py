@@ -14,6 +14,11 @@ from .global_stage import candidate_regions
 
 CLUSTER_GAP_M = 0.03   # berry centres closer than this (about two diameters) belong to one cluster
 NEAR_SIDE_FACTOR = 0.55  # visible berries hang about this many diameters in front of the stem
+# The belief that clusters hang, against the cloud's second principal variance (cluster_shape):
+# on oracle clouds of seeds 1-3 (211) the median axis error falls from 14.9 to 12.5 deg and the
+# p90 from 68 to 44 deg; the clouds whose own axis was worse than hanging straight down were
+# the roundish ones (leading / second variance under 3).
+HANGING_PRIOR = 2.0
 
 
 @dataclass(frozen=True)
@@ -59,7 +64,7 @@ def local_clusters(frame: CameraFrame, detections, gap_m: float = CLUSTER_GAP_M,
         keep = knn_inliers(pts, k=min(4, len(pts) - 1))
         if keep.sum() < min_berries:
             continue
-        shape = cluster_shape(pts[keep])
+        shape = cluster_shape(pts[keep], hanging_prior=HANGING_PRIOR)
         # The camera sees the near side: the stem, and the cluster's centre, lie behind it.
         ray = shape.centroid - cam_origin
         d_mean = float(np.mean([diameters[m] for m in group.members]))
