@@ -26,8 +26,8 @@ from .backends import StopDevices
 from .gripper_cycle import run_cycle
 from .gripper_test import controller_params, offset_for_width
 from .records import SessionRecords
-from .summary import is_presented
 from .scanning import global_scan, local_look, mature_in_view, wrist_search
+from .summary import is_presented
 
 APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
 APPROACH_TOL_M = 0.01         # TCP this far from the planned harvest position: the approach was blocked
