@@ -56,7 +56,9 @@ force_sweep: calib/force/sim_sweep.json   # grip setpoint by cluster width (cali
 
 detector:                      # `--detector yolo`: the learned detector (models/README.md says how it was made)
   weights: models/berry-yolo26n.onnx   # ONNX Runtime; the .pt beside it runs on PyTorch
-  conf: 0.25
+  conf:                        # each camera's confidence floor: the global stage wants recall (a few mature
+    global: 0.25               # boxes propose a cluster), the local one precision (false boxes bend the cloud's
+    eye_in_hand: 0.45          # axis): 0.25 -> 0.45 took seed 1's median axis error 30.5 -> 17.8 deg
   imgsz:                       # each camera's frames at the model's input, chosen on the held-out splits (models/README.md)
     global: 3840
     eye_in_hand: 960

@@ -71,8 +71,8 @@ class CameraMount:
 @dataclass(frozen=True)
 class DetectorSettings:
     weights: Path              # exported .onnx (ONNX Runtime) or .pt (PyTorch)
-    conf: float
-    imgsz: dict[str, int]      # per camera ("global", "eye_in_hand"): the frame's long side at the model's input
+    conf: dict[str, float]     # per camera ("global", "eye_in_hand"): the confidence a box needs
+    imgsz: dict[str, int]      # per camera: the frame's long side at the model's input
 
 
 @dataclass(frozen=True)
@@ -209,16 +209,17 @@ def _detector(path: Path, doc) -> DetectorSettings | None:
         return None
     d = mapping(path, "top level", doc, "detector")
     unknown_keys(path, "detector", d, ("weights", "conf", "imgsz"))
-    sizes = mapping(path, "detector", d, "imgsz")
+    sizes, confs = mapping(path, "detector", d, "imgsz"), mapping(path, "detector", d, "conf")
     unknown_keys(path, "detector.imgsz", sizes, ("global", "eye_in_hand"))
-    imgsz = {}
+    unknown_keys(path, "detector.conf", confs, ("global", "eye_in_hand"))
+    imgsz, conf = {}, {}
     for cam in ("global", "eye_in_hand"):
         n = number(path, "detector.imgsz", sizes, cam, low=32)
         if n % 32:
             raise fail(path, f"detector.imgsz.{cam}", f"must be a multiple of 32 (the model's stride), got {n:g}")
         imgsz[cam] = int(n)
-    return DetectorSettings(project_root() / text(path, "detector", d, "weights"),
-                            number(path, "detector", d, "conf", low=0, high=1), imgsz)
+        conf[cam] = number(path, "detector.conf", confs, cam, low=0, high=1)
+    return DetectorSettings(project_root() / text(path, "detector", d, "weights"), conf, imgsz)
 
 
 def load_site(name_or_path: str | Path) -> Site:

@@ -23,7 +23,7 @@ def _sim_frames(camera: str, robot: Robot, site: Site, seed: int, frames: int) -
     made, stop = 0, 0
     while made < frames:
         world = SimWorld(robot, site, seed, stop)
-        glob, eye = sim_cameras(world, site, stop, EYE_SCALE, labels=False)   # the detector's boxes alone
+        glob, eye = sim_cameras(world, site, stop, EYE_SCALE, labels=True)   # the truth beside the boxes (tests score them)
         try:
             if camera == "global":
                 yield glob.grab()
