@@ -129,6 +129,8 @@ def analyse(trials: list[dict], mature: Spread = MATURE, immature: Spread = IMMA
     for d in sorted({tr["diameter_mm"] for tr in trials}):
         rows = [tr for tr in trials if tr["diameter_mm"] == d]
         o = np.array([tr["offset_ma"] for tr in rows])
+        if np.unique(o).size < 2:
+            raise InputError(f"the {d:g} mm trials have one current offset; the force curve needs at least two")
         f = np.array([trial_force(np.array(tr["t"]), np.array(tr["fz"])) for tr in rows])
         curve = fit_curve(o, f)
         rep = repeatability(o, f)
