@@ -113,6 +113,33 @@ def test_current_termination_when_the_cluster_stops_resisting():
     assert np.all(cmd.finger_position_m == 0) and np.all(cmd.band_velocity_m_s == 0)
 
 
+class Squeezed(Plant):
+    """A cluster held at `level` A above the unloaded current once the fingers reach it: the
+    servo's current limit at a grip setpoint."""
+
+    def __init__(self, level):
+        super().__init__()
+        self.level = level
+
+    def current(self, alpha):
+        return MU + np.where(alpha >= self.contact, self.level, 0.0)
+
+
+@pytest.mark.parametrize("offset_ma, ends", [(20.0, True), (7.0, False)])
+def test_release_margin_stays_below_a_small_grip_setpoint(offset_ma, ends):
+    """SPEC 6 recommends 7-8 mA for wide clusters, inside SPEC 5.4's 8 mA release margin: held
+    at 6.5 mA, a 20 mA grip has let go (the margin as specified), a 7 mA grip still holds."""
+    p = GripperParams(vision_period_s=100, current_offset_a=offset_ma / 1000)
+    ctl, t = calibrated(p)
+    t, _ = run(ctl, Plant(), 2.0, t)
+    assert ctl.state == State.HARVEST
+    t, _ = run(ctl, Squeezed(0.0065), 2.0, t)
+    assert (ctl.state == State.DONE and ctl.termination == "current") == ends
+    if not ends:
+        run(ctl, Plant(contact=(5.0, 5.0)), 2.0, t)    # it lets go in the end
+        assert ctl.state == State.DONE and ctl.termination == "current"
+
+
 @pytest.mark.parametrize("counts, final", [(0, State.DONE), (3, State.CLOSE)])
 def test_vision_termination(counts, final):
     p = GripperParams(vision_period_s=1.0)

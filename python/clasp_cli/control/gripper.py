@@ -18,7 +18,8 @@ The present current rises when a cluster resists closure and stands in for force
              I_th,i = I_bar_i + delta
   VISION     every vision_period_s: open, count mature berries over vision_frames frames
   DONE       by current (both window averages within release_margin of mu_i for
-             release_hold_s: the cluster no longer resists), by vision (the largest count
+             release_hold_s: the cluster no longer resists; the margin is at most half the
+             grip setpoint, see release_margin_a), by vision (the largest count
              below the threshold), or because a finger closed fully without contact for
              empty_hold_s (nothing, or nothing left, between the fingers: "empty"/"emptied")
   FAULT      servo error, stale samples, over-current or timeout: open, stop the bands
@@ -272,16 +273,24 @@ class GripperController:
             self._since = None
         return self._command(bands=self.state == State.HARVEST)
 
+    @property
+    def release_margin_a(self) -> float:
+        """The harvest's release test: SPEC 5.4's margin, or half the grip setpoint where that is
+        smaller. SPEC 6's selective setpoints for wide clusters (7-8 mA) lie inside the 8 mA
+        margin, so a cluster still gripped would read as released at once; half the setpoint
+        still stands well clear of the current noise."""
+        return min(self.p.release_margin_a, self.p.current_offset_a / 2)
+
     def _harvest(self, t, current, avg, s) -> GripperCommand:
         p = self.p
         self.baseline = p.baseline_lambda * self.baseline + (1 - p.baseline_lambda) * current
         self.threshold = self.baseline + p.harvest_offset_a
         self._regulate(current)
-        released = bool(np.all(avg <= self.mu + p.release_margin_a))
+        released = bool(np.all(avg <= self.mu + self.release_margin_a))
         if self._held(released, t, p.release_hold_s):
             self.termination = "current"
             self.alpha[:] = 0.0
-            self._go(t, State.DONE, f"both currents within {p.release_margin_a * 1e3:g} mA of unloaded for {p.release_hold_s:g} s")
+            self._go(t, State.DONE, f"both currents within {self.release_margin_a * 1e3:g} mA of unloaded for {p.release_hold_s:g} s")
             return self._command()
         if t - self._last_vision >= p.vision_period_s - 1e-9:
             self.alpha[:] = 0.0
