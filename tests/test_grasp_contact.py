@@ -1,6 +1,8 @@
 """A cluster between the fingers: it gives way to a push (it hangs from its top), and a grip
 that only one finger found it in is re-centred along x_T and tried again."""
 
+import dataclasses
+
 import mujoco
 import numpy as np
 import pytest
@@ -142,3 +144,25 @@ def test_a_rolled_gripper_squeezes_with_its_setpoint_on_both_sides(robot, lab_cl
     setpoint = gp.K_F_N_PER_A * ctl.p.current_offset_a
     assert ctl.termination in ("current", "vision")
     assert np.median(n, axis=0) == pytest.approx([setpoint, setpoint], rel=0.12)
+
+
+def test_each_band_twists_the_berries_it_pulls_off_in_turn(robot, lab_cluster):
+    """A band shares its rolling between the berries it pulls hard enough: with every berry
+    loose (no detachment force) and needing R seconds of rolling, two bands free at most 2 t / R
+    berries in t seconds, however many they touch."""
+    bench = GripperBench(robot.model, 4, grasp=lab_cluster)
+    roll_off = 0.5
+    for bb in bench.berries:
+        bb.berry = dataclasses.replace(bb.berry, detach_force_n=0.0)
+        bb.roll_off_s = roll_off
+    bench.set_fingers(np.full(2, robot.model.gripper.finger_stroke_m), bench.mu_true + 0.015)
+    bench.step(0.6)
+    touching = {geom for side, geom, n in bench._contacts() if n > 0}
+    assert len(touching & {bb.geom for bb in bench.berries}) > 4   # more than the bound below
+    bench.set_bands(bench.band_speed)
+    step = 0.05
+    for k in range(1, 81):
+        bench.step(step)
+        detached = sum(not bb.attached for bb in bench.berries)
+        assert detached <= 2 * k * step / roll_off
+    assert detached >= 3   # and they do come off

@@ -24,12 +24,14 @@ Calibration constants and the figure that fixes each (SPEC 6):
 - UNLOADED_MA = 25, CURRENT_NOISE_MA = 1.5: XC330 friction current at this load and noise.
   The finger servos' present current is signed (see finger_current): with the wrist rolled, a
   finger's weight along x_T (0.12 kg, up to 1.2 N) is in mu_i, not in the grip.
-- ROLL_OFF_S: under a pull above its detachment force a berry is rolled off its pedicel, which
-  twists over several band passes: each berry lets go after an exponential time of this mean
-  (scaled by the band speed). It trades throughput against the mature share, because the SPEC
-  5.4 controller ends by vision every 5 s: 0.7 s keeps hand-aligned lab clusters at 96% mature /
-  4% immature detached but harvests 52 berries/min (the field trial: 32); 2.75 s gives about 30
-  berries/min at 93% mature on the lab bench but 78% on tifton clusters.
+- ROLL_OFF_S = 0.7: under a pull above its detachment force a berry is rolled off its pedicel,
+  which twists over several band passes. A band shares its rolling between the berries it
+  pulls hard enough, so it frees them in turn, about one per ROLL_OFF_S (each berry needs an
+  exponential amount of rolling of this mean, scaled by the band speed) however many it
+  touches: throughput follows the cluster's size. The figure that fixes it is the field's
+  hand-aligned 32 berries/min (SPEC 7): `clasp gripper selectivity --site tifton --seeds 1:5`
+  (71 clusters) harvests 31.4 mature berries per minute of harvest, pooled, at 92.4% mature
+  and 3.3% immature detached.
 - CLUSTER_SWAY_N_PER_M = 50: how hard a cluster resists a sideways push at its centroid. SPEC
   gives no figure; a fruiting twig 2.5 mm thick and 5-10 cm long, as green wood (E about
   2 GPa), bends at 10-90 N/m (3EI/L^3). Attached berries are carried weightless (gravcomp):
@@ -281,17 +283,19 @@ class GripperBench:
                 for side in (0, 1):
                     if self.sphere_geom in touched[side]:
                         fz += pulls[side]
-                    for bb in self.berries:
-                        if bb.geom in touched[side]:
-                            if bb.attached and pulls[side] > bb.berry.detach_force_n:
-                                bb.taut_s += TIMESTEP * self.band_speed / BAND_SPEED_M_S
-                                if bb.taut_s >= bb.roll_off_s:
-                                    bb.attached = False
-                                    bb.detached_at = float(self.data.time)
-                                    self.data.eq_active[bb.weld] = 0
-                                    self.model.body_gravcomp[bb.body] = 0.0   # it falls
-                            if not bb.attached:  # the band carries it off towards the net
-                                self.data.xfrc_applied[bb.body, :3] += down_band * min(pulls[side], 0.05)
+                    mine = [bb for bb in self.berries if bb.geom in touched[side]]
+                    taut = [bb for bb in mine if bb.attached and pulls[side] > bb.berry.detach_force_n]
+                    for bb in mine:
+                        if bb in taut:
+                            # the band twists the berries it pulls hard enough in turn (see ROLL_OFF_S)
+                            bb.taut_s += TIMESTEP * self.band_speed / BAND_SPEED_M_S / len(taut)
+                            if bb.taut_s >= bb.roll_off_s:
+                                bb.attached = False
+                                bb.detached_at = float(self.data.time)
+                                self.data.eq_active[bb.weld] = 0
+                                self.model.body_gravcomp[bb.body] = 0.0   # it falls
+                        if not bb.attached:  # the band carries it off towards the net
+                            self.data.xfrc_applied[bb.body, :3] += down_band * min(pulls[side], 0.05)
             mujoco.mj_step(self.model, self.data)
             if self.sphere_geom >= 0:
                 self.fz_log.t.append(float(self.data.time))
