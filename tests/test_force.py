@@ -9,7 +9,7 @@ from click.testing import CliRunner
 from conftest import ROOT
 from clasp_cli.cli.main import cli
 from clasp_cli.errors import InputError
-from clasp_cli.force.analysis import (IMMATURE, MATURE, detachment_stats, fit_curve, read_trials,
+from clasp_cli.force.analysis import (IMMATURE, MATURE, analyse, detachment_stats, fit_curve, read_trials,
                                       recommended_offset, repeatability, selective_window, trial_force)
 
 
@@ -30,6 +30,14 @@ def test_curve_fit_recovers_a_known_slope_and_saturation():
     assert fit["saturation_n"] == pytest.approx(2.7, rel=1e-6)
     assert recommended_offset(fit, 1.5) == pytest.approx((1.5 - 0.3) / 0.12)
     assert recommended_offset(fit, 3.0) is None  # beyond what the gripper gives
+
+
+def test_a_sweep_with_one_offset_is_refused_in_one_line():
+    t = np.arange(0, 1, 0.01)
+    trials = [{"offset_ma": 30, "diameter_mm": 30, "repetition": r, "t": t, "fz": np.full(t.size, 2.0)}
+              for r in range(2)]
+    with pytest.raises(InputError, match="30 mm trials have one current offset"):
+        analyse(trials)
 
 
 def test_repeatability_and_window():
@@ -87,24 +95,21 @@ def test_gripper_test_command_reports_its_outcome(tmp_path):
     assert 0 <= s["mature_detached"] <= s["mature_total"]
 
 
-def test_selective_setpoint_from_a_sweep_spares_immature_berries():
+def test_selective_setpoint_from_a_sweep_spares_immature_berries(tmp_path):
     """Issue 7's target: with the shipped sweep's recommendation by cluster width, on every
     hand-aligned lab cluster of five seeds, >= 90% of mature berries come off and <= 5% of
     immature ones do."""
-    from clasp_cli.harvest.gripper_test import gripper_test
-    from clasp_cli.robot import load_robot
-    from clasp_cli.sim.field import generate_field
-    from clasp_cli.site import load_site
-    summary = json.loads((ROOT / "calib" / "force" / "sim_sweep.json").read_text())
-    robot, site = load_robot(), load_site("lab")
-    totals = np.zeros(4)
-    for seed in range(1, 6):
-        for cluster in range(len(generate_field(site, seed, 0).clusters)):
-            s = gripper_test(robot, site, seed, cluster, sweep_summary=summary).summary
-            totals += [s["mature_detached"], s["mature_total"], s["immature_detached"], s["immature_total"]]
-    assert totals[1] > 80 and totals[3] > 100            # enough berries for the shares to mean something
-    assert totals[0] / totals[1] >= 0.90
-    assert totals[2] / totals[3] <= 0.05
+    result = CliRunner().invoke(cli, ["gripper", "selectivity", "--site", "lab", "--seeds", "1:5", "--out",
+                                      str(tmp_path / "sel"), "--json"], catch_exceptions=False)
+    s = json.loads(result.stdout)
+    rows = (tmp_path / "sel" / "clusters.csv").read_text().splitlines()
+    assert len(rows) == 1 + s["clusters"] and (tmp_path / "sel" / "selectivity.png").exists()
+    assert s["mature_total"] > 80 and s["immature_total"] > 100   # enough berries for the shares to mean something
+    assert s["mature_detached"] / s["mature_total"] >= 0.90
+    assert s["immature_detached"] / s["immature_total"] <= 0.05
+    # calibrated to the field's hand-aligned 32 berries/min (SPEC 7) on tifton; lab clusters
+    # are alike: "about 32" is within a third of it
+    assert 32 / 1.33 < s["berries_per_min"] < 32 * 1.33
 
 
 def test_hands_on_commands_and_pose_grid(tmp_path):

@@ -76,6 +76,79 @@ def test_command(ctx, backend, site, seed, cluster, offset_ma, port, sweep_file,
                      f"{s['berries_per_min']:.0f} berries/min")
 
 
+def parse_seeds(text: str) -> list[int]:
+    """'1:5' (inclusive) or '1,3,7'."""
+    try:
+        if ":" in text:
+            a, b = (int(v) for v in text.split(":"))
+            if b < a:
+                raise ValueError
+            return list(range(a, b + 1))
+        return [int(v) for v in text.split(",")]
+    except ValueError:
+        raise InputError(f"seeds take first:last or a list (e.g. 1:5 or 1,3,7); got {text!r}") from None
+
+
+@gripper_group.command("selectivity")
+@click.option("--site", default="tifton", show_default=True)
+@click.option("--seeds", default="1:5", show_default=True, help="Field seeds: every cluster of each one's first stop.")
+@click.option("--sweep", "sweep_file", type=click.Path(dir_okay=False, exists=True), default=None,
+              help="A `clasp force sweep` summary.json (default: the site's force_sweep).")
+@robot_option
+@click.option("--out", type=click.Path(file_okay=False), default=None)
+@click.option("--name", default=None)
+@click.option("--json", "as_json", is_flag=True)
+@click.pass_context
+def selectivity_command(ctx, site, seeds, sweep_file, robot_file, out, name, as_json):
+    """Grip every cluster of some simulated stops by hand alignment at the sweep's setpoint for
+    its width: mature and immature berries detached, and berries per minute (simulator only).
+
+    Writes clusters.csv (one row per cluster), summary.json and selectivity.png.
+    Example: clasp gripper selectivity --site tifton --seeds 1:5
+    """
+    import csv
+    import json
+    from pathlib import Path
+
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from ..harvest.gripper_test import SELECTIVITY_TARGETS, SURVEY_COLUMNS, selectivity_survey
+    from ..harvest.summary import FIELD_TRIAL
+    from ..report.selectivity_figure import selectivity_figure
+    from ..site import load_site
+    the_site = load_site(site)
+    sweep_path = Path(sweep_file) if sweep_file else the_site.force_sweep
+    if sweep_path is None:
+        raise InputError(f"{the_site.source} names no force_sweep; give --sweep (a `clasp force sweep` summary.json)")
+    sweep = json.loads(sweep_path.read_text())
+    folder = new_run_dir("gripper", out, name or "selectivity", ctx.params)
+    with Progress(TextColumn("[bold]clusters"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
+                  TimeElapsedColumn(), console=stderr) as bar:
+        task = bar.add_task("clusters", total=None)
+        survey = selectivity_survey(load_robot(robot_file), the_site, parse_seeds(seeds), sweep,
+                                    progress=lambda done, total: bar.update(task, completed=done, total=total))
+    with (folder / "clusters.csv").open("w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=SURVEY_COLUMNS)
+        w.writeheader()
+        w.writerows(survey["rows"])
+    summary = {key: v for key, v in survey.items() if key != "rows"}
+    write_json(folder / "summary.json", {**summary, "sweep": str(sweep_path), "targets": SELECTIVITY_TARGETS,
+                                         "field_trial_berries_per_min": FIELD_TRIAL["gripper_berries_per_min"]})
+    selectivity_figure(folder / "selectivity.png", survey, FIELD_TRIAL["gripper_berries_per_min"],
+                       SELECTIVITY_TARGETS["mature_detached_frac"], SELECTIVITY_TARGETS["immature_detached_frac"])
+    stderr.print(f"wrote {folder}/clusters.csv, summary.json, selectivity.png")
+    if as_json:
+        emit_json({**summary, "out": str(folder)})
+    else:
+        stdout.print(f"{survey['clusters']} clusters: mature detached {survey['mature_detached_frac']:.1%} "
+                     f"({survey['mature_detached']}/{survey['mature_total']}, target >= "
+                     f"{SELECTIVITY_TARGETS['mature_detached_frac']:.0%}), immature {survey['immature_detached_frac']:.1%} "
+                     f"({survey['immature_detached']}/{survey['immature_total']}, target <= "
+                     f"{SELECTIVITY_TARGETS['immature_detached_frac']:.0%}); {survey['berries_per_min']:.1f} berries/min "
+                     f"pooled, {survey['berries_per_min_median']:.1f} per-cluster median (field trial "
+                     f"{FIELD_TRIAL['gripper_berries_per_min']:g}); ended by {survey['terminations']}")
+
+
 @gripper_group.command("calibrate")
 @click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
 @click.option("--port", default=None, help="Dynamixel adapter for --backend hw.")

@@ -3,8 +3,9 @@ the SPEC 5.4 controller at 50 Hz until it ends, every tick logged."""
 
 from __future__ import annotations
 
+from collections import Counter
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, Iterable
 
 import numpy as np
 
@@ -16,6 +17,12 @@ from ..sim.gripper_physics import GripperBench, hand_aligned
 from .gripper_cycle import run_cycle
 from .gripper_ports import gripper_on
 from ..site import Site
+
+# selectivity on hand-aligned clusters at the sweep's setpoints (issue 7's bar for the simulator)
+SELECTIVITY_TARGETS = {"mature_detached_frac": 0.90, "immature_detached_frac": 0.05}
+# what one cluster of a selectivity survey keeps of its gripper test
+SURVEY_COLUMNS = ("seed", "cluster", "width_mm", "current_offset_ma", "termination", "duration_s", "mature_detached",
+                  "mature_total", "immature_detached", "immature_total", "berries_per_min")
 
 
 @dataclass
@@ -123,3 +130,30 @@ def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_m
         "transitions": [{"t": tr.t, "from": tr.source.value, "to": tr.target.value, "cause": tr.cause} for tr in ctl.transitions],
     }
     return GripperTestResult(summary, ctl)
+
+
+def selectivity_survey(robot: Robot, site: Site, seeds: Iterable[int], sweep_summary: dict,
+                       progress: Callable[[int, int], None] | None = None) -> dict:
+    """Every cluster of each seed's first stop gripped by hand alignment at the sweep's setpoint
+    for its width: the shares of mature and immature berries detached (SPEC 6's selectivity)
+    and the throughput, pooled (mature berries over the summed harvest time, as the field
+    trial's 32 berries/min counts them) and per cluster."""
+    jobs = [(seed, k) for seed in seeds for k in range(len(generate_field(site, seed, stop=0).clusters))]
+    rows = []
+    for done, (seed, k) in enumerate(jobs, 1):
+        s = gripper_test(robot, site, seed, k, sweep_summary=sweep_summary).summary
+        rows.append({"seed": seed, "cluster": k, "width_mm": s["cluster"]["width_mm"],
+                     **{key: s[key] for key in SURVEY_COLUMNS[3:]}})
+        if progress:
+            progress(done, len(jobs))
+    total = {key: sum(r[key] for r in rows) for key in ("mature_detached", "mature_total", "immature_detached",
+                                                          "immature_total", "duration_s")}
+    return {
+        "clusters": len(rows), **{key: int(v) for key, v in total.items() if key != "duration_s"},
+        "mature_detached_frac": total["mature_detached"] / total["mature_total"] if total["mature_total"] else 0.0,
+        "immature_detached_frac": total["immature_detached"] / total["immature_total"] if total["immature_total"] else 0.0,
+        "berries_per_min": total["mature_detached"] / (total["duration_s"] / 60) if total["duration_s"] > 0 else 0.0,
+        "berries_per_min_median": float(np.median([r["berries_per_min"] for r in rows])) if rows else 0.0,
+        "terminations": dict(Counter(r["termination"] for r in rows)),
+        "rows": rows,
+    }
