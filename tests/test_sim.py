@@ -17,7 +17,7 @@ from clasp_cli.sim.adapters import SimArm, SimCamera, SimClock, SimGripper
 from clasp_cli.sim.field import generate_field
 from clasp_cli.sim.mjcf import robot_mjcf
 from clasp_cli.sim.render import CameraRenderer, cluster_visibility, project
-from clasp_cli.site import load_site
+from clasp_cli.site import GripWidth, Spread, load_site
 from clasp_cli.sim.world import SimWorld
 from conftest import ROOT
 
@@ -56,6 +56,7 @@ def global_frame(world):
     (lambda d: d["light"].__setitem__("hours", [20, 7]), ["light", "hours"]),
     (lambda d: d["cameras"]["global"].__setitem__("xyz_m", [1, 2]), ["cameras.global", "'xyz_m' must be a list of 3"]),
     (lambda d: d.__setitem__("kind", "orchard"), ["'kind' must be one of"]),
+    (lambda d: d["grip_width_mm"].__setitem__("estimate_sd", 0), ["grip_width_mm", "must be above 0"]),
 ])
 def test_malformed_site_files_name_file_key_and_reason(tmp_path, change, expected):
     doc = copy.deepcopy(TIFTON)
@@ -67,6 +68,17 @@ def test_malformed_site_files_name_file_key_and_reason(tmp_path, change, expecte
     assert str(path) in str(err.value)
     for part in expected:
         assert part in str(err.value)
+
+
+def test_grip_width_weighs_the_estimate_against_the_survey_by_precision(tifton):
+    g = tifton.grip_width
+    # equally precise: halfway; an estimate four times as uncertain: 1/17 of the way to it
+    half = GripWidth(Spread(0.032, 0.002), 0.002)
+    assert half.for_estimate(0.020) == pytest.approx(0.026)
+    far = GripWidth(Spread(0.032, 0.002), 0.008)
+    assert far.for_estimate(0.015) == pytest.approx(0.032 - 0.017 / 17)
+    # tifton's: a 17 mm estimate (a few berries seen) is read near the row's 32 mm
+    assert g.survey_m.mean - 0.003 < g.for_estimate(0.017) < g.survey_m.mean
 
 
 def test_same_seed_same_field_and_images(robot, tifton, world, global_frame):

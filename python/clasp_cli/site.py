@@ -76,6 +76,20 @@ class DetectorSettings:
 
 
 @dataclass(frozen=True)
+class GripWidth:
+    """The width a grip setpoint is read at. One look's width estimate scatters far more than the
+    row's clusters differ (tifton: 5.6 mm against 2.2 mm), and an estimate a few berries short
+    picks a setpoint strong enough for immature berries. The estimate is therefore weighed
+    against a survey of the row by their precisions, as a Gaussian posterior mean."""
+    survey_m: Spread
+    estimate_sd_m: float
+
+    def for_estimate(self, estimate_m: float) -> float:
+        w_survey, w_estimate = 1 / self.survey_m.sd ** 2, 1 / self.estimate_sd_m ** 2
+        return (w_survey * self.survey_m.mean + w_estimate * estimate_m) / (w_survey + w_estimate)
+
+
+@dataclass(frozen=True)
 class Site:
     name: str
     kind: str
@@ -90,6 +104,7 @@ class Site:
     eye_in_hand_camera: CameraMount
     gripper_controller: dict   # SPEC 5.4 parameters (site units); control.gripper.GripperParams reads it
     force_sweep: Path | None   # a `clasp force sweep` summary: grip setpoints by cluster width
+    grip_width: GripWidth | None   # where absent, the setpoint follows the estimated width alone
     detector: DetectorSettings | None   # the learned detector (`--detector yolo`)
     source: Path
 
@@ -204,6 +219,18 @@ def _force_sweep(path: Path, doc) -> Path | None:
     return sweep
 
 
+def _grip_width(path: Path, doc) -> GripWidth | None:
+    if "grip_width_mm" not in doc:
+        return None
+    g = mapping(path, "top level", doc, "grip_width_mm")
+    unknown_keys(path, "grip_width_mm", g, ("survey", "estimate_sd"))
+    survey = _spread(path, "grip_width_mm", g, "survey", scale=1e-3)
+    estimate_sd = number(path, "grip_width_mm", g, "estimate_sd", low=0) * 1e-3
+    if survey.sd <= 0 or estimate_sd <= 0:
+        raise fail(path, "grip_width_mm", "survey.sd and estimate_sd must be above 0 (they weigh the two widths)")
+    return GripWidth(survey, estimate_sd)
+
+
 def _detector(path: Path, doc) -> DetectorSettings | None:
     if "detector" not in doc:
         return None
@@ -229,7 +256,7 @@ def load_site(name_or_path: str | Path) -> Site:
     doc = read_yaml_mapping(path, "site file")
     unknown_keys(path, "top level", doc, ("name", "kind", "description", "platform_height_m", "cultivars",
                                           "semi_mature_share", "detachment_force_n", "canopy", "light", "cameras",
-                                          "gripper_controller", "force_sweep", "detector"))
+                                          "gripper_controller", "force_sweep", "grip_width_mm", "detector"))
     controller = doc.get("gripper_controller", {})
     if not isinstance(controller, dict):
         raise fail(path, "gripper_controller", "must be a mapping")
@@ -257,6 +284,7 @@ def load_site(name_or_path: str | Path) -> Site:
         eye_in_hand_camera=_mount(path, cams, "eye_in_hand"),
         gripper_controller=dict(controller),
         force_sweep=_force_sweep(path, doc),
+        grip_width=_grip_width(path, doc),
         detector=_detector(path, doc),
         source=path,
     )

@@ -321,7 +321,8 @@ class HarvestRun:
         """One gripper cycle. Returns the x_T shift to try again with when only one finger
         found the cluster (planning.grasp.recentring_shift) and `may_recentre`, else None."""
         dev = self.dev
-        offset_ma = offset_for_width(self.sweep, width_m) if self.sweep is not None else None
+        grip_width_m = width_m if self.site.grip_width is None else self.site.grip_width.for_estimate(width_m)
+        offset_ma = offset_for_width(self.sweep, grip_width_m) if self.sweep is not None else None
         params = controller_params(self.robot, self.site, offset_ma)
         ctl = GripperController(params)
         t0 = dev.clock.now()

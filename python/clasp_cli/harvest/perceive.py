@@ -33,6 +33,7 @@ class ScanResult:
     centroid_err_mm: float | None = None
     depth_err_mm: float | None = None    # signed, along the horizontal from the base: + beyond the cluster
     axis_err_deg: float | None = None
+    width_err_mm: float | None = None    # signed: + wider than the cluster
     planned: bool = False
     reasons: tuple = ()
     ply: str | None = None
@@ -89,6 +90,7 @@ def perceive(robot: Robot, backend, detectors: CameraDetectors, stops: int, out:
                     radial = np.array([near.centroid[0], near.centroid[1], 0.0])
                     r.depth_err_mm = float((shape.centroid - near.centroid) @ radial / np.linalg.norm(radial) * 1000)
                     r.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, near.axis)))
+                    r.width_err_mm = float((shape.width_m - near.width_m) * 1000)
                     plan = plan_grasp(robot, shape.centroid, shape.axis, shape.length_m, shape.width_m,
                                       dev.arm.state().q, APPROACH_STANDOFF_M)
                     r.planned, r.reasons = plan.ok, tuple(x.split(" (")[0].split(":")[0] for x in plan.reasons)
@@ -109,6 +111,7 @@ def perceive_summary(res: PerceiveResult) -> dict:
     seen = [s for s in matched if s.seen]
     ce = [s.centroid_err_mm for s in seen]
     ae = [s.axis_err_deg for s in seen]
+    we = [s.width_err_mm for s in seen]
     weights = sum(n for _, n in res.recall)
     rejected = Counter(res.rejected_scans)
     for s in seen:
@@ -123,6 +126,9 @@ def perceive_summary(res: PerceiveResult) -> dict:
         "depth_err_mm_median": _quantile([s.depth_err_mm for s in seen], 50),
         "axis_err_deg_median": _quantile(ae, 50),
         "axis_err_deg_p90": _quantile(ae, 90),
+        # the spread sets how far the grip may trust one look's width (the site's cluster_width_mm)
+        "width_err_mm_median": _quantile(we, 50),
+        "width_err_mm_sd": float(np.std(we, ddof=1)) if len(we) > 1 else None,
         "planned": sum(s.planned for s in seen),
         "rejected": dict(rejected),
         "scans": [vars(s) for s in res.scans],
