@@ -9,7 +9,8 @@ from clasp_cli.devices.ports import Intrinsics
 from clasp_cli.errors import InputError
 from clasp_cli.perception.geometry import (axis_error_rad, backproject, cluster_shape, knn_inliers, project,
                                            towards_centres)
-from clasp_cli.planning.grasp import admissible, approach_axis, misalignment, roll_aligning
+from clasp_cli.planning.grasp import (HANGING, admissible, approach_axis, misalignment, plan_grasp_or_hanging,
+                                      roll_aligning)
 from clasp_cli.robot.targets import scan_target
 
 INTR = Intrinsics(640, 360, 460.0, 460.0, 320.0, 180.0)
@@ -112,6 +113,24 @@ def test_admissibility_edges():
     assert not tilted.ok and any("neutral plane" in r for r in tilted.reasons)
     wide = admissible(0.05, 0.11, 0.0, 0.0, g, c)
     assert not wide.ok and any("opening" in r for r in wide.reasons)
+
+
+def test_an_axis_the_wrist_cannot_follow_is_served_as_hanging(robot):
+    """An estimated axis across the boom's line (y, sideways) leaves beta at about 45 deg, which
+    the wrist's roll cannot zero: planned for the hanging axis instead, and said so. A servable
+    axis, or a cluster out of reach, is left as planned."""
+    centroid = np.array([0.9, 0.0, 0.7])
+    plan, refused = plan_grasp_or_hanging(robot, centroid, np.array([0.0, 1.0, 0.0]), 0.06, 0.032,
+                                          np.zeros(6), 0.08)
+    assert plan.ok and refused is not None and "neutral plane" in refused
+    beta, _ = misalignment(HANGING, robot.fk(plan.q_harvest)[:3, :3])
+    assert beta <= math.radians(5)
+    tilted = np.array([0.71, 0.0, -0.71])
+    plan, refused = plan_grasp_or_hanging(robot, centroid, tilted, 0.06, 0.032, np.zeros(6), 0.08)
+    assert plan.ok and refused is None and misalignment(tilted, robot.fk(plan.q_harvest)[:3, :3])[0] <= math.radians(5)
+    far, refused = plan_grasp_or_hanging(robot, np.array([2.5, 0.0, 0.7]), np.array([0.0, 1.0, 0.0]), 0.06, 0.032,
+                                         np.zeros(6), 0.08)
+    assert not far.ok and refused is None and "out of reach" in far.reasons[0]
 
 
 def test_candidate_regions_group_by_radius():

@@ -17,7 +17,7 @@ from ..control.harvest import HarvestMachine, Phase
 from ..errors import ClaspError
 from ..perception.detections import CameraDetectors
 from ..perception.geometry import axis_error_rad
-from ..planning.grasp import plan_grasp, recentring_shift
+from ..planning.grasp import plan_grasp_or_hanging, recentring_shift
 from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..site import Site
@@ -266,8 +266,9 @@ class HarvestRun:
             out.centroid_err_mm = float(np.linalg.norm(shape.centroid - truth.centroid) * 1000)
             out.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, truth.axis)))
         self._go("estimated", f"L {out.length_mm:.0f} mm, W {out.width_mm:.0f} mm")
-        plan = plan_grasp(self.robot, shape.centroid, shape.axis, shape.length_m, shape.width_m,
-                          dev.arm.state().q, self.settings.standoff_m)
+        plan, refused = plan_grasp_or_hanging(self.robot, shape.centroid, shape.axis, shape.length_m, shape.width_m,
+                                              dev.arm.state().q, self.settings.standoff_m)
+        as_hanging = f" (planned as hanging: the estimated axis was {refused.split(':')[0]})" if refused else ""
         if plan.admissibility is not None:
             out.beta_deg = float(np.degrees(plan.admissibility.beta_rad))
             out.gamma_deg = float(np.degrees(plan.admissibility.gamma_rad))
@@ -275,7 +276,7 @@ class HarvestRun:
             out.reason = "; ".join(plan.reasons)
             self._go("rejected", out.reason)
             return
-        self._go("planned", f"beta {out.beta_deg:.1f} deg, gamma {out.gamma_deg:.1f} deg")
+        self._go("planned", f"beta {out.beta_deg:.1f} deg, gamma {out.gamma_deg:.1f} deg{as_hanging}")
         t0 = dev.clock.now()
         arrived = self._move(plan.q_approach, None) and self.mover.straight(dev, plan.q_harvest)
         out.motion_s += dev.clock.now() - t0

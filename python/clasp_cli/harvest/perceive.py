@@ -14,7 +14,7 @@ from ..perception.detections import CameraDetectors
 from ..perception.geometry import axis_error_rad
 from ..perception.global_stage import candidate_recall
 from ..perception.ply import write_ply
-from ..planning.grasp import plan_grasp
+from ..planning.grasp import plan_grasp_or_hanging
 from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..sim.render import cluster_visibility
@@ -35,6 +35,7 @@ class ScanResult:
     axis_err_deg: float | None = None
     width_err_mm: float | None = None    # signed: + wider than the cluster
     planned: bool = False
+    as_hanging: bool = False             # planned for a hanging axis, the estimate's refused
     reasons: tuple = ()
     ply: str | None = None
 
@@ -91,9 +92,10 @@ def perceive(robot: Robot, backend, detectors: CameraDetectors, stops: int, out:
                     r.depth_err_mm = float((shape.centroid - near.centroid) @ radial / np.linalg.norm(radial) * 1000)
                     r.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, near.axis)))
                     r.width_err_mm = float((shape.width_m - near.width_m) * 1000)
-                    plan = plan_grasp(robot, shape.centroid, shape.axis, shape.length_m, shape.width_m,
-                                      dev.arm.state().q, APPROACH_STANDOFF_M)
+                    plan, refused = plan_grasp_or_hanging(robot, shape.centroid, shape.axis, shape.length_m,
+                                                          shape.width_m, dev.arm.state().q, APPROACH_STANDOFF_M)
                     r.planned, r.reasons = plan.ok, tuple(x.split(" (")[0].split(":")[0] for x in plan.reasons)
+                    r.as_hanging = refused is not None
                     last = [c for c in look.clusters[-1] if np.linalg.norm(c.shape.centroid - shape.centroid) < 0.04]
                     cloud = np.vstack([c.centres for c in last]) if last else np.zeros((0, 3))
                     r.ply = f"clouds/stop{stop}_scan{k}.ply"
@@ -130,6 +132,7 @@ def perceive_summary(res: PerceiveResult) -> dict:
         "width_err_mm_median": _quantile(we, 50),
         "width_err_mm_sd": float(np.std(we, ddof=1)) if len(we) > 1 else None,
         "planned": sum(s.planned for s in seen),
+        "planned_as_hanging": sum(s.as_hanging for s in seen),
         "rejected": dict(rejected),
         "scans": [vars(s) for s in res.scans],
     }

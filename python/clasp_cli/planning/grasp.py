@@ -99,6 +99,11 @@ class GraspPlan:
     T_harvest: np.ndarray              # the tool pose asked for
     admissibility: Admissibility | None  # of the tool orientation the arm actually reaches
 
+    @property
+    def axis_refused(self) -> bool:
+        """Reachable, but refused by SPEC 5.2 for the cluster's axis (beta, gamma)."""
+        return not self.ok and self.admissibility is not None and self.reasons == self.admissibility.reasons
+
 
 def grasp_target(s, centroid, origin=None, swing_rad: float = 0.0) -> np.ndarray:
     """The ideal harvest tool pose for a cluster (SPEC 5.2): z_T normal to s towards the
@@ -169,6 +174,23 @@ def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.n
         return GraspPlan(False, (f"approach pose out of reach ({approach.position_error_m * 1000:.0f} mm off)",),
                          None, None, T, adm)
     return GraspPlan(True, (), np.array(harvest.q), np.array(approach.q), T, adm)
+
+
+HANGING = np.array([0.0, 0.0, -1.0])   # a cluster's axis hanging straight down (base frame, z up)
+
+
+def plan_grasp_or_hanging(robot, centroid, s, length_m: float, width_m: float, q_from: np.ndarray,
+                          standoff_m: float) -> tuple[GraspPlan, str | None]:
+    """plan_grasp for the estimated axis; where SPEC 5.2 refuses that axis (but the pose is
+    reachable), for the cluster hanging straight down instead, with the refusal returned.
+    One look's axis is least sure where it lies far from hanging, and clusters hang within
+    some 25 deg of straight down (tifton's tilt 25 +/- 15 deg), which the gripper's opening
+    tolerates (L sin(beta) + W <= g): a wrong guess costs a failed grip, a skip the cluster."""
+    plan = plan_grasp(robot, centroid, s, length_m, width_m, q_from, standoff_m)
+    if not plan.axis_refused:
+        return plan, None
+    hanging = plan_grasp(robot, centroid, HANGING, length_m, width_m, q_from, standoff_m)
+    return (hanging, plan.reasons[0]) if hanging.ok else (plan, None)
 
 
 def recentring_shift(contact, finger_position_m, opening_m: float, width_m: float) -> float | None:
