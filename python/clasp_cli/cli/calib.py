@@ -14,6 +14,7 @@ from ..errors import InputError
 from ..robot import load_robot
 from .kinematics import robot_option
 from .output import emit_json, stderr, stdout
+from .port_options import dynamixel_port_option, stepper_port_option
 from .runs import new_run_dir, write_json
 
 CAMERA_CHOICE = click.Choice(["eye-in-hand", "eye-to-hand"])
@@ -213,8 +214,8 @@ def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--joint-noise-deg", type=float, default=0.1, show_default=True,
               help="Encoder noise added to the recorded joints (simulator).")
-@click.option("--steppers", default=None, help="The stepper controller's serial port (hw), e.g. /dev/ttyACM0.")
-@click.option("--port", default=None, help="The Dynamixel adapter's serial port (hw), e.g. /dev/ttyUSB0.")
+@stepper_port_option
+@dynamixel_port_option
 @site_option
 @rig_option
 @robot_option

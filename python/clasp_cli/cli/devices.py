@@ -13,6 +13,7 @@ from ..errors import InputError
 from ..robot import load_robot
 from .kinematics import robot_option
 from .output import emit_json, stdout
+from .port_options import dynamixel_port_option, stepper_port_option
 
 
 @contextmanager
@@ -31,7 +32,7 @@ def _bus_port(backend: str, port: str | None, robot):
 
 def _backend_options(f):
     f = click.option("--backend", type=click.Choice(["emulated", "hw"]), default="emulated", show_default=True)(f)
-    f = click.option("--port", default=None, help="Serial port of the Dynamixel adapter (hw).")(f)
+    f = dynamixel_port_option(f)
     f = click.option("--json", "as_json", is_flag=True)(f)
     return robot_option(f)
 
@@ -137,7 +138,7 @@ def _check_steppers(backend: str, port: str | None) -> dict:
 @devices_group.command("check")
 @_backend_options
 @click.option("--netft", default=None, help="Host name or address of the Net F/T box (hw).")
-@click.option("--steppers", default=None, help="Serial port of the stepper controller (hw), e.g. /dev/ttyACM0.")
+@stepper_port_option
 def check_command(backend, port, as_json, robot_file, netft, steppers):
     """Each device of the robot file answers with the right model and reports its state.
 

@@ -12,6 +12,7 @@ from ..errors import InputError
 from ..robot import load_robot
 from .kinematics import robot_option
 from .output import emit_json, stderr, stdout
+from .port_options import dynamixel_port_option
 from .runs import new_run_dir, write_json
 
 
@@ -54,7 +55,7 @@ def force_group():
 
 @force_group.command("sweep")
 @click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
-@click.option("--port", default=None, help="Dynamixel adapter (hw), e.g. /dev/ttyUSB0.")
+@dynamixel_port_option
 @click.option("--netft", default=None, help="Net F/T box host (hw).")
 @click.option("--diameters", default="23,30,35", show_default=True, help="Sphere diameters, mm.")
 @click.option("--offsets", default="5:50:5", show_default=True, help="Current offsets, mA (start:stop:step or a list).")

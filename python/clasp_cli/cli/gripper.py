@@ -8,6 +8,7 @@ from ..errors import InputError
 from ..robot import load_robot
 from .kinematics import robot_option
 from .output import emit_json, stderr, stdout
+from .port_options import dynamixel_port_option
 from .runs import new_run_dir, write_json
 
 
@@ -22,7 +23,7 @@ def gripper_group():
 @click.option("--seed", type=int, default=0, show_default=True)
 @click.option("--cluster", type=int, default=0, show_default=True, help="Which cluster of the stop to grip.")
 @click.option("--offset-ma", type=float, default=None, help="Harvest goal-current offset (default: the site's).")
-@click.option("--port", default=None, help="Dynamixel adapter for --backend hw, e.g. /dev/ttyUSB0.")
+@dynamixel_port_option
 @click.option("--sweep", "sweep_file", type=click.Path(dir_okay=False, exists=True), default=None,
               help="A `clasp force sweep` summary.json: take the offset it recommends for the cluster's width.")
 @robot_option
@@ -151,7 +152,7 @@ def selectivity_command(ctx, site, seeds, sweep_file, robot_file, out, name, as_
 
 @gripper_group.command("calibrate")
 @click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
-@click.option("--port", default=None, help="Dynamixel adapter for --backend hw.")
+@dynamixel_port_option
 @click.option("--seed", type=int, default=0, show_default=True)
 @robot_option
 @click.option("--json", "as_json", is_flag=True)
@@ -211,7 +212,7 @@ def _hands_on(action: str, backend: str, port, current_ma: float, seconds: float
 def hands_on_options(f):
     for option in reversed([
         click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True),
-        click.option("--port", default=None, help="Dynamixel adapter for --backend hw."),
+        dynamixel_port_option,
         click.option("--current-ma", type=float, default=20.0, show_default=True, help="Goal current above unloaded."),
         click.option("--seconds", type=float, default=1.0, show_default=True),
         click.option("--seed", type=int, default=0, show_default=True),

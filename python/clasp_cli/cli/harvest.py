@@ -14,6 +14,7 @@ from ..perception.detector_choice import DETECTORS
 from ..robot import load_robot
 from .kinematics import robot_option
 from .output import emit_json, stderr, stdout
+from .port_options import dynamixel_port_option, stepper_port_option
 from .runs import new_run_dir, write_json
 
 def _live_table(live) -> Table:
@@ -84,8 +85,8 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @click.option("--clusters", type=click.IntRange(1), default=None, help="Stop once this many clusters were presented.")
 @click.option("--detector", type=click.Choice(DETECTORS), default="yolo", show_default=True,
               help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.")
-@click.option("--steppers", default=None, help="The stepper controller's serial port (hw), e.g. /dev/ttyACM0.")
-@click.option("--port", default=None, help="The Dynamixel adapter's serial port (hw), e.g. /dev/ttyUSB0.")
+@stepper_port_option
+@dynamixel_port_option
 @robot_option
 @click.option("--out", type=click.Path(file_okay=False), default=None)
 @click.option("--name", default=None)
