@@ -31,6 +31,7 @@ def _live_table(live) -> Table:
 
 def write_report(folder: Path) -> dict:
     """summary.json, clusters.csv and the figures from a session database."""
+    from ..harvest.backends import backend_class
     from ..harvest.records import read_session
     from ..harvest.summary import summarise
     from ..report.harvest_figures import outcome_figure, timeline_figure
@@ -40,7 +41,8 @@ def write_report(folder: Path) -> dict:
     s = session["session"]
     wall = (s["ended_wall"] or time.time()) - s["started_wall"]
     sim_seconds = s["sim_seconds"] if s["sim_seconds"] is not None else sum((st["t_end"] or 0) for st in session["stops"])
-    summary = summarise(session["clusters"], sim_seconds, wall, len(session["stops"]), has_truth=s["backend"] != "hw")
+    summary = summarise(session["clusters"], sim_seconds, wall, len(session["stops"]),
+                        has_truth=backend_class(s["backend"]).has_truth)
     summary["interrupted"] = (json.loads(s["summary"]).get("interrupted") if s["summary"] else "session did not end")
     write_json(folder / "summary.json", summary)
     if session["clusters"]:

@@ -234,13 +234,16 @@ class HardwareBackend:
         return StopDevices(stop, arm, gripper, glob, eye, clock, None, close=lambda: close_all(closers))
 
 
+def backend_class(name: str) -> type:
+    classes = {"sim": SimBackend, "emulated": EmulatedBackend, "hw": HardwareBackend}
+    if name not in classes:
+        raise InputError(f"unknown backend '{name}' ({', '.join(BACKENDS)})")
+    return classes[name]
+
+
 def make_backend(name: str, robot: Robot, site: Site, seed: int, stepper_port: str | None = None,
                  dynamixel_port: str | None = None, **options):
     """The simulated, emulated or robot backend by name; the robot's on its two serial ports."""
-    if name == "sim":
-        return SimBackend(robot, site, seed, **options)
-    if name == "emulated":
-        return EmulatedBackend(robot, site, seed, **options)
     if name == "hw":
         return HardwareBackend(robot, site, stepper_port, dynamixel_port)
-    raise InputError(f"unknown backend '{name}' ({', '.join(BACKENDS)})")
+    return backend_class(name)(robot, site, seed, **options)
