@@ -198,12 +198,16 @@ def test_goal_current_leaves_room_for_contact_then_sets_the_grip():
     goals = []
     for _ in range(200):
         cmd = ctl.tick(GripperSample(t, plant.current(ctl.alpha), np.zeros(2)))
-        goals.append((ctl.state, cmd.finger_current_a.copy(), cmd.band_velocity_m_s.copy()))
+        goals.append((t, ctl.state, cmd.finger_current_a.copy(), cmd.band_velocity_m_s.copy()))
         t += DT
-    for state, goal, bands in goals:
+    onset = next(t for t, state, _, _ in goals if state == State.HARVEST)
+    for t, state, goal, bands in goals:
         expected = 0.010 if state == State.HARVEST else 0.030
         assert np.allclose(goal, MU + expected)
-        assert (bands > 0).all() == (state == State.HARVEST)  # only the harvest rolls the bands
+        # only the harvest rolls the bands, once the fingers have relaxed to the grip setpoint
+        settled = state == State.HARVEST and t - onset >= p.grip_settle_s - 1e-9
+        assert (bands > 0).all() == settled
+    assert any(state == State.HARVEST and (bands == 0).all() for _, state, _, bands in goals)
 
 
 def test_a_finger_closing_fully_on_nothing_ends_the_cycle():

@@ -15,7 +15,10 @@ The present current rises when a cluster resists closure and stands in for force
              average falls back within release_margin of mu_i (nothing resists any more).
   CONFIRM    both fingers in contact, held contact_confirm_s
   HARVEST    bands roll; I_bar_i <- lambda I_bar_i + (1 - lambda) I_i from the onset, and
-             I_th,i = I_bar_i + delta
+             I_th,i = I_bar_i + delta. The bands start grip_settle_s after each entry: the
+             fingers still squeeze at the approach current (3 N) while they relax to the
+             setpoint, and bands rolling then pull immature berries off (in the simulator,
+             pulls of up to 2.7 N for 10-20 ms at every onset, against the setpoint's 1.25 N)
   VISION     every vision_period_s: open, count mature berries over vision_frames frames
   DONE       by current (both window averages within release_margin of mu_i for
              release_hold_s: the cluster no longer resists; the margin is at most half the
@@ -72,6 +75,7 @@ class GripperParams:
     stale_s: float = 0.1                  # a sample older than this (or not newer) is stale
     timeout_s: float = 40.0
     empty_hold_s: float = 1.0             # a finger fully closed without contact this long: nothing to grip
+    grip_settle_s: float = 0.1            # bands wait this long at the grip setpoint (see HARVEST)
     band_speed_m_s: float = 0.06
     finger_travel_m: float = 0.046        # travel from open (alpha 0) to closed (alpha 1)
 
@@ -86,6 +90,7 @@ class GripperParams:
         "current_offset_ma": ("current_offset_a", 1e-3), "overcurrent_ma": ("overcurrent_a", 1e-3),
         "approach_current_offset_ma": ("approach_current_offset_a", 1e-3),
         "stale_s": ("stale_s", 1.0), "timeout_s": ("timeout_s", 1.0), "empty_hold_s": ("empty_hold_s", 1.0),
+        "grip_settle_s": ("grip_settle_s", 1.0),
         "band_speed_mm_s": ("band_speed_m_s", 1e-3),
     }
 
@@ -163,6 +168,7 @@ class GripperController:
         self._calibration: list[np.ndarray] = []
         self._since: float | None = None    # start of a condition being held (confirm, release)
         self._harvest_onset: float | None = None
+        self._grip_from = 0.0                # when the grip setpoint last took over (HARVEST entered)
         self._last_vision: float = 0.0
         self._counts: list[int] = []
         self.contact = np.zeros(2, bool)
@@ -268,10 +274,12 @@ class GripperController:
         elif self._held(True, t, self.p.contact_confirm_s):
             self.baseline = avg.copy()
             self.threshold = self.baseline + self.p.harvest_offset_a
-            self._harvest_onset = self._last_vision = t
+            if self._harvest_onset is None:
+                self._harvest_onset = t
+            self._grip_from = self._last_vision = t
             self._go(t, State.HARVEST, f"bilateral contact held {self.p.contact_confirm_s:g} s")
             self._since = None
-        return self._command(bands=self.state == State.HARVEST)
+        return self._command()
 
     @property
     def release_margin_a(self) -> float:
@@ -297,7 +305,7 @@ class GripperController:
             self._counts = []
             self._go(t, State.VISION, f"vision check every {p.vision_period_s:g} s")
             return self._command(want_vision=True)
-        return self._command(bands=True)
+        return self._command(bands=t - self._grip_from >= p.grip_settle_s - 1e-9)
 
     def _vision(self, t, current, avg, s) -> GripperCommand:
         p = self.p
