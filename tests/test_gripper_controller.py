@@ -221,3 +221,22 @@ def test_a_finger_closing_fully_on_nothing_ends_the_cycle():
     ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
     run(ctl, Plant(contact=(2.0, 0.35)), 2.5, t)
     assert ctl.state == State.CLOSE
+
+
+class LightAtFullClosure(Plant):
+    """Finger 0 reaches full closure pressing lightly on a cluster the other finger pushed into
+    the middle: its current sits 3 mA under the threshold and spikes over it one tick in five."""
+
+    def current(self, alpha):
+        i = super().current(alpha)
+        self.ticks = getattr(self, "ticks", 0) + 1
+        if alpha[0] >= 0.95:
+            i[0] = MU[0] + GripperParams().approach_margin_a + (0.004 if self.ticks % 5 == 0 else -0.003)
+        return i
+
+
+def test_a_finger_dithering_at_full_closure_without_contact_ends_the_cycle():
+    ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
+    run(ctl, LightAtFullClosure(contact=(2.0, 0.35)), 2.0 + 1.5, t)
+    assert ctl.state == State.DONE and ctl.termination == "empty"    # not a 40 s timeout
+    assert "finger 0 closed fully" in ctl.transitions[-1].cause

@@ -49,6 +49,7 @@ class State(str, Enum):
     FAULT = "fault"
 
 
+FULLY_CLOSED_STEPS = 3   # closure steps short of 1 that still count as fully closed (see _close)
 INT_FIELDS = frozenset({"window_samples", "vision_frames", "vision_mature_threshold"})
 
 
@@ -256,11 +257,16 @@ class GripperController:
     def _close(self, t, current, avg, s) -> GripperCommand:
         self._regulate(current)
         contact = self._update_contact(avg)
+        # A finger went all the way without meeting anything: nothing (left) between them. One
+        # pressing lightly at full closure (a cluster pushed into the middle by the other finger)
+        # steps back a closure step or two on every noise spike above its threshold while its
+        # window average stays below: it counts as fully closed too, or it would wait for the
+        # timeout.
+        closed = (self.alpha >= 1.0 - FULLY_CLOSED_STEPS * self.p.closure_step) & ~contact
         if contact.all():
             self._go(t, State.CONFIRM, "both fingers in contact")
-        elif self._held(bool(np.any((self.alpha >= 1.0) & ~contact)), t, self.p.empty_hold_s):
-            # A finger went all the way without meeting anything: nothing (left) between them.
-            finger = int(np.argmax((self.alpha >= 1.0) & ~contact))
+        elif self._held(bool(np.any(closed)), t, self.p.empty_hold_s):
+            finger = int(np.argmax(closed))
             self.alpha[:] = 0.0
             self.termination = "empty" if self._harvest_onset is None else "emptied"
             self._go(t, State.DONE, f"finger {finger} closed fully without contact for {self.p.empty_hold_s:g} s")
