@@ -99,11 +99,17 @@ def _unit(v):
     return v / np.linalg.norm(v)
 
 
+def _cross(a, b) -> np.ndarray:
+    """a x b for 3-vectors: np.cross's result to the bit, 20x faster on single vectors, which
+    matters for the thousands of leaves of a stop (np.cross took 1.4 s of a stop's 2 s)."""
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
 def _frame_with_axis(axis) -> np.ndarray:
     """Two unit vectors perpendicular to axis (and to each other)."""
     helper = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
-    u = _unit(np.cross(axis, helper))
-    return np.column_stack([u, np.cross(axis, u)])
+    u = _unit(_cross(axis, helper))
+    return np.column_stack([u, _cross(axis, u)])
 
 
 def _cluster_berries(rng, n, d_mean, d_sd, axis):
@@ -190,9 +196,9 @@ def generate_field(site: Site, seed: int, stop: int = 0) -> Field:
         p = np.array([c.front_x_m - 0.05 + depth, rng.uniform(y_lo - 0.1, y_hi + 0.1),
                       rng.uniform(c.cluster_z_m[0] - 0.15, c.cluster_z_m[1] + 0.25)])
         normal = _unit(rng.normal(size=3))
-        length_dir = _unit(np.cross(normal, _unit(rng.normal(size=3))))
+        length_dir = _unit(_cross(normal, _unit(rng.normal(size=3))))
         L = _draw(rng, c.leaf_length_m, low=0.01)
-        leaves.append(Leaf(p, np.column_stack([length_dir, np.cross(normal, length_dir), normal]), L,
+        leaves.append(Leaf(p, np.column_stack([length_dir, _cross(normal, length_dir), normal]), L,
                            L * c.leaf_width_ratio))
 
     return Field(site.name, seed, stop, _sun_hour(rng, site), berries, clusters, leaves, canes, twigs, ground)
