@@ -258,13 +258,12 @@ class GripperBench:
         """(band side, other geom, normal force) for every band contact."""
         out = []
         f6 = np.zeros(6)
-        for i in range(self.data.ncon):
-            con = self.data.contact[i]
-            for side in (0, 1):
-                g = self.band_geom[side]
-                if con.geom1 == g or con.geom2 == g:
-                    mujoco.mj_contactForce(self.model, self.data, i, f6)
-                    out.append((side, con.geom2 if con.geom1 == g else con.geom1, float(f6[0])))
+        pairs = self.data.contact.geom   # (ncon, 2); most contacts are berry on berry
+        for side in (0, 1):
+            hit = pairs == self.band_geom[side]
+            for i in np.flatnonzero(hit.any(axis=1)):
+                mujoco.mj_contactForce(self.model, self.data, i, f6)
+                out.append((side, int(pairs[i, 1] if hit[i, 0] else pairs[i, 0]), float(f6[0])))
         return out
 
     def step(self, duration_s: float) -> None:
