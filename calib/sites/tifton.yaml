@@ -62,9 +62,9 @@ detector:                      # `--detector yolo`: the learned detector (models
   conf:                        # each camera's confidence floor: the global stage wants recall (a few mature
     global: 0.25               # boxes propose a cluster), the local one precision (false boxes bend the cloud's
     eye_in_hand: 0.45          # axis): 0.25 -> 0.45 took seed 1's median axis error 30.5 -> 17.8 deg
-  imgsz:                       # each camera's frames at the model's input, chosen on the held-out splits (models/README.md)
+  imgsz:                       # each camera's frames at the model's input, chosen on the validation splits (models/README.md)
     global: 3840
-    eye_in_hand: 960
+    eye_in_hand: 896
 
 gripper_controller:            # SPEC 5.4's table; currents in mA
   closure_step: 0.01
