@@ -12,7 +12,7 @@ import numpy as np
 from ..control.gripper import GripperController, GripperParams, State
 from ..errors import InputError
 from ..robot import Robot
-from ..sim.field import generate_field
+from ..sim.field import Field, generate_field
 from ..sim.gripper_physics import GripperBench, hand_aligned
 from .gripper_cycle import run_cycle
 from .gripper_ports import gripper_on
@@ -96,8 +96,10 @@ def gripper_test_hw(robot: Robot, site: Site, port: str, offset_ma: float | None
 
 
 def gripper_test(robot: Robot, site: Site, seed: int, cluster: int = 0, offset_ma: float | None = None,
-                 max_s: float = 60.0, sweep_summary: dict | None = None, backend: str = "sim") -> GripperTestResult:
-    field = generate_field(site, seed, stop=0)
+                 max_s: float = 60.0, sweep_summary: dict | None = None, backend: str = "sim",
+                 field: Field | None = None) -> GripperTestResult:
+    """`field`: the seed's first stop, where the caller already has it."""
+    field = generate_field(site, seed, stop=0) if field is None else field
     if not 0 <= cluster < len(field.clusters):
         raise InputError(f"cluster {cluster} does not exist at this stop (0..{len(field.clusters) - 1})")
     c = field.clusters[cluster]
@@ -138,10 +140,11 @@ def selectivity_survey(robot: Robot, site: Site, seeds: Iterable[int], sweep_sum
     for its width: the shares of mature and immature berries detached (SPEC 6's selectivity)
     and the throughput, pooled (mature berries over the summed harvest time, as the field
     trial's 32 berries/min counts them) and per cluster."""
-    jobs = [(seed, k) for seed in seeds for k in range(len(generate_field(site, seed, stop=0).clusters))]
+    fields = {seed: generate_field(site, seed, stop=0) for seed in seeds}
+    jobs = [(seed, k) for seed, f in fields.items() for k in range(len(f.clusters))]
     rows = []
     for done, (seed, k) in enumerate(jobs, 1):
-        s = gripper_test(robot, site, seed, k, sweep_summary=sweep_summary).summary
+        s = gripper_test(robot, site, seed, k, sweep_summary=sweep_summary, field=fields[seed]).summary
         rows.append({"seed": seed, "cluster": k, "width_mm": s["cluster"]["width_mm"],
                      **{key: s[key] for key in SURVEY_COLUMNS[3:]}})
         if progress:

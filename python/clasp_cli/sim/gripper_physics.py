@@ -284,15 +284,15 @@ class GripperBench:
                         fz += pulls[side]
                     mine = [bb for bb in self.berries if bb.geom in touched[side]]
                     taut = [bb for bb in mine if bb.attached and pulls[side] > bb.berry.detach_force_n]
+                    for bb in taut:
+                        # the band twists the berries it pulls hard enough in turn (see ROLL_OFF_S)
+                        bb.taut_s += TIMESTEP * self.band_speed / BAND_SPEED_M_S / len(taut)
+                        if bb.taut_s >= bb.roll_off_s:
+                            bb.attached = False
+                            bb.detached_at = float(self.data.time)
+                            self.data.eq_active[bb.weld] = 0
+                            self.model.body_gravcomp[bb.body] = 0.0   # it falls
                     for bb in mine:
-                        if bb in taut:
-                            # the band twists the berries it pulls hard enough in turn (see ROLL_OFF_S)
-                            bb.taut_s += TIMESTEP * self.band_speed / BAND_SPEED_M_S / len(taut)
-                            if bb.taut_s >= bb.roll_off_s:
-                                bb.attached = False
-                                bb.detached_at = float(self.data.time)
-                                self.data.eq_active[bb.weld] = 0
-                                self.model.body_gravcomp[bb.body] = 0.0   # it falls
                         if not bb.attached:  # the band carries it off towards the net
                             self.data.xfrc_applied[bb.body, :3] += down_band * min(pulls[side], 0.05)
             mujoco.mj_step(self.model, self.data)
