@@ -5,7 +5,7 @@ import pytest
 
 from clasp_cli.control.harvest import TABLE, TO_SAFE_STOP, HarvestMachine, Phase
 from clasp_cli.errors import ClaspError, InputError
-from clasp_cli.perception.geometry import ClusterShape
+from clasp_cli.perception.local_stage import LocalCluster, shape_from_views
 from clasp_cli.perception.tracking import ClusterTracker
 from clasp_cli.planning.motion import staged_move, trapezoid_time
 
@@ -91,24 +91,62 @@ def test_staged_move_rejects_goals_outside_limits():
         staged_move(np.zeros(6), np.array([0, 0, 0.5, 0, 0, 0]), VMAX, AMAX, lo, hi)
 
 
-def shape(c, axis=(0, 0, -1)):
-    return ClusterShape(np.asarray(c, float), np.asarray(axis, float), 0.06, 0.03, 12)
+def seen_from(centres, camera):
+    """A frame's cluster as the local stage makes it: berry centres seen from a camera position."""
+    centres, camera = np.asarray(centres, float), np.asarray(camera, float)
+    return LocalCluster(shape_from_views(centres, np.broadcast_to(camera, centres.shape), 0.015), (), centres, camera, 0.015)
 
 
-def test_tracking_associates_by_distance_and_fuses_unoriented_axes():
+def ring_cluster(centre, rings=6, per_ring=4, radius=0.008, pitch=0.012):
+    """Berry centres on rings about a vertical stem, as the simulator hangs them; their mean is `centre`."""
+    pts = [[radius * np.cos(a), radius * np.sin(a), -pitch * k] for k in range(rings)
+           for a in np.linspace(0, 2 * np.pi, per_ring, endpoint=False) + 0.7 * k]
+    pts = np.array(pts)
+    return pts - pts.mean(axis=0) + centre
+
+
+def test_tracking_associates_by_distance():
     tr = ClusterTracker()
     a, b = np.array([1.0, 0.0, 0.6]), np.array([1.0, 0.2, 0.6])
-    tr.update([shape(a), shape(b)])
-    tr.update([shape(b + 0.005, (0.1, 0, 0.99)), shape(a + 0.004, (0, 0.1, -0.99))])  # order swapped, sign flipped
-    tr.update([shape(a - 0.003)])
+    cam = np.array([0.86, 0.0, 0.6])
+    A, B = ring_cluster(a), ring_cluster(b)
+    tr.update([seen_from(A, cam), seen_from(B, cam)])
+    tr.update([seen_from(B + 0.005, cam), seen_from(A + 0.004, cam)])   # order swapped
+    tr.update([seen_from(A - 0.003, cam)])
     assert len(tr.tracks) == 2
     near_a = tr.nearest(a)
-    assert len(near_a.shapes) == 3 and np.linalg.norm(near_a.centroid - a) < 0.005
-    est = tr.nearest(b).estimate()
-    assert abs(est.axis[2]) > 0.99 and est.axis[2] < 0      # signs did not cancel; hanging direction
-    tr.update([shape(a + [0.2, 0, 0])])                      # far from both: a new track
+    assert near_a.frames == 3 and np.linalg.norm(near_a.centroid - near_a.seen[0].shape.centroid) < 0.005
+    tr.update([seen_from(A + [0.2, 0, 0], cam)])                          # far from both: a new track
     assert len(tr.tracks) == 3
     assert tr.nearest(a, min_frames=4) is None
+
+
+def test_looks_from_the_sides_fuse_into_a_truer_cluster():
+    """A scan pose sees the front of the cluster's upper half (leaves hide the rest); looks from
+    25 deg either side see the front of every ring. The track's estimate, made from the union of
+    the views' clouds, lies nearer the true centre than the scan pose's alone, and its axis
+    stays vertical."""
+    truth = np.array([1.0, 0.0, 0.6])
+    berries = ring_cluster(truth)
+    def camera(yaw_deg):
+        y = np.radians(yaw_deg)
+        return truth - 0.14 * np.array([np.cos(y), np.sin(y), 0.0])
+    def front(cam, rows=slice(None)):
+        towards = (cam - truth) / np.linalg.norm(cam - truth)
+        pick = ((berries - truth) @ towards > 0)
+        pick[np.arange(len(berries)) // 4 >= (rows.stop or 99)] = False
+        return berries[pick]
+    scan_view = seen_from(front(camera(0), slice(0, 3)), camera(0))
+    tr = ClusterTracker()
+    tr.update([scan_view])
+    alone = tr.tracks[0].estimate()
+    for yaw in (25, -25):
+        tr.update([seen_from(front(camera(yaw)), camera(yaw))])
+    assert len(tr.tracks) == 1 and tr.tracks[0].frames == 3
+    fused = tr.tracks[0].estimate()
+    err_alone, err_fused = np.linalg.norm(alone.centroid - truth), np.linalg.norm(fused.centroid - truth)
+    assert err_alone > 0.012 and err_fused < err_alone / 2
+    assert abs(fused.axis[2]) > 0.95
 
 
 def test_on_the_robot_the_vision_check_counts_mature_detections_and_every_served_cluster_is_presented():
@@ -138,3 +176,52 @@ def test_on_the_robot_the_vision_check_counts_mature_detections_and_every_served
     assert robot["clusters_presented"] == 2 and robot["success_rate"] == 0.5
     sim = summarise([row, failed], 60.0, 60.0, 1)   # the simulator matched neither to a cluster: spurious
     assert sim["clusters_presented"] == 0 and sim["spurious_candidates"] == 2
+
+
+class ScriptedEye:
+    """An eye-in-hand camera and detector whose frames' clusters are scripted (one list per grab)."""
+
+    def __init__(self, monkeypatch, script):
+        import clasp_cli.harvest.scanning as scanning
+        self.script, self.grabs = list(script), 0
+        monkeypatch.setattr(scanning, "local_clusters", lambda frame, dets: self.script[min(frame, len(self.script) - 1)])
+
+    def grab(self):
+        self.grabs += 1
+        return self.grabs - 1
+
+    def detect(self, frame):
+        return []
+
+
+def test_a_look_stops_at_the_first_frame_that_sees_the_region_and_tries_several_before_giving_up(monkeypatch):
+    from clasp_cli.harvest.scanning import LOCAL_FRAMES, local_look
+    p = np.array([1.0, 0.0, 0.6])
+    cam = np.array([0.86, 0.0, 0.6])
+    eye = ScriptedEye(monkeypatch, [[], [seen_from(ring_cluster(p), cam)]])
+    look = local_look(eye, eye, p)
+    assert len(look.frames) == 2 and look.cluster_near(p) is not None
+    eye = ScriptedEye(monkeypatch, [[seen_from(ring_cluster(p + [0.3, 0, 0]), cam)]])   # a cluster, but elsewhere
+    look = local_look(eye, eye, p)
+    assert len(look.frames) == LOCAL_FRAMES and look.cluster_near(p) is None
+
+
+def test_side_looks_leave_out_poses_out_of_reach_and_keep_the_estimate_without_them(monkeypatch):
+    import clasp_cli.harvest.scanning as scanning
+    from types import SimpleNamespace
+    p = np.array([1.0, 0.0, 0.6])
+    cam = np.array([0.86, 0.0, 0.6])
+    eye = ScriptedEye(monkeypatch, [[seen_from(ring_cluster(p), cam)], [seen_from(ring_cluster(p) + 0.002, cam)]])
+    look = scanning.local_look(eye, eye, p)
+    first = look.cluster_near(p)
+    monkeypatch.setattr(scanning, "natural_roll", lambda robot: 0.0)
+    reach = {"ok": False}
+    robot = SimpleNamespace(ik=lambda target, q0, mode: SimpleNamespace(
+        position_error_m=0.0 if reach["ok"] else 0.05, q=np.zeros(6)))
+    moves = []
+    shape, taken = scanning.side_looks(robot, moves.append, lambda: np.zeros(6), eye, eye, look, first)
+    assert taken == 0 and not moves and shape is first and len(look.frames) == 1
+    reach["ok"] = True
+    shape, taken = scanning.side_looks(robot, moves.append, lambda: np.zeros(6), eye, eye, look, first)
+    assert taken == len(scanning.SIDE_LOOK_YAW_DEG) == len(moves)
+    assert len(look.frames) == 1 + taken * scanning.SIDE_LOOK_FRAMES and look.track_near(p).frames == 1 + taken

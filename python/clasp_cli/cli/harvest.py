@@ -16,6 +16,8 @@ from .kinematics import robot_option
 from .output import emit_json, stderr, stdout
 from .port_options import dynamixel_port_option, stepper_port_option
 from .runs import new_run_dir, write_json
+from .scan_options import side_look_yaws, side_looks_option
+
 
 def _live_table(live) -> Table:
     t = Table(show_header=False, box=None)
@@ -90,11 +92,13 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @stepper_port_option
 @dynamixel_port_option
 @robot_option
+@side_looks_option
 @click.option("--out", type=click.Path(file_okay=False), default=None)
 @click.option("--name", default=None)
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
-def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers, port, robot_file, out, name, as_json):
+def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers, port, robot_file, side_looks, out, name,
+                  as_json):
     """The autonomous harvest loop, stop after stop (simulator by default).
 
     Example: clasp harvest --site tifton --seed 1 --clusters 25
@@ -120,7 +124,8 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers,
     records = SessionRecords(folder / "session.db")
     wall0 = time.time()
     records.begin(folder.name, site, backend, seed, ctx.params, wall0)
-    run = HarvestRun(robot, site_, backend_, det, records, HarvestSettings(stops=stops, clusters=clusters))
+    settings = HarvestSettings(stops=stops, clusters=clusters, side_looks_deg=side_look_yaws(side_looks))
+    run = HarvestRun(robot, site_, backend_, det, records, settings)
     stderr.print(f"recording to {folder}/session.db")
     try:
         with RichLive(_live_table(run.live), console=stderr, refresh_per_second=4, transient=True) as display:

@@ -12,6 +12,7 @@ from ..perception.detector_choice import DETECTORS, camera_detectors
 from .kinematics import robot_option
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
+from .scan_options import side_look_yaws, side_looks_option
 
 
 @click.command("perceive")
@@ -23,11 +24,12 @@ from .runs import new_run_dir, write_json
 @click.option("--detector", type=click.Choice(DETECTORS), default="yolo", show_default=True,
               help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.")
 @robot_option
+@side_looks_option
 @click.option("--out", type=click.Path(file_okay=False), default=None)
 @click.option("--name", default=None)
 @click.option("--json", "as_json", is_flag=True)
 @click.pass_context
-def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, out, name, as_json):
+def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, side_looks, out, name, as_json):
     """Global scan, scan poses, local scans and grasp plans on simulated stops, no harvesting.
 
     Example: clasp perceive --site tifton --seed 3 --stops 4
@@ -41,7 +43,7 @@ def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, out,
     with Progress(console=stderr, transient=True) as bar:
         task = bar.add_task("stops", total=stops)
         res = perceive(robot, make_backend(backend, robot, site_, seed), camera_detectors(detector, site_, seed), stops,
-                       folder, on_stop=lambda k: bar.advance(task))
+                       folder, on_stop=lambda k: bar.advance(task), side_looks_deg=side_look_yaws(side_looks))
     summary = perceive_summary(res)
     write_json(folder / "summary.json", summary)
     if not summary["clusters"]:

@@ -26,7 +26,7 @@ from .backends import StopDevices
 from .gripper_cycle import run_cycle
 from .gripper_test import controller_params, offset_for_width
 from .records import SessionRecords
-from .scanning import global_scan, local_look, mature_in_view, wrist_search
+from .scanning import SIDE_LOOK_YAW_DEG, global_scan, local_look, mature_in_view, side_looks, wrist_search
 from .summary import is_presented
 
 APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
@@ -93,6 +93,7 @@ class HarvestSettings:
     stops: int = 8
     clusters: int | None = None       # stop once this many clusters were presented
     standoff_m: float = APPROACH_STANDOFF_M
+    side_looks_deg: tuple[float, ...] = SIDE_LOOK_YAW_DEG   # () for the scan pose's look alone
 
 
 @dataclass
@@ -132,9 +133,9 @@ class HarvestRun:
         return sum(is_presented(c.truth_cluster, self.backend.has_truth) for c in self.result.clusters)
 
     # -- arm ------------------------------------------------------------------------------------
-    def _move(self, q_to, outcome_time: ClusterOutcome | None) -> bool:
+    def _move(self, q_to, outcome_time: ClusterOutcome | None, straight: bool = False) -> bool:
         t0 = self.dev.clock.now()
-        ok = self.mover.staged(self.dev, q_to)
+        ok = (self.mover.straight if straight else self.mover.staged)(self.dev, q_to)
         if outcome_time is not None:
             outcome_time.motion_s += self.dev.clock.now() - t0
         return ok
@@ -248,24 +249,26 @@ class HarvestRun:
             return
         self._go("arrived")
         t0 = dev.clock.now()
-        look = local_look(dev.eye_camera, self.detectors.eye_in_hand)
+        look = local_look(dev.eye_camera, self.detectors.eye_in_hand, p_region)
         shape = look.cluster_near(p_region)
         if shape is None:
             self._go("nothing seen", f"no cluster near the region in {len(look.frames)} frames")
-            shape, _ = wrist_search(self.robot, lambda q: self._move(q, out), lambda: dev.arm.state().q,
-                                    dev.eye_camera, self.detectors.eye_in_hand, p_region)
+            shape, look = wrist_search(self.robot, lambda q: self._move(q, out), lambda: dev.arm.state().q,
+                                       dev.eye_camera, self.detectors.eye_in_hand, p_region)
             if shape is None:
                 out.perception_s += dev.clock.now() - t0
                 out.reason = "not seen by the eye-in-hand camera"
                 self._go("exhausted", "wrist search up to 40 deg found no cluster")
                 return
         self._go("cluster seen")
+        shape, views = side_looks(self.robot, lambda q: self._move(q, out, straight=True), lambda: dev.arm.state().q,
+                                  dev.eye_camera, self.detectors.eye_in_hand, look, shape, self.settings.side_looks_deg)
         out.perception_s += dev.clock.now() - t0
         out.length_mm, out.width_mm = shape.length_m * 1000, shape.width_m * 1000
         if truth is not None:
             out.centroid_err_mm = float(np.linalg.norm(shape.centroid - truth.centroid) * 1000)
             out.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, truth.axis)))
-        self._go("estimated", f"L {out.length_mm:.0f} mm, W {out.width_mm:.0f} mm")
+        self._go("estimated", f"L {out.length_mm:.0f} mm, W {out.width_mm:.0f} mm from {1 + views} view(s)")
         plan, refused = plan_grasp_or_hanging(self.robot, shape.centroid, shape.axis, shape.length_m, shape.width_m,
                                               dev.arm.state().q, self.settings.standoff_m)
         as_hanging = f" (planned as hanging: the estimated axis was {refused.split(':')[0]})" if refused else ""

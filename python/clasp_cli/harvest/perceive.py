@@ -20,7 +20,7 @@ from ..robot import Robot
 from ..sim.render import cluster_visibility
 from .arm_moves import ArmMover
 from .loop import APPROACH_STANDOFF_M, nearest_truth
-from .scanning import global_scan, local_look, wrist_search
+from .scanning import SIDE_LOOK_YAW_DEG, global_scan, local_look, side_looks, wrist_search
 
 
 @dataclass
@@ -55,7 +55,7 @@ def _quantile(v, q):
 
 
 def perceive(robot: Robot, backend, detectors: CameraDetectors, stops: int, out: Path,
-             on_stop: Callable[[int], None] = lambda k: None) -> PerceiveResult:
+             on_stop: Callable[[int], None] = lambda k: None, side_looks_deg=SIDE_LOOK_YAW_DEG) -> PerceiveResult:
     res = PerceiveResult()
     mover = ArmMover(robot)
     for stop in range(stops):
@@ -77,12 +77,15 @@ def perceive(robot: Robot, backend, detectors: CameraDetectors, stops: int, out:
             for k, sp in enumerate(scans):
                 p = regions[sp.candidate]
                 move(sp.q)
-                look = local_look(dev.eye_camera, detectors.eye_in_hand)
+                look = local_look(dev.eye_camera, detectors.eye_in_hand, p)
                 shape = look.cluster_near(p)
                 if shape is None:
                     shape, look2 = wrist_search(robot, move, lambda: dev.arm.state().q, dev.eye_camera,
                                                 detectors.eye_in_hand, p)
                     look = look2 or look
+                if shape is not None:
+                    shape, _ = side_looks(robot, lambda q: mover.straight(dev, q), lambda: dev.arm.state().q,
+                                          dev.eye_camera, detectors.eye_in_hand, look, shape, side_looks_deg)
                 matched = nearest_truth(dev.truth, p)
                 r = ScanResult(stop, k, [float(v) for v in p], matched.id if matched else None, shape is not None)
                 if shape is not None:
@@ -96,8 +99,8 @@ def perceive(robot: Robot, backend, detectors: CameraDetectors, stops: int, out:
                                                           shape.width_m, dev.arm.state().q, APPROACH_STANDOFF_M)
                     r.planned, r.reasons = plan.ok, tuple(x.split(" (")[0].split(":")[0] for x in plan.reasons)
                     r.as_hanging = refused is not None
-                    last = [c for c in look.clusters[-1] if np.linalg.norm(c.shape.centroid - shape.centroid) < 0.04]
-                    cloud = np.vstack([c.centres for c in last]) if last else np.zeros((0, 3))
+                    track = look.track_near(shape.centroid)
+                    cloud = np.vstack([c.centres for c in track.seen]) if track else np.zeros((0, 3))
                     r.ply = f"clouds/stop{stop}_scan{k}.ply"
                     write_ply(out / r.ply, cloud)
                     res.figure_inputs.append((look.frames[-1], look.detections[-1], cloud, shape, near))

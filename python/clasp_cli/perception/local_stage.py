@@ -1,6 +1,6 @@
 """The local stage (SPEC 5.1 steps 4-5): eye-in-hand detections through the aligned depth
 into per-cluster clouds of berry centres, then each cluster's centroid, axis, L and W in the
-base frame."""
+base frame, from one frame's cloud or from the union of several frames' (views')."""
 
 from __future__ import annotations
 
@@ -13,7 +13,10 @@ from .geometry import ClusterShape, cluster_shape, knn_inliers, towards_centres
 from .global_stage import candidate_regions
 
 CLUSTER_GAP_M = 0.03   # berry centres closer than this (about two diameters) belong to one cluster
-NEAR_SIDE_FACTOR = 0.55  # visible berries hang about this many diameters in front of the stem
+# Visible berries hang about this many diameters in front of the cluster's centre. 0.55 left
+# the centroid 2.8 mm beyond the truth along the line of sight (median over 33 clusters of
+# seeds 1-4, shipped detector); 0.40 takes that bias out.
+NEAR_SIDE_FACTOR = 0.40
 # The belief that clusters hang, against the cloud's second principal variance (cluster_shape):
 # on oracle clouds of seeds 1-3 (211) the median axis error falls from 14.9 to 12.5 deg and the
 # p90 from 68 to 44 deg; the clouds whose own axis was worse than hanging straight down were
@@ -26,6 +29,8 @@ class LocalCluster:
     shape: ClusterShape            # in the base frame
     detections: tuple[int, ...]    # the detections it was made of
     centres: np.ndarray            # (N, 3) the berry centres it was made of, base frame
+    camera: np.ndarray             # (3,) where the camera was, base frame
+    diameter_m: float              # the berries' mean diameter, from their boxes
 
 
 def berry_centres(frame: CameraFrame, boxes) -> tuple[np.ndarray, list[int], list[float]]:
@@ -50,6 +55,34 @@ def berry_centres(frame: CameraFrame, boxes) -> tuple[np.ndarray, list[int], lis
     return (np.array(centres) if centres else np.zeros((0, 3))), used, diameters
 
 
+def shape_from_views(centres: np.ndarray, cameras: np.ndarray, diameter_m: float) -> ClusterShape:
+    """A cluster's shape from berry centres (base frame) seen from the camera positions
+    `cameras` (one row per centre)."""
+    shape = cluster_shape(centres, hanging_prior=HANGING_PRIOR)
+    # The cameras see the near side: the stem, and the cluster's centre, lie behind it.
+    rays = shape.centroid - cameras
+    ray = np.mean(rays / np.linalg.norm(rays, axis=1, keepdims=True), axis=0)
+    centroid = shape.centroid + NEAR_SIDE_FACTOR * diameter_m * ray / np.linalg.norm(ray)
+    # PCA spans berry centres; the cluster's extent reaches a radius beyond them on each
+    # side. Across the axis only the near side is seen, so the width is taken from the
+    # berries' distance to the axis line through the corrected centroid: berries sit on
+    # rings about the stem; the upper quartile of the distances is the outer rings' radius
+    # (the largest is inflated by depth noise, the median pulled in by the front berries,
+    # whose centres come out nearer the axis than they are).
+    rel = centres - centroid
+    radial = np.linalg.norm(rel - np.outer(rel @ shape.axis, shape.axis), axis=1)
+    width = 2 * float(np.percentile(radial, 75)) + diameter_m
+    return ClusterShape(centroid, shape.axis, shape.length_m + diameter_m, width, shape.points)
+
+
+def fused_shape(seen: list[LocalCluster]) -> ClusterShape:
+    """One cluster's shape from the union of the clouds it was seen as (frames, views)."""
+    centres = np.vstack([c.centres for c in seen])
+    cameras = np.vstack([np.broadcast_to(c.camera, c.centres.shape) for c in seen])
+    diameter = float(np.average([c.diameter_m for c in seen], weights=[len(c.centres) for c in seen]))
+    return shape_from_views(centres, cameras, diameter)
+
+
 def local_clusters(frame: CameraFrame, detections, gap_m: float = CLUSTER_GAP_M, min_berries: int = 3) -> list[LocalCluster]:
     """Clusters seen in one eye-in-hand frame, in the base frame."""
     centres, used, diameters = berry_centres(frame, [d.box for d in detections])
@@ -57,27 +90,14 @@ def local_clusters(frame: CameraFrame, detections, gap_m: float = CLUSTER_GAP_M,
         return []
     R, t = frame.T_base_cam[:3, :3], frame.T_base_cam[:3, 3]
     base = centres @ R.T + t
-    cam_origin = t
     out = []
     for group in candidate_regions(base, gap_m, min_points=min_berries):
         pts = base[list(group.members)]
         keep = knn_inliers(pts, k=min(4, len(pts) - 1))
         if keep.sum() < min_berries:
             continue
-        shape = cluster_shape(pts[keep], hanging_prior=HANGING_PRIOR)
-        # The camera sees the near side: the stem, and the cluster's centre, lie behind it.
-        ray = shape.centroid - cam_origin
         d_mean = float(np.mean([diameters[m] for m in group.members]))
-        centroid = shape.centroid + NEAR_SIDE_FACTOR * d_mean * ray / np.linalg.norm(ray)
-        # PCA spans berry centres; the cluster's extent reaches a radius beyond them on each
-        # side. Across the axis only the near side is seen, so the width is taken from the
-        # berries' distance to the axis line through the corrected centroid: berries sit on
-        # rings about the stem; the upper quartile of the distances is the outer rings' radius
-        # (the largest is inflated by depth noise, the median pulled in by the front berries,
-        # whose centres come out nearer the axis than they are).
-        rel = pts[keep] - centroid
-        radial = np.linalg.norm(rel - np.outer(rel @ shape.axis, shape.axis), axis=1)
-        width = 2 * float(np.percentile(radial, 75)) + d_mean
-        shape = ClusterShape(centroid, shape.axis, shape.length_m + d_mean, width, shape.points)
-        out.append(LocalCluster(shape, tuple(used[m] for m, kept in zip(group.members, keep) if kept), pts[keep]))
+        shape = shape_from_views(pts[keep], np.broadcast_to(t, pts[keep].shape), d_mean)
+        out.append(LocalCluster(shape, tuple(used[m] for m, kept in zip(group.members, keep) if kept), pts[keep],
+                                t.copy(), d_mean))
     return out

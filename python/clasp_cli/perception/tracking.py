@@ -1,5 +1,7 @@
 """Tracking the clusters of one scan across frames (SPEC 5.1 step 6): association by 3-D
-distance between centroids; the set restarts at every scan."""
+distance between centroids; the set restarts at every scan. A scan's frames may come from
+several wrist poses (harvest.scanning's side looks): a track's estimate is made from the union
+of its frames' clouds, so that berries seen from one side only still count."""
 
 from __future__ import annotations
 
@@ -8,27 +10,25 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .geometry import ClusterShape
+from .local_stage import LocalCluster, fused_shape
 
 GATE_M = 0.04   # a detection farther than this from every track starts a new one
 
 
 @dataclass
 class Track:
-    shapes: list[ClusterShape] = field(default_factory=list)
+    seen: list[LocalCluster] = field(default_factory=list)
+
+    @property
+    def frames(self) -> int:
+        return len(self.seen)
 
     @property
     def centroid(self) -> np.ndarray:
-        return np.median([s.centroid for s in self.shapes], axis=0)
+        return np.median([c.shape.centroid for c in self.seen], axis=0)
 
     def estimate(self) -> ClusterShape:
-        """The fused estimate: median centroid, L and W; the axis as the leading eigenvector
-        of the summed outer products (axes are unoriented, so their signs must not cancel)."""
-        axes = np.array([s.axis for s in self.shapes])
-        w, v = np.linalg.eigh(axes.T @ axes)
-        axis = v[:, -1] if v[2, -1] <= 0 else -v[:, -1]   # hanging direction, as cluster_shape orients it
-        return ClusterShape(self.centroid, axis, float(np.median([s.length_m for s in self.shapes])),
-                            float(np.median([s.width_m for s in self.shapes])),
-                            int(sum(s.points for s in self.shapes)))
+        return fused_shape(self.seen)
 
 
 class ClusterTracker:
@@ -36,22 +36,22 @@ class ClusterTracker:
         self.gate_m = gate_m
         self.tracks: list[Track] = []
 
-    def update(self, shapes: list[ClusterShape]) -> None:
+    def update(self, clusters: list[LocalCluster]) -> None:
         """Greedy nearest-first association of this frame's clusters to the tracks."""
-        pairs = sorted(((float(np.linalg.norm(s.centroid - t.centroid)), i, j)
-                        for i, s in enumerate(shapes) for j, t in enumerate(self.tracks)))
-        used_s, used_t = set(), set()
+        pairs = sorted(((float(np.linalg.norm(c.shape.centroid - t.centroid)), i, j)
+                        for i, c in enumerate(clusters) for j, t in enumerate(self.tracks)))
+        used_c, used_t = set(), set()
         for d, i, j in pairs:
-            if d > self.gate_m or i in used_s or j in used_t:
+            if d > self.gate_m or i in used_c or j in used_t:
                 continue
-            self.tracks[j].shapes.append(shapes[i])
-            used_s.add(i)
+            self.tracks[j].seen.append(clusters[i])
+            used_c.add(i)
             used_t.add(j)
-        for i, s in enumerate(shapes):
-            if i not in used_s:
-                self.tracks.append(Track([s]))
+        for i, c in enumerate(clusters):
+            if i not in used_c:
+                self.tracks.append(Track([c]))
 
     def nearest(self, p: np.ndarray, min_frames: int = 1) -> Track | None:
         """The track closest to a point (the scan's candidate region), seen in enough frames."""
-        ok = [t for t in self.tracks if len(t.shapes) >= min_frames]
+        ok = [t for t in self.tracks if t.frames >= min_frames]
         return min(ok, key=lambda t: float(np.linalg.norm(t.centroid - p))) if ok else None
