@@ -29,6 +29,7 @@ INST_SYNC_READ, INST_SYNC_WRITE, INST_BULK_READ, INST_BULK_WRITE, INST_STATUS = 
 ERR_INSTRUCTION, ERR_CRC, ERR_DATA_RANGE, ERR_DATA_LENGTH, ERR_ACCESS = 2, 3, 4, 5, 7
 ALERT = 0x80
 PLANT_PERIOD_S = 0.002
+PLANT_SLICE_S = 0.004
 
 
 def _crc_table() -> list[int]:
@@ -200,13 +201,18 @@ class DynamixelChain:
         self.close()
 
     def _run_plant(self) -> None:
-        """The plant follows wall time (the emulated devices live in real time)."""
+        """The plant follows wall time (the emulated devices live in real time), in slices of
+        at most PLANT_SLICE_S with the lock let go between them: a reply waits for one slice
+        at most, not for 20 ms of gripper physics (on a slow machine that outlasted the SDK's
+        packet timeout of about 34 ms)."""
         while not self._stop.is_set():
-            with self._lock:
-                now = time.monotonic()
-                dt, self._last = min(now - self._last, 0.02), now
-                if dt > 0:
+            now = time.monotonic()
+            lag, self._last = min(now - self._last, 0.02), now
+            while lag > 0 and not self._stop.is_set():
+                dt = min(lag, PLANT_SLICE_S)
+                with self._lock:
                     self.plant(list(self.servos.values()), dt)
+                lag -= dt
             time.sleep(PLANT_PERIOD_S)
 
     # -- the serial side -------------------------------------------------------------------------
