@@ -126,6 +126,20 @@ def test_a_silent_chain_times_out_and_a_closed_port_fails_cleanly(bus, chain):
         DynamixelBus(chain.port, 1_000_000, SERVOS).connect()
 
 
+def test_waiting_for_a_status_packet_does_not_spin(bus, chain):
+    """The SDK polls its read until the packet timeout; the driver's port waits in select()
+    instead, so a silent bus costs the host little CPU (spinning, it cost all of it)."""
+    chain.silent = True
+    wall, cpu = time.monotonic(), time.process_time()
+    for _ in range(5):
+        with pytest.raises(DeviceError):
+            bus.feedback(["finger_left"])
+    wall, cpu = time.monotonic() - wall, time.process_time() - cpu
+    chain.silent = False
+    assert wall > 0.3          # two tries and a safe stop of three servos, each ~34 ms, five times
+    assert cpu < 0.3 * wall, (cpu, wall)
+
+
 def _raw_exchange(bus, data: bytes, wait=0.05) -> bytes:
     bus.port.clearPort()
     bus.port.writePort(list(data))
@@ -143,7 +157,7 @@ def test_crc_errors_and_garbage_on_the_line(bus):
 
 
 def test_bulk_read_and_write_through_the_sdk(bus, chain):
-    sdk = bus.sdk
+    import dynamixel_sdk as sdk
     bw = sdk.GroupBulkWrite(bus.port, bus.ph)
     assert bw.addParam(3, ITEMS["led"].address, 1, [1]) and bw.addParam(7, ITEMS["goal_current"].address, 2, [25, 0])
     assert bw.txPacket() == sdk.COMM_SUCCESS

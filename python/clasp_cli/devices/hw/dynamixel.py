@@ -6,11 +6,14 @@ from __future__ import annotations
 
 import functools
 import glob
-import threading
 import math
 import os
+import select
+import threading
 from dataclasses import dataclass
 from pathlib import Path
+
+import dynamixel_sdk as sdk
 
 from ...errors import DeviceError
 from .dynamixel_tables import (FEEDBACK_ADDRESS, FEEDBACK_SIZE, ITEMS, MODEL_BY_NUMBER, TICKS_PER_REV,
@@ -19,6 +22,7 @@ from .dynamixel_tables import (FEEDBACK_ADDRESS, FEEDBACK_SIZE, ITEMS, MODEL_BY_
 RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
 RAD_S_PER_UNIT = VELOCITY_UNIT_RPM * 2 * math.pi / 60
 ALERT = 0x80
+READ_WAIT_S = 0.0005
 
 
 @dataclass(frozen=True)
@@ -51,6 +55,19 @@ def set_low_latency(port_name: str) -> str:
     return "latency timer: not an FTDI adapter"
 
 
+class WaitingPort(sdk.PortHandler):
+    """dynamixel-sdk's port, with a read that waits for the line: the SDK polls a read in a
+    loop until a status packet is whole or its timeout passes, and with its non-blocking read
+    that loop keeps a core and the GIL to itself; the host's other threads (the arm's stream,
+    the perception) and anything else on the machine then wait for it. Here a read that finds
+    nothing waits up to READ_WAIT_S in select() first, which lets both go."""
+
+    def readPort(self, length):
+        if not self.ser.in_waiting:
+            select.select([self.ser.fileno()], [], [], READ_WAIT_S)
+        return self.ser.read(length)
+
+
 def _transaction(method):
     @functools.wraps(method)
     def locked(self, *args, **kwargs):
@@ -61,11 +78,9 @@ def _transaction(method):
 
 class DynamixelBus:
     def __init__(self, port: str, baud: int, servos: list[ServoSpec]):
-        import dynamixel_sdk as sdk
-        self.sdk = sdk
         self.port_name, self.baud = port, baud
         self.servos = {s.name: s for s in servos}
-        self.port = sdk.PortHandler(port)
+        self.port = WaitingPort(port)
         self.ph = sdk.PacketHandler(2.0)
         self.latency_note = ""
         self.lock = threading.RLock()   # one transaction at a time (the arm streams from a thread)
@@ -87,7 +102,7 @@ class DynamixelBus:
     def scan(self) -> dict[int, tuple[int, int]]:
         """Every servo on the line: id -> (model number, firmware version)."""
         found, result = self.ph.broadcastPing(self.port)
-        if result != self.sdk.COMM_SUCCESS and not found:
+        if result != sdk.COMM_SUCCESS and not found:
             return {}
         return {i: (v[0], v[1]) for i, v in found.items()}
 
@@ -96,8 +111,11 @@ class DynamixelBus:
         self.open()
         problems = []
         for s in self.servos.values():
-            number, result, error = self.ph.ping(self.port, s.id)
-            if result != self.sdk.COMM_SUCCESS:
+            for attempt in (1, 2):   # as in feedback: one lost status packet is a retry
+                number, result, error = self.ph.ping(self.port, s.id)
+                if result == sdk.COMM_SUCCESS:
+                    break
+            if result != sdk.COMM_SUCCESS:
                 problems.append(f"{s.name} (id {s.id}, {s.model.name}): no answer")
             elif number != s.model.number:
                 got = MODEL_BY_NUMBER.get(number)
@@ -124,7 +142,7 @@ class DynamixelBus:
 
     # -- reads and writes ---------------------------------------------------------------------
     def _check(self, s: ServoSpec, result: int, error: int, what: str) -> None:
-        if result != self.sdk.COMM_SUCCESS:
+        if result != sdk.COMM_SUCCESS:
             self.safe_stop()
             raise DeviceError(f"{s.name} (id {s.id}) {what}: {self.ph.getTxRxResult(result)}")
         if error & ALERT:
@@ -136,7 +154,7 @@ class DynamixelBus:
     def _alert(self, s: ServoSpec) -> None:
         status, result, _ = self.ph.read1ByteTxRx(self.port, s.id, ITEMS["hardware_error_status"].address)
         self.safe_stop()
-        detail = ", ".join(hardware_errors(status)) if result == self.sdk.COMM_SUCCESS else "status unreadable"
+        detail = ", ".join(hardware_errors(status)) if result == sdk.COMM_SUCCESS else "status unreadable"
         raise DeviceError(f"{s.name} (id {s.id}) hardware error: {detail or f'status {status}'}; torque is off, "
                           "reboot the servo once the cause is cleared")
 
@@ -175,7 +193,7 @@ class DynamixelBus:
         servos = [self.servos[n] for n in names]
         for attempt in (1, 2):   # one lost status packet is a retry; two in a row, a fault
             replies = self._sync_read(servos)
-            if all(r[1] == self.sdk.COMM_SUCCESS for r in replies.values()) or attempt == 2:
+            if all(r[1] == sdk.COMM_SUCCESS for r in replies.values()) or attempt == 2:
                 break
         out = {}
         for s in servos:
@@ -192,16 +210,16 @@ class DynamixelBus:
     def _sync_read(self, servos: list[ServoSpec]) -> dict:
         param = [s.id for s in servos]
         result = self.ph.syncReadTx(self.port, FEEDBACK_ADDRESS, FEEDBACK_SIZE, param, len(param), False)
-        if result != self.sdk.COMM_SUCCESS:
+        if result != sdk.COMM_SUCCESS:
             self.safe_stop()
             raise DeviceError(f"sync read: {self.ph.getTxRxResult(result)}")
         replies = {}
         for s in servos:
             replies[s.name] = self.ph.readRx(self.port, s.id, FEEDBACK_SIZE)
-            if replies[s.name][1] != self.sdk.COMM_SUCCESS:
+            if replies[s.name][1] != sdk.COMM_SUCCESS:
                 # the rest of this read is lost with it; drain the line before a retry
                 for rest in servos[len(replies):]:
-                    replies[rest.name] = ([], self.sdk.COMM_RX_TIMEOUT, 0)
+                    replies[rest.name] = ([], sdk.COMM_RX_TIMEOUT, 0)
                 self.port.clearPort()
                 break
         return replies
@@ -210,14 +228,14 @@ class DynamixelBus:
     def write_goals(self, item: str, values: dict[str, int]) -> None:
         """One sync write of an item to several servos (raw units)."""
         it = ITEMS[item]
-        group = self.sdk.GroupSyncWrite(self.port, self.ph, it.address, it.size)
+        group = sdk.GroupSyncWrite(self.port, self.ph, it.address, it.size)
         for name, v in values.items():
             s = self.servos[name]
             if not s.model.has(item):
                 raise DeviceError(f"{s.name} ({s.model.name}) has no {item}")
             group.addParam(s.id, list(int(v).to_bytes(it.size, "little", signed=it.signed)))
         result = group.txPacket()
-        if result != self.sdk.COMM_SUCCESS:
+        if result != sdk.COMM_SUCCESS:
             self.safe_stop()
             raise DeviceError(f"sync write of {item}: {self.ph.getTxRxResult(result)}")
 
