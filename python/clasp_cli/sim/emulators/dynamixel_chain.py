@@ -11,6 +11,7 @@ a first-order profile by default, or the simulator's physics (the gripper bench)
 
 from __future__ import annotations
 
+import gc
 import os
 import select
 import struct
@@ -164,6 +165,34 @@ def profile_plant(servos: list[EmulatedServo], dt: float) -> None:
         s.set_present("moving", int(abs(step) > 0.5))
 
 
+class _FrozenHeap:
+    """The servos answer from the interpreter the driver runs in, and a full pass of the
+    cyclic garbage collector holds the GIL throughout: over the test session's heap (torch
+    and MuJoCo loaded) one took 75 ms, longer than the SDK's packet timeout of about 34 ms,
+    and a servo looked silent. A real servo answers within its return delay (250 us), so
+    while any chain is open the objects that were alive when the first one opened are frozen
+    out of the collector (gc.freeze), and given back to it when the last one closes."""
+
+    def __init__(self):
+        self._lock = threading.Lock()
+        self._open = 0
+
+    def enter(self) -> None:
+        with self._lock:
+            if self._open == 0:
+                gc.freeze()
+            self._open += 1
+
+    def leave(self) -> None:
+        with self._lock:
+            self._open -= 1
+            if self._open == 0:
+                gc.unfreeze()
+
+
+_frozen_heap = _FrozenHeap()
+
+
 class DynamixelChain:
     """The servos behind one pseudo-terminal; `port` is the device path a driver opens."""
 
@@ -178,6 +207,7 @@ class DynamixelChain:
         self._last = time.monotonic()
         self._lock = threading.Lock()
         self._stop = threading.Event()
+        _frozen_heap.enter()
         # The physics runs on its own in small steps, so that an answer never waits for a long one.
         self._threads = [threading.Thread(target=self._serve, daemon=True),
                          threading.Thread(target=self._run_plant, daemon=True)]
@@ -185,9 +215,12 @@ class DynamixelChain:
             t.start()
 
     def close(self) -> None:
+        if self._stop.is_set():
+            return
         self._stop.set()
         for t in self._threads:
             t.join(timeout=1.0)
+        _frozen_heap.leave()
         for fd in (self._master, self._slave):
             try:
                 os.close(fd)
