@@ -68,8 +68,10 @@ def test_moves_in_joint_units_with_the_encoders_following(board):
     joints = StepperJoints(link, AXES)
     joints.configure()
     joints.command({"azimuth": 0.2, "elevation": 0.1})
+    assert joints.state()[2]                               # the firmware's own flag: short of the target
     axes = wait_still(link)
-    pos, _ = joints.state()
+    pos, _, moving = joints.state()
+    assert not moving
     assert pos["azimuth"] == pytest.approx(0.2, abs=1e-3) and pos["elevation"] == pytest.approx(0.1, abs=1e-3)
     expected = axes[0].steps * 4096 // STEPS_PER_REV[0] % 4096
     assert abs(axes[0].encoder - expected) <= 2            # the AS5600 through the multiplexer, over I2C
@@ -187,3 +189,33 @@ def test_the_arm_port_on_both_controllers(board):
         assert np.abs(arm.state().q - goal).max() < 2e-3 and not arm.fault
         arm.stop()
         bus.close()
+
+
+class HeldUpLine:
+    """A serial line whose reply comes while the host is held up (a collector pass) right
+    after a first read that found nothing."""
+
+    def __init__(self, reply: bytes, hold_s: float):
+        self.reply, self.hold_s, self.reads = reply, hold_s, 0
+
+    @property
+    def in_waiting(self):
+        return len(self.reply) if self.reads else 0
+
+    def write(self, data):
+        pass
+
+    def read(self, n):
+        self.reads += 1
+        if self.reads == 1:
+            time.sleep(self.hold_s)
+            return b""
+        out, self.reply = self.reply[:n], self.reply[n:]
+        return out
+
+
+def test_a_reply_that_came_while_the_host_was_held_up_is_still_read():
+    link = StepperLink.__new__(StepperLink)
+    link.ser = HeldUpLine(frame("1 OK 7"), hold_s=0.05)
+    link.timeout_s, link.seq, link.events, link.garbled, link._buffer = 0.02, 0, [], 0, b""
+    assert link.request("STA") == ["7"]

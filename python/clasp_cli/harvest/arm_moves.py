@@ -31,11 +31,16 @@ class ArmMover:
         # still creeping in must not be left to itself while the host looks away), or clearly
         # is not going to.
         give_up = start + LATE_FACTOR * traj.duration + LATE_S
-        while True:
-            s = dev.arm.state()
-            if not s.moving or dev.clock.now() >= give_up:
-                return bool(np.all(np.abs(s.q - traj.path[-1]) < self.arrival_tol))
+        s = dev.arm.state()
+        while s.moving and dev.clock.now() < give_up:
             dev.clock.sleep_until(dev.clock.now() + 0.05)
+            s = dev.arm.state()
+        if s.moving:
+            # Too late: halt it here rather than leave it moving while the host renders or
+            # plans (the stepper firmware's watchdog would stop it mid-way, as a fault).
+            dev.arm.stop()
+            s = dev.arm.state()
+        return bool(np.all(np.abs(s.q - traj.path[-1]) < self.arrival_tol))
 
     def _here(self, dev) -> np.ndarray:
         return dev.arm.state().q.clip(self.lo, self.hi)

@@ -39,7 +39,7 @@ class HardwareArm:
 
     def state(self) -> JointState:
         with self._lock:
-            sp, sv = self.steppers.state()
+            sp, sv, steppers_moving = self.steppers.state()
             dp, dv = self.dynamixels.state()
         pos, vel = {**sp, **dp}, {**sv, **dv}
         q = np.array([pos[n] for n in self.names])
@@ -48,8 +48,8 @@ class HardwareArm:
         # Still on its way while the last goal sent is not reached: a slow joint near its goal
         # reports almost no speed.
         en_route = self._last_sent is not None and bool(np.any(np.abs(q - self._last_sent) > ARRIVED))
-        return JointState(self.clock.now(), q, qd, streaming or en_route or bool(np.any(np.abs(qd) > 1e-3)),
-                          (self.fault,) if self.fault else ())
+        moving = streaming or en_route or steppers_moving or bool(np.any(np.abs(qd) > 1e-3))
+        return JointState(self.clock.now(), q, qd, moving, (self.fault,) if self.fault else ())
 
     def command(self, q_target: np.ndarray) -> None:
         self._stop_stream()
@@ -62,15 +62,21 @@ class HardwareArm:
         t0 = time.monotonic()
 
         def stream():
+            # Each goal is the path's sample for the time it is sent at: when the controllers'
+            # answers come slowly, late samples are skipped rather than played late, so the
+            # move still ends on time.
             try:
-                for t in np.arange(0.0, times[-1] + 1e-9, 1.0 / STREAM_HZ):
-                    if self._cancel.is_set():
-                        return
+                while not self._cancel.is_set():
+                    t = time.monotonic() - t0
+                    if t >= times[-1]:
+                        break
                     self._send(np.array([np.interp(t, times, path[:, k]) for k in range(path.shape[1])]))
-                    delay = t0 + t + 1.0 / STREAM_HZ - time.monotonic()
+                    tick = (np.floor(t * STREAM_HZ) + 1) / STREAM_HZ
+                    delay = t0 + tick - time.monotonic()
                     if delay > 0:
                         time.sleep(delay)
-                self._send(path[-1])
+                if not self._cancel.is_set():
+                    self._send(path[-1])
             except DeviceError as exc:   # the controllers already made themselves safe
                 self.fault = str(exc)
 

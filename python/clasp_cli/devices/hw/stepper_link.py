@@ -67,7 +67,10 @@ class StepperLink:
         self.ser.close()
 
     def _lines(self, deadline: float):
-        while time.monotonic() < deadline:
+        # The port is read at least once, and once more after the deadline: a host that was
+        # held up past it (a garbage-collector pass) finds the reply that came meanwhile.
+        while True:
+            past = time.monotonic() >= deadline
             # one byte (or the short timeout), then whatever else is there: a read of a fixed
             # size would wait out the timeout on every short reply
             chunk = self.ser.read(1)
@@ -77,6 +80,8 @@ class StepperLink:
             while b"\n" in self._buffer:
                 line, self._buffer = self._buffer.split(b"\n", 1)
                 yield line.decode(errors="replace")
+            if past:
+                return
 
     def request(self, command: str, *args: int) -> list[str]:
         """Send one command; its reply's fields after OK (ERR raises). Events met meanwhile
@@ -178,11 +183,14 @@ class StepperJoints:
         self._faults()
         return sent
 
-    def state(self) -> tuple[dict[str, float], dict[str, float]]:
+    def state(self) -> tuple[dict[str, float], dict[str, float], bool]:
+        """Positions, velocities, and whether the firmware still moves an axis (its own flag:
+        short of the target or not yet at rest, which a speed read at one instant can miss)."""
         _, st = self.link.status()
         self._faults()
         return ({n: st[a.axis].steps / a.steps_per_rad for n, a in self.axes.items()},
-                {n: st[a.axis].steps_per_s / a.steps_per_rad for n, a in self.axes.items()})
+                {n: st[a.axis].steps_per_s / a.steps_per_rad for n, a in self.axes.items()},
+                any(st[a.axis].moving for a in self.axes.values()))
 
     def stop(self) -> None:
         self.link.request("STP")
