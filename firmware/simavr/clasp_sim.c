@@ -8,7 +8,8 @@
  *   jam A      the encoder of axis A stops turning (a stalled motor)
  *   quit
  * simavr alone runs as fast as it can; this host holds it to wall time (it sleeps whenever the
- * firmware's clock gets ahead), so that the firmware's watchdog and the host's 50 Hz agree.
+ * firmware's clock gets ahead, and drops a lag it could not keep up with), so that the
+ * firmware's watchdog and the host's 50 Hz agree.
  */
 #include <fcntl.h>
 #include <pthread.h>
@@ -27,6 +28,7 @@
 #include "uart_pty.h"
 
 #define AXES 2
+#define MAX_LAG_S 0.02
 #define MUX_ADDR 0x70
 #define ENC_ADDR 0x36
 
@@ -114,6 +116,13 @@ static void twi_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
   }
 }
 
+/* simavr's own sleep callback usleeps for every idle stretch of the AVR (thousands a second,
+ * each a context switch); the pacing loop in main already holds the firmware to wall time. */
+static void idle(avr_t* avr, avr_cycle_count_t how_long) {
+  (void)avr;
+  (void)how_long;
+}
+
 static void commands(void) {
   fd_set fds;
   struct timeval tv = {0, 0};
@@ -147,6 +156,7 @@ int main(int argc, char **argv) {
   avr_init(avr);
   avr_load_firmware(avr, &f);
   avr->frequency = 16000000;      /* after loading: the ELF carries no clock of its own */
+  avr->sleep = idle;
   avr->log = 0;
   for (int a = 0; a < AXES; ++a) {
     axis[a].steps_per_rev = atol(argv[2 + a]);
@@ -168,20 +178,30 @@ int main(int argc, char **argv) {
   printf("PTY %s\n", pty.port[0].slavename);
   fflush(stdout);
 
+  /* Paced by firmware time, not by instructions: an idle (sleeping) AVR covers a lot of time
+   * in few steps of avr_run. */
+  const avr_cycle_count_t pace_cycles = avr->frequency / 1000;
+  avr_cycle_count_t next_pace = 0;
+  double behind = 0;   /* wall time the firmware was not given (the machine was busy), seconds */
   struct timespec start, now;
   clock_gettime(CLOCK_MONOTONIC, &start);
-  for (unsigned long k = 0;; ++k) {
+  for (;;) {
     int state = avr_run(avr);
     if (state == cpu_Done || state == cpu_Crashed) {
       fprintf(stderr, "firmware stopped (%d)\n", state);
       return 1;
     }
-    if ((k & 0x3FFF) == 0) {
+    if (avr->cycle >= next_pace) {
+      next_pace = avr->cycle + pace_cycles;
       commands();
       clock_gettime(CLOCK_MONOTONIC, &now);
-      double wall = (now.tv_sec - start.tv_sec) + 1e-9 * (now.tv_nsec - start.tv_nsec);
+      double wall = (now.tv_sec - start.tv_sec) + 1e-9 * (now.tv_nsec - start.tv_nsec) - behind;
       double firmware = (double)avr->cycle / avr->frequency;
       if (firmware > wall + 0.001) usleep((useconds_t)((firmware - wall) * 1e6));
+      /* A real board never falls behind. Racing through a lag would squeeze it into an
+       * instant in which the host cannot speak, and past WATCHDOG_MS the firmware would see a
+       * silent host; a lag beyond MAX_LAG_S is dropped instead. */
+      if (wall - firmware > MAX_LAG_S) behind += wall - firmware - MAX_LAG_S;
     }
   }
 }

@@ -2,6 +2,7 @@
 // drivers, step/dir), their AS5600 encoders behind a TCA9548A multiplexer, the limit switches.
 // All logic is in steppers_core (host-tested); this file is the board's wiring around it.
 #include <Wire.h>
+#include <avr/sleep.h>
 
 #include "steppers_core.h"
 
@@ -80,6 +81,7 @@ void setup() {
   OCR1A = F_CPU / 8 / clasp::TICK_HZ - 1;
   TIMSK1 = _BV(OCIE1A);
   interrupts();
+  set_sleep_mode(SLEEP_MODE_IDLE);
   char ready[24];
   clasp::format_line(ready, sizeof ready, "EVT READY 0");
   Serial.print(ready);
@@ -119,4 +121,8 @@ void loop() {
     interrupts();
     out.flush();
   }
+  // Idle until the next interrupt (the motion tick at TICK_HZ, millis, a received byte):
+  // nothing in the loop has work before one. Less heat on the board, and in simavr the
+  // emulated board costs half the host CPU it did (20% of a core instead of 42%).
+  sleep_mode();
 }
