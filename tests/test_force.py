@@ -46,15 +46,8 @@ def test_repeatability_and_window():
     assert rep["cv_mean"] == pytest.approx(rep["cv_max"] / 2)
     w = selective_window(MATURE, IMMATURE)
     assert w["window_n"] == pytest.approx((2.47 - 0.66) - (0.66 + 0.32))  # SPEC 6: about 0.8 N
-    # the target leaves both allowances the same slack: as many sds above the force that
-    # leaves 15% of the mature on as below the one that pulls 5% of the immature off
-    from scipy.stats import norm
-    f_mature, f_immature = 0.66 + norm.ppf(0.85) * 0.32, 2.47 - norm.ppf(0.95) * 0.66
-    assert (w["target_force_n"] - f_mature) / 0.32 == pytest.approx((f_immature - w["target_force_n"]) / 0.66)
-    assert w["immature_detached_frac"] < 0.05 and w["mature_left_frac"] < 0.15
-    # with equal allowances it is the widest-margin force: as many sds from either mean
-    even = selective_window(MATURE, IMMATURE, mature_left=0.1, immature_detached=0.1)["target_force_n"]
-    assert (even - 0.66) / 0.32 == pytest.approx((2.47 - even) / 0.66)
+    # the widest-margin force is as many sds above the mature mean as below the immature mean
+    assert (w["target_force_n"] - 0.66) / 0.32 == pytest.approx((2.47 - w["target_force_n"]) / 0.66)
 
 
 def test_malformed_trial_and_detachment_rows_name_file_and_line(tmp_path):

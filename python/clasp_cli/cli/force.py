@@ -38,8 +38,7 @@ def report(analysis: dict, folder: Path, as_json: bool) -> None:
     if as_json:
         emit_json({**analysis, "out": str(folder)})
         return
-    table = Table(title=f"force vs current offset (selective window {analysis['window_n']:.2f} N, "
-                        f"target pull {analysis['target_force_n']:.2f} N)")
+    table = Table(title=f"force vs current offset (selective window {analysis['window_n']:.2f} N)")
     for col in ("diameter [mm]", "slope [N/mA]", "saturation [N]", "CV mean", "CV max", "recommended [mA]"):
         table.add_column(col, justify="right")
     for d, r in analysis["diameters"].items():

@@ -12,7 +12,6 @@ import math
 from pathlib import Path
 
 import numpy as np
-from scipy.stats import norm
 
 from ..errors import InputError
 from ..site import Spread
@@ -72,31 +71,13 @@ def repeatability(offsets_ma, forces_n) -> dict:
     return {"cv_mean": float(np.mean(cvs)) if cvs else 0.0, "cv_max": float(np.max(cvs)) if cvs else 0.0}
 
 
-# What the harvest may lose on each side (issue 10's targets): at most 15% of the mature berries
-# left on a grasped cluster, at most 5% of the immature ones pulled off.
-MATURE_LEFT_ALLOWED, IMMATURE_DETACHED_ALLOWED = 0.15, 0.05
-
-
-def selective_window(mature: Spread = MATURE, immature: Spread = IMMATURE,
-                     mature_left: float = MATURE_LEFT_ALLOWED, immature_detached: float = IMMATURE_DETACHED_ALLOWED) -> dict:
-    """The gap between the mature band's top (mean + sd) and the immature band's bottom, and
-    the pulling force to aim for: the one that leaves both allowances the same slack, counted
-    in each band's standard deviations. A pull F leaves Phi((mature.mean - F) / mature.sd) of
-    the mature berries on and pulls Phi((F - immature.mean) / immature.sd) of the immature
-    off; with equal allowances the target is the force with the widest margin to both means.
-    The allowances are not equal: SPEC 6's bands give 1.25 N for the widest margin, where
-    3.2% of the immature detach against 3.2% of the mature left, and 1.12 N for the
-    harvest's allowances (2.0% and 7.5%)."""
+def selective_window(mature: Spread = MATURE, immature: Spread = IMMATURE) -> dict:
+    """The gap between the mature band's top (mean + sd) and the immature band's bottom."""
     lo, hi = mature.mean + mature.sd, immature.mean - immature.sd
-    z_mature, z_immature = float(norm.ppf(1 - mature_left)), float(norm.ppf(1 - immature_detached))
-    # (F - mature.mean) / mature.sd - z_mature == (immature.mean - F) / immature.sd - z_immature
-    target = ((immature.mean / immature.sd + mature.mean / mature.sd + z_mature - z_immature)
-              / (1 / mature.sd + 1 / immature.sd))
-    return {"window_n": hi - lo, "window_low_n": lo, "window_high_n": hi, "target_force_n": target,
-            "slack_sd": (target - mature.mean) / mature.sd - z_mature,
-            "mature_left_frac": float(norm.cdf((mature.mean - target) / mature.sd)),
-            "immature_detached_frac": float(norm.cdf((target - immature.mean) / immature.sd))}
-
+    # the force with the widest margin to both, counted in each band's standard deviations
+    best = (mature.mean * immature.sd + immature.mean * mature.sd) / (mature.sd + immature.sd)
+    return {"window_n": hi - lo, "window_low_n": lo, "window_high_n": hi, "target_force_n": best,
+            "margin_sd": (best - mature.mean) / mature.sd}
 
 
 def recommended_offset(curve: dict, target_force_n: float) -> float | None:

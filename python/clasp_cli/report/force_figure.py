@@ -24,7 +24,7 @@ def force_figure(path: Path, analysis: dict) -> None:
         ax.plot(o, f, ".", color=line.get_color(), alpha=0.4)
         if r["recommended_offset_ma"] is not None:
             ax.axvline(r["recommended_offset_ma"], color=line.get_color(), ls=":", lw=1)
-    ax.axhline(analysis["target_force_n"], color="k", ls="--", lw=0.8, label=f"target pull {analysis['target_force_n']:.2f} N")
+    ax.axhline(analysis["target_force_n"], color="k", ls="--", lw=0.8, label=f"widest-margin force {analysis['target_force_n']:.2f} N")
     ax.set_xlabel("servo current offset [mA]")
     ax.set_ylabel("pulling force, single side [N]")
     ax.legend(fontsize=7, loc="lower right")
