@@ -122,7 +122,7 @@ void loop() {
     out.flush();
   }
   // Idle until the next interrupt (the motion tick at TICK_HZ, millis, a received byte):
-  // nothing in the loop has work before one. Less heat on the board, and in simavr the
-  // emulated board costs half the host CPU it did (20% of a core instead of 42%).
+  // nothing in the loop has work before one. Less heat on the board; in simavr, with
+  // clasp_sim skipping simavr's per-idle usleep, the emulated board idles at 20% of a core.
   sleep_mode();
 }

@@ -111,7 +111,7 @@ class DynamixelBus:
         self.open()
         problems = []
         for s in self.servos.values():
-            for attempt in (1, 2):   # as in feedback: one lost status packet is a retry
+            for _ in range(2):   # as in feedback: one lost status packet is a retry
                 number, result, error = self.ph.ping(self.port, s.id)
                 if result == sdk.COMM_SUCCESS:
                     break
