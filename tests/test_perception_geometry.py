@@ -8,7 +8,8 @@ import pytest
 from clasp_cli.devices.ports import Intrinsics
 from clasp_cli.errors import InputError
 from clasp_cli.perception.geometry import (axis_error_rad, backproject, cluster_shape, knn_inliers, project,
-                                           towards_centres)
+                                           stem_line, towards_centres)
+from clasp_cli.perception.local_stage import RING_RADIUS_DIAMETERS, shape_from_views
 from clasp_cli.planning.grasp import (HANGING, admissible, approach_axis, misalignment, plan_grasp_or_hanging,
                                       roll_aligning)
 from clasp_cli.robot.targets import scan_target
@@ -64,6 +65,63 @@ def test_the_hanging_prior_leaves_elongated_clouds_and_steadies_round_ones():
         errs_prior.append(math.degrees(axis_error_rad(cluster_shape(ball, hanging_prior=2.0).axis, [0, 0, 1])))
     assert np.median(errs_prior) < 25 < np.median(errs_pca)
     assert cluster_shape(ball, hanging_prior=2.0).axis[2] < 0     # oriented down, as without it
+
+
+def _near_side_cluster(rng, tilt_deg, rings=5, per_ring=3, d=0.016, noise_m=0.001):
+    """Berry centres on rings of radius 0.55 d about a stem tilted `tilt_deg` towards +y, the
+    rings 0.8 d apart, and a camera 0.3 m away along -x: the centres it sees (those on the
+    near half of their ring), the cluster's true centroid (of all its berries), its axis,
+    and the camera."""
+    axis = np.array([0.0, math.sin(math.radians(tilt_deg)), -math.cos(math.radians(tilt_deg))])
+    u = np.cross(axis, [1.0, 0, 0]); u /= np.linalg.norm(u)
+    v = np.cross(axis, u)
+    top = np.array([0.6, 0.0, 0.4])
+    centres = []
+    for k in range(rings):
+        a0 = rng.uniform(0, 2 * math.pi)
+        for j in range(per_ring):
+            a = a0 + 2 * math.pi * j / per_ring
+            centres.append(top + axis * 0.8 * d * (k + 0.5) + 0.55 * d * (math.cos(a) * u + math.sin(a) * v))
+    centres = np.array(centres)
+    camera = top + np.array([-0.3, 0.0, -0.03])
+    centroid = centres.mean(axis=0)
+    radial = centres - centroid - np.outer((centres - centroid) @ axis, axis)
+    seen = centres[radial @ (camera - centroid) > 0]
+    seen = seen + rng.normal(0, noise_m, seen.shape)
+    return seen, centroid, axis, camera
+
+
+def test_the_stem_line_finds_the_axis_of_a_cluster_seen_from_one_side():
+    rng = np.random.default_rng(7)
+    # exact centres: the fit lands on the stem from a guess 15 deg off
+    seen, centroid, axis, camera = _near_side_cluster(rng, 35, noise_m=0.0)
+    guess = np.array([0.0, math.sin(math.radians(20)), -math.cos(math.radians(20))])
+    fitted, on_stem = stem_line(seen, 0.55 * 0.016, guess, seen.mean(axis=0) + [0.008, 0, 0])
+    assert math.degrees(axis_error_rad(fitted, axis)) < 0.5
+    assert np.linalg.norm(np.cross(on_stem - centroid, axis)) < 0.0005      # on the true stem line
+    # with 1 mm noise, over draws: well ahead of PCA, whose near-half cloud is hardly elongated
+    errs_fit, errs_pca = [], []
+    for _ in range(30):
+        seen, centroid, axis, camera = _near_side_cluster(rng, rng.uniform(0, 50))
+        shape = cluster_shape(seen, hanging_prior=2.0)
+        fitted, _ = stem_line(seen, 0.55 * 0.016, shape.axis, shape.centroid + [0.008, 0, 0])
+        errs_fit.append(math.degrees(axis_error_rad(fitted, axis)))
+        errs_pca.append(math.degrees(axis_error_rad(shape.axis, axis)))
+    assert np.median(errs_fit) < 5 and np.median(errs_fit) < 0.5 * np.median(errs_pca)
+
+
+def test_a_one_sided_cluster_is_centred_on_its_stem_and_its_seen_extent():
+    rng = np.random.default_rng(8)
+    errs = []
+    for _ in range(30):
+        seen, centroid, axis, camera = _near_side_cluster(rng, rng.uniform(0, 50))
+        box_diameter = 0.55 * 0.016 / RING_RADIUS_DIAMETERS
+        shape = shape_from_views(seen, np.broadcast_to(camera, seen.shape), box_diameter)
+        errs.append(np.linalg.norm(shape.centroid - centroid))
+        assert shape.axis[2] < 0
+    # the seen berries' mean lies 2/pi ring radii (5.6 mm) in front of the stem, and
+    # off it along the stem as the rings' seen halves fall
+    assert np.median(errs) < 0.0025
 
 
 def test_surface_points_move_back_by_the_radius():

@@ -10,6 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.optimize import least_squares
 from scipy.spatial import cKDTree
 
 from ..devices.ports import Intrinsics
@@ -87,6 +88,31 @@ def cluster_shape(points: np.ndarray, down=(0.0, 0.0, -1.0), hanging_prior: floa
     across = p - c - np.outer(along, axis)
     width = max(np.ptp(across @ v[:, 1]), np.ptp(across @ v[:, 0]))
     return ClusterShape(c, axis, float(np.ptp(along)), float(width), len(p))
+
+
+def stem_line(points: np.ndarray, ring_radius_m: float, axis0: np.ndarray, point0: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray]:
+    """The stem a cluster's berries hang around: the line (unit axis, a point on it) whose
+    distance to every berry centre is nearest `ring_radius_m`, by least squares from the
+    guess (axis0, point0). A one-sided view (the near half of the rings) fixes such a line
+    where PCA cannot: PCA needs the berries' spread along the stem to dominate, a ring of a
+    known radius needs three berries on it. The fit is local, moving the line across axis0
+    only (its four degrees of freedom): a few berries also fit rings about other lines, and
+    the guess is what chooses among them."""
+    p = np.asarray(points, float)
+    s0 = np.asarray(axis0, float) / np.linalg.norm(axis0)
+    u, v = np.linalg.svd(s0[None, :])[2][1:]      # the plane across axis0
+
+    def line(x):
+        s = s0 + x[0] * u + x[1] * v
+        return s / np.linalg.norm(s), point0 + x[2] * u + x[3] * v
+
+    def residuals(x):
+        s, c = line(x)
+        rel = p - c
+        return np.linalg.norm(rel - np.outer(rel @ s, s), axis=1) - ring_radius_m
+
+    return line(least_squares(residuals, np.zeros(4)).x)
 
 
 def axis_error_rad(a: np.ndarray, b: np.ndarray) -> float:

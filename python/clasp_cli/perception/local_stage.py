@@ -9,18 +9,25 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..devices.ports import CameraFrame
-from .geometry import ClusterShape, cluster_shape, knn_inliers, towards_centres
+from .geometry import ClusterShape, cluster_shape, knn_inliers, stem_line, towards_centres
 from .global_stage import candidate_regions
 
 CLUSTER_GAP_M = 0.03   # berry centres closer than this (about two diameters) belong to one cluster
-# Visible berries hang about this many diameters in front of the cluster's centre. 0.55 left
-# the centroid 2.8 mm beyond the truth along the line of sight (median over 33 clusters of
-# seeds 1-4, shipped detector); 0.40 takes that bias out.
+# Berries hang on short pedicels around the stem, their centres on rings about 0.55 diameters
+# from it; the boxes' diameters come out 12.5% small (occluded edges: median over 72 clusters
+# of seeds 1-4, shipped detector), so the rings' radius is 0.63 box diameters.
+RING_RADIUS_DIAMETERS = 0.63
+# A line in space has four degrees of freedom: fewer centres than this fit it exactly or not
+# at all, and the cluster keeps its PCA axis.
+STEM_FIT_MIN_CENTRES = 5
+# Without a stem fit: visible berries hang about this many diameters in front of the
+# cluster's centre. 0.55 left the centroid 2.8 mm beyond the truth along the line of sight
+# (median over 33 clusters of seeds 1-4, shipped detector); 0.40 takes that bias out.
 NEAR_SIDE_FACTOR = 0.40
 # The belief that clusters hang, against the cloud's second principal variance (cluster_shape):
 # on oracle clouds of seeds 1-3 (211) the median axis error falls from 14.9 to 12.5 deg and the
 # p90 from 68 to 44 deg; the clouds whose own axis was worse than hanging straight down were
-# the roundish ones (leading / second variance under 3).
+# the roundish ones (leading / second variance under 3). The stem fit starts from this axis.
 HANGING_PRIOR = 2.0
 
 
@@ -62,17 +69,31 @@ def shape_from_views(centres: np.ndarray, cameras: np.ndarray, diameter_m: float
     # The cameras see the near side: the stem, and the cluster's centre, lie behind it.
     rays = shape.centroid - cameras
     ray = np.mean(rays / np.linalg.norm(rays, axis=1, keepdims=True), axis=0)
-    centroid = shape.centroid + NEAR_SIDE_FACTOR * diameter_m * ray / np.linalg.norm(ray)
+    ray /= np.linalg.norm(ray)
+    if len(centres) >= STEM_FIT_MIN_CENTRES:
+        # Over 72 clusters of seeds 1-4 (shipped detector) the stem fit takes the median axis
+        # error from 11.3 to 6.1 deg (p90 29 to 22); on seeds 5-6 (35), 12.9 to 7.1.
+        radius = RING_RADIUS_DIAMETERS * diameter_m
+        axis, on_stem = stem_line(centres, radius, shape.axis, shape.centroid + radius * ray)
+        axis = axis if axis[2] <= 0 else -axis    # pointing down, as cluster_shape's
+    else:
+        axis, on_stem = shape.axis, shape.centroid + NEAR_SIDE_FACTOR * diameter_m * ray
+    # Along the stem the centre is the middle of the seen extent, not the seen berries' mean:
+    # rings are evenly spaced down the stem, and one seen in full pulls the mean where one
+    # seen by a single berry does not (median centroid error 5.0 to 3.9 mm on seeds 1-4,
+    # 5.6 to 4.1 on seeds 5-6, with the stem fit).
+    along = centres @ axis
+    centroid = on_stem + ((along.min() + along.max()) / 2 - on_stem @ axis) * axis
     # PCA spans berry centres; the cluster's extent reaches a radius beyond them on each
     # side. Across the axis only the near side is seen, so the width is taken from the
-    # berries' distance to the axis line through the corrected centroid: berries sit on
-    # rings about the stem; the upper quartile of the distances is the outer rings' radius
-    # (the largest is inflated by depth noise, the median pulled in by the front berries,
-    # whose centres come out nearer the axis than they are).
+    # berries' distance to the axis: berries sit on rings about the stem; the upper quartile
+    # of the distances is the outer rings' radius (the largest is inflated by depth noise,
+    # the median pulled in by the front berries, whose centres come out nearer the axis than
+    # they are).
     rel = centres - centroid
-    radial = np.linalg.norm(rel - np.outer(rel @ shape.axis, shape.axis), axis=1)
+    radial = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
     width = 2 * float(np.percentile(radial, 75)) + diameter_m
-    return ClusterShape(centroid, shape.axis, shape.length_m + diameter_m, width, shape.points)
+    return ClusterShape(centroid, axis, float(np.ptp(along)) + diameter_m, width, shape.points)
 
 
 def fused_shape(seen: list[LocalCluster]) -> ClusterShape:
