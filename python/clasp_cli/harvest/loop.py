@@ -18,6 +18,7 @@ from ..errors import ClaspError
 from ..perception.detections import CameraDetectors
 from ..perception.geometry import axis_error_rad
 from ..planning.grasp import plan_grasp_or_hanging, recentring_shift
+from ..planning.reach import HarvestReach
 from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..site import Site
@@ -113,6 +114,7 @@ class HarvestRun:
         self.live = Live()
         self.result = HarvestResult()
         self.mover = ArmMover(robot)
+        self.reach = HarvestReach(robot)
         self.dev: StopDevices | None = None
         self.k: int | None = None
         self._on_cluster: list = []      # the served cluster's berries not yet picked (simulator)
@@ -186,7 +188,7 @@ class HarvestRun:
         dev, k_done = self.dev, 0
         self.k = None
         t_start = dev.clock.now()
-        scan = global_scan(dev.global_camera, self.detectors.global_camera)
+        scan = global_scan(dev.global_camera, self.detectors.global_camera, self.reach)
         self.live.detections = len(scan.detections)
         if not scan.candidates:
             self.records.stop(stop, t_start, dev.clock.now(), len(scan.detections), 0, 0, [])

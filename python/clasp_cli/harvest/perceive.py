@@ -15,6 +15,7 @@ from ..perception.geometry import axis_error_rad
 from ..perception.global_stage import candidate_recall
 from ..perception.ply import write_ply
 from ..planning.grasp import plan_grasp_or_hanging
+from ..planning.reach import HarvestReach
 from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..sim.render import cluster_visibility
@@ -58,16 +59,19 @@ def perceive(robot: Robot, backend, detectors: CameraDetectors, stops: int, out:
              on_stop: Callable[[int], None] = lambda k: None, side_looks_deg=SIDE_LOOK_YAW_DEG) -> PerceiveResult:
     res = PerceiveResult()
     mover = ArmMover(robot)
+    reach = HarvestReach(robot)
     for stop in range(stops):
         dev = backend.open_stop(stop)
         try:
             def move(q):
                 mover.staged(dev, q)
 
-            scan = global_scan(dev.global_camera, detectors.global_camera)
+            scan = global_scan(dev.global_camera, detectors.global_camera, reach)
             visible = cluster_visibility(dev.truth, scan.frame.extra["labels"])
+            # the global stage looks where the gripper can reach (harvest.scanning.global_scan)
             truth_visible = [c.centroid for c in dev.truth.clusters
-                             if visible.get(c.id) and any(dev.truth.berries[b].mature for b in c.berries)]
+                             if visible.get(c.id) and any(dev.truth.berries[b].mature for b in c.berries)
+                             and reach.contains(c.centroid)[0]]
             res.visible_global += len(truth_visible)
             if truth_visible:
                 res.recall.append((candidate_recall(scan.candidates, truth_visible), len(truth_visible)))

@@ -11,9 +11,10 @@ import numpy as np
 from ..devices.ports import Camera, CameraFrame
 from ..perception.detections import CLASSES
 from ..perception.geometry import ClusterShape
-from ..perception.global_stage import Candidate, global_candidates
+from ..perception.global_stage import Candidate, global_candidates, reach_window
 from ..perception.local_stage import LocalCluster, local_clusters
 from ..perception.tracking import ClusterTracker, Track
+from ..planning.reach import HarvestReach
 from ..planning.scan import RELAXED_M
 from ..robot.targets import natural_roll, scan_target
 
@@ -35,12 +36,18 @@ class GlobalScan:
     frame: CameraFrame
     detections: list
     candidates: list[Candidate]
+    window: tuple[int, int, int, int] | None    # the part of the frame detected in (None: all, or none in reach)
 
 
-def global_scan(camera: Camera, detector) -> GlobalScan:
+def global_scan(camera: Camera, detector, reach: HarvestReach | None = None) -> GlobalScan:
+    """One global frame's candidate regions; given `reach`, from the part of the frame the
+    gripper can reach alone (a region beyond it would be rejected by plan_scans anyway)."""
     frame = camera.grab()
-    detections = detector.detect(frame)
-    return GlobalScan(frame, detections, global_candidates(frame, detections))
+    window = reach_window(frame, reach.contains) if reach is not None else None
+    if reach is not None and window is None:
+        return GlobalScan(frame, [], [], None)
+    detections = detector.detect(frame, window)
+    return GlobalScan(frame, detections, global_candidates(frame, detections), window)
 
 
 def mature_in_view(camera: Camera, detector) -> int:

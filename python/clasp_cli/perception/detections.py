@@ -19,7 +19,8 @@ class Detection:
 
 
 class Detector(Protocol):
-    def detect(self, frame: CameraFrame) -> list[Detection]: ...
+    def detect(self, frame: CameraFrame, window: tuple[int, int, int, int] | None = None) -> list[Detection]:
+        """Boxes in the frame, or in its window (x0, y0, x1, y1, inclusive pixels) alone."""
 
 
 @dataclass(frozen=True)

@@ -4,6 +4,7 @@ candidate cluster regions p_i in the base frame."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Callable
 
 import numpy as np
 from scipy.spatial import cKDTree
@@ -19,6 +20,26 @@ REGION_RADIUS_M = 0.06   # berries this close belong to one region (configurable
 class Candidate:
     p_base: np.ndarray          # (3,) region centre
     members: tuple[int, ...]    # indices of the detections it gathers
+
+
+def reach_window(frame: CameraFrame, in_reach: Callable[[np.ndarray], np.ndarray], margin_m: float = REGION_RADIUS_M
+                 ) -> tuple[int, int, int, int] | None:
+    """The part of a frame worth detecting in: the box (x0, y0, x1, y1, inclusive) round the
+    pixels whose depth puts them where `in_reach` says the gripper can reach, grown by
+    `margin_m` at their nearest depth (a region centred in reach gathers berries that far
+    out); None when no pixel is in reach."""
+    depth = frame.depth_m
+    v, u = np.nonzero(np.isfinite(depth))
+    z = depth[v, u].astype(float)
+    intr = frame.intrinsics
+    p_cam = np.column_stack([(u - intr.cx) * z / intr.fx, (v - intr.cy) * z / intr.fy, z])
+    ok = in_reach(p_cam @ frame.T_base_cam[:3, :3].T + frame.T_base_cam[:3, 3])
+    if not ok.any():
+        return None
+    grow = int(np.ceil(margin_m * max(intr.fx, intr.fy) / float(z[ok].min())))
+    h, w = depth.shape
+    return (max(0, int(u[ok].min()) - grow), max(0, int(v[ok].min()) - grow),
+            min(w - 1, int(u[ok].max()) + grow), min(h - 1, int(v[ok].max()) + grow))
 
 
 def detection_points(frame: CameraFrame, boxes, berry_radius_m: float = BERRY_RADIUS_M) -> tuple[np.ndarray, list[int]]:

@@ -34,11 +34,16 @@ class OracleDetector:
         self.rates = rates
         self.rng = np.random.default_rng([seed, 0x0AC1])
 
-    def detect(self, frame: CameraFrame) -> list[Detection]:
+    def detect(self, frame: CameraFrame, window: tuple[int, int, int, int] | None = None) -> list[Detection]:
+        """The labels' boxes with misses and confusions drawn; within `window` (x0, y0, x1,
+        y1, inclusive), those whose centre lies in it."""
         if "labels" not in frame.extra:
             raise InputError("the oracle detector needs a simulator frame (segmentation labels)")
         out = []
         for lab in frame.extra["labels"]:
+            if window is not None and not (window[0] <= (lab.box[0] + lab.box[2]) / 2 <= window[2]
+                                           and window[1] <= (lab.box[1] + lab.box[3]) / 2 <= window[3]):
+                continue
             miss, confuse = ((self.rates.miss_mature, self.rates.confuse_mature) if lab.mature
                              else (self.rates.miss_immature, self.rates.confuse_immature))
             draw = self.rng.random()

@@ -26,17 +26,27 @@ class YoloDetector:
                 model = ready_model(str(self.weights), imgsz, device)
         self.model = model
 
-    def detect(self, frame: CameraFrame) -> list[Detection]:
+    def detect(self, frame: CameraFrame, window: tuple[int, int, int, int] | None = None) -> list[Detection]:
+        """Boxes in the frame, or in its `window` (x0, y0, x1, y1, inclusive) alone: the crop
+        goes in at the frame's scale (imgsz shrunk with it), so a berry keeps its size in
+        pixels at the model's input. Inference time grows faster than the pixels: the
+        tifton global frame at 3840 took 6.1 s, an 800 x 575 crop of it 1.0 s."""
         h, w = frame.rgb.shape[:2]
-        bgr = np.ascontiguousarray(frame.rgb[..., ::-1])     # Ultralytics takes arrays as OpenCV's BGR
+        x0, y0, x1, y1 = window if window is not None else (0, 0, w - 1, h - 1)
+        crop = frame.rgb[y0:y1 + 1, x0:x1 + 1]
+        imgsz = self.imgsz
+        if window is not None:
+            imgsz = max(32, int(np.ceil(self.imgsz * max(crop.shape[:2]) / max(h, w) / 32)) * 32)
+        bgr = np.ascontiguousarray(crop[..., ::-1])     # Ultralytics takes arrays as OpenCV's BGR
         with contextlib.redirect_stdout(sys.stderr):
-            res = self.model.predict(bgr, imgsz=self.imgsz, conf=self.conf, device=self.device, verbose=False)[0]
+            res = self.model.predict(bgr, imgsz=imgsz, conf=self.conf, device=self.device, verbose=False)[0]
         out = []
-        for (x0, y0, x1, y1), c, s in zip(res.boxes.xyxy.cpu().numpy(), res.boxes.cls.cpu().numpy().astype(int),
-                                         res.boxes.conf.cpu().numpy()):
-            # edges to inclusive pixel indices, as the labels and the depth projection use them
-            box = (max(0, int(np.floor(x0))), max(0, int(np.floor(y0))),
-                   min(w - 1, int(np.ceil(x1)) - 1), min(h - 1, int(np.ceil(y1)) - 1))
+        for (bx0, by0, bx1, by1), c, s in zip(res.boxes.xyxy.cpu().numpy(), res.boxes.cls.cpu().numpy().astype(int),
+                                             res.boxes.conf.cpu().numpy()):
+            # edges to inclusive pixel indices of the whole frame, as the labels and the depth
+            # projection use them
+            box = (x0 + max(0, int(np.floor(bx0))), y0 + max(0, int(np.floor(by0))),
+                   x0 + min(crop.shape[1] - 1, int(np.ceil(bx1)) - 1), y0 + min(crop.shape[0] - 1, int(np.ceil(by1)) - 1))
             if box[2] >= box[0] and box[3] >= box[1]:
                 out.append(Detection(box, int(c), float(s)))
         return out
