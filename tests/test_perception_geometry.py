@@ -235,3 +235,29 @@ def test_a_scannable_region_beyond_the_harvest_reach_is_not_visited(robot):
     scans, rejected, _ = plan_scans(robot, [far, np.array([1.15, 0.0, 0.5])], np.array([0.0, 1.2, 0.1, 0, 0, 0]))
     assert [s.candidate for s in scans] == [1]
     assert rejected[0].candidate == 0 and rejected[0].reason.startswith("region beyond the harvest reach")
+
+
+def test_the_reach_window_boxes_the_pixels_in_reach_grown_by_the_margin():
+    from clasp_cli.devices.ports import CameraFrame
+    from clasp_cli.perception.global_stage import reach_window
+    # a wall 1 m ahead of a camera at the base origin looking along +z (base frame = camera frame)
+    frame = CameraFrame(0.0, np.zeros((360, 640, 3), np.uint8), np.full((360, 640), 1.0, np.float32), INTR, np.eye(4))
+    # in reach: x between 0.1 and 0.3 m, y above -0.1 m: pixels u 366-458, v 134 on
+    window = reach_window(frame, lambda p: (p[:, 0] >= 0.1) & (p[:, 0] <= 0.3) & (p[:, 1] >= -0.1), margin_m=0.02)
+    grow = math.ceil(0.02 * 460)       # 20 mm at 1 m
+    assert window == (366 - grow, 134 - grow, 458 + grow, 359)
+    assert reach_window(frame, lambda p: np.zeros(len(p), bool)) is None
+    holes = CameraFrame(0.0, frame.rgb, np.full((360, 640), np.nan, np.float32), INTR, np.eye(4))
+    assert reach_window(holes, lambda p: np.ones(len(p), bool)) is None     # no depth: nothing known in reach
+
+
+def test_the_oracle_keeps_the_labels_centred_in_a_window():
+    from clasp_cli.devices.ports import CameraFrame
+    from clasp_cli.perception.oracle import OracleDetector, OracleRates
+    from clasp_cli.sim.render import BerryLabel
+    labels = [BerryLabel(k, 0, True, (x, 10, x + 9, 19), 80, 1.0) for k, x in enumerate((0, 100, 200))]
+    frame = CameraFrame(0.0, np.zeros((40, 300, 3), np.uint8), np.zeros((40, 300), np.float32), INTR, np.eye(4),
+                        extra={"labels": labels})
+    oracle = OracleDetector(OracleRates(0, 0, 0, 0))
+    assert [d.berry for d in oracle.detect(frame, (90, 0, 299, 39))] == [1, 2]
+    assert [d.berry for d in oracle.detect(frame)] == [0, 1, 2]

@@ -80,3 +80,25 @@ def test_predict_from_the_simulated_eye_in_hand_camera(tmp_path):
     rows = json.loads(res.stdout)["images"]
     assert len(rows) == 2 and sum(r["counts"]["mature"] + r["counts"]["immature"] for r in rows) > 0
     assert len(list((out / "frames").glob("*.png"))) == 2 and len(list(out.glob("*.jpg"))) == 2
+
+
+def test_a_window_is_detected_at_the_frame_scale_and_boxed_in_frame_pixels(eye_frames):
+    """A crop at the frame's scale finds, in whole-frame pixels, what the whole frame finds
+    inside it (boxes near the crop's edges aside)."""
+    det = YoloDetector(MODELS / "berry-yolo26n.onnx", imgsz=load_site("tifton").detector.imgsz["eye_in_hand"])
+    inside = same = 0
+    for frame in eye_frames:
+        h, w = frame.rgb.shape[:2]
+        window = (w // 4, h // 5, w - 1, h - 1)
+        crop = det.detect(frame, window)
+        assert all(window[0] <= d.box[0] <= d.box[2] <= window[2] and window[1] <= d.box[1] <= d.box[3] <= window[3]
+                   for d in crop)
+        margin = 16
+        full = [d for d in det.detect(frame) if d.box[0] >= window[0] + margin and d.box[1] >= window[1] + margin
+                and d.box[2] <= window[2] - margin and d.box[3] <= window[3] - margin]
+        inside += len(full)
+        t = np.array([d.box for d in full], float).reshape(-1, 4) + [0, 0, 1, 1]
+        p = np.array([d.box for d in crop], float).reshape(-1, 4) + [0, 0, 1, 1]
+        if len(full) and len(crop):
+            same += int((iou(t, p) >= 0.7).any(axis=1).sum())
+    assert inside >= 10 and same / inside >= 0.8
