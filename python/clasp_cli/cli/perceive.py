@@ -66,7 +66,7 @@ def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, side
     def f(v, fmt):
         return "-" if v is None else fmt.format(v)
     t.add_row("clusters scanned (matched to truth)", str(summary["clusters"]), "")
-    t.add_row("candidate recall (global camera)", f(summary["candidate_recall"], "{:.1%}"), "")
+    t.add_row("candidate recall (global camera, in reach)", f(summary["candidate_recall"], "{:.1%}"), "")
     t.add_row("local detection rate", f(summary["local_detect_rate"], "{:.1%}"), "")
     t.add_row("centroid error median / p90", f"{f(summary['centroid_err_mm_median'], '{:.1f}')} / "
               f"{f(summary['centroid_err_mm_p90'], '{:.1f}')} mm", "<= 5 mm")
