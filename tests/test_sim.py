@@ -77,8 +77,10 @@ def test_grip_width_weighs_the_estimate_against_the_survey_by_precision(tifton):
     assert half.for_estimate(0.020) == pytest.approx(0.026)
     far = GripWidth(Spread(0.032, 0.002), 0.008)
     assert far.for_estimate(0.015) == pytest.approx(0.032 - 0.017 / 17)
-    # tifton's: a 17 mm estimate (a few berries seen) is read near the row's 32 mm
-    assert g.survey_m.mean - 0.003 < g.for_estimate(0.017) < g.survey_m.mean
+    # tifton's: its survey is more precise than one scan, so a 17 mm estimate (a few berries
+    # seen) is read between the two, nearer the row's 32 mm
+    assert g.survey_m.sd < g.estimate_sd_m
+    assert (0.017 + g.survey_m.mean) / 2 < g.for_estimate(0.017) < g.survey_m.mean
 
 
 def test_same_seed_same_field_and_images(robot, tifton, world, global_frame):
