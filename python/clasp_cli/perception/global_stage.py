@@ -10,7 +10,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from ..devices.ports import CameraFrame
-from .geometry import towards_centres
+from .geometry import backproject, project, towards_centres
 
 BERRY_RADIUS_M = 0.0075  # surface to centre (SPEC 4's berries: 12-18 mm)
 REGION_RADIUS_M = 0.06   # berries this close belong to one region (configurable)
@@ -28,18 +28,16 @@ def reach_window(frame: CameraFrame, in_reach: Callable[[np.ndarray], np.ndarray
     pixels whose depth puts them where `in_reach` says the gripper can reach, grown by
     `margin_m` at their nearest depth (a region centred in reach gathers berries that far
     out); None when no pixel is in reach."""
-    depth = frame.depth_m
-    v, u = np.nonzero(np.isfinite(depth))
-    z = depth[v, u].astype(float)
     intr = frame.intrinsics
-    p_cam = np.column_stack([(u - intr.cx) * z / intr.fx, (v - intr.cy) * z / intr.fy, z])
+    p_cam = backproject(frame.depth_m, intr)
     ok = in_reach(p_cam @ frame.T_base_cam[:3, :3].T + frame.T_base_cam[:3, 3])
     if not ok.any():
         return None
-    grow = int(np.ceil(margin_m * max(intr.fx, intr.fy) / float(z[ok].min())))
-    h, w = depth.shape
-    return (max(0, int(u[ok].min()) - grow), max(0, int(v[ok].min()) - grow),
-            min(w - 1, int(u[ok].max()) + grow), min(h - 1, int(v[ok].max()) + grow))
+    uv = np.rint(project(p_cam[ok], intr)).astype(int)     # the pixels again
+    grow = int(np.ceil(margin_m * max(intr.fx, intr.fy) / float(p_cam[ok, 2].min())))
+    h, w = frame.depth_m.shape
+    (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
+    return max(0, int(u0) - grow), max(0, int(v0) - grow), min(w - 1, int(u1) + grow), min(h - 1, int(v1) + grow)
 
 
 def detection_points(frame: CameraFrame, boxes, berry_radius_m: float = BERRY_RADIUS_M) -> tuple[np.ndarray, list[int]]:
