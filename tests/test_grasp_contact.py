@@ -15,8 +15,8 @@ from clasp_cli.planning.grasp import grasp_target, recentring_shift
 from clasp_cli.robot import load_robot
 from clasp_cli.robot.model import FINGER_SIDES_X
 from clasp_cli.sim.field import generate_field
-from clasp_cli.sim.gripper_physics import (CLUSTER_SWAY_N_PER_M, R_WORLD_TOOL, GraspContents, GripperBench,
-                                           hand_aligned)
+from clasp_cli.sim.gripper_physics import (CLUSTER_SWAY_N_PER_M, K_F_N_PER_A, R_WORLD_TOOL, GraspContents,
+                                           GripperBench, hand_aligned)
 from clasp_cli.site import load_site
 
 
@@ -32,9 +32,9 @@ def lab_cluster():
     return hand_aligned(c, [field.berries[i] for i in c.berries])
 
 
-def shifted(contents: GraspContents, dx: float) -> GraspContents:
-    """The same cluster `dx` along x_T: the TCP placed -dx off its centre."""
-    d = np.array([dx, 0.0, 0.0])
+def shifted(contents: GraspContents, dx: float, dz: float = 0.0) -> GraspContents:
+    """The same cluster `dx` along x_T and `dz` along z_T: the TCP placed that far off it."""
+    d = np.array([dx, 0.0, dz])
     return GraspContents(contents.berries, contents.p_tool + d, contents.width_m,
                          {k: v + d for k, v in contents.tops_tool.items()})
 
@@ -126,24 +126,40 @@ def test_open_fingers_draw_the_current_that_holds_their_weight(robot, roll_deg):
     assert np.sign(measured[0]) == -np.sign(measured[1])       # one finger is held back, the other up
 
 
-def test_a_rolled_gripper_squeezes_with_its_setpoint_on_both_sides(robot, lab_cluster):
-    """Signed currents: mu_i measured in the pose takes the fingers' weight in, so both bands
-    press the cluster with K_F x offset however the wrist is rolled."""
+def band_normals(robot, contents, **bench_options):
+    """One controller cycle on `contents`: the controller and each tick's (left, right) force
+    the bands pulled with (what the physics passed to traction)."""
     import clasp_cli.sim.gripper_physics as gp
     normals = []
     original = gp.traction
     gp.traction = lambda n, d, grip=1.0: (normals.append(n), original(n, d, grip))[1]
     try:
-        bench = GripperBench(robot.model, 3, grasp=lab_cluster, gravity_world=R_WORLD_TOOL @ rolled_gravity(25.0))
+        bench = GripperBench(robot.model, 3, grasp=contents, **bench_options)
         ctl = GripperController(controller_params(robot, load_site("lab"), None))
         with gripper_on("sim", robot.model, bench) as (gripper, clock):
             run_cycle(gripper, clock, ctl, bench.vision_count, 20.0)
     finally:
         gp.traction = original
-    n = np.array(normals).reshape(-1, 2)
-    setpoint = gp.K_F_N_PER_A * ctl.p.current_offset_a
+    return ctl, np.array(normals).reshape(-1, 2)
+
+
+def test_a_rolled_gripper_squeezes_with_its_setpoint_on_both_sides(robot, lab_cluster):
+    """Signed currents: mu_i measured in the pose takes the fingers' weight in, so both bands
+    press the cluster with K_F x offset however the wrist is rolled."""
+    ctl, n = band_normals(robot, lab_cluster, gravity_world=R_WORLD_TOOL @ rolled_gravity(25.0))
     assert ctl.termination in ("current", "vision")
-    assert np.median(n, axis=0) == pytest.approx([setpoint, setpoint], rel=0.12)
+    assert np.median(n, axis=0) == pytest.approx(np.full(2, K_F_N_PER_A * ctl.p.current_offset_a), rel=0.12)
+
+
+def test_a_cluster_astride_the_band_edges_is_pulled_by_the_servo_force_alone(robot, lab_cluster):
+    """A cluster pushed deep into the jaws, its centre just inside the bands' palm-side edge:
+    the berries beyond the edge press on the band box's end face (a contact along z_T), which
+    the closing finger does not feel. The bands pull with the servo's force, as they do on a
+    cluster that lies wholly between their faces."""
+    deep = -(robot.model.gripper.finger_height_m / 2 - 0.0025)
+    ctl, n = band_normals(robot, shifted(lab_cluster, 0.0, deep))
+    assert ctl.termination in ("current", "vision")
+    assert np.median(n, axis=0) == pytest.approx(np.full(2, K_F_N_PER_A * ctl.p.current_offset_a), rel=0.12)
 
 
 def test_each_band_twists_the_berries_it_pulls_off_in_turn(robot, lab_cluster):

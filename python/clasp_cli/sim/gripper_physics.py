@@ -6,7 +6,8 @@ The gripper is the arm's own (mjcf.gripper_bodies), fixed with y_T up and z_T ho
   friction current (with noise) + actuator force / K_F, signed (positive closing), so that a
   finger holding its own weight shows it (the gripper is fixed here; gravity turns instead).
 - Bands: while rolling, each band drives what it touches along -y_T with the traction
-  T = min(mu_eff(d) * N, F_sat(d)), N the finger's contact normal force from MuJoCo, d the
+  T = min(mu_eff(d) * N, F_sat(d)), N the contact force pressing on the band's face from
+  MuJoCo (along the closing axis: see _contacts), d the
   object's width (a sphere's diameter, a cluster's width). SPEC 6 reports force as the
   equivalent single-side force on one berry: a berry in a band's contact zone resists that
   band's whole traction through its pedicel until it lets go.
@@ -255,15 +256,22 @@ class GripperBench:
         return self.data.qpos[self.qadr].copy()
 
     def _contacts(self):
-        """(band side, other geom, normal force) for every band contact."""
+        """(band side, other geom, force pressing on the band's face) for every band contact.
+
+        The face's share of a contact's normal force is its component along the closing axis
+        x_T: a berry squeezed against the band box's top, bottom or end face (a contact normal
+        along y_T or z_T) is not pressed into the band, and the finger servo does not feel it
+        either, so it adds nothing to the traction."""
         out = []
         f6 = np.zeros(6)
+        closing_axis = R_WORLD_TOOL[:, 0]
         pairs = self.data.contact.geom   # (ncon, 2); most contacts are berry on berry
         for side in (0, 1):
             hit = pairs == self.band_geom[side]
             for i in np.flatnonzero(hit.any(axis=1)):
                 mujoco.mj_contactForce(self.model, self.data, i, f6)
-                out.append((side, int(pairs[i, 1] if hit[i, 0] else pairs[i, 0]), float(f6[0])))
+                on_face = abs(float(self.data.contact.frame[i, :3] @ closing_axis))
+                out.append((side, int(pairs[i, 1] if hit[i, 0] else pairs[i, 0]), float(f6[0]) * on_face))
         return out
 
     def step(self, duration_s: float) -> None:
@@ -276,8 +284,9 @@ class GripperBench:
                 normal = np.zeros(2)
                 touched: dict[int, set] = {0: set(), 1: set()}
                 for side, geom, n in self._contacts():
-                    normal[side] += n
-                    touched[side].add(geom)
+                    if n > 0:   # on the band's face (see _contacts)
+                        normal[side] += n
+                        touched[side].add(geom)
                 pulls = [traction(normal[k], self.width_m, self.grip) for k in (0, 1)]
                 for side in (0, 1):
                     if self.sphere_geom in touched[side]:
