@@ -27,6 +27,9 @@ def test_perceive_scores_a_stop_against_ground_truth(tmp_path):
     assert s["clusters"] >= 1 and 0 < s["candidate_recall"] <= 1
     # the oracle at SPEC 4's rates and a 3-frame look: errors of the order the field trial's camera gives at 0.3 m
     assert s["centroid_err_mm_median"] < 25 and s["axis_err_deg_median"] < 45
+    # the width's bias, as the site's grip_width_mm.estimate_bias takes it: the scans' mean error
+    widths = [scan["width_err_mm"] for scan in s["scans"] if scan["width_err_mm"] is not None]
+    assert s["width_err_mm_mean"] == pytest.approx(np.mean(widths))
     for scan in s["scans"]:
         if scan["ply"]:
             cloud = read_ply(out / scan["ply"])

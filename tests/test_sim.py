@@ -57,6 +57,7 @@ def global_frame(world):
     (lambda d: d["cameras"]["global"].__setitem__("xyz_m", [1, 2]), ["cameras.global", "'xyz_m' must be a list of 3"]),
     (lambda d: d.__setitem__("kind", "orchard"), ["'kind' must be one of"]),
     (lambda d: d["grip_width_mm"].__setitem__("estimate_sd", 0), ["grip_width_mm", "must be above 0"]),
+    (lambda d: d["grip_width_mm"].__setitem__("estimate_bias", "-1.7"), ["grip_width_mm", "'estimate_bias' must be a finite number"]),
 ])
 def test_malformed_site_files_name_file_key_and_reason(tmp_path, change, expected):
     doc = copy.deepcopy(TIFTON)
@@ -77,6 +78,9 @@ def test_grip_width_weighs_the_estimate_against_the_survey_by_precision(tifton):
     assert half.for_estimate(0.020) == pytest.approx(0.026)
     far = GripWidth(Spread(0.032, 0.002), 0.008)
     assert far.for_estimate(0.015) == pytest.approx(0.032 - 0.017 / 17)
+    # a perception that reads 2 mm narrow on average: its 20 mm is a 22 mm cluster, halfway to 32
+    narrow = GripWidth(Spread(0.032, 0.002), 0.002, -0.002)
+    assert narrow.for_estimate(0.020) == pytest.approx(0.027)
     # tifton's: its survey is more precise than one scan, so a 17 mm estimate (a few berries
     # seen) is read between the two, nearer the row's 32 mm
     assert g.survey_m.sd < g.estimate_sd_m

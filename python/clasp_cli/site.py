@@ -77,16 +77,19 @@ class DetectorSettings:
 
 @dataclass(frozen=True)
 class GripWidth:
-    """The width a grip setpoint is read at. One look's width estimate scatters far more than the
-    row's clusters differ (tifton: 5.6 mm against 2.2 mm), and an estimate a few berries short
-    picks a setpoint strong enough for immature berries. The estimate is therefore weighed
-    against a survey of the row by their precisions, as a Gaussian posterior mean."""
+    """The width a grip setpoint is read at. One look's width estimate scatters more than the
+    row's clusters differ, and an estimate a few berries short picks a setpoint strong enough
+    for immature berries. The estimate, less perception's known bias (it tends to miss the
+    outermost berries), is therefore weighed against a survey of the row by their precisions,
+    as a Gaussian posterior mean."""
     survey_m: Spread
     estimate_sd_m: float
+    estimate_bias_m: float = 0.0   # mean (estimate - true width): negative where perception reads narrow
 
     def for_estimate(self, estimate_m: float) -> float:
         w_survey, w_estimate = 1 / self.survey_m.sd ** 2, 1 / self.estimate_sd_m ** 2
-        return (w_survey * self.survey_m.mean + w_estimate * estimate_m) / (w_survey + w_estimate)
+        unbiased_m = estimate_m - self.estimate_bias_m
+        return (w_survey * self.survey_m.mean + w_estimate * unbiased_m) / (w_survey + w_estimate)
 
 
 @dataclass(frozen=True)
@@ -223,12 +226,12 @@ def _grip_width(path: Path, doc) -> GripWidth | None:
     if "grip_width_mm" not in doc:
         return None
     g = mapping(path, "top level", doc, "grip_width_mm")
-    unknown_keys(path, "grip_width_mm", g, ("survey", "estimate_sd"))
+    unknown_keys(path, "grip_width_mm", g, ("survey", "estimate_sd", "estimate_bias"))
     survey = _spread(path, "grip_width_mm", g, "survey", scale=1e-3)
     estimate_sd = number(path, "grip_width_mm", g, "estimate_sd", low=0) * 1e-3
     if survey.sd <= 0 or estimate_sd <= 0:
         raise fail(path, "grip_width_mm", "survey.sd and estimate_sd must be above 0 (they weigh the two widths)")
-    return GripWidth(survey, estimate_sd)
+    return GripWidth(survey, estimate_sd, number(path, "grip_width_mm", g, "estimate_bias", default=0) * 1e-3)
 
 
 def _detector(path: Path, doc) -> DetectorSettings | None:

@@ -72,7 +72,8 @@ def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, side
               f"{f(summary['centroid_err_mm_p90'], '{:.1f}')} mm", "<= 5 mm")
     t.add_row("axis error median / p90", f"{f(summary['axis_err_deg_median'], '{:.1f}')} / "
               f"{f(summary['axis_err_deg_p90'], '{:.1f}')} deg", "<= 10 deg")
-    t.add_row("width error median / sd", f"{f(summary['width_err_mm_median'], '{:+.1f}')} / "
+    t.add_row("width error mean / median / sd", f"{f(summary['width_err_mm_mean'], '{:+.1f}')} / "
+              f"{f(summary['width_err_mm_median'], '{:+.1f}')} / "
               f"{f(summary['width_err_mm_sd'], '{:.1f}')} mm", "")
     t.add_row("grasps planned", str(summary["planned"]), "")
     for k, v in summary["rejected"].items():

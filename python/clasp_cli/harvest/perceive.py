@@ -135,7 +135,8 @@ def perceive_summary(res: PerceiveResult) -> dict:
         "depth_err_mm_median": _quantile([s.depth_err_mm for s in seen], 50),
         "axis_err_deg_median": _quantile(ae, 50),
         "axis_err_deg_p90": _quantile(ae, 90),
-        # the spread sets how far the grip may trust one look's width (the site's cluster_width_mm)
+        # the mean and spread set how far the grip may trust one look's width (the site's grip_width_mm)
+        "width_err_mm_mean": float(np.mean(we)) if we else None,
         "width_err_mm_median": _quantile(we, 50),
         "width_err_mm_sd": float(np.std(we, ddof=1)) if len(we) > 1 else None,
         "planned": sum(s.planned for s in seen),
