@@ -43,11 +43,11 @@ def median_ms(model, frame, imgsz: int, frames: int) -> float:
 
 def global_frame_and_window(site_name: str) -> tuple[np.ndarray, tuple[int, int, int, int]]:
     """The site's first simulated global frame (BGR) and its reach window."""
-    from clasp_cli.harvest.backends import make_backend
+    from clasp_cli.backends import BackendOptions, open_backend
     from clasp_cli.planning.reach import HarvestReach
     from clasp_cli.robot import load_robot
     robot = load_robot()
-    dev = make_backend("sim", robot, load_site(site_name), 1, labels=False).open_stop(0)
+    dev = open_backend("sim", robot, load_site(site_name), BackendOptions(seed=1, labels=False)).open_stop(0)
     try:
         frame = dev.global_camera.grab()
     finally:

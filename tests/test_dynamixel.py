@@ -170,10 +170,13 @@ def test_bulk_read_and_write_through_the_sdk(bus, chain):
 
 
 def test_gripper_test_runs_on_the_emulated_servos():
+    from clasp_cli.backends import BackendOptions, GripperLoad, open_backend
     from clasp_cli.harvest.gripper_test import gripper_test
     from clasp_cli.robot import load_robot
     from clasp_cli.site import load_site
-    res = gripper_test(load_robot(), load_site("lab"), 1, 1, backend="emulated", max_s=20.0)
+    robot, site = load_robot(), load_site("lab")
+    res = gripper_test(robot, site, open_backend("emulated", robot, site, BackendOptions(seed=1)), GripperLoad(1, cluster=1),
+                       max_s=20.0)
     tr = res.controller.trace
     assert res.summary["termination"] in ("vision", "current", "emptied")
     assert res.summary["mature_detached"] >= 1
@@ -222,10 +225,11 @@ def test_the_arms_dynamixel_joints_in_joint_units_with_limits():
 
 
 def test_the_hardware_gripper_test_path_on_a_port():
-    """gripper_test_hw drives whatever answers on the port: here the emulated servos with a
-    hand-aligned cluster behind them; the harvest ends by current or the time limit (no eye-in-
-    hand detector on this path) and the person's count goes into the summary."""
-    from clasp_cli.harvest.gripper_test import gripper_test_hw
+    """The robot's gripper rig drives whatever answers on the port: here the emulated servos
+    with a hand-aligned cluster behind them; the harvest ends by current or the time limit (no
+    eye-in-hand detector on this rig) and the person's count goes into the summary."""
+    from clasp_cli.backends import BackendOptions, GripperLoad, open_backend
+    from clasp_cli.harvest.gripper_test import gripper_test
     from clasp_cli.robot import load_robot
     from clasp_cli.sim.emulators.gripper_servos import gripper_chain
     from clasp_cli.sim.field import generate_field
@@ -236,8 +240,9 @@ def test_the_hardware_gripper_test_path_on_a_port():
     c = field.clusters[1]
     bench = GripperBench(robot.model, 3, grasp=hand_aligned(c, [field.berries[i] for i in c.berries]))
     with gripper_chain(robot.model, bench) as chain:
-        res = gripper_test_hw(robot, site, chain.port, None, 6.0, lambda: {"mature_detached": 3, "mature_total": 4,
-                                                                         "immature_detached": 0, "immature_total": 11})
+        hw = open_backend("hw", robot, site, BackendOptions(port=chain.port))
+        res = gripper_test(robot, site, hw, GripperLoad(), 6.0, count=lambda: {"mature_detached": 3, "mature_total": 4,
+                                                                              "immature_detached": 0, "immature_total": 11})
         assert all(s.get("torque_enable") == 0 for s in chain.servos.values())
     states = [t["to"] for t in res.summary["transitions"]]
     assert "harvest" in states and res.summary["termination"] in ("current", "time limit")

@@ -10,10 +10,11 @@ import pytest
 from clasp_cli.control.gripper import GripperController
 from clasp_cli.control.harvest import HarvestMachine, Phase
 from clasp_cli.harvest.gripper_cycle import run_cycle
-from clasp_cli.harvest.gripper_test import controller_params, gripper_on
+from clasp_cli.harvest.grip import grip_params
 from clasp_cli.planning.grasp import grasp_target, recentring_shift
 from clasp_cli.robot import load_robot
 from clasp_cli.robot.model import FINGER_SIDES_X
+from clasp_cli.sim.adapters import BenchClock, BenchGripper
 from clasp_cli.sim.field import generate_field
 from clasp_cli.sim.gripper_physics import (CLUSTER_SWAY_N_PER_M, K_F_N_PER_A, R_WORLD_TOOL, GraspContents,
                                            GripperBench, hand_aligned)
@@ -65,11 +66,10 @@ def test_recentring_shift_moves_towards_the_finger_that_found_the_cluster():
 
 def grip(robot, contents, seed=3):
     bench = GripperBench(robot.model, seed, grasp=contents)
-    ctl = GripperController(controller_params(robot, load_site("lab"), None))
+    ctl = GripperController(grip_params(robot, load_site("lab")))
     positions = []
-    with gripper_on("sim", robot.model, bench) as (gripper, clock):
-        run_cycle(gripper, clock, ctl, bench.vision_count, 20.0,
-                  on_tick=lambda s, cmd: positions.append(s.finger_position))
+    run_cycle(BenchGripper(bench), BenchClock(bench), ctl, bench.vision_count, 20.0,
+              on_tick=lambda s, cmd: positions.append(s.finger_position))
     return ctl, np.median(positions[-25:], axis=0)
 
 
@@ -135,9 +135,8 @@ def band_normals(robot, contents, **bench_options):
     gp.traction = lambda n, d, grip=1.0: (normals.append(n), original(n, d, grip))[1]
     try:
         bench = GripperBench(robot.model, 3, grasp=contents, **bench_options)
-        ctl = GripperController(controller_params(robot, load_site("lab"), None))
-        with gripper_on("sim", robot.model, bench) as (gripper, clock):
-            run_cycle(gripper, clock, ctl, bench.vision_count, 20.0)
+        ctl = GripperController(grip_params(robot, load_site("lab")))
+        run_cycle(BenchGripper(bench), BenchClock(bench), ctl, bench.vision_count, 20.0)
     finally:
         gp.traction = original
     return ctl, np.array(normals).reshape(-1, 2)

@@ -180,16 +180,21 @@ def test_timeout_is_a_fault():
 
 def test_parameters_from_a_site_section():
     p = GripperParams.from_mapping({"approach_margin_ma": 20, "harvest_offset_ma": 30, "window_samples": 8,
-                                    "band_speed_mm_s": 40}, finger_travel_m=0.04)
+                                    "band_speed_mm_s": 40}, "site.yaml", finger_travel_m=0.04)
     assert p.approach_margin_a == pytest.approx(0.020) and p.harvest_offset_a == pytest.approx(0.030)
     assert p.window_samples == 8 and p.band_speed_m_s == pytest.approx(0.04) and p.finger_travel_m == 0.04
-    with pytest.raises(ConfigError, match="unknown key 'harvest_ofset_ma'"):
-        GripperParams.from_mapping({"harvest_ofset_ma": 30}, 0.04)
+    assert p.release_hold_s == GripperParams().release_hold_s       # a key left out keeps its default
+    with pytest.raises(ConfigError, match=r"site.yaml: gripper_controller: unknown key 'harvest_ofset_ma' "
+                                          r"\(did you mean 'harvest_offset_ma'\?\)"):
+        GripperParams.from_mapping({"harvest_ofset_ma": 30}, "site.yaml")
     with pytest.raises(ConfigError, match="baseline_lambda"):
-        GripperParams.from_mapping({"baseline_lambda": 1.5}, 0.04)
+        GripperParams.from_mapping({"baseline_lambda": 1.5})
     with pytest.raises(ConfigError, match="contact can never be detected"):
-        GripperParams.from_mapping({"approach_current_offset_ma": 10, "approach_margin_ma": 15}, 0.04)
-
+        GripperParams.from_mapping({"approach_current_offset_ma": 10, "approach_margin_ma": 15})
+    with pytest.raises(ConfigError, match=r"'current_offset_ma' = 1e\+06 is outside"):
+        GripperParams.from_mapping({"current_offset_ma": 1e6})     # far above what an XC330 can draw
+    with pytest.raises(ConfigError, match="'rate_hz' must be a finite number"):
+        GripperParams.from_mapping({"rate_hz": "50"})
 
 def test_goal_current_leaves_room_for_contact_then_sets_the_grip():
     p = GripperParams(current_offset_a=0.010, approach_current_offset_a=0.030, vision_period_s=100)

@@ -11,8 +11,8 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from clasp_cli.calib import handeye as he
-from clasp_cli.calib import handeye_file as hf
-from clasp_cli.calib import transforms as tf
+from clasp_cli.devices import handeye_file as hf
+from clasp_cli import transforms as tf
 from clasp_cli.calib.board import BoardDetector
 from clasp_cli.calib.bundle import Bundle, View
 from clasp_cli.calib.capture_folder import read_capture
@@ -22,7 +22,8 @@ from clasp_cli.calib.rig import load_rig
 from clasp_cli.calib.solve import solve
 from clasp_cli.cli import main
 from clasp_cli.errors import ClaspError, ConfigError
-from clasp_cli.harvest.backends import SimBackend
+from clasp_cli.backends import BackendOptions
+from clasp_cli.backends.sim import SimBackend
 from clasp_cli.site import load_site
 
 # A mount and a board pose chosen here, not read from the project's files.
@@ -141,10 +142,11 @@ def test_bundle_adjustment_beats_the_closed_forms_under_encoder_noise(robot, set
 # -- rendered images ----------------------------------------------------------------------
 def test_board_corners_in_rendered_images_are_unbiased(robot, setup):
     site, s = setup
-    options, _ = he.sim_world_options(robot, site, s, seed=4)
-    dev = SimBackend(robot, site, 4, eye_scale=1.0, world_options=options).open_stop(0)
+    backend = SimBackend(robot, site, BackendOptions(seed=4, eye_scale=1.0))
+    scene = backend.calibration_scene(s, seed=4)
+    dev = backend.open_stop(0, calibration=scene)
     det = BoardDetector(s.rig.board)
-    board_T = options["board"].T_parent_board
+    board_T = scene.world_options["board"].T_parent_board
     P = s.rig.board.corners_board()
     plan = he.make_plan(robot, s, 6, 4)
     errors = []
@@ -171,8 +173,10 @@ def test_board_corners_in_rendered_images_are_unbiased(robot, setup):
 def sim_capture(robot, setup, tmp_path_factory):
     site, s = setup
     folder = tmp_path_factory.mktemp("capture") / "cap"
-    options, truth = he.sim_world_options(robot, site, s, seed=1)
-    dev = SimBackend(robot, site, 1, eye_scale=1.0, world_options=options).open_stop(0)
+    backend = SimBackend(robot, site, BackendOptions(seed=1, eye_scale=1.0))
+    scene = backend.calibration_scene(s, seed=1)
+    truth = scene.T_true
+    dev = backend.open_stop(0, calibration=scene)
     try:
         plan = he.make_plan(robot, s, 8, 1)
         problems = he.capture(dev, robot, s, plan.poses, folder, "sim", he.sim_joint_noise(robot, s, 0.1), seed=1)

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from clasp_cli.control.harvest import TABLE, TO_SAFE_STOP, HarvestMachine, Phase
+from clasp_cli.control.harvest import PERCEPTION_TABLE, TABLE, TO_SAFE_STOP, HarvestMachine, Outcome, Phase
 from clasp_cli.errors import ClaspError, InputError
 from clasp_cli.perception.local_stage import LocalCluster, shape_from_views
 from clasp_cli.perception.tracking import ClusterTracker
@@ -40,7 +40,9 @@ def test_safe_stop_from_every_state(state, outcome):
 def test_unknown_outcomes_and_reports_after_the_end_are_errors():
     m = HarvestMachine()
     with pytest.raises(ClaspError, match="no transition"):
-        m.report(0.0, "arrived")       # not an outcome of the global scan
+        m.report(0.0, Outcome.ARRIVED)       # not an outcome of the global scan
+    with pytest.raises(ClaspError, match="not an outcome"):
+        m.report(0.0, "candidatez")
     m = drive(["no candidates", "no more stops"])
     with pytest.raises(ClaspError, match="ended"):
         m.report(3.0, "candidates")
@@ -225,3 +227,18 @@ def test_side_looks_leave_out_poses_out_of_reach_and_keep_the_estimate_without_t
     shape, taken = scanning.side_looks(robot, moves.append, lambda: np.zeros(6), eye, eye, look, first)
     assert taken == len(scanning.SIDE_LOOK_YAW_DEG) == len(moves)
     assert len(look.frames) == 1 + taken * scanning.SIDE_LOOK_FRAMES and look.track_near(p).frames == 1 + taken
+
+
+def test_outcomes_are_an_enum_whose_words_the_records_keep():
+    m = HarvestMachine()
+    m.report(0.0, Outcome.CANDIDATES, "3 regions")
+    assert m.steps[-1].outcome is Outcome.CANDIDATES and m.steps[-1].outcome.value == "candidates"
+    assert {o for _, o in TABLE} | set(TO_SAFE_STOP) == set(Outcome)   # every outcome leads somewhere
+
+
+def test_perception_ends_each_cluster_with_its_plan():
+    m = HarvestMachine(PERCEPTION_TABLE)
+    for o in (Outcome.CANDIDATES, Outcome.SCAN_POSES, Outcome.NEXT, Outcome.ARRIVED, Outcome.SEEN, Outcome.ESTIMATED):
+        m.report(0.0, o)
+    assert m.report(0.0, Outcome.PLANNED) == Phase.NEXT_CLUSTER
+    assert HarvestMachine().table[(Phase.PLAN_GRASP, Outcome.PLANNED)] == Phase.APPROACH

@@ -15,7 +15,8 @@ from click.testing import CliRunner
 
 from clasp_cli.cli.main import cli
 from clasp_cli.errors import ClaspError
-from clasp_cli.harvest.backends import SimBackend
+from clasp_cli.backends import BackendOptions
+from clasp_cli.backends.sim import SimBackend
 from clasp_cli.harvest.loop import HarvestRun, HarvestSettings
 from clasp_cli.harvest.records import SessionRecords, read_session
 from clasp_cli.perception.detector_choice import camera_detectors
@@ -131,7 +132,7 @@ class InterruptingArm:
 
 class Backend(SimBackend):
     def __init__(self, robot, site, exc, at_move=2):
-        super().__init__(robot, site, seed=1)
+        super().__init__(robot, site, BackendOptions(seed=1))
         self.exc, self.at_move, self.arms = exc, at_move, []
 
     def open_stop(self, stop):
@@ -177,7 +178,7 @@ def test_a_session_on_emulated_devices(tmp_path):
 def test_the_robot_backend_brings_the_arm_up_on_its_two_ports(robot):
     """HardwareBackend on the emulators' ports: the same bring-up as on the robot (stepper
     controller, Dynamixel bus), no camera asked for, and a safe close."""
-    from clasp_cli.harvest.backends import HardwareBackend
+    from clasp_cli.backends.hw import HardwareBackend
     from clasp_cli.devices.hw.stepper_link import stepper_axes
     from clasp_cli.sim.adapters import SimGripper
     from clasp_cli.sim.emulators.gripper_servos import robot_chain
@@ -188,7 +189,7 @@ def test_the_robot_backend_brings_the_arm_up_on_its_two_ports(robot):
     board = StepperBoard(tuple(a.steps_per_rev for a in axes))
     chain = robot_chain(robot.model, SimGripper(SimWorld(robot, site, 0)), lambda dt: None)
     try:
-        dev = HardwareBackend(robot, site, board.port, chain.port, cameras=()).open_stop(0)
+        dev = HardwareBackend(robot, site, BackendOptions(steppers=board.port, port=chain.port)).open_stop(0, cameras=())
         try:
             s = dev.arm.state()
             assert s.q.shape == (6,) and np.all(np.abs(s.q) < 1e-2) and not s.faults

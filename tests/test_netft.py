@@ -76,6 +76,7 @@ def test_force_sweep_through_the_drivers_on_emulated_devices(tmp_path):
     s = json.loads(res.stdout)
     assert 0.09 <= s["slope_n_per_ma"]["30"] <= 0.16
     again = CliRunner().invoke(cli, ["force", "analyze", str(tmp_path / "s"), "--out", str(tmp_path / "a"), "--json"])
-    assert json.loads(again.stdout)["slope_n_per_ma"]["30"] == pytest.approx(s["slope_n_per_ma"]["30"])
+    # trials.csv keeps Fz to 1e-5 N and time to 0.1 ms: the fit on the file agrees to that
+    assert json.loads(again.stdout)["slope_n_per_ma"]["30"] == pytest.approx(s["slope_n_per_ma"]["30"], rel=1e-4)
     hw = CliRunner().invoke(cli, ["force", "sweep", "--backend", "hw"])
     assert hw.exit_code != 0

@@ -9,7 +9,7 @@ import pytest
 from click.testing import CliRunner
 
 from clasp_cli.cli.main import cli
-from clasp_cli.data.camera_frames import camera_frames
+from clasp_cli.backends import BackendOptions, open_backend
 from clasp_cli.data.evaluation import iou
 from clasp_cli.errors import InputError
 from clasp_cli.paths import project_root
@@ -23,7 +23,7 @@ MODELS = project_root() / "models"
 
 @pytest.fixture(scope="module")
 def eye_frames():
-    return list(camera_frames("eye_in_hand", "sim", load_robot(), load_site("tifton"), seed=7, frames=4))
+    return list(open_backend("sim", load_robot(), load_site("tifton"), BackendOptions(seed=7)).frames("eye_in_hand", 4))
 
 
 def _matched(detections, labels, min_iou=0.5):

@@ -17,7 +17,9 @@ from clasp_cli.sim.adapters import SimArm, SimCamera, SimClock, SimGripper
 from clasp_cli.sim.field import generate_field
 from clasp_cli.sim.mjcf import robot_mjcf
 from clasp_cli.sim.render import CameraRenderer, cluster_visibility, project
-from clasp_cli.site import GripWidth, Spread, load_site
+from clasp_cli.config import Spread
+from clasp_cli.force.setpoint import GripWidth
+from clasp_cli.site import load_site
 from clasp_cli.sim.world import SimWorld
 from conftest import ROOT
 

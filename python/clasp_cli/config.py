@@ -5,11 +5,19 @@ from __future__ import annotations
 
 import difflib
 import math
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
 
 from .errors import ConfigError
+
+
+@dataclass(frozen=True)
+class Spread:
+    """A quantity's mean and standard deviation, as files give distributions."""
+    mean: float
+    sd: float
 
 
 def fail(path: Path, where: str, message: str) -> ConfigError:

@@ -1,4 +1,7 @@
-"""Site files (calib/sites/<site>.yaml): what the simulator needs of a place."""
+"""Site files (calib/sites/<site>.yaml): what is specific to a place and a machine, loaded
+into typed sections in SI, each parsed by the layer that owns it (the gripper controller's
+table by control.gripper, the grip setpoint by force.setpoint, the hand-eye results by
+devices.handeye_file) and validated before anything moves."""
 
 from __future__ import annotations
 
@@ -8,15 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .config import fail, mapping, number, read_yaml_mapping, text, unknown_keys, vector
-from .errors import ConfigError
+from .config import Spread, fail, mapping, number, read_yaml_mapping, text, unknown_keys, vector
+from .control.gripper import GripperParams
+from .devices.handeye_file import load_result
+from .force.setpoint import GripWidth, SweepSetpoints, read_sweep_setpoints
 from .paths import project_root
-
-
-@dataclass(frozen=True)
-class Spread:
-    mean: float
-    sd: float
+from .transforms import look_at, rpy_matrix
 
 
 @dataclass(frozen=True)
@@ -76,23 +76,6 @@ class DetectorSettings:
 
 
 @dataclass(frozen=True)
-class GripWidth:
-    """The width a grip setpoint is read at. One look's width estimate scatters more than the
-    row's clusters differ, and an estimate a few berries short picks a setpoint strong enough
-    for immature berries. The estimate, less perception's known bias (it tends to miss the
-    outermost berries), is therefore weighed against a survey of the row by their precisions,
-    as a Gaussian posterior mean."""
-    survey_m: Spread
-    estimate_sd_m: float
-    estimate_bias_m: float = 0.0   # mean (estimate - true width): negative where perception reads narrow
-
-    def for_estimate(self, estimate_m: float) -> float:
-        w_survey, w_estimate = 1 / self.survey_m.sd ** 2, 1 / self.estimate_sd_m ** 2
-        unbiased_m = estimate_m - self.estimate_bias_m
-        return (w_survey * self.survey_m.mean + w_estimate * unbiased_m) / (w_survey + w_estimate)
-
-
-@dataclass(frozen=True)
 class Site:
     name: str
     kind: str
@@ -105,34 +88,11 @@ class Site:
     light: Light
     global_camera: CameraMount
     eye_in_hand_camera: CameraMount
-    gripper_controller: dict   # SPEC 5.4 parameters (site units); control.gripper.GripperParams reads it
-    force_sweep: Path | None   # a `clasp force sweep` summary: grip setpoints by cluster width
+    gripper: GripperParams     # SPEC 5.4's table: the defaults, less what the site file changes
+    sweep: SweepSetpoints | None   # a `clasp force sweep` summary: grip setpoints by cluster width
     grip_width: GripWidth | None   # where absent, the setpoint follows the estimated width alone
     detector: DetectorSettings | None   # the learned detector (`--detector yolo`)
     source: Path
-
-
-def look_at(position, target) -> np.ndarray:
-    """OpenCV camera pose at `position` looking at `target`, image x horizontal."""
-    p, t = np.asarray(position, float), np.asarray(target, float)
-    z = t - p
-    z /= np.linalg.norm(z)
-    x = np.cross(z, [0.0, 0.0, 1.0])
-    if np.linalg.norm(x) < 1e-9:
-        raise ConfigError("a camera cannot look straight up or down with look_at_m")
-    x /= np.linalg.norm(x)
-    T = np.eye(4)
-    T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-    T[:3, 3] = p
-    return T
-
-
-def rpy_matrix(roll, pitch, yaw) -> np.ndarray:
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
-    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
-    return Rz @ Ry @ Rx
 
 
 def _spread(path, where, parent, key, scale=1.0, low=0.0) -> Spread:
@@ -206,20 +166,19 @@ def _mount(path, cams, key) -> CameraMount:
         T[:3, 3] = np.array(vector(path, where, m, "xyz_mm", 3)) / 1000
     if "handeye" not in m:
         return CameraMount(model, T)
-    from .calib.handeye_file import load_result
     handeye = project_root() / text(path, where, m, "handeye")
     if not handeye.is_file():
         raise fail(path, f"{where}.handeye", f"{handeye} does not exist (`clasp calib handeye solve` writes it)")
     return CameraMount(model, T, load_result(handeye, "eye-to-hand" if key == "global" else "eye-in-hand"), handeye)
 
 
-def _force_sweep(path: Path, doc) -> Path | None:
+def _force_sweep(path: Path, doc) -> SweepSetpoints | None:
     if "force_sweep" not in doc:
         return None
     sweep = project_root() / text(path, "top level", doc, "force_sweep")
     if not sweep.is_file():
         raise fail(path, "force_sweep", f"{sweep} does not exist (a `clasp force sweep` summary.json)")
-    return sweep
+    return read_sweep_setpoints(sweep)
 
 
 def _grip_width(path: Path, doc) -> GripWidth | None:
@@ -260,7 +219,7 @@ def load_site(name_or_path: str | Path) -> Site:
     unknown_keys(path, "top level", doc, ("name", "kind", "description", "platform_height_m", "cultivars",
                                           "semi_mature_share", "detachment_force_n", "canopy", "light", "cameras",
                                           "gripper_controller", "force_sweep", "grip_width_mm", "detector"))
-    controller = doc.get("gripper_controller", {})
+    controller = doc.get("gripper_controller") or {}
     if not isinstance(controller, dict):
         raise fail(path, "gripper_controller", "must be a mapping")
     det = mapping(path, "top level", doc, "detachment_force_n")
@@ -285,8 +244,8 @@ def load_site(name_or_path: str | Path) -> Site:
                     math.radians(number(path, "light", light, "max_sun_elevation_deg", low=0, high=90))),
         global_camera=_mount(path, cams, "global"),
         eye_in_hand_camera=_mount(path, cams, "eye_in_hand"),
-        gripper_controller=dict(controller),
-        force_sweep=_force_sweep(path, doc),
+        gripper=GripperParams.from_mapping(controller, path),
+        sweep=_force_sweep(path, doc),
         grip_width=_grip_width(path, doc),
         detector=_detector(path, doc),
         source=path,

@@ -22,7 +22,7 @@ import cv2
 import numpy as np
 from scipy.optimize import least_squares
 
-from . import transforms as tf
+from .. import transforms as tf
 
 HUBER_SIGMAS = 3.0      # the robust pass's loss turns linear beyond this many sigmas
 OUTLIER_SIGMAS = 5.0    # corners this far off after the robust pass are dropped

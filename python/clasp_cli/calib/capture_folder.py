@@ -31,7 +31,7 @@ from ..config import fail, mapping, number, read_yaml_mapping, text, unknown_key
 from ..devices.ports import Intrinsics
 from ..errors import InputError
 from .board import BoardSpec, board_doc, load_board
-from .handeye_file import CAMERAS
+from ..devices.handeye_file import CAMERAS
 
 
 @dataclass(frozen=True)

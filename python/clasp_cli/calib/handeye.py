@@ -21,10 +21,10 @@ from ..devices.ports import Intrinsics
 from ..errors import ClaspError, InputError
 from ..harvest.arm_moves import ArmMover
 from ..robot.targets import SCAN_STANDOFF_M
-from . import transforms as tf
+from .. import transforms as tf
 from .capture_folder import CameraCalibration, CaptureWriter
 from .closed_forms import HAND_EYE_METHODS, ROBOT_WORLD_METHODS
-from .handeye_file import CAMERAS, FRAME_NAME
+from ..devices.handeye_file import CAMERAS, FRAME_NAME
 from .plan import Plan, ViewModel, plan_poses
 from .rig import CameraRig, Rig, joints_deg_mm, joints_si
 from .solve import HandEyeResult
@@ -32,12 +32,6 @@ from .solve import HandEyeResult
 SIM_CAMERA = {"eye-in-hand": "eye_in_hand", "eye-to-hand": "global"}   # the simulator's camera names
 CLOSED_FORM_NAMES = (*HAND_EYE_METHODS, *ROBOT_WORLD_METHODS)
 SETTLE_S = 0.5                   # after arrival, before the image and the joint reading
-BOARD_PX_PER_SQUARE = 128        # the simulated board's print: finer than any view's pixels
-BOARD_MARGIN_SQUARES = 0.5
-# how far the simulated rig sits from its description (a stand placed by hand, a plate
-# screwed on): the calibration must not depend on either being exact
-STAND_ERROR_M, STAND_ERROR_RAD = 0.02, math.radians(3)
-PLATE_ERROR_M, PLATE_ERROR_RAD = 0.003, math.radians(1)
 
 
 @dataclass(frozen=True)
@@ -131,30 +125,7 @@ def capture(dev, robot, setup: Setup, poses: np.ndarray, folder: Path, backend: 
     return problems
 
 
-# -- the simulator's rig -------------------------------------------------------------------
-def _jitter(rng, meters: float, radians: float) -> np.ndarray:
-    axis = rng.normal(size=3)
-    return tf.from_vec(np.r_[axis / np.linalg.norm(axis) * rng.uniform(0, radians), rng.uniform(-1, 1, 3) * meters])
-
-
-def sim_world_options(robot, site, setup: Setup, seed: int) -> tuple[dict, np.ndarray]:
-    """SimWorld options for the rig (bare ground, the board where the rig puts it, give or take
-    the hand's placement) and the true mount to compare with."""
-    from ..sim.calib_board import BoardPlacement
-    from ..sim.field import bare_field
-    rng = np.random.default_rng([seed, 0xB0A2D])
-    board = setup.rig.board
-    margin = BOARD_MARGIN_SQUARES * board.square_m
-    extent = (-margin, -margin, board.size_m[0] + margin, board.size_m[1] + margin)
-    image = board.image(BOARD_PX_PER_SQUARE, BOARD_MARGIN_SQUARES)
-    if setup.camera == "eye-in-hand":
-        T = setup.view_model(robot).T_board @ _jitter(rng, STAND_ERROR_M, STAND_ERROR_RAD)
-        placement = BoardPlacement(image, extent, "world", T)
-    else:
-        placement = BoardPlacement(image, extent, "tool", setup.rig.T_tool_board @ _jitter(rng, PLATE_ERROR_M, PLATE_ERROR_RAD))
-    return {"field": bare_field(site, seed), "board": placement, "q0": setup.rig.home_q}, setup.T_nominal
-
-
+# -- the simulator's encoders ----------------------------------------------------------------
 def sim_joint_noise(robot, setup: Setup, revolute_deg: float) -> np.ndarray | None:
     """The encoder noise to add on the simulator: `revolute_deg` on the revolute joints, the
     rig's figure on the extension; None (exact joints) at 0."""

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from ..devices.ports import Intrinsics
-from . import transforms as tf
+from .. import transforms as tf
 from .bundle import Bundle, View, point_error_mm, rotation_sigma_deg, translation_sigma_mm
 from .rig import CameraRig
 

@@ -11,10 +11,10 @@ import numpy as np
 
 from ..config import fail, mapping, number, read_yaml_mapping, unknown_keys, vector
 from ..paths import project_root
-from ..site import rpy_matrix
+
 from .board import BoardSpec, board_from_mapping
-from .handeye_file import CAMERAS
-from . import transforms as tf
+from ..devices.handeye_file import CAMERAS
+from .. import transforms as tf
 
 
 @dataclass(frozen=True)
@@ -80,7 +80,7 @@ def load_rig(robot, path: Path | None = None) -> Rig:
         else:
             m = mapping(path, cam, c, "board_on_tool")
             unknown_keys(path, f"{cam}.board_on_tool", m, ("centre_mm", "rpy_deg"))
-            R = rpy_matrix(*np.radians(vector(path, f"{cam}.board_on_tool", m, "rpy_deg", 3)))
+            R = tf.rpy_matrix(*np.radians(vector(path, f"{cam}.board_on_tool", m, "rpy_deg", 3)))
             centre = np.array(vector(path, f"{cam}.board_on_tool", m, "centre_mm", 3)) / 1000
             w, h = board.size_m
             T_tool_board = tf.make(R, centre - R @ np.array([w / 2, h / 2, 0.0]))

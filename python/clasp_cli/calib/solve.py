@@ -10,7 +10,7 @@ import cv2
 import numpy as np
 
 from ..errors import ClaspError, InputError
-from . import transforms as tf
+from .. import transforms as tf
 from .board import BoardDetector
 from .bundle import Bundle, View, point_error_mm, rotation_sigma_deg, translation_sigma_mm
 from .capture_folder import Capture, load_image

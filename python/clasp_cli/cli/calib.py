@@ -10,27 +10,23 @@ import yaml
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from ..backends import backend_class
 from ..errors import InputError
 from ..robot import load_robot
-from .kinematics import robot_option
+from .options import (backend_option, dynamixel_port_option, json_option, open_backend, options, robot_option,
+                      run_outputs, seed_option, site_option, stepper_port_option)
 from .output import emit_json, stderr, stdout
-from .port_options import dynamixel_port_option, stepper_port_option
 from .runs import new_run_dir, write_json
 
 CAMERA_CHOICE = click.Choice(["eye-in-hand", "eye-to-hand"])
 camera_option = click.option("--camera", type=CAMERA_CHOICE, help="eye-in-hand (the D435) or eye-to-hand (the ZED 2).")
-site_option = click.option("--site", default="tifton", show_default=True, help="Site (its camera mounts are the nominal ones).")
+site_flag = site_option(help="Site (its camera mounts are the nominal ones).")
 rig_option = click.option("--rig", "rig_file", type=click.Path(dir_okay=False), default=None,
                           help="Calibration rig file (default calib/handeye/rig.yaml).")
 
 
-def run_options(command):
-    """The options every command that writes a run folder takes: site, rig, robot, where to write."""
-    for option in reversed((site_option, rig_option, robot_option,
-                            click.option("--out", type=click.Path(file_okay=False), default=None),
-                            click.option("--name", default=None), click.option("--json", "as_json", is_flag=True))):
-        command = option(command)
-    return command
+# what every command that writes a run folder takes: site, rig, robot, where to write
+run_options = options(site_flag, rig_option, robot_option, run_outputs)
 
 
 def _setup(robot_file, site, rig_file, camera, robot=None):
@@ -51,15 +47,12 @@ def _capture(robot, site, setup, poses, folder: Path, backend: str, seed: int, j
              ports: tuple[str | None, str | None] = (None, None)):
     """Capture on the simulator, the emulated devices or the robot (`ports`: the stepper
     controller's and the Dynamixel adapter's); the true mount where there is one."""
-    from ..calib.handeye import SIM_CAMERA, capture, sim_joint_noise, sim_world_options
-    from ..harvest.backends import HardwareBackend, make_backend
-    if backend == "hw":
-        be, truth = HardwareBackend(robot, site, *ports, cameras=(SIM_CAMERA[setup.camera],)), None
-    else:
-        options, truth = sim_world_options(robot, site, setup, seed)
-        be = make_backend(backend, robot, site, seed, eye_scale=1.0, world_options=options)
-    noise = sim_joint_noise(robot, setup, joint_noise_deg) if backend == "sim" else None
-    dev = be.open_stop(0)
+    from ..calib.handeye import SIM_CAMERA, capture, sim_joint_noise
+    steppers, port = ports
+    be = open_backend(backend, robot, site, seed=seed, steppers=steppers, port=port, eye_scale=1.0)
+    scene = be.calibration_scene(setup, seed)
+    noise = sim_joint_noise(robot, setup, joint_noise_deg) if be.exact_joints else None
+    dev = be.open_stop(0, cameras=(SIM_CAMERA[setup.camera],), calibration=scene)
     try:
         with _progress(f"capturing {setup.camera} on {backend}") as bar:
             task = bar.add_task("", total=len(poses))
@@ -70,7 +63,7 @@ def _capture(robot, site, setup, poses, folder: Path, backend: str, seed: int, j
         dev.close()
     for p in problems:
         stderr.print(f"[yellow]warning:[/] {p}")
-    return truth
+    return None if scene is None else scene.T_true
 
 
 def _solve(robot, setup, folder: Path, truth=None, cap=None):
@@ -121,7 +114,7 @@ def _show(s: dict, folder: Path, as_json: bool) -> None:
 
 
 def _save(result, camera: str, source: str, to: str | None) -> None:
-    from ..calib.handeye_file import handeye_file, save_result
+    from ..devices.handeye_file import handeye_file, save_result
     path = Path(to) if to else handeye_file(camera)
     save_result(result, path, source)
     stderr.print(f"saved {path}")
@@ -133,9 +126,9 @@ def calib_group():
 
 
 @calib_group.group("handeye", invoke_without_command=True)
-@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@backend_option()
 @camera_option
-@click.option("--seed", type=int, default=0, show_default=True)
+@seed_option
 @click.option("--poses", type=int, default=15, show_default=True)
 @click.option("--joint-noise-deg", type=float, default=0.1, show_default=True,
               help="Encoder noise added to the recorded joints (simulator).")
@@ -154,7 +147,7 @@ def handeye_group(ctx, backend, camera, seed, poses, joint_noise_deg, save, site
         return
     if camera is None:
         raise click.UsageError("--camera is needed (eye-in-hand or eye-to-hand)")
-    if backend == "hw":
+    if not backend_class(backend).has_truth:
         raise InputError("on the robot, run the steps one by one: plan, capture --backend hw, solve")
     from ..calib.handeye import make_plan
     robot, site_obj, setup = _setup(robot_file, site, rig_file, camera)
@@ -173,7 +166,7 @@ def handeye_group(ctx, backend, camera, seed, poses, joint_noise_deg, save, site
 @handeye_group.command("plan")
 @camera_option
 @click.option("--poses", type=int, default=20, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@seed_option
 @run_options
 @click.pass_context
 def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name, as_json):
@@ -207,16 +200,16 @@ def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name
 
 @handeye_group.command("capture")
 @camera_option
-@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@backend_option()
 @click.option("--plan", "plan_file", type=click.Path(dir_okay=False, exists=True), default=None,
               help="A plan.yaml from `plan` (default: plan one now).")
 @click.option("--poses", type=int, default=20, show_default=True, help="Poses when planning now.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@seed_option
 @click.option("--joint-noise-deg", type=float, default=0.1, show_default=True,
               help="Encoder noise added to the recorded joints (simulator).")
 @stepper_port_option
 @dynamixel_port_option
-@site_option
+@site_flag
 @rig_option
 @robot_option
 @click.option("--out", type=click.Path(file_okay=False), required=True, help="The capture folder to write.")
@@ -266,7 +259,7 @@ def solve_command(ctx, folder, save, save_to, site, rig_file, robot_file, out, n
 @click.option("--no-distortion", is_flag=True, help="Fit a pinhole only (fx, fy, cx, cy).")
 @click.option("--write", "write_to", type=click.Path(dir_okay=False), default=None,
               help="Write the intrinsics.yaml here (default FOLDER/intrinsics.yaml).")
-@click.option("--json", "as_json", is_flag=True)
+@json_option
 def intrinsics_command(folder, no_distortion, write_to, as_json):
     """ChArUco camera calibration from FOLDER/board.yaml and FOLDER/images/.
 

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import click
 
-from .kinematics import robot_option
+from .options import backend_option, json_option, open_backend, robot_option, run_outputs, seed_option, site_option
 from .output import emit_json, stderr, stdout
 from .sim import parse_split
 
@@ -26,7 +26,7 @@ def detect_group():
 @click.option("--seed", type=int, default=0, show_default=True, help="Seed of the new splits.")
 @click.option("--strict", is_flag=True, help="Fail on any unusable image or label line instead of leaving it out.")
 @click.option("--force", is_flag=True, help="Replace --out if it exists.")
-@click.option("--json", "as_json", is_flag=True)
+@json_option
 def import_command(src, out, split, seed, strict, force, as_json):
     """A Roboflow export (YOLOv8 txt or COCO JSON; folder or zip) to a detection dataset.
 
@@ -53,7 +53,7 @@ def import_command(src, out, split, seed, strict, force, as_json):
 @click.argument("folder", type=click.Path(file_okay=False, exists=True))
 @click.option("--copies", type=int, default=1, show_default=True, help="Variants per train image (1 doubles the set).")
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--json", "as_json", is_flag=True)
+@json_option
 def augment_command(folder, copies, seed, as_json):
     """SPEC 4's offline augmentation on the train split (exposure, gain, salt-and-pepper noise).
 
@@ -83,7 +83,7 @@ def augment_command(folder, copies, seed, as_json):
 @click.option("--keep-empty", type=float, default=1.0, show_default=True,
               help="Share of the tiles without a box to keep (drawn by --seed).")
 @click.option("--seed", type=int, default=0, show_default=True)
-@click.option("--json", "as_json", is_flag=True)
+@json_option
 def tile_command(folders, out, size, overlap, min_kept, scale, keep_empty, seed, as_json):
     """Train and val images of one or more datasets cut into square tiles at the scale the model
     will see them (one dataset's test split is kept whole; several are evaluated on their own).
@@ -139,9 +139,7 @@ def model_run_options(command):
     """What eval and predict share: the model, how it runs, where results go."""
     for option in reversed((click.option("--model", required=True, help="Weights (.pt) or an exported .onnx."),
                             click.option("--imgsz", type=int, default=1280, show_default=True),
-                            click.option("--device", default="cpu", show_default=True),
-                            click.option("--out", type=click.Path(file_okay=False), default=None),
-                            click.option("--name", default=None), click.option("--json", "as_json", is_flag=True))):
+                            click.option("--device", default="cpu", show_default=True), run_outputs)):
         command = option(command)
     return click.pass_context(command)
 
@@ -182,11 +180,10 @@ def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
 @click.argument("src", type=click.Path(exists=True), required=False)
 @click.option("--camera", type=click.Choice(["global", "eye_in_hand"]), default=None,
               help="Frames from a camera instead of SRC.")
-@click.option("--backend", type=click.Choice(["sim", "hw"]), default="sim", show_default=True,
-              help="The camera's: simulated (eye-in-hand posed before each cluster) or the robot's.")
+@backend_option(["sim", "hw"], help="The camera's: simulated (eye-in-hand posed before each cluster) or the robot's.")
 @click.option("--frames", type=click.IntRange(1), default=4, show_default=True, help="Camera frames to grab.")
-@click.option("--site", default="tifton", show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@site_option()
+@seed_option
 @click.option("--conf", type=float, default=0.25, show_default=True)
 @robot_option
 @model_run_options
@@ -209,11 +206,11 @@ def predict_command(ctx, src, camera, backend, frames, site, seed, conf, robot_f
         raise InputError("give SRC (an image or a folder) or --camera, not both or neither")
     folder = new_run_dir("detect-predict", out, name or camera or Path(src).stem, ctx.params)
     if camera:
-        from ..data.camera_frames import camera_frames
         from ..robot import load_robot
         from ..site import load_site
+        robot = load_robot(robot_file)
+        grabbed = open_backend(backend, robot, load_site(site), seed=seed).frames(camera, frames)
         (folder / "frames").mkdir()
-        grabbed = camera_frames(camera, backend, load_robot(robot_file), load_site(site), seed, frames)
 
         def saved_frames():
             for k, frame in enumerate(grabbed):

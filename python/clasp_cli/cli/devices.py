@@ -4,37 +4,23 @@ robot file answers and reports its state."""
 from __future__ import annotations
 
 import math
-from contextlib import contextmanager
 
 import click
 from rich.table import Table
 
-from ..errors import InputError
+from ..backends.base import Backend
 from ..robot import load_robot
-from .kinematics import robot_option
+from .options import (backend_option, dynamixel_port_option, json_option, netft_option, open_backend, options,
+                      robot_option, stepper_port_option)
 from .output import emit_json, stdout
-from .port_options import dynamixel_port_option, stepper_port_option
+
+device_options = options(backend_option(["emulated", "hw"], default="emulated"), dynamixel_port_option, json_option,
+                         robot_option)
 
 
-@contextmanager
-def _bus_port(backend: str, port: str | None, robot):
-    """The port to talk to: a real adapter, or the robot's servos emulated on a pseudo-terminal."""
-    if backend == "hw":
-        if not port:
-            raise InputError("--backend hw needs --port (e.g. /dev/ttyUSB0)")
-        yield port
-        return
-    from ..devices.hw.dynamixel_tables import model
-    from ..sim.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
-    with DynamixelChain([EmulatedServo(s.id, model(s.model)) for s in robot.model.bus.servos]) as chain:
-        yield chain.port
-
-
-def _backend_options(f):
-    f = click.option("--backend", type=click.Choice(["emulated", "hw"]), default="emulated", show_default=True)(f)
-    f = dynamixel_port_option(f)
-    f = click.option("--json", "as_json", is_flag=True)(f)
-    return robot_option(f)
+def _backend(backend: str, robot_file, **ports) -> tuple:
+    robot = load_robot(robot_file)
+    return robot, open_backend(backend, robot, None, **ports)
 
 
 @click.group("devices")
@@ -43,7 +29,7 @@ def devices_group():
 
 
 @devices_group.command("scan")
-@_backend_options
+@device_options
 def scan_command(backend, port, as_json, robot_file):
     """Every Dynamixel answering on the port: id, model, firmware.
 
@@ -51,8 +37,8 @@ def scan_command(backend, port, as_json, robot_file):
     """
     from ..devices.hw.dynamixel import DynamixelBus
     from ..devices.hw.dynamixel_tables import MODEL_BY_NUMBER
-    robot = load_robot(robot_file)
-    with _bus_port(backend, port, robot) as p:
+    robot, devices = _backend(backend, robot_file, port=port)
+    with devices.dynamixel_port() as p:
         bus = DynamixelBus(p, robot.model.bus.baud, [])
         bus.open()
         try:
@@ -72,72 +58,52 @@ def scan_command(backend, port, as_json, robot_file):
     stdout.print(t)
 
 
-def _check_netft(backend: str, host: str | None) -> dict:
+def _check_netft(devices: Backend) -> dict:
     """The force sensor answers: a few RDT records, their status and the lost count."""
-    import tempfile
-    import numpy as np
     from ..devices.hw.netft import NetFT, read_calibration
     from ..errors import DeviceError
-    entry = {"name": "force_sensor", "kind": "netft", "model": "ATI Nano17 / Net F/T", "id": host}
-    if backend == "hw" and not host:
-        return {**entry, "ok": True, "detail": "not checked (give --netft HOST)"}
-    box = None
+    entry = {"name": "force_sensor", "kind": "netft", "model": "ATI Nano17 / Net F/T", "id": None}
     try:
-        if backend == "emulated":
-            from ..sim.emulators.netft_box import NetFTBox
-            box = NetFTBox(lambda: np.zeros(6))
-            host, entry["id"] = box.host, f"{box.host}:{box.port}"
-            with tempfile.TemporaryDirectory() as tmp:
-                cal = read_calibration(str(box.netftapi2_xml(tmp)))
-            sensor = NetFT(host, cal, port=box.port)
-        else:
-            sensor = NetFT(host, read_calibration(f"http://{host}/netftapi2.xml"))
-        try:
-            samples = [sensor.read() for _ in range(50)]
-            f = samples[-1].force_n
-            return {**entry, "ok": True, "detail": f"streaming; F = ({f[0]:+.3f}, {f[1]:+.3f}, {f[2]:+.3f}) N, "
-                                                   f"{sensor.lost} of 50 lost"}
-        finally:
-            sensor.close()
+        with devices.netft() as where:
+            if where is None:
+                return {**entry, "ok": True, "detail": "not checked (give --netft HOST)"}
+            host, port, calibration = where
+            entry["id"] = f"{host}:{port}"
+            with NetFT(host, read_calibration(calibration), port=port) as sensor:
+                samples = [sensor.read() for _ in range(50)]
+                f = samples[-1].force_n
+                return {**entry, "ok": True, "detail": f"streaming; F = ({f[0]:+.3f}, {f[1]:+.3f}, {f[2]:+.3f}) N, "
+                                                       f"{sensor.lost} of 50 lost"}
     except DeviceError as exc:
         return {**entry, "ok": False, "detail": str(exc)}
-    finally:
-        if box is not None:
-            box.close()
 
 
-def _check_steppers(backend: str, port: str | None) -> dict:
+def _check_steppers(devices: Backend) -> dict:
     """The stepper controller answers its status request (on emulated: the firmware in simavr)."""
     from ..devices.hw.stepper_link import StepperLink
     from ..errors import DeviceError
-    entry = {"name": "steppers", "kind": "stepper", "model": "Arduino Mega 2560 + 2 x DM556Y", "id": port}
-    if backend == "hw" and not port:
-        return {**entry, "ok": True, "detail": "not checked (give --steppers PORT)"}
-    board = None
+    entry = {"name": "steppers", "kind": "stepper", "model": "Arduino Mega 2560 + 2 x DM556Y", "id": None}
     try:
-        if backend == "emulated":
-            from ..sim.emulators.stepper_board import StepperBoard
-            board = StepperBoard()
-            port = entry["id"] = board.port
-        link = StepperLink(port)
-        try:
-            estopped, axes = link.status()
-        finally:
-            link.ser.close()
+        with devices.stepper_port() as port:
+            if port is None:
+                return {**entry, "ok": True, "detail": "not checked (give --steppers PORT)"}
+            entry["id"] = port
+            link = StepperLink(port)
+            try:
+                estopped, axes = link.status()
+            finally:
+                link.ser.close()
         detail = ", ".join(f"axis {a}: {x.steps} steps, encoder {x.encoder}{', limit' if x.limit else ''}"
                            f"{', STALLED' if x.stalled else ''}" for a, x in enumerate(axes))
         return {**entry, "ok": not estopped and not any(x.stalled for x in axes),
                 "detail": ("EMERGENCY STOP latched; " if estopped else "") + detail}
     except DeviceError as exc:
         return {**entry, "ok": False, "detail": str(exc)}
-    finally:
-        if board is not None:
-            board.close()
 
 
 @devices_group.command("check")
-@_backend_options
-@click.option("--netft", default=None, help="Host name or address of the Net F/T box (hw).")
+@device_options
+@netft_option
 @stepper_port_option
 def check_command(backend, port, as_json, robot_file, netft, steppers):
     """Each device of the robot file answers with the right model and reports its state.
@@ -148,10 +114,10 @@ def check_command(backend, port, as_json, robot_file, netft, steppers):
     from ..errors import DeviceError
     from ..devices.hw.dynamixel_gripper import servo_specs
     from ..devices.hw.dynamixel_tables import hardware_errors
-    robot = load_robot(robot_file)
+    robot, backend_ = _backend(backend, robot_file, port=port, netft=netft, steppers=steppers)
     specs = servo_specs(robot.model, [s.name for s in robot.model.bus.servos])
     devices = []
-    with _bus_port(backend, port, robot) as p:
+    with backend_.dynamixel_port() as p:
         bus = DynamixelBus(p, robot.model.bus.baud, specs)
         try:
             bus.connect()
@@ -176,8 +142,8 @@ def check_command(backend, port, as_json, robot_file, netft, steppers):
             devices.append(entry)
         if connected is None:
             bus.port.closePort()
-    devices.append(_check_netft(backend, netft))
-    devices.append(_check_steppers(backend, steppers))
+    devices.append(_check_netft(backend_))
+    devices.append(_check_steppers(backend_))
     ok = all(d["ok"] for d in devices)
     if as_json:
         emit_json({"ok": ok, "port": p, "latency": bus.latency_note, "devices": devices,

@@ -15,7 +15,8 @@ from ..report.dexterity_figure import disc_figure, disc_raster, dexterity_figure
 from ..robot import load_robot
 from ..robot.dexterity import (DexteritySettings, achievable, compute_map, convergence_uncertainty_pp,
                                default_marks, lambert_disc, lambert_disc_inverse, neutral_axis, summarise)
-from .kinematics import NUMBERS_MAY_BE_NEGATIVE, robot_option
+from .kinematics import NUMBERS_MAY_BE_NEGATIVE
+from .options import robot_option, run_outputs
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
@@ -102,9 +103,7 @@ common = [
                  help="Sampling step of wrist roll and pitch when solving for alignment."),
     click.option("--threads", type=int, default=0, show_default=True, help="Worker threads (0: all cores)."),
     robot_option,
-    click.option("--out", type=click.Path(file_okay=False), default=None, help="Output folder (default runs/dexterity/<name>/)."),
-    click.option("--name", default=None, help="Run name under runs/dexterity/."),
-    click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout."),
+    run_outputs,
 ]
 
 

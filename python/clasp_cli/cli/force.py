@@ -10,9 +10,9 @@ from rich.table import Table
 
 from ..errors import InputError
 from ..robot import load_robot
-from .kinematics import robot_option
+from .options import (backend_option, dynamixel_port_option, json_option, netft_option, open_backend, out_option,
+                      robot_option, run_outputs, seed_option)
 from .output import emit_json, stderr, stdout
-from .port_options import dynamixel_port_option
 from .runs import new_run_dir, write_json
 
 
@@ -54,18 +54,16 @@ def force_group():
 
 
 @force_group.command("sweep")
-@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
+@backend_option()
 @dynamixel_port_option
-@click.option("--netft", default=None, help="Net F/T box host (hw).")
+@netft_option
 @click.option("--diameters", default="23,30,35", show_default=True, help="Sphere diameters, mm.")
 @click.option("--offsets", default="5:50:5", show_default=True, help="Current offsets, mA (start:stop:step or a list).")
 @click.option("--reps", type=int, default=3, show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@seed_option
 @click.option("--pose-grid", is_flag=True, help="Also the wrist pitch x roll grid at 30 mm and 30 mA (SPEC 6).")
 @robot_option
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
+@run_outputs
 @click.pass_context
 def sweep_command(ctx, backend, port, netft, diameters, offsets, reps, seed, pose_grid, robot_file, out, name, as_json):
     """Grip a sphere on the force sensor at each offset, roll, record Fz; fit and plot.
@@ -76,46 +74,40 @@ def sweep_command(ctx, backend, port, netft, diameters, offsets, reps, seed, pos
     Example: clasp force sweep --diameters 23,30,35 --offsets 5:50:5 --reps 3
     """
     from ..force.analysis import analyse
-    from ..force.sweep import run_trial, sweep, write_trials
+    from ..force.sweep import sweep
+    from ..site import load_site
     ds = [float(v) for v in diameters.split(",")]
     offs = parse_offsets(offsets)
     if reps < 2:
         raise InputError("--reps must be at least 2 (repeatability needs repeated grasps)")
-    if backend == "hw" and not (port and netft):
-        raise InputError("--backend hw needs --port (the Dynamixel adapter) and --netft (the Net F/T box)")
-    if pose_grid and backend != "sim":
+    robot = load_robot(robot_file)
+
+    def place(d_m: float) -> None:
+        click.confirm(f"place the {d_m * 1000:g} mm sphere on the sensor, then go on", default=True, abort=True, err=True)
+    rigs = open_backend(backend, robot, load_site("lab"), port=port, netft=netft, place=place)
+    if pose_grid and not rigs.turns_gravity:
         raise InputError("--pose-grid turns gravity on the simulated bench; on hardware, pose the wrist by hand")
-    robot = load_robot(robot_file).model
-    folder = new_run_dir("force", out, name or "sweep", ctx.params)
-    if backend == "hw":
-        from ..force.device_trials import hw_trials
-        trials = hw_trials(robot, port, netft, ds, offs, reps,
-                           place=lambda d: click.confirm(f"place the {d:g} mm sphere on the sensor, then go on",
-                                                         default=True, abort=True, err=True))
-        write_trials(folder / "trials.csv", trials)
-    else:
-        trial = run_trial
-        if backend == "emulated":
-            from ..force.device_trials import emulated_trial as trial
+    with rigs.open_force_rig() as rig:
+        folder = new_run_dir("force", out, name or "sweep", ctx.params)
         with Progress(TextColumn("[bold]trials"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                       TimeElapsedColumn(), console=stderr) as bar:
             task = bar.add_task("trials", total=len(ds) * len(offs) * reps)
-            trials = sweep(robot, ds, offs, reps, seed, folder, trial=trial,
+            trials = sweep(rig, ds, offs, reps, seed, folder,
                            progress=lambda done, total: bar.update(task, completed=done))
-    analysis = analyse(trials)
-    if pose_grid:
-        from ..force.sweep import pose_grid as run_pose_grid
-        from ..report.force_figure import pose_grid_figure
-        with stderr.status("pose grid"):
-            analysis["pose_grid"] = run_pose_grid(robot, 0.030, 0.030, seed)
-        pose_grid_figure(folder / "pose_grid.png", analysis["pose_grid"])
+        analysis = analyse(trials)
+        if pose_grid:
+            from ..force.sweep import pose_grid as run_pose_grid
+            from ..report.force_figure import pose_grid_figure
+            with stderr.status("pose grid"):
+                analysis["pose_grid"] = run_pose_grid(rig, 0.030, 0.030, seed)
+            pose_grid_figure(folder / "pose_grid.png", analysis["pose_grid"])
     report(analysis, folder, as_json)
 
 
 @force_group.command("analyze")
 @click.argument("folder", type=click.Path(file_okay=False, exists=True))
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--json", "as_json", is_flag=True)
+@out_option
+@json_option
 @click.pass_context
 def analyze_command(ctx, folder, out, as_json):
     """The sweep analysis on recorded trials (CSV: time_s, fx_n..tz_nm, offset_ma, diameter_mm, repetition).
@@ -128,7 +120,7 @@ def analyze_command(ctx, folder, out, as_json):
 
 @force_group.command("detach")
 @click.argument("csv_file", type=click.Path(dir_okay=False, exists=True))
-@click.option("--json", "as_json", is_flag=True)
+@json_option
 def detach_command(csv_file, as_json):
     """Detachment-force statistics per maturity from clipper measurements (CSV: maturity, force_n)."""
     from ..force.analysis import detachment_stats

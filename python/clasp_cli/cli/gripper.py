@@ -6,9 +6,9 @@ import click
 
 from ..errors import InputError
 from ..robot import load_robot
-from .kinematics import robot_option
+from .options import (backend_option, dynamixel_port_option, json_option, open_backend, options, robot_option,
+                      run_outputs, seed_option, site_option)
 from .output import emit_json, stderr, stdout
-from .port_options import dynamixel_port_option
 from .runs import new_run_dir, write_json
 
 
@@ -18,48 +18,44 @@ def gripper_group():
 
 
 @gripper_group.command("test")
-@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
-@click.option("--site", default="lab", show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@backend_option()
+@site_option("lab")
+@seed_option
 @click.option("--cluster", type=int, default=0, show_default=True, help="Which cluster of the stop to grip.")
 @click.option("--offset-ma", type=float, default=None, help="Harvest goal-current offset (default: the site's).")
 @dynamixel_port_option
 @click.option("--sweep", "sweep_file", type=click.Path(dir_okay=False, exists=True), default=None,
               help="A `clasp force sweep` summary.json: take the offset it recommends for the cluster's width.")
 @robot_option
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
+@run_outputs
 @click.pass_context
 def test_command(ctx, backend, site, seed, cluster, offset_ma, port, sweep_file, robot_file, out, name, as_json):
     """One harvest of one cluster placed between the fingers (hand alignment).
 
-    On `emulated` the real Dynamixel driver talks to emulated servos with the same physics.
+    On `emulated` the real Dynamixel driver talks to emulated servos with the same physics; on
+    `hw` a person holds the cluster and counts what came off.
 
     Example: clasp gripper test --site lab --seed 1 [--backend emulated]
     """
+    from ..devices.ports import GripperLoad
+    from ..force.setpoint import read_sweep_setpoints
     from ..harvest.gripper_test import gripper_test
     from ..site import load_site
-    import json
-    from pathlib import Path
-    sweep = json.loads(Path(sweep_file).read_text()) if sweep_file else None
-    if backend == "hw":
-        if not port:
-            raise InputError("--backend hw needs --port (the Dynamixel adapter)")
-        from ..harvest.gripper_test import gripper_test_hw
-        click.confirm("hold the cluster between the open fingers, then go on", default=True, abort=True, err=True)
+    robot, the_site = load_robot(robot_file), load_site(site)
+    rigs = open_backend(backend, robot, the_site, port=port)
+    sweep = read_sweep_setpoints(sweep_file) if sweep_file else None
 
-        def count():
-            ask = lambda what: click.prompt(what, type=click.IntRange(0), err=True)  # noqa: E731
-            return {"mature_detached": ask("mature berries in the net"), "mature_total": ask("mature berries in all"),
-                    "immature_detached": ask("immature berries in the net"),
-                    "immature_total": ask("immature berries in all")}
-        result = gripper_test_hw(load_robot(robot_file), load_site(site), port, offset_ma, 60.0, count)
-    else:
-        if backend == "emulated":
-            stderr.print("emulated XC330 servos on a pseudo-terminal, driven through dynamixel-sdk in real time")
-        result = gripper_test(load_robot(robot_file), load_site(site), seed, cluster, offset_ma, sweep_summary=sweep,
-                              backend=backend)
+    def count():
+        ask = lambda what: click.prompt(what, type=click.IntRange(0), err=True)  # noqa: E731
+        return {"mature_detached": ask("mature berries in the net"), "mature_total": ask("mature berries in all"),
+                "immature_detached": ask("immature berries in the net"),
+                "immature_total": ask("immature berries in all")}
+    if not rigs.has_truth:
+        click.confirm("hold the cluster between the open fingers, then go on", default=True, abort=True, err=True)
+    if backend == "emulated":
+        stderr.print("emulated XC330 servos on a pseudo-terminal, driven through dynamixel-sdk in real time")
+    result = gripper_test(robot, the_site, rigs, GripperLoad(seed, cluster=cluster), 60.0, sweep,
+                          None if offset_ma is None else offset_ma * 1e-3, count)
     from ..report.gripper_trace import trace_figure, write_log
     folder = new_run_dir("gripper", out, name or "test", ctx.params)
     write_json(folder / "summary.json", result.summary)
@@ -91,14 +87,12 @@ def parse_seeds(text: str) -> list[int]:
 
 
 @gripper_group.command("selectivity")
-@click.option("--site", default="tifton", show_default=True)
+@site_option()
 @click.option("--seeds", default="1:5", show_default=True, help="Field seeds: every cluster of each one's first stop.")
 @click.option("--sweep", "sweep_file", type=click.Path(dir_okay=False, exists=True), default=None,
               help="A `clasp force sweep` summary.json (default: the site's force_sweep).")
 @robot_option
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
+@run_outputs
 @click.pass_context
 def selectivity_command(ctx, site, seeds, sweep_file, robot_file, out, name, as_json):
     """Grip every cluster of some simulated stops by hand alignment at the sweep's setpoint for
@@ -108,25 +102,24 @@ def selectivity_command(ctx, site, seeds, sweep_file, robot_file, out, name, as_
     Example: clasp gripper selectivity --site tifton --seeds 1:5
     """
     import csv
-    import json
-    from pathlib import Path
 
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    from ..force.setpoint import read_sweep_setpoints
     from ..harvest.gripper_test import SELECTIVITY_TARGETS, SURVEY_COLUMNS, selectivity_survey
     from ..harvest.summary import FIELD_TRIAL
     from ..report.selectivity_figure import selectivity_figure
     from ..site import load_site
-    the_site = load_site(site)
-    sweep_path = Path(sweep_file) if sweep_file else the_site.force_sweep
-    if sweep_path is None:
+    robot, the_site = load_robot(robot_file), load_site(site)
+    sweep = read_sweep_setpoints(sweep_file) if sweep_file else the_site.sweep
+    if sweep is None:
         raise InputError(f"{the_site.source} names no force_sweep; give --sweep (a `clasp force sweep` summary.json)")
-    sweep = json.loads(sweep_path.read_text())
+    sweep_path = sweep.source
     folder = new_run_dir("gripper", out, name or "selectivity", ctx.params)
     with Progress(TextColumn("[bold]clusters"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
                   TimeElapsedColumn(), console=stderr) as bar:
         task = bar.add_task("clusters", total=None)
-        survey = selectivity_survey(load_robot(robot_file), the_site, parse_seeds(seeds), sweep,
+        survey = selectivity_survey(robot, the_site, open_backend("sim", robot, the_site), parse_seeds(seeds), sweep,
                                     progress=lambda done, total: bar.update(task, completed=done, total=total))
     with (folder / "clusters.csv").open("w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=SURVEY_COLUMNS)
@@ -150,27 +143,29 @@ def selectivity_command(ctx, site, seeds, sweep_file, robot_file, out, name, as_
                      f"{FIELD_TRIAL['gripper_berries_per_min']:g}); ended by {survey['terminations']}")
 
 
+hands_on_options = options(
+    backend_option(), dynamixel_port_option, seed_option, robot_option, json_option)
+
+
+def _rig(backend: str, port, seed: int, robot_file, sphere_d_m: float | None = None):
+    """The gripper of `--backend` with nothing (or a sphere) between the fingers."""
+    from ..devices.ports import GripperLoad
+    from ..site import load_site
+    robot = load_robot(robot_file)
+    rigs = open_backend(backend, robot, load_site("lab"), port=port)
+    return robot, rigs.open_gripper(GripperLoad(seed, sphere_d_m=sphere_d_m))
+
+
 @gripper_group.command("calibrate")
-@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
-@dynamixel_port_option
-@click.option("--seed", type=int, default=0, show_default=True)
-@robot_option
-@click.option("--json", "as_json", is_flag=True)
+@hands_on_options
 def calibrate_command(backend, port, seed, robot_file, as_json):
     """Measure each finger's unloaded current mu_i (fingers open, nothing between them)."""
-    import numpy as np
-
-    from ..control.gripper import GripperController, GripperParams, GripperSample, State
-    from ..harvest.gripper_ports import gripper_on
-    from ..sim.gripper_physics import GripperBench
-    robot = load_robot(robot_file)
+    from ..control.gripper import GripperController, GripperParams, State
+    from ..harvest.gripper_cycle import GripCycle
+    robot, rig = _rig(backend, port, seed, robot_file)
     ctl = GripperController(GripperParams(finger_travel_m=robot.model.gripper.finger_stroke_m))
-    with gripper_on(backend, robot.model, GripperBench(robot.model, seed), port) as (gripper, clock):
-        while ctl.state == State.CALIBRATE:
-            s = gripper.state()
-            cmd = ctl.tick(GripperSample(s.t, s.finger_current, s.finger_position))
-            gripper.set_fingers(np.zeros(2), cmd.finger_current_a)
-            clock.sleep_until(s.t + 1 / ctl.p.rate_hz)
+    with rig as r:   # the controller's first phase alone
+        GripCycle(r.gripper, r.clock, ctl, lambda: 0, 10.0).run(until=lambda: ctl.state != State.CALIBRATE)
     out = {"mu_ma": (ctl.mu * 1000).tolist()}
     if as_json:
         emit_json(out)
@@ -184,17 +179,17 @@ def _hands_on(action: str, backend: str, port, current_ma: float, seconds: float
     fingers), then report where the fingers are and what they draw."""
     import numpy as np
 
-    from ..harvest.gripper_ports import gripper_on
-    from ..sim.gripper_physics import BAND_SPEED_M_S, GripperBench
-    robot = load_robot(robot_file)
+    from ..control.gripper import GripperParams
+    robot, rig = _rig(backend, port, seed, robot_file, sphere_d_m=0.030)
     stroke = robot.model.gripper.finger_stroke_m
-    with gripper_on(backend, robot.model, GripperBench(robot.model, seed, sphere_d_m=0.030), port) as (gripper, clock):
+    with rig as r:
+        gripper, clock = r.gripper, r.clock
         mu = gripper.state().finger_current               # open and unloaded: the friction current
         goal = np.zeros(2) if action == "open" else np.full(2, stroke)
         gripper.set_fingers(goal, mu + current_ma / 1000)
         clock.sleep_until(clock.now() + (seconds if action != "roll" else 0.5))
         if action == "roll":
-            gripper.set_bands(np.full(2, BAND_SPEED_M_S))
+            gripper.set_bands(np.full(2, GripperParams().band_speed_m_s))
             clock.sleep_until(clock.now() + seconds)
         s = gripper.state()
         gripper.set_bands(np.zeros(2))
@@ -209,36 +204,28 @@ def _hands_on(action: str, backend: str, port, current_ma: float, seconds: float
                      + (f", bands at {out['band_speed_mm_s']:.0f} mm/s" if action == "roll" else ""))
 
 
-def hands_on_options(f):
-    for option in reversed([
-        click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True),
-        dynamixel_port_option,
-        click.option("--current-ma", type=float, default=20.0, show_default=True, help="Goal current above unloaded."),
-        click.option("--seconds", type=float, default=1.0, show_default=True),
-        click.option("--seed", type=int, default=0, show_default=True),
-        robot_option,
-        click.option("--json", "as_json", is_flag=True),
-    ]):
-        f = option(f)
-    return f
+motion_options = options(
+    backend_option(), dynamixel_port_option,
+    click.option("--current-ma", type=float, default=20.0, show_default=True, help="Goal current above unloaded."),
+    click.option("--seconds", type=float, default=1.0, show_default=True), seed_option, robot_option, json_option)
 
 
 @gripper_group.command("open")
-@hands_on_options
+@motion_options
 def open_command(backend, port, current_ma, seconds, seed, robot_file, as_json):
     """Open the fingers (a hands-on check)."""
     _hands_on("open", backend, port, current_ma, seconds, seed, robot_file, as_json)
 
 
 @gripper_group.command("close")
-@hands_on_options
+@motion_options
 def close_command(backend, port, current_ma, seconds, seed, robot_file, as_json):
     """Close the fingers under a current limit (a hands-on check)."""
     _hands_on("close", backend, port, current_ma, seconds, seed, robot_file, as_json)
 
 
 @gripper_group.command("roll")
-@hands_on_options
+@motion_options
 def roll_command(backend, port, current_ma, seconds, seed, robot_file, as_json):
     """Close, then run the bands (a hands-on check)."""
     _hands_on("roll", backend, port, current_ma, seconds, seed, robot_file, as_json)

@@ -12,11 +12,10 @@ from rich.table import Table
 from ..errors import InputError
 from ..perception.detector_choice import DETECTORS
 from ..robot import load_robot
-from .kinematics import robot_option
+from .options import (backend_option, dynamixel_port_option, json_option, open_backend, robot_option, run_outputs,
+                      seed_option, side_look_yaws, side_looks_option, site_option, stepper_port_option)
 from .output import emit_json, stderr, stdout
-from .port_options import dynamixel_port_option, stepper_port_option
 from .runs import new_run_dir, write_json
-from .scan_options import side_look_yaws, side_looks_option
 
 
 def _live_table(live) -> Table:
@@ -33,7 +32,7 @@ def _live_table(live) -> Table:
 
 def write_report(folder: Path) -> dict:
     """summary.json, clusters.csv and the figures from a session database."""
-    from ..harvest.backends import backend_class
+    from ..backends import backend_class
     from ..harvest.records import read_session
     from ..harvest.summary import summarise
     from ..report.harvest_figures import outcome_figure, timeline_figure
@@ -82,9 +81,9 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 
 
 @click.group("harvest", invoke_without_command=True)
-@click.option("--site", default="tifton", show_default=True)
-@click.option("--backend", type=click.Choice(["sim", "emulated", "hw"]), default="sim", show_default=True)
-@click.option("--seed", type=int, default=0, show_default=True)
+@site_option()
+@backend_option()
+@seed_option
 @click.option("--stops", type=click.IntRange(1), default=8, show_default=True, help="Most stops to visit.")
 @click.option("--clusters", type=click.IntRange(1), default=None, help="Stop once this many clusters were presented.")
 @click.option("--detector", type=click.Choice(DETECTORS), default="yolo", show_default=True,
@@ -93,9 +92,7 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @dynamixel_port_option
 @robot_option
 @side_looks_option
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
+@run_outputs
 @click.pass_context
 def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers, port, robot_file, side_looks, out, name,
                   as_json):
@@ -106,19 +103,15 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers,
     """
     if ctx.invoked_subcommand is not None:
         return
-    from ..harvest.backends import make_backend
     from ..harvest.loop import HarvestRun, HarvestSettings
     from ..harvest.records import SessionRecords
     from ..perception.detector_choice import camera_detectors
     from ..site import load_site
     robot, site_ = load_robot(robot_file), load_site(site)
-    if backend == "hw":
-        if detector == "oracle":
-            raise InputError("the oracle detector reads the simulator's labels: on the robot use --detector yolo")
-        backend_ = make_backend(backend, robot, site_, seed, stepper_port=steppers, dynamixel_port=port)
-    else:
-        # the learned detector needs no simulator labels: one render a frame fewer
-        backend_ = make_backend(backend, robot, site_, seed, labels=detector == "oracle")
+    # the learned detector needs no simulator labels: one render a frame fewer
+    backend_ = open_backend(backend, robot, site_, seed=seed, steppers=steppers, port=port, labels=detector == "oracle")
+    if detector == "oracle" and not backend_.has_truth:
+        raise InputError("the oracle detector reads the simulator's labels: on the robot use --detector yolo")
     det = camera_detectors(detector, site_, seed)
     folder = new_run_dir("harvest", out, name or site, ctx.params)
     records = SessionRecords(folder / "session.db")
@@ -151,7 +144,7 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers,
 
 @harvest_group.command("report")
 @click.argument("folder", type=click.Path(file_okay=False, exists=True))
-@click.option("--json", "as_json", is_flag=True)
+@json_option
 def report_command(folder, as_json):
     """Re-render a session's summary, cluster table and figures from its session.db.
 

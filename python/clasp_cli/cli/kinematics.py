@@ -14,13 +14,12 @@ from rich.table import Table
 
 from ..robot import load_robot
 from ..robot.targets import tool_target
+from .options import json_option, robot_option
 from .output import emit_json, stdout
 
 # Negative numbers are values here, not options.
 NUMBERS_MAY_BE_NEGATIVE = {"ignore_unknown_options": True}
 
-robot_option = click.option("--robot", "robot_file", type=click.Path(dir_okay=False), default=None,
-                            help="Robot file (default: calib/robot.yaml).")
 
 
 def _to_si(robot, values) -> np.ndarray:
@@ -49,7 +48,7 @@ def _pose_dict(T: np.ndarray, si: bool) -> dict:
 @click.command("fk", context_settings=NUMBERS_MAY_BE_NEGATIVE)
 @click.argument("q", nargs=6, type=float)
 @click.option("--si", is_flag=True, help="Joint values in rad and m instead of deg and mm.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@json_option
 @robot_option
 def fk_command(q, si, as_json, robot_file):
     """Tool pose for joint values Q1..Q6 (deg for revolute joints, mm for the extension).
@@ -81,7 +80,7 @@ def fk_command(q, si, as_json, robot_file):
 @click.option("--mode", type=click.Choice(["pose", "task"]), default="pose", show_default=True,
               help="pose: reach the pose exactly; task: SPEC 2.1's weighted least squares.")
 @click.option("--si", is_flag=True, help="Position in m and roll in rad (joints printed in rad and m).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@json_option
 @robot_option
 def ik_command(xyz, approach, roll, mode, si, as_json, robot_file):
     """Joint values that put the TCP at X Y Z (mm) with the given approach axis and roll.

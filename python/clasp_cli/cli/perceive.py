@@ -9,32 +9,28 @@ from rich.table import Table
 from ..errors import InputError
 from ..robot import load_robot
 from ..perception.detector_choice import DETECTORS, camera_detectors
-from .kinematics import robot_option
+from .options import (backend_option, open_backend, robot_option, run_outputs, seed_option, side_look_yaws,
+                      side_looks_option, site_option)
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
-from .scan_options import side_look_yaws, side_looks_option
 
 
 @click.command("perceive")
-@click.option("--site", default="tifton", show_default=True)
-@click.option("--backend", type=click.Choice(["sim"]), default="sim", show_default=True,
-              help="Scoring needs the simulator's ground truth.")
-@click.option("--seed", type=int, default=0, show_default=True)
+@site_option()
+@backend_option(["sim"], help="Scoring needs the simulator's ground truth.")
+@seed_option
 @click.option("--stops", type=click.IntRange(1), default=3, show_default=True)
 @click.option("--detector", type=click.Choice(DETECTORS), default="yolo", show_default=True,
               help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.")
 @robot_option
 @side_looks_option
-@click.option("--out", type=click.Path(file_okay=False), default=None)
-@click.option("--name", default=None)
-@click.option("--json", "as_json", is_flag=True)
+@run_outputs
 @click.pass_context
 def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, side_looks, out, name, as_json):
     """Global scan, scan poses, local scans and grasp plans on simulated stops, no harvesting.
 
     Example: clasp perceive --site tifton --seed 3 --stops 4
     """
-    from ..harvest.backends import make_backend
     from ..harvest.perceive import perceive, perceive_summary
     from ..report.perception_figures import cloud_figure, error_histograms, scan_figure
     from ..site import load_site
@@ -42,7 +38,7 @@ def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, side
     folder = new_run_dir("perceive", out, name or site, ctx.params)
     with Progress(console=stderr, transient=True) as bar:
         task = bar.add_task("stops", total=stops)
-        res = perceive(robot, make_backend(backend, robot, site_, seed), camera_detectors(detector, site_, seed), stops,
+        res = perceive(robot, open_backend(backend, robot, site_, seed=seed), camera_detectors(detector, site_, seed), stops,
                        folder, on_stop=lambda k: bar.advance(task), side_looks_deg=side_look_yaws(side_looks))
     summary = perceive_summary(res)
     write_json(folder / "summary.json", summary)

@@ -10,7 +10,7 @@ from rich.table import Table
 
 from ..robot import load_robot
 from ..robot.urdf import robot_urdf
-from .kinematics import robot_option
+from .options import json_option, robot_option
 from .output import emit_json, stderr, stdout
 
 
@@ -20,7 +20,7 @@ def robot_group():
 
 
 @robot_group.command("show")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object.")
+@json_option
 @robot_option
 def show(as_json, robot_file):
     """Print the DH table and joint limits (robot file units: mm, deg)."""

@@ -9,12 +9,10 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from ..robot import load_robot
-from .kinematics import robot_option
+from .options import json_option, name_option, out_option, robot_option, run_outputs, seed_option, site_option
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
-site_option = click.option("--site", default="tifton", show_default=True, help="Site name (calib/sites/) or file.")
-seed_option = click.option("--seed", type=int, default=0, show_default=True, help="Random seed: same seed, same field.")
 stop_option = click.option("--stop", type=int, default=0, show_default=True, help="Stop number at the site.")
 
 
@@ -24,13 +22,11 @@ def sim_group():
 
 
 @sim_group.command("field")
-@site_option
+@site_option()
 @seed_option
 @stop_option
 @robot_option
-@click.option("--out", type=click.Path(file_okay=False), default=None, help="Output folder (default runs/sim/<name>/).")
-@click.option("--name", default=None, help="Run name under runs/sim/.")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@run_outputs
 @click.pass_context
 def field(ctx, site, seed, stop, robot_file, out, name, as_json):
     """Generate one stop: ground truth (truth.json) and a preview from each camera.
@@ -69,12 +65,12 @@ def field(ctx, site, seed, stop, robot_file, out, name, as_json):
 
 
 @sim_group.command("view")
-@site_option
+@site_option()
 @seed_option
 @stop_option
 @robot_option
-@click.option("--out", type=click.Path(file_okay=False), default=None, help="Output folder (default runs/sim/<name>/).")
-@click.option("--name", default=None, help="Run name under runs/sim/.")
+@out_option
+@name_option
 @click.pass_context
 def view(ctx, site, seed, stop, robot_file, out, name):
     """A contact sheet of what each camera sees: RGB with boxes, depth, segmentation.
@@ -104,7 +100,7 @@ def parse_split(text: str) -> tuple[float, float, float]:
 
 
 @sim_group.command("dataset")
-@site_option
+@site_option()
 @seed_option
 @robot_option
 @click.option("--images", type=int, required=True, help="How many images to render.")
@@ -113,7 +109,7 @@ def parse_split(text: str) -> tuple[float, float, float]:
 @click.option("--split", default="0.7,0.2,0.1", show_default=True, help="train,val,test fractions (by stop).")
 @click.option("--cameras", default="global,eye_in_hand", show_default=True,
               help="Which cameras' views to render (comma-separated).")
-@click.option("--json", "as_json", is_flag=True, help="Print one JSON object on stdout.")
+@json_option
 def dataset(site, seed, robot_file, images, out, imgsz, split, cameras, as_json):
     """A YOLO detection dataset (immature, mature) from randomised simulated stops.
 

@@ -33,10 +33,11 @@ from __future__ import annotations
 from collections import deque
 from dataclasses import dataclass, field
 from enum import Enum
+from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..config import fail, number, unknown_keys
 
 
 class State(str, Enum):
@@ -51,6 +52,12 @@ class State(str, Enum):
 
 FULLY_CLOSED_STEPS = 3   # closure steps short of 1 that still count as fully closed (see _close)
 INT_FIELDS = frozenset({"window_samples", "vision_frames", "vision_mature_threshold"})
+# Physical bounds of the site keys that have one: an XC330 stalls at about 1.8 A; a controller
+# ticking faster than the bus's 1 Mbps round trip, or waiting for hours, is a typo.
+SITE_KEY_MAX = {"closure_step": 1.0, "rate_hz": 200.0, "window_samples": 500, "vision_frames": 100,
+                "vision_mature_threshold": 1000, "approach_margin_ma": 1800, "harvest_offset_ma": 1800,
+                "release_margin_ma": 1800, "current_offset_ma": 1800, "approach_current_offset_ma": 1800,
+                "overcurrent_ma": 1800, "band_speed_mm_s": 500, "timeout_s": 3600, "vision_period_s": 3600}
 
 
 @dataclass(frozen=True)
@@ -96,23 +103,24 @@ class GripperParams:
     }
 
     @classmethod
-    def from_mapping(cls, values: dict, finger_travel_m: float, where: str = "gripper_controller") -> "GripperParams":
-        """From a site file's gripper_controller section (units in the key names)."""
-        kwargs = {"finger_travel_m": finger_travel_m}
-        for key, value in values.items():
-            if key not in cls.SITE_KEYS:
-                raise ConfigError(f"{where}: unknown key '{key}' (known: {', '.join(cls.SITE_KEYS)})")
+    def from_mapping(cls, values: dict, path: Path | str = "site file", where: str = "gripper_controller",
+                     **fields) -> "GripperParams":
+        """From a site file's gripper_controller section (units in the key names); keys it
+        leaves out keep the defaults above, `fields` set others (in SI). Every problem is one
+        ConfigError naming the file, the key and, for a typo, the nearest valid key."""
+        unknown_keys(path, where, values, cls.SITE_KEYS)
+        kwargs = dict(fields)
+        for key in values:
             name, factor = cls.SITE_KEYS[key]
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
-                raise ConfigError(f"{where}: '{key}' must be a non-negative number, got {value!r}")
+            value = number(path, where, values, key, low=0, high=SITE_KEY_MAX.get(key))
             kwargs[name] = int(value) if name in INT_FIELDS else value * factor
         p = cls(**kwargs)
         if not (0 < p.baseline_lambda < 1) or p.window_samples < 1 or p.rate_hz <= 0:
-            raise ConfigError(f"{where}: needs 0 < baseline_lambda < 1, window_samples >= 1 and rate_hz > 0")
+            raise fail(path, where, "needs 0 < baseline_lambda < 1, window_samples >= 1 and rate_hz > 0")
         if p.approach_current_offset_a <= p.approach_margin_a:
             # the goal current bounds the present current: below mu + I_cal no contact is ever seen
-            raise ConfigError(f"{where}: approach_current_offset_ma ({p.approach_current_offset_a * 1e3:g}) must exceed "
-                              f"approach_margin_ma ({p.approach_margin_a * 1e3:g}), or contact can never be detected")
+            raise fail(path, where, f"approach_current_offset_ma ({p.approach_current_offset_a * 1e3:g}) must exceed "
+                                    f"approach_margin_ma ({p.approach_margin_a * 1e3:g}), or contact can never be detected")
         return p
 
 

@@ -4,7 +4,7 @@ The simulator, the emulated devices and the real hardware implement the same one
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, Sequence, runtime_checkable
+from typing import Callable, ContextManager, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
@@ -94,3 +94,78 @@ class Camera(Protocol):
 class ForceSensor(Protocol):
     def read(self) -> ForceSample: ...
     def bias(self) -> None: ...
+
+
+@runtime_checkable
+class FieldTruth(Protocol):
+    """What the simulator knows of the field at a stop, for scoring only: nothing in the
+    harvest's decisions reads it. `clusters` and `berries` are the simulator's own records
+    (id, centroid, axis, width_m, berries; id, mature); `picked` holds the berry ids in the net."""
+    clusters: list
+    berries: list
+    picked: set
+    def visible(self, frame: CameraFrame) -> dict[int, bool]:
+        """Per cluster id: whether the frame shows enough of its berries to count as seen."""
+
+
+@dataclass
+class StopDevices:
+    """The devices of one stop, whichever backend opened them."""
+    stop: int
+    arm: Arm
+    gripper: Gripper
+    global_camera: Camera | None
+    eye_camera: Camera | None
+    clock: Clock
+    # mature berries the eye-in-hand view counts on the gripped cluster; None: count them with
+    # the detector on the eye-in-hand camera (the robot's way: harvest.scanning.mature_in_view)
+    vision_count: Callable[[], int] | None
+    truth: FieldTruth | None = None
+    close: Callable[[], None] = lambda: None
+
+
+@dataclass(frozen=True)
+class GripperLoad:
+    """What is to lie between the fingers: built by the simulator, placed by a person on the
+    robot. A hand-aligned cluster of the site's field at (seed, stop 0), a sphere, or nothing."""
+    seed: int = 0
+    cluster: int | None = None
+    sphere_d_m: float | None = None
+
+
+@dataclass
+class GripperRig:
+    """The gripper alone with what lies between its fingers: built by the simulator, placed by
+    a person on the robot (then `held` and `detached` are None and a person counts)."""
+    gripper: Gripper
+    clock: Clock
+    vision_count: Callable[[], int] | None    # None: no eye-in-hand count on this rig
+    held: dict | None = None                  # the cluster put there: id, cultivar, length_mm, width_mm
+    width_m: float | None = None              # its true width
+    detached: Callable[[], dict] | None = None   # mature/immature detached and their totals
+
+
+@dataclass
+class ForceRig:
+    """The gripper over the force sensor, a sphere between the fingers (SPEC 6's trial):
+    `place(d_m)` readies the next sphere (a person on the robot), `trial(d_m, offset_a, seed,
+    gravity_world)` grips, rolls and returns {"t", "fz"} at the sensor's rate."""
+    place: Callable[[float], None]
+    trial: Callable[..., dict]
+
+
+class Stops(Protocol):
+    """What the harvest and perception services ask of a backend: each stop's devices."""
+    has_truth: bool
+    def open_stop(self, stop: int) -> StopDevices: ...
+
+
+class GripperRigs(Protocol):
+    """What the gripper services ask of a backend: the gripper with a load between its
+    fingers, and how many clusters a simulated field offers for hand alignment."""
+    def open_gripper(self, load: GripperLoad) -> ContextManager[GripperRig]: ...
+    def field_clusters(self, seed: int) -> int: ...
+
+
+class ForceRigs(Protocol):
+    def open_force_rig(self) -> ContextManager[ForceRig]: ...

@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
-from ..site import Spread
+from ..config import Spread
 
 TRIAL_COLUMNS = ("time_s", "fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "offset_ma", "diameter_mm", "repetition")
 MOVING_AVERAGE_S = 0.05

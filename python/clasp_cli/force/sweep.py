@@ -1,5 +1,5 @@
-"""SPEC 6's protocol on the simulated bench: grip a sphere on the force sensor at each current
-offset, roll the bands, record Fz at 100 Hz for the trial."""
+"""SPEC 6's protocol: grip a sphere on the force sensor at each current offset, roll the bands,
+record Fz at 100 Hz for the trial; on whichever force rig a backend opens."""
 
 from __future__ import annotations
 
@@ -10,38 +10,29 @@ from typing import Callable
 
 import numpy as np
 
-from ..robot.model import RobotModel
-from ..sim.gripper_physics import GripperBench
+from ..devices.ports import ForceRig
 from .analysis import TRIAL_COLUMNS, trial_force
 
 CLOSE_S, ROLL_S = 0.6, 1.5   # grip, then roll (the simulated trial is shorter than the 25-45 s real ones)
 FT_RATE_HZ = 100
 
 
-def run_trial(robot: RobotModel, d_m: float, offset_a: float, seed: int, gravity_world=(0, 0, -9.81)) -> dict:
-    bench = GripperBench(robot, seed, sphere_d_m=d_m, gravity_world=gravity_world)
-    bench.set_fingers(np.full(2, robot.gripper.finger_stroke_m), bench.mu_true + offset_a)
-    bench.step(CLOSE_S)
-    bench.set_bands(bench.band_speed)
-    bench.step(ROLL_S)
-    t, fz = np.array(bench.fz_log.t), np.array(bench.fz_log.fz)
-    every = max(1, int(round(1.0 / (FT_RATE_HZ * (t[1] - t[0])))))
-    return {"t": t[::every], "fz": fz[::every]}
+GRAVITY = (0.0, 0.0, -9.81)
 
 
-def sweep(robot: RobotModel, diameters_mm, offsets_ma, reps: int, seed: int, out: Path,
-          progress: Callable[[int, int], None] | None = None, gravity_world=(0, 0, -9.81),
-          trial: Callable[..., dict] = run_trial) -> list[dict]:
-    """Every trial, also written to out/trials.csv in the documented layout. `trial` runs one
-    (the simulated bench by default; force.device_trials.emulated_trial through the drivers)."""
+def sweep(rig: ForceRig, diameters_mm, offsets_ma, reps: int, seed: int, out: Path,
+          progress: Callable[[int, int], None] | None = None) -> list[dict]:
+    """Every trial, also written to out/trials.csv in the documented layout; the rig is asked
+    to place each diameter's sphere before its trials."""
     trials = []
     total = len(diameters_mm) * len(offsets_ma) * reps
     out.mkdir(parents=True, exist_ok=True)
     k = 0
     for d in diameters_mm:
+        rig.place(d / 1000)
         for off in offsets_ma:
             for rep in range(reps):
-                tr = trial(robot, d / 1000, off / 1000, seed * 100_003 + k, gravity_world)
+                tr = rig.trial(d / 1000, off / 1000, seed * 100_003 + k, GRAVITY)
                 trials.append({"offset_ma": off, "diameter_mm": d, "repetition": rep, **tr})
                 k += 1
                 if progress:
@@ -74,12 +65,13 @@ POSE_PITCH_DEG = (-60, -40, -20, 0, 20)   # the wrist pitch range (robot file: -
 POSE_ROLL_DEG = (-30, -15, 0, 15, 30)     # the wrist roll range (-30..30 deg)
 
 
-def pose_grid(robot: RobotModel, d_m: float, offset_a: float, seed: int) -> dict:
-    """SPEC 6's pose robustness: the force at one setpoint across the wrist pitch x roll grid."""
+def pose_grid(rig: ForceRig, d_m: float, offset_a: float, seed: int) -> dict:
+    """SPEC 6's pose robustness: the force at one setpoint across the wrist pitch x roll grid
+    (on a rig that can turn gravity about the gripper)."""
     force = np.zeros((len(POSE_PITCH_DEG), len(POSE_ROLL_DEG)))
     for i, p in enumerate(POSE_PITCH_DEG):
         for j, r in enumerate(POSE_ROLL_DEG):
-            tr = run_trial(robot, d_m, offset_a, seed * 7919 + i * 31 + j, pose_gravity(p, r))
+            tr = rig.trial(d_m, offset_a, seed * 7919 + i * 31 + j, pose_gravity(p, r))
             force[i, j] = trial_force(tr["t"], tr["fz"])
     return {"pitch_deg": list(POSE_PITCH_DEG), "roll_deg": list(POSE_ROLL_DEG), "force_n": force.tolist(),
             "diameter_mm": d_m * 1000, "offset_ma": offset_a * 1000, "variation_n": float(force.max() - force.min()),

@@ -10,18 +10,16 @@ from typing import Callable
 
 import numpy as np
 
+from ..control.harvest import PERCEPTION_TABLE, Outcome, Phase
+from ..devices.ports import Stops
 from ..perception.detections import CameraDetectors
 from ..perception.geometry import axis_error_rad
 from ..perception.global_stage import candidate_recall
 from ..perception.ply import write_ply
-from ..planning.grasp import plan_grasp_or_hanging
-from ..planning.reach import HarvestReach
-from ..planning.scan import plan_scans
 from ..robot import Robot
-from ..sim.render import cluster_visibility
-from .arm_moves import ArmMover
-from .loop import APPROACH_STANDOFF_M, nearest_truth
-from .scanning import SIDE_LOOK_YAW_DEG, global_scan, local_look, side_looks, wrist_search
+from .flow import ClusterWork, HarvestFlow, HarvestSettings, Listener
+from .listeners import nearest_truth
+from .scanning import SIDE_LOOK_YAW_DEG
 
 
 @dataclass
@@ -55,64 +53,75 @@ def _quantile(v, q):
     return float(np.percentile(v, q)) if v else None
 
 
-def perceive(robot: Robot, backend, detectors: CameraDetectors, stops: int, out: Path,
-             on_stop: Callable[[int], None] = lambda k: None, side_looks_deg=SIDE_LOOK_YAW_DEG) -> PerceiveResult:
-    res = PerceiveResult()
-    mover = ArmMover(robot)
-    reach = HarvestReach(robot)
-    for stop in range(stops):
-        dev = backend.open_stop(stop)
-        try:
-            def move(q):
-                mover.staged(dev, q)
+class PerceptionScorer(Listener):
+    """Each stop's candidate recall and each scanned cluster's estimate and plan against the
+    simulator's truth; the clusters' clouds written as PLY files under `out`."""
 
-            scan = global_scan(dev.global_camera, detectors.global_camera, reach)
-            visible = cluster_visibility(dev.truth, scan.frame.extra["labels"])
-            # the global stage looks where the gripper can reach (harvest.scanning.global_scan)
-            truth_visible = [c.centroid for c in dev.truth.clusters
-                             if visible.get(c.id) and any(dev.truth.berries[b].mature for b in c.berries)
-                             and reach.contains(c.centroid)[0]]
-            res.visible_global += len(truth_visible)
-            if truth_visible:
-                res.recall.append((candidate_recall(scan.candidates, truth_visible), len(truth_visible)))
-            regions = [c.p_base for c in scan.candidates]
-            scans, rejected, _ = plan_scans(robot, regions, dev.arm.state().q)
-            res.rejected_scans.update(r.reason.split(" (")[0] for r in rejected)
-            for k, sp in enumerate(scans):
-                p = regions[sp.candidate]
-                move(sp.q)
-                look = local_look(dev.eye_camera, detectors.eye_in_hand, p)
-                shape = look.cluster_near(p)
-                if shape is None:
-                    shape, look2 = wrist_search(robot, move, lambda: dev.arm.state().q, dev.eye_camera,
-                                                detectors.eye_in_hand, p)
-                    look = look2 or look
-                if shape is not None:
-                    shape, _ = side_looks(robot, lambda q: mover.straight(dev, q), lambda: dev.arm.state().q,
-                                          dev.eye_camera, detectors.eye_in_hand, look, shape, side_looks_deg)
-                matched = nearest_truth(dev.truth, p)
-                r = ScanResult(stop, k, [float(v) for v in p], matched.id if matched else None, shape is not None)
-                if shape is not None:
-                    near = min(dev.truth.clusters, key=lambda c: float(np.linalg.norm(c.centroid - shape.centroid)))
-                    r.centroid_err_mm = float(np.linalg.norm(shape.centroid - near.centroid) * 1000)
-                    radial = np.array([near.centroid[0], near.centroid[1], 0.0])
-                    r.depth_err_mm = float((shape.centroid - near.centroid) @ radial / np.linalg.norm(radial) * 1000)
-                    r.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, near.axis)))
-                    r.width_err_mm = float((shape.width_m - near.width_m) * 1000)
-                    plan, refused = plan_grasp_or_hanging(robot, shape.centroid, shape.axis, shape.length_m,
-                                                          shape.width_m, dev.arm.state().q, APPROACH_STANDOFF_M)
-                    r.planned, r.reasons = plan.ok, tuple(x.split(" (")[0].split(":")[0] for x in plan.reasons)
-                    r.as_hanging = refused is not None
-                    track = look.track_near(shape.centroid)
-                    cloud = np.vstack([c.centres for c in track.seen]) if track else np.zeros((0, 3))
-                    r.ply = f"clouds/stop{stop}_scan{k}.ply"
-                    write_ply(out / r.ply, cloud)
-                    res.figure_inputs.append((look.frames[-1], look.detections[-1], cloud, shape, near))
-                res.scans.append(r)
-        finally:
-            dev.close()
-        on_stop(stop)
-    return res
+    def __init__(self, out: Path, on_stop: Callable[[int], None]):
+        self.res, self.out, self.on_stop = PerceiveResult(), out, on_stop
+
+    def stop_opened(self, flow, dev) -> None:
+        self.truth = dev.truth
+
+    def transition(self, flow, step) -> None:
+        if step.source == Phase.GLOBAL_SCAN:
+            self._recall(flow, flow.stop_work.scan)
+        elif step.source == Phase.SELECT:
+            self.res.rejected_scans.update(r.reason.split(" (")[0] for r in flow.stop_work.rejected)
+        elif step.outcome is Outcome.ESTIMATED:
+            self._errors(flow.work)
+        elif step.source == Phase.PLAN_GRASP:
+            self._planned(flow.work)
+
+    def _recall(self, flow, scan) -> None:
+        visible = self.truth.visible(scan.frame)
+        # the global stage looks where the gripper can reach (harvest.scanning.global_scan)
+        truth_visible = [c.centroid for c in self.truth.clusters
+                         if visible.get(c.id) and any(self.truth.berries[b].mature for b in c.berries)
+                         and flow.reach.contains(c.centroid)[0]]
+        self.res.visible_global += len(truth_visible)
+        if truth_visible:
+            self.res.recall.append((candidate_recall(scan.candidates, truth_visible), len(truth_visible)))
+
+    def cluster_started(self, flow, work: ClusterWork) -> None:
+        matched = nearest_truth(self.truth, work.region)
+        self.scan = ScanResult(work.stop, work.k, [float(v) for v in work.region],
+                               matched.id if matched else None, False)
+
+    def _errors(self, work: ClusterWork) -> None:
+        r, shape = self.scan, work.shape
+        self.near = near = min(self.truth.clusters, key=lambda c: float(np.linalg.norm(c.centroid - shape.centroid)))
+        r.centroid_err_mm = float(np.linalg.norm(shape.centroid - near.centroid) * 1000)
+        radial = np.array([near.centroid[0], near.centroid[1], 0.0])
+        r.depth_err_mm = float((shape.centroid - near.centroid) @ radial / np.linalg.norm(radial) * 1000)
+        r.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, near.axis)))
+        r.width_err_mm = float((shape.width_m - near.width_m) * 1000)
+
+    def _planned(self, work: ClusterWork) -> None:
+        r, plan, look, shape = self.scan, work.plan, work.look, work.shape
+        r.planned, r.reasons = plan.ok, tuple(x.split(" (")[0].split(":")[0] for x in plan.reasons)
+        r.as_hanging = work.refused is not None
+        track = look.track_near(shape.centroid)
+        cloud = np.vstack([c.centres for c in track.seen]) if track else np.zeros((0, 3))
+        r.ply = f"clouds/stop{r.stop}_scan{r.k}.ply"
+        write_ply(self.out / r.ply, cloud)
+        self.res.figure_inputs.append((look.frames[-1], look.detections[-1], cloud, shape, self.near))
+
+    def cluster_ended(self, flow, work: ClusterWork) -> None:
+        self.scan.seen = work.shape is not None
+        self.res.scans.append(self.scan)
+
+    def stop_closed(self, flow, stop) -> None:
+        self.on_stop(stop.stop)
+
+
+def perceive(robot: Robot, backend: Stops, detectors: CameraDetectors, stops: int, out: Path,
+             on_stop: Callable[[int], None] = lambda k: None, side_looks_deg=SIDE_LOOK_YAW_DEG) -> PerceiveResult:
+    """The harvest's phases up to each cluster's grasp plan, on `stops` stops, scored."""
+    scorer = PerceptionScorer(out, on_stop)
+    HarvestFlow(robot, None, backend, detectors, HarvestSettings(stops=stops, side_looks_deg=side_looks_deg), [scorer],
+                PERCEPTION_TABLE).run()
+    return scorer.res
 
 
 def perceive_summary(res: PerceiveResult) -> dict:

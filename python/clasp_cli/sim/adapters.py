@@ -8,8 +8,9 @@ import numpy as np
 
 from ..devices.ports import CameraFrame, GripperState, Intrinsics, JointState
 from ..errors import InputError
+from .field import Field
 from .gripper_physics import CURRENT_NOISE_A, GripperBench, holding_current, unloaded_current
-from .render import CameraRenderer
+from .render import CameraRenderer, cluster_visibility
 from .world import SimWorld
 
 
@@ -27,6 +28,16 @@ class SimClock:
 
     def sleep_until(self, t: float) -> None:
         self.world.run_until(t)
+
+
+class SimTruth:
+    """The FieldTruth port: the simulator's field at a stop and the berries in its net."""
+
+    def __init__(self, field: Field, picked: set):
+        self.field, self.clusters, self.berries, self.picked = field, field.clusters, field.berries, picked
+
+    def visible(self, frame: CameraFrame) -> dict[int, bool]:
+        return cluster_visibility(self.field, frame.extra["labels"])
 
 
 class SimArm:

@@ -22,7 +22,8 @@ from ..errors import InputError
 from ..robot import Robot
 from .adapters import SimCamera
 from .mjcf import CV_TO_MJ, quat_wxyz
-from ..site import Site, look_at
+from ..site import Site
+from ..transforms import look_at
 from .snapshot import scan_configuration
 from .world import SimWorld
 

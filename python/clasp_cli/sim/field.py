@@ -8,7 +8,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..site import Site, Spread
+from ..config import Spread
+from ..site import Site
 
 MIN_DETACH_N = 0.05
 LEAF_SHELL_M = 0.15

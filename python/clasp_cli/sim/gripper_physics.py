@@ -309,9 +309,14 @@ class GripperBench:
                 self.fz_log.t.append(float(self.data.time))
                 self.fz_log.fz.append(fz + self.rng.normal(0, FT_NOISE_N))
 
-    def mature_attached(self) -> int:
-        return sum(bb.attached and bb.berry.mature for bb in self.berries)
-
     def vision_count(self, miss_rate: float = 0.2) -> int:
         """One frame's count of mature berries left on the cluster, with the detector's misses."""
         return int(sum(bb.attached and bb.berry.mature and self.rng.random() > miss_rate for bb in self.berries))
+
+    def detached(self) -> dict:
+        """The berries the bands took off, by maturity, and how many of each were held."""
+        gone = [bb for bb in self.berries if not bb.attached]
+        mature = sum(bb.berry.mature for bb in gone)
+        return {"mature_detached": mature, "mature_total": sum(bb.berry.mature for bb in self.berries),
+                "immature_detached": len(gone) - mature,
+                "immature_total": sum(not bb.berry.mature for bb in self.berries)}

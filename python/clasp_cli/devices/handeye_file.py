@@ -12,7 +12,7 @@ import yaml
 
 from ..config import fail, read_yaml_mapping, text, unknown_keys, vector
 from ..paths import project_root
-from . import transforms as tf
+from .. import transforms as tf
 
 CAMERAS = ("eye-in-hand", "eye-to-hand")
 FRAME_NAME = {"eye-in-hand": "T_flange_cam", "eye-to-hand": "T_base_cam"}

@@ -1,9 +1,15 @@
-"""Rigid transforms as 4x4 matrices, and the small vocabulary calibration needs of them."""
+"""Rigid transforms as 4x4 matrices and the small vocabulary the toolkit needs of them: made
+from a rotation and a translation, a rotation vector, roll-pitch-yaw, a quaternion or a camera
+looking at a point; inverted, averaged, compared."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial.transform import Rotation
+
+from .errors import ConfigError
 
 
 def make(R: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -15,10 +21,6 @@ def make(R: np.ndarray, t: np.ndarray) -> np.ndarray:
 def from_vec(v: np.ndarray) -> np.ndarray:
     """(6,) [rotation vector (rad), translation (m)] to a transform."""
     return make(Rotation.from_rotvec(v[:3]).as_matrix(), v[3:6])
-
-
-def to_vec(T: np.ndarray) -> np.ndarray:
-    return np.r_[Rotation.from_matrix(T[:3, :3]).as_rotvec(), T[:3, 3]]
 
 
 def inv(T: np.ndarray) -> np.ndarray:
@@ -54,3 +56,30 @@ def quaternion_xyzw(R: np.ndarray) -> np.ndarray:
 
 def from_quaternion_xyzw(q, t) -> np.ndarray:
     return make(Rotation.from_quat(q).as_matrix(), t)
+
+
+def look_at(position, target) -> np.ndarray:
+    """OpenCV camera pose at `position` looking at `target`, image x horizontal."""
+    p, t = np.asarray(position, float), np.asarray(target, float)
+    z = t - p
+    norm = np.linalg.norm(z)
+    if not norm > 1e-9:
+        raise ConfigError("a camera cannot look at its own position (look_at_m equals xyz_m)")
+    z /= norm
+    x = np.cross(z, [0.0, 0.0, 1.0])
+    if np.linalg.norm(x) < 1e-9:
+        raise ConfigError("a camera cannot look straight up or down with look_at_m")
+    x /= np.linalg.norm(x)
+    T = np.eye(4)
+    T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    T[:3, 3] = p
+    return T
+
+
+def rpy_matrix(roll, pitch, yaw) -> np.ndarray:
+    """R = Rz(yaw) Ry(pitch) Rx(roll), angles in radians."""
+    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
+    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
+    Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])
+    return Rz @ Ry @ Rx

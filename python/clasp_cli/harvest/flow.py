@@ -1,0 +1,430 @@
+"""The harvest (SPEC 5) as one handler per phase of control/harvest.py's machine: each does its
+phase's work through the ports of whichever backend is given and returns an Outcome with its
+cause; the machine's table says which phase comes next. What is not the robot's work —
+scoring against the simulator's truth, the session records, the live display — listens to
+the flow (harvest.listeners) and never decides anything. `clasp perceive` runs the same
+handlers up to the grasp plan (control.harvest.PERCEPTION_TABLE)."""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control.gripper import GripperCommand, GripperController, State
+from ..control.harvest import TABLE, HarvestMachine, Outcome, Phase, Step
+from ..devices.ports import GripperState, StopDevices, Stops
+from ..errors import ClaspError
+from ..perception.detections import CameraDetectors
+from ..planning.grasp import GraspPlan, plan_grasp_or_hanging, recentring_shift
+from ..planning.reach import HarvestReach
+from ..planning.scan import plan_scans
+from ..robot import Robot
+from ..site import Site
+from .arm_moves import ArmMover
+from .grip import grip_params
+from .gripper_cycle import GripCycle
+from .scanning import (SIDE_LOOK_YAW_DEG, GlobalScan, LocalLook, global_scan, local_look, mature_in_view, side_looks,
+                       wrist_search)
+from .summary import is_presented
+
+APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
+APPROACH_TOL_M = 0.01         # TCP this far from the planned harvest position: the approach was blocked
+GRIPPER_LIMIT_S = 90.0
+MAX_RECENTRES = 2             # x_T shifts after a grip that only one finger found the cluster in
+POSITION_WINDOW = 25          # the finger positions of the last half second of a cycle
+
+
+@dataclass
+class ClusterOutcome:
+    """A served cluster's record (one row of session.db's clusters). The flow writes what it
+    did; a scorer writes the truth's fields (truth_cluster, errors, berry counts)."""
+    stop: int
+    k: int
+    candidate: list
+    truth_cluster: int | None
+    outcome: str = "skipped"         # grasped | failed | skipped
+    reason: str = ""
+    centroid_err_mm: float | None = None
+    axis_err_deg: float | None = None
+    length_mm: float | None = None
+    width_mm: float | None = None
+    beta_deg: float | None = None
+    gamma_deg: float | None = None
+    mature_total: int = 0
+    mature_harvested: int = 0
+    immature_total: int = 0
+    immature_detached: int = 0
+    t_start: float = 0.0
+    t_end: float = 0.0
+    perception_s: float = 0.0
+    motion_s: float = 0.0
+    gripping_s: float = 0.0
+
+    def row(self) -> dict:
+        return dict(vars(self))
+
+
+@dataclass
+class Grip:
+    """One gripper cycle on the served cluster, from closing until the fingers are open again."""
+    ctl: GripperController
+    cycle: GripCycle
+    t0: float
+    positions: deque = field(default_factory=lambda: deque(maxlen=POSITION_WINDOW))
+    contact: bool = False
+
+
+@dataclass
+class ClusterWork:
+    """What the handlers found and did for one served cluster."""
+    stop: int
+    k: int
+    region: np.ndarray
+    q_scan: np.ndarray
+    out: ClusterOutcome
+    t_perception: float = 0.0        # when the local look began
+    look: LocalLook | None = None
+    shape: object | None = None      # perception.geometry.ClusterShape
+    views: int = 0
+    plan: GraspPlan | None = None
+    refused: str | None = None       # the estimated axis, where the plan took the hanging one instead
+    attempt: int = 0
+    shift_m: float | None = None     # the x_T shift the next re-centring moves by
+    previous_shift_m: float | None = None
+    grip: Grip | None = None
+
+
+@dataclass
+class StopWork:
+    stop: int
+    t_start: float
+    scan: GlobalScan | None = None
+    regions: list = field(default_factory=list)
+    scans: list = field(default_factory=list)      # planning.scan's feasible scan poses
+    rejected: list = field(default_factory=list)
+    next_k: int = 0
+    served: int = 0
+
+
+@dataclass
+class HarvestSettings:
+    stops: int = 8
+    clusters: int | None = None       # stop once this many clusters were presented
+    standoff_m: float = APPROACH_STANDOFF_M
+    side_looks_deg: tuple[float, ...] = SIDE_LOOK_YAW_DEG   # () for the scan pose's look alone
+
+
+class Listener:
+    """What may listen to a flow. Every method does nothing unless overridden; none may move
+    the robot or change what the flow decides."""
+
+    def stop_opened(self, flow: HarvestFlow, dev: StopDevices) -> None: ...
+    def transition(self, flow: HarvestFlow, step: Step) -> None: ...
+    def cluster_started(self, flow: HarvestFlow, work: ClusterWork) -> None: ...
+    def gripper_tick(self, flow: HarvestFlow, work: ClusterWork, s: GripperState, cmd: GripperCommand) -> None: ...
+    def grip_ended(self, flow: HarvestFlow, work: ClusterWork, t_end: float) -> None: ...
+    def cluster_ended(self, flow: HarvestFlow, work: ClusterWork) -> None: ...
+    def stop_closed(self, flow: HarvestFlow, stop: StopWork) -> None:
+        """After the stop's devices are closed."""
+
+
+class HarvestFlow:
+    """Stop after stop, cluster after cluster, until the machine is done; a fault or an
+    interrupt leads to the safe stop (bands stopped, fingers relaxed, arm held)."""
+
+    def __init__(self, robot: Robot, site: Site, backend: Stops, detectors: CameraDetectors,
+                 settings: HarvestSettings, listeners: list[Listener], table=TABLE):
+        self.robot, self.site, self.backend, self.detectors = robot, site, backend, detectors
+        self.settings, self.listeners = settings, listeners
+        self.machine = HarvestMachine(table)
+        self.mover = ArmMover(robot)
+        self.reach = HarvestReach(robot)
+        self.dev: StopDevices | None = None
+        self.stop_work: StopWork | None = None
+        self.work: ClusterWork | None = None
+        self.k: int | None = None            # the cluster the records file transitions under
+        self.clusters: list[ClusterOutcome] = []
+        self.sim_seconds = 0.0
+        self.stops_done = 0
+        self.interrupted: str | None = None
+        self.handlers = {
+            Phase.GLOBAL_SCAN: self.global_scan, Phase.SELECT: self.select, Phase.NEXT_CLUSTER: self.next_cluster,
+            Phase.MOVE_TO_SCAN: self.move_to_scan, Phase.LOCAL_SCAN: self.local_scan,
+            Phase.WRIST_SEARCH: self.wrist_search, Phase.ESTIMATE: self.estimate, Phase.PLAN_GRASP: self.plan_grasp,
+            Phase.APPROACH: self.approach, Phase.GRASP: self.grasp, Phase.RECENTRE: self.recentre,
+            Phase.HARVEST: self.harvest, Phase.INSPECT: self.inspect, Phase.RETREAT: self.retreat,
+        }
+
+    def _notify(self, event: str, *args) -> None:
+        for listener in self.listeners:
+            getattr(listener, event)(self, *args)
+
+    @property
+    def presented(self) -> int:
+        """Clusters served that are real (the simulator tells); on the robot, every one served."""
+        return sum(is_presented(c.truth_cluster, self.backend.has_truth) for c in self.clusters)
+
+    def go(self, outcome: Outcome, cause: str = "") -> Phase:
+        target = self.machine.report(self.dev.clock.now() if self.dev else 0.0, outcome, cause)
+        self._notify("transition", self.machine.steps[-1])
+        if self.work is not None and target == Phase.NEXT_CLUSTER:
+            self._end_cluster()
+        return target
+
+    # -- the session ---------------------------------------------------------------------------
+    def run(self) -> None:
+        stop = 0
+        try:
+            while not self.machine.finished:
+                self.dev = self.backend.open_stop(stop)
+                self._notify("stop_opened", self.dev)
+                try:
+                    self._stop(stop)
+                finally:
+                    self.sim_seconds += self.dev.clock.now()
+                    self.dev.close()
+                self.stops_done += 1
+                self._notify("stop_closed", self.stop_work)
+                stop += 1
+                if self.machine.state == Phase.NEXT_STOP:
+                    more = stop < self.settings.stops and not self._enough()
+                    self.go(Outcome.NEXT if more else Outcome.NO_MORE_STOPS)
+        except KeyboardInterrupt:
+            self._safe_stop(Outcome.INTERRUPT, "operator interrupt (Ctrl-C)")
+        except ClaspError as exc:
+            self._safe_stop(Outcome.FAULT, str(exc))
+            raise
+
+    def _enough(self) -> bool:
+        return self.settings.clusters is not None and self.presented >= self.settings.clusters
+
+    def _safe_stop(self, outcome: Outcome, cause: str) -> None:
+        """Bands stopped, fingers relaxed, arm held where it is; then the machine ends."""
+        self.interrupted = cause
+        if self.dev is not None:
+            try:
+                self.dev.gripper.set_bands(np.zeros(2))
+                self.dev.gripper.relax()
+                self.dev.arm.stop()
+            except Exception:  # noqa: BLE001 - already reporting a fault: the devices may be its cause, or gone
+                pass
+        if not self.machine.finished:
+            if self.machine.state != Phase.SAFE_STOP:
+                self.go(outcome, cause)
+            self.go(Outcome.SAFE)
+
+    def _stop(self, stop: int) -> None:
+        """The phases of one stop, until it is done with (next stop) or the session is."""
+        self.k, self.work = None, None
+        self.stop_work = StopWork(stop, self.dev.clock.now())
+        while self.machine.state not in (Phase.NEXT_STOP, Phase.DONE):
+            outcome, cause = self.handlers[self.machine.state]()
+            self.go(outcome, cause)
+            if self.machine.state == Phase.MOVE_TO_SCAN:
+                self._start_cluster()
+
+    def _start_cluster(self) -> None:
+        sw, dev = self.stop_work, self.dev
+        k = sw.next_k
+        sp = sw.scans[k]
+        sw.next_k += 1
+        self.k = k
+        region = sw.regions[sp.candidate]
+        out = ClusterOutcome(sw.stop, k, [float(v) for v in region], None, t_start=dev.clock.now())
+        self.work = ClusterWork(sw.stop, k, region, sp.q, out)
+        self._notify("cluster_started", self.work)
+
+    def _end_cluster(self) -> None:
+        work, self.work = self.work, None
+        work.out.t_end = self.dev.clock.now()
+        self.clusters.append(work.out)
+        self.stop_work.served += 1
+        self._notify("cluster_ended", work)
+
+    def _move(self, q_to, straight: bool = False) -> bool:
+        """A staged (or straight) move, its time on the served cluster's motion."""
+        t0 = self.dev.clock.now()
+        ok = (self.mover.straight if straight else self.mover.staged)(self.dev, q_to)
+        self.work.out.motion_s += self.dev.clock.now() - t0
+        return ok
+
+    # -- the stop's phases --------------------------------------------------------------------------
+    def global_scan(self):
+        sw = self.stop_work
+        sw.scan = global_scan(self.dev.global_camera, self.detectors.global_camera, self.reach)
+        n = len(sw.scan.detections)
+        if not sw.scan.candidates:
+            return Outcome.NO_CANDIDATES, f"{n} detections, no mature region"
+        return Outcome.CANDIDATES, f"{len(sw.scan.candidates)} regions from {n} detections"
+
+    def select(self):
+        sw = self.stop_work
+        sw.regions = [c.p_base for c in sw.scan.candidates]
+        sw.scans, sw.rejected, tol = plan_scans(self.robot, sw.regions, self.dev.arm.state().q)
+        if not sw.scans:
+            return Outcome.NONE_FEASIBLE, f"{len(sw.rejected)} rejected"
+        return Outcome.SCAN_POSES, f"{len(sw.scans)} feasible within {tol * 1000:.0f} mm, {len(sw.rejected)} rejected"
+
+    def next_cluster(self):
+        sw = self.stop_work
+        if sw.next_k < len(sw.scans):
+            if self._enough():
+                return Outcome.ENOUGH, f"{self.presented} presented"
+            return Outcome.NEXT, f"cluster {sw.next_k + 1} of {len(sw.scans)}"
+        self.k = None
+        return Outcome.NONE_LEFT, f"{sw.served} clusters served"
+
+    # -- one cluster's phases ------------------------------------------------------------------------
+    def move_to_scan(self):
+        w = self.work
+        if not self._move(w.q_scan):
+            w.out.reason = "scan pose not reached"
+            return Outcome.BLOCKED, "the arm did not reach the scan pose"
+        return Outcome.ARRIVED, ""
+
+    def local_scan(self):
+        w, dev = self.work, self.dev
+        w.t_perception = dev.clock.now()
+        w.look = local_look(dev.eye_camera, self.detectors.eye_in_hand, w.region)
+        w.shape = w.look.cluster_near(w.region)
+        if w.shape is None:
+            return Outcome.NOTHING_SEEN, f"no cluster near the region in {len(w.look.frames)} frames"
+        return Outcome.SEEN, ""
+
+    def wrist_search(self):
+        w, dev = self.work, self.dev
+        shape, look = wrist_search(self.robot, self._move, lambda: dev.arm.state().q, dev.eye_camera,
+                                   self.detectors.eye_in_hand, w.region)
+        if shape is None:
+            w.out.perception_s += dev.clock.now() - w.t_perception
+            w.out.reason = "not seen by the eye-in-hand camera"
+            return Outcome.EXHAUSTED, "wrist search up to 40 deg found no cluster"
+        w.shape, w.look = shape, look
+        return Outcome.SEEN, ""
+
+    def estimate(self):
+        w, dev = self.work, self.dev
+        w.shape, w.views = side_looks(self.robot, lambda q: self._move(q, straight=True), lambda: dev.arm.state().q,
+                                      dev.eye_camera, self.detectors.eye_in_hand, w.look, w.shape,
+                                      self.settings.side_looks_deg)
+        w.out.perception_s += dev.clock.now() - w.t_perception
+        w.out.length_mm, w.out.width_mm = w.shape.length_m * 1000, w.shape.width_m * 1000
+        return Outcome.ESTIMATED, f"L {w.out.length_mm:.0f} mm, W {w.out.width_mm:.0f} mm from {1 + w.views} view(s)"
+
+    def plan_grasp(self):
+        w, s = self.work, self.work.shape
+        w.plan, w.refused = plan_grasp_or_hanging(self.robot, s.centroid, s.axis, s.length_m, s.width_m,
+                                                  self.dev.arm.state().q, self.settings.standoff_m)
+        if w.plan.admissibility is not None:
+            w.out.beta_deg = float(np.degrees(w.plan.admissibility.beta_rad))
+            w.out.gamma_deg = float(np.degrees(w.plan.admissibility.gamma_rad))
+        if not w.plan.ok:
+            w.out.reason = "; ".join(w.plan.reasons)
+            return Outcome.REJECTED, w.out.reason
+        as_hanging = f" (planned as hanging: the estimated axis was {w.refused.split(':')[0]})" if w.refused else ""
+        return Outcome.PLANNED, f"beta {w.out.beta_deg:.1f} deg, gamma {w.out.gamma_deg:.1f} deg{as_hanging}"
+
+    def approach(self):
+        w, dev = self.work, self.dev
+        t0 = dev.clock.now()
+        arrived = self.mover.staged(dev, w.plan.q_approach) and self.mover.straight(dev, w.plan.q_harvest)
+        w.out.motion_s += dev.clock.now() - t0
+        reached = np.linalg.norm(self.robot.fk(dev.arm.state().q)[:3, 3] - self.robot.fk(w.plan.q_harvest)[:3, 3])
+        if not arrived or reached > APPROACH_TOL_M:
+            w.out.outcome, w.out.reason = "failed", f"approach blocked ({reached * 1000:.0f} mm short)"
+            return Outcome.BLOCKED, w.out.reason
+        return Outcome.AT_HARVEST_POSE, ""
+
+    def grasp(self):
+        """Close until both fingers hold the cluster (the cycle pauses there for the harvest),
+        or the cycle ends without: re-centre where one finger alone met it."""
+        w, dev = self.work, self.dev
+        ctl = GripperController(grip_params(self.robot, self.site, w.shape.width_m, self.site.sweep,
+                                            self.site.grip_width))
+        count = dev.vision_count or (lambda: mature_in_view(dev.eye_camera, self.detectors.eye_in_hand))
+
+        def on_tick(s, cmd):
+            w.grip.positions.append(s.finger_position)
+            self._notify("gripper_tick", w, s, cmd)
+
+        w.grip = Grip(ctl, GripCycle(dev.gripper, dev.clock, ctl, count, GRIPPER_LIMIT_S, on_tick), dev.clock.now())
+        if w.grip.cycle.run(until=lambda: ctl.state == State.HARVEST):
+            w.grip.contact = True
+            return Outcome.CONTACT, "bilateral contact confirmed"
+        w.out.outcome, w.out.reason = "failed", f"no bilateral contact ({ctl.termination})"
+        w.shift_m = None
+        if w.attempt < MAX_RECENTRES and ctl.termination == "empty":
+            # the contacted finger dithers about where it met the cluster
+            w.shift_m = recentring_shift(ctl.contact, np.median(np.array(w.grip.positions), axis=0),
+                                         self.robot.model.gripper.opening_m, w.shape.width_m)
+        if w.shift_m is None:
+            return Outcome.NO_CONTACT, w.out.reason
+        return Outcome.OFF_CENTRE, f"finger {int(np.argmax(ctl.contact))} alone met the cluster"
+
+    def harvest(self):
+        """The bands roll until the controller ends the cycle."""
+        w = self.work
+        w.grip.cycle.run()
+        w.out.outcome, w.out.reason = "grasped", ""
+        return Outcome.TERMINATED, w.grip.ctl.termination
+
+    def _release(self) -> None:
+        """Bands stopped and fingers open after a grip: the cycle's end, its time on gripping."""
+        w, dev = self.work, self.dev
+        grip = w.grip
+        if grip is None:
+            return
+        w.grip = None
+        dev.gripper.set_bands(np.zeros(2))
+        params = grip.ctl.p
+        end = dev.clock.now() + 2.0
+        while dev.clock.now() < end:
+            is_open = bool(np.all(dev.gripper.state().finger_position < 0.002))
+            # asked once more when open: the simulated gripper hands back its berries then
+            dev.gripper.set_fingers(np.zeros(2), grip.ctl.mu + params.approach_current_offset_a)
+            if is_open:
+                break
+            dev.clock.sleep_until(dev.clock.now() + 1.0 / params.rate_hz)
+        w.out.gripping_s += dev.clock.now() - grip.t0
+        w.attempt += 1
+        w.grip = grip   # listeners read the cycle that just ended
+        self._notify("grip_ended", w, dev.clock.now())
+        w.grip = None
+
+    def inspect(self):
+        """What the grip took: the record's count (the simulator's net; on the robot, none yet)."""
+        self._release()
+        o = self.work.out
+        return Outcome.INSPECTED, f"mature {o.mature_harvested}/{o.mature_total}, immature detached {o.immature_detached}"
+
+    def recentre(self):
+        """Fingers open, the TCP moved along x_T by the shift the grip pointed to."""
+        self._release()
+        w, dev = self.work, self.dev
+        shift = w.shift_m
+        if w.previous_shift_m is not None and shift * w.previous_shift_m < 0:
+            shift = -w.previous_shift_m / 2   # overshot: the cluster's centre lies between the last two TCPs
+        t0 = dev.clock.now()
+        q = dev.arm.state().q
+        T = self.robot.fk(q)
+        T[:3, 3] += shift * T[:3, 0]
+        res = self.robot.ik(T, q0=q, mode="task")
+        moved = res.position_error_m <= self.robot.model.ik.position_m and self.mover.straight(dev, np.array(res.q))
+        w.out.motion_s += dev.clock.now() - t0
+        if not moved:
+            w.out.reason = f"no bilateral contact; re-centring {shift * 1000:+.0f} mm along x_T out of reach"
+            return Outcome.BLOCKED, w.out.reason
+        w.previous_shift_m = shift
+        return Outcome.RECENTRED, f"TCP moved {shift * 1000:+.1f} mm along x_T"
+
+    def retreat(self):
+        """Back out along the approach, then to the scan pose."""
+        self._release()
+        w, dev = self.work, self.dev
+        t0 = dev.clock.now()
+        self.mover.straight(dev, w.plan.q_approach)
+        self.mover.staged(dev, w.q_scan)
+        w.out.motion_s += dev.clock.now() - t0
+        return Outcome.AT_SCAN_POSE, ""
