@@ -11,7 +11,7 @@ DEB_PACKAGES := build-essential cmake pkg-config libeigen3-dev libceres-dev pyth
                 gcc-avr avr-libc arduino-mk arduino-core-avr simavr libsimavr-dev libelf-dev
 SOURCES     := $(shell find cpp python -type f -not -name '*.pyc' 2>/dev/null) CMakeLists.txt pyproject.toml
 
-.PHONY: setup run test bench debian-packages
+.PHONY: setup run test lint bench debian-packages
 
 setup: $(STAMP)
 
@@ -38,7 +38,12 @@ $(STAMP): $(SOURCES) | debian-packages $(VENV)/bin/python
 run: setup
 	$(VENV)/bin/clasp harvest --site tifton
 
-test: setup
+# The linter and the formatter's check first: a tree that does not pass them is not tested.
+lint: setup
+	$(VENV)/bin/ruff check python tests bench
+	$(VENV)/bin/ruff format --check python tests bench
+
+test: lint
 	$(PY) -m pytest -q
 
 bench: setup

@@ -32,7 +32,7 @@ FRAMES = {"global": ("ZED 2 HD720", (720, 1280)), "eye_in_hand": ("D435 colour",
 
 
 def median_ms(model, frame, imgsz: int, frames: int) -> float:
-    model.predict(frame, imgsz=imgsz, device="cpu", verbose=False)          # warm-up at this size
+    model.predict(frame, imgsz=imgsz, device="cpu", verbose=False)  # warm-up at this size
     times = []
     for _ in range(frames):
         t = time.perf_counter()
@@ -46,6 +46,7 @@ def global_frame_and_window(site_name: str) -> tuple[np.ndarray, tuple[int, int,
     from clasp_cli.backends import BackendOptions, open_backend
     from clasp_cli.planning.reach import HarvestReach
     from clasp_cli.robot import load_robot
+
     robot = load_robot()
     dev = open_backend("sim", robot, load_site(site_name), BackendOptions(seed=1, labels=False)).open_stop(0)
     try:
@@ -69,29 +70,40 @@ def main() -> None:
             load_model("yolo26n.yaml").save(pt)
         torch_model = ready_model(pt, min(sizes.values()))
         # the shipped .onnx beside the .pt; for the stand-in, its own export made the same way
-        onnx = load_model(pt).export(format="onnx", imgsz=min(sizes.values()), dynamic=True,
-                                     simplify=True) if args.model is None else None
+        onnx = (
+            load_model(pt).export(format="onnx", imgsz=min(sizes.values()), dynamic=True, simplify=True)
+            if args.model is None
+            else None
+        )
         onnx_model = ready_model(onnx or str(Path(pt).with_suffix(".onnx")), min(sizes.values()))
         rng = np.random.default_rng(0)
         rows = []
         for cam, imgsz in sizes.items():
             name, shape = FRAMES[cam]
             frame = rng.integers(0, 255, (*shape, 3), dtype=np.uint8)
-            rows.append((f"{cam} ({name} {shape[1]}x{shape[0]} at imgsz {imgsz})",
-                         median_ms(torch_model, frame, imgsz, args.frames),
-                         median_ms(onnx_model, frame, imgsz, args.frames)))
+            rows.append(
+                (
+                    f"{cam} ({name} {shape[1]}x{shape[0]} at imgsz {imgsz})",
+                    median_ms(torch_model, frame, imgsz, args.frames),
+                    median_ms(onnx_model, frame, imgsz, args.frames),
+                )
+            )
         bgr, (x0, y0, x1, y1) = global_frame_and_window(args.site)
         w, h = x1 - x0 + 1, y1 - y0 + 1
         window_imgsz = int(np.ceil(sizes["global"] * max(w, h) / max(bgr.shape[:2]) / 32)) * 32
-        t_window = median_ms(onnx_model, np.ascontiguousarray(bgr[y0:y1 + 1, x0:x1 + 1]), window_imgsz, args.frames)
+        t_window = median_ms(onnx_model, np.ascontiguousarray(bgr[y0 : y1 + 1, x0 : x1 + 1]), window_imgsz, args.frames)
         t_whole = median_ms(onnx_model, bgr, sizes["global"], args.frames)
     print(f"YOLO26n ({args.model or 'untrained'}), median of {args.frames} frames, 2-core CPU")
     for name, t_torch, t_onnx in rows:
         faster = "ONNX Runtime" if t_onnx < t_torch else "PyTorch"
-        print(f"{name}: PyTorch {t_torch:.0f} ms, ONNX Runtime {t_onnx:.0f} ms "
-              f"({faster} x{max(t_torch, t_onnx) / min(t_torch, t_onnx):.2f} faster)")
-    print(f"global, a rendered frame's reach window ({w}x{h} at imgsz {window_imgsz}): ONNX Runtime {t_window:.0f} ms "
-          f"against {t_whole:.0f} ms for the whole frame (x{t_whole / t_window:.1f} faster)")
+        print(
+            f"{name}: PyTorch {t_torch:.0f} ms, ONNX Runtime {t_onnx:.0f} ms "
+            f"({faster} x{max(t_torch, t_onnx) / min(t_torch, t_onnx):.2f} faster)"
+        )
+    print(
+        f"global, a rendered frame's reach window ({w}x{h} at imgsz {window_imgsz}): ONNX Runtime {t_window:.0f} ms "
+        f"against {t_whole:.0f} ms for the whole frame (x{t_whole / t_window:.1f} faster)"
+    )
 
 
 if __name__ == "__main__":

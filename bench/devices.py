@@ -14,10 +14,10 @@ from __future__ import annotations
 import statistics
 import time
 
+from clasp_cli.devices.hw.clock import WallClock
 from clasp_cli.devices.hw.dynamixel import DynamixelBus
 from clasp_cli.devices.hw.dynamixel_gripper import DynamixelGripper, servo_specs
 from clasp_cli.devices.hw.dynamixel_tables import FEEDBACK_ADDRESS, FEEDBACK_SIZE, model
-from clasp_cli.devices.hw.clock import WallClock
 from clasp_cli.robot import load_robot
 from clasp_cli.sim.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
 
@@ -41,7 +41,9 @@ def main() -> None:
                 bus.ph.readTxRx(bus.port, s.id, FEEDBACK_ADDRESS, FEEDBACK_SIZE)
             single.append(time.perf_counter() - t)
         ms = statistics.median(sync) * 1e3, statistics.median(single) * 1e3
-        print(f"7-servo feedback: sync read {ms[0]:.2f} ms median, 7 single reads {ms[1]:.2f} ms (x{ms[1] / ms[0]:.1f})")
+        print(
+            f"7-servo feedback: sync read {ms[0]:.2f} ms median, 7 single reads {ms[1]:.2f} ms (x{ms[1] / ms[0]:.1f})"
+        )
 
         bus.configure()
         clock = WallClock()
@@ -54,7 +56,9 @@ def main() -> None:
             ticks.append(s.t)
             clock.sleep_until(s.t + 0.02)
         period = statistics.median(b - a for a, b in zip(ticks, ticks[1:]))
-        print(f"gripper loop: {len(ticks) / 5.0:.1f} Hz achieved at a 50 Hz target (median period {period * 1e3:.1f} ms)")
+        print(
+            f"gripper loop: {len(ticks) / 5.0:.1f} Hz achieved at a 50 Hz target (median period {period * 1e3:.1f} ms)"
+        )
         bus.close()
 
 

@@ -71,14 +71,19 @@ class NumpyDexterity:
         """Per closed-form branch: feasible (M,), z, x0, y0 (M, 3)."""
         J1, J2, J3 = self.J[:3]
         w = self.W[:, :3, 3]
-        Rx = lambda a: np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
-        Rz = lambda a: np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+
+        def Rx(a):
+            return np.array([[1, 0, 0], [0, math.cos(a), -math.sin(a)], [0, math.sin(a), math.cos(a)]])
+
+        def Rz(a):
+            return np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+
         v = (Rz(J3.theta) @ (np.array([J3.a, 0, 0])[:, None] + Rx(J3.alpha) @ w.T)).T
         c = np.array([J2.a, 0, J2.d]) + v @ Rx(J2.alpha).T
         b = Rx(J2.alpha)[:, 2]
         t = np.asarray(P) - np.array([0, 0, J1.d])
         cb = c @ b
-        disc = cb ** 2 - np.sum(c ** 2, axis=1) + t @ t
+        disc = cb**2 - np.sum(c**2, axis=1) + t @ t
         out = []
         for sd in (1, -1):
             d = -cb + sd * np.sqrt(np.maximum(disc, 0))
@@ -109,8 +114,12 @@ class NumpyDexterity:
             return False, 0.0
         n4, n5 = len(self.q4), len(self.q5)
         idx = np.arange(n4 * n5).reshape(n4, n5)
-        edges = np.concatenate([np.column_stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()]),
-                                np.column_stack([idx[:-1, :].ravel(), idx[1:, :].ravel()])])
+        edges = np.concatenate(
+            [
+                np.column_stack([idx[:, :-1].ravel(), idx[:, 1:].ravel()]),
+                np.column_stack([idx[:-1, :].ravel(), idx[1:, :].ravel()]),
+            ]
+        )
         a_min, a_max, full = self.spin
         hit = np.zeros(len(self.dirs), bool)
         for feas, z, x0, y0 in branches:
@@ -118,7 +127,7 @@ class NumpyDexterity:
             if len(e) == 0:
                 continue
             for k in range(0, len(self.dirs), chunk):
-                S = self.dirs[k:k + chunk]
+                S = self.dirs[k : k + chunk]
                 H = z @ S.T
                 ha, hb = H[e[:, 0]], H[e[:, 1]]
                 cross = (ha * hb <= 0) & ~((ha == 0) & (hb == 0))
@@ -129,7 +138,7 @@ class NumpyDexterity:
                 beta = Y[e[:, 0]] + t * (Y[e[:, 1]] - Y[e[:, 0]])
                 a = np.arctan2(-alpha, beta)
                 spin_ok = full | (np.floor((a_max - a) / math.pi) >= np.ceil((a_min - a) / math.pi))
-                hit[k:k + chunk] |= (cross & spin_ok).any(axis=0)
+                hit[k : k + chunk] |= (cross & spin_ok).any(axis=0)
         return True, float(hit.mean())
 
 
@@ -151,8 +160,9 @@ def main():
     RR, ZZ = cm.positions()
     cells = np.column_stack([RR[cm.reachable], ZZ[cm.reachable]])
     t0 = time.perf_counter()
-    _, rho_native = _native.dexterity_cells(robot.chain, cells, _native.fibonacci_hemisphere(settings.directions),
-                                            settings.native())
+    _, rho_native = _native.dexterity_cells(
+        robot.chain, cells, _native.fibonacci_hemisphere(settings.directions), settings.native()
+    )
     native_s = time.perf_counter() - t0
     numpy_impl = NumpyDexterity(robot, settings)
     t0 = time.perf_counter()
@@ -170,11 +180,16 @@ def main():
         "speedup": numpy_s / native_s,
         "max_rho_difference": float(np.max(np.abs(rho_native - rho_numpy))),
     }
-    print(f"full default map (25 mm, 4000 directions, 1.5 deg): {full_s:.2f} s, "
-          f"{summary['cells_reachable']} reachable cells")
+    print(
+        f"full default map (25 mm, 4000 directions, 1.5 deg): {full_s:.2f} s, "
+        f"{summary['cells_reachable']} reachable cells"
+    )
     print(f"coarse grid {args.coarse_grid_mm:g} mm, {len(cells)} reachable cells, same resolution per cell:")
-    print(f"  native (2 threads) {result['native_ms_per_cell']:.2f} ms/cell, numpy {result['numpy_ms_per_cell']:.1f} ms/cell,"
-          f" speed-up x{result['speedup']:.0f}; max |rho difference| {result['max_rho_difference']:.2e}")
+    print(
+        f"  native (2 threads) {result['native_ms_per_cell']:.2f} ms/cell, "
+        f"numpy {result['numpy_ms_per_cell']:.1f} ms/cell,"
+        f" speed-up x{result['speedup']:.0f}; max |rho difference| {result['max_rho_difference']:.2e}"
+    )
     print("summary:", json.dumps({k: v for k, v in summary.items() if k != "regions"}, indent=None))
     if args.json:
         with open(args.json, "w") as f:

@@ -23,13 +23,32 @@ def main() -> None:
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        out = subprocess.run([sys.executable, "-c", "from clasp_cli.cli.main import main; main()", "harvest",
-                              "--seed", str(args.seed), "--clusters", str(args.clusters), "--stops", "40",
-                              "--out", str(Path(tmp) / "h"), "--json"], check=True, capture_output=True, text=True)
+        out = subprocess.run(
+            [
+                sys.executable,
+                "-c",
+                "from clasp_cli.cli.main import main; main()",
+                "harvest",
+                "--seed",
+                str(args.seed),
+                "--clusters",
+                str(args.clusters),
+                "--stops",
+                "40",
+                "--out",
+                str(Path(tmp) / "h"),
+                "--json",
+            ],
+            check=True,
+            capture_output=True,
+            text=True,
+        )
         wall = time.perf_counter() - t0
     s = json.loads(out.stdout)
-    print(f"{s['clusters_presented']} clusters presented in {wall:.0f} s wall ({wall / 60:.1f} min; target <= 5 min), "
-          f"{s['sim_seconds']:.0f} s simulated: x{s['sim_seconds'] / wall:.1f} real time")
+    print(
+        f"{s['clusters_presented']} clusters presented in {wall:.0f} s wall ({wall / 60:.1f} min; target <= 5 min), "
+        f"{s['sim_seconds']:.0f} s simulated: x{s['sim_seconds'] / wall:.1f} real time"
+    )
 
 
 if __name__ == "__main__":

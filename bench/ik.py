@@ -38,8 +38,9 @@ class NumpyChain:
             th = j.theta + j.sign * v if j.type == "revolute" else j.theta
             d = j.d + j.sign * v if j.type == "prismatic" else j.d
             ct, st, ca, sa = math.cos(th), math.sin(th), math.cos(j.alpha), math.sin(j.alpha)
-            A = np.array([[ct, -st * ca, st * sa, j.a * ct], [st, ct * ca, -ct * sa, j.a * st],
-                          [0, sa, ca, d], [0, 0, 0, 1]])
+            A = np.array(
+                [[ct, -st * ca, st * sa, j.a * ct], [st, ct * ca, -ct * sa, j.a * st], [0, sa, ca, d], [0, 0, 0, 1]]
+            )
             T = T @ A
             out.append(T)
         return out
@@ -63,7 +64,7 @@ def scipy_task_ik(chain: NumpyChain, robot, T_d, starts):
         q0 = np.clip(q0, lo + 1e-9, hi - 1e-9)
         sol = least_squares(chain.residual, q0, args=(T_d,), bounds=(lo, hi), method="trf")
         err = np.linalg.norm(robot.fk(sol.x)[:3, 3] - T_d[:3, 3])
-        results.append((sol.status > 0, err, float(np.sum(sol.fun ** 2)), sol.x))
+        results.append((sol.status > 0, err, float(np.sum(sol.fun**2)), sol.x))
     converged = [r for r in results if r[0]] or results
     best = min(r[1] for r in converged)
     tied = [r for r in converged if r[1] <= best + 1e-4]  # the native rule: ties go to the objective
@@ -71,6 +72,7 @@ def scipy_task_ik(chain: NumpyChain, robot, T_d, starts):
 
 
 # ---------------------------------------------------------------------------------------------
+
 
 def make_targets(robot, n, seed, family):
     rng = np.random.default_rng(seed)
@@ -92,9 +94,14 @@ def timed_singles(fn, items):
 
 
 def row(name, family, ok, times_s, note=""):
-    return {"method": name, "family": family, "success_pct": 100.0 * float(np.mean(ok)),
-            "median_us": float(np.median(times_s) * 1e6), "p95_us": float(np.percentile(times_s, 95) * 1e6),
-            "note": note}
+    return {
+        "method": name,
+        "family": family,
+        "success_pct": 100.0 * float(np.mean(ok)),
+        "median_us": float(np.median(times_s) * 1e6),
+        "p95_us": float(np.percentile(times_s, 95) * 1e6),
+        "note": note,
+    }
 
 
 def bench_family(robot, family, args, out):
@@ -105,8 +112,15 @@ def bench_family(robot, family, args, out):
         t0 = time.perf_counter()
         _, ok = robot.ik_batch(T, mode=mode)
         dt = time.perf_counter() - t0
-        out.append(row(f"clasp {mode} batch (2 threads)", family, ok, np.full(len(T), dt / len(T)),
-                       f"{len(T) / dt:,.0f} solves/s"))
+        out.append(
+            row(
+                f"clasp {mode} batch (2 threads)",
+                family,
+                ok,
+                np.full(len(T), dt / len(T)),
+                f"{len(T) / dt:,.0f} solves/s",
+            )
+        )
 
     # The published method on a subset (it takes ~0.1 s a target); the native task mode's
     # objective is compared on the same targets.
@@ -120,19 +134,30 @@ def bench_family(robot, family, args, out):
         scipy_res.append(scipy_task_ik(chain, robot, t, starts))
         scipy_times.append(time.perf_counter() - t0)
     tol = robot.ik_options("task")
-    ok = [r[1] <= tol.position_tolerance and
-          np.linalg.norm(Rotation.from_matrix(t[:3, :3].T @ robot.fk(r[3])[:3, :3]).as_rotvec()) <= tol.orientation_tolerance
-          for r, t in zip(scipy_res, sub)]
+    ok = [
+        r[1] <= tol.position_tolerance
+        and np.linalg.norm(Rotation.from_matrix(t[:3, :3].T @ robot.fk(r[3])[:3, :3]).as_rotvec())
+        <= tol.orientation_tolerance
+        for r, t in zip(scipy_res, sub)
+    ]
     no_worse = [n.cost <= s[2] * (1 + 1e-6) + 1e-9 for n, s in zip(native, scipy_res)]
-    out.append(row("scipy trf (SPEC 2.1 residual)", family, ok, np.array(scipy_times),
-                   f"{len(sub)} targets; clasp task objective <= scipy's on {100 * np.mean(no_worse):.1f}%, "
-                   f"speed-up x{np.median(scipy_times) / np.median(native_times):,.0f}"))
+    out.append(
+        row(
+            "scipy trf (SPEC 2.1 residual)",
+            family,
+            ok,
+            np.array(scipy_times),
+            f"{len(sub)} targets; clasp task objective <= scipy's on {100 * np.mean(no_worse):.1f}%, "
+            f"speed-up x{np.median(scipy_times) / np.median(native_times):,.0f}",
+        )
+    )
     bench_rtb(robot, family, Q, T, out)
 
 
 def task_starts(robot, T):
     """The native task mode's starts, reproduced through the public API for the reference."""
     from clasp_cli import _native
+
     return _native.task_starts(robot.chain, T, None)
 
 
@@ -145,8 +170,9 @@ def bench_rtb(robot, family, Q, T, out):
     links = []
     for j in robot.model.joints:
         if j.type == "revolute":
-            links.append(rtb.RevoluteDH(d=j.d, a=j.a, alpha=j.alpha, offset=j.theta, qlim=[j.lower, j.upper],
-                                        flip=j.sign < 0))
+            links.append(
+                rtb.RevoluteDH(d=j.d, a=j.a, alpha=j.alpha, offset=j.theta, qlim=[j.lower, j.upper], flip=j.sign < 0)
+            )
         else:
             links.append(rtb.PrismaticDH(theta=j.theta, a=j.a, alpha=j.alpha, offset=j.d, qlim=[j.lower, j.upper]))
     arm = rtb.DHRobot(links, name="clasp")
@@ -167,10 +193,21 @@ def bench_rtb(robot, family, Q, T, out):
             inside = np.all(q >= lo - 1e-9) and np.all(q <= hi + 1e-9)
             Tq = robot.fk(np.clip(q, lo, hi))
             ang = np.linalg.norm(Rotation.from_matrix(t[:3, :3].T @ Tq[:3, :3]).as_rotvec())
-            ok.append(bool(sol.success) and inside and np.linalg.norm(Tq[:3, 3] - t[:3, 3]) <= 1e-6
-                      and ang <= math.radians(1e-3))
-        out.append(row("roboticstoolbox ik_LM (C++)", family, ok, np.array(times),
-                       f"joint_limits={joint_limits}, up to 20 searches"))
+            ok.append(
+                bool(sol.success)
+                and inside
+                and np.linalg.norm(Tq[:3, 3] - t[:3, 3]) <= 1e-6
+                and ang <= math.radians(1e-3)
+            )
+        out.append(
+            row(
+                "roboticstoolbox ik_LM (C++)",
+                family,
+                ok,
+                np.array(times),
+                f"joint_limits={joint_limits}, up to 20 searches",
+            )
+        )
 
 
 def main():
@@ -187,8 +224,10 @@ def main():
     print(f"{'method':38s} {'family':8s} {'success %':>9s} {'median us':>10s} {'p95 us':>10s}  note")
     for r in rows:
         if "success_pct" in r:
-            print(f"{r['method']:38s} {r['family']:8s} {r['success_pct']:9.2f} {r['median_us']:10.1f} "
-                  f"{r['p95_us']:10.1f}  {r['note']}")
+            print(
+                f"{r['method']:38s} {r['family']:8s} {r['success_pct']:9.2f} {r['median_us']:10.1f} "
+                f"{r['p95_us']:10.1f}  {r['note']}"
+            )
         else:
             print(f"{r['method']:38s} {r['family']:8s} {r['note']}")
     if args.json:

@@ -13,15 +13,15 @@ import argparse
 import json
 import time
 
-import clasp_cli  # noqa: F401  (first: it selects headless rendering before mujoco loads)
 import mujoco
 import numpy as np
 
+import clasp_cli  # noqa: F401  (first: it selects headless rendering before mujoco loads)
 from clasp_cli.robot import load_robot
 from clasp_cli.sim.adapters import SimArm, SimCamera, SimClock
 from clasp_cli.sim.mjcf import robot_mjcf
-from clasp_cli.site import load_site
 from clasp_cli.sim.world import CONTROL_HZ, SimWorld
+from clasp_cli.site import load_site
 
 
 def control_loop(world: SimWorld, seconds: float, seed: int) -> float:
@@ -86,12 +86,16 @@ def main():
         "realtime_factor_arm_only": arm_only_loop(robot, args.seconds),
         "render": render_rates(world, args.frames),
     }
-    print(f"physics + 50 Hz control, full bush ({result['geoms_in_scene']} geoms): "
-          f"x{result['realtime_factor_full_bush']:.1f} real time")
+    print(
+        f"physics + 50 Hz control, full bush ({result['geoms_in_scene']} geoms): "
+        f"x{result['realtime_factor_full_bush']:.1f} real time"
+    )
     print(f"physics alone, arm only: x{result['realtime_factor_arm_only']:.1f} real time")
     for name, r in result["render"].items():
-        print(f"{name} {r['resolution']}: {r['rgb_fps']:.2f} RGB frames/s, {r['rgb_depth_seg_labels_fps']:.2f} "
-              f"full frames/s (RGB + depth + segmentation + labels)")
+        print(
+            f"{name} {r['resolution']}: {r['rgb_fps']:.2f} RGB frames/s, {r['rgb_depth_seg_labels_fps']:.2f} "
+            f"full frames/s (RGB + depth + segmentation + labels)"
+        )
     if args.json:
         with open(args.json, "w") as f:
             json.dump(result, f, indent=2)

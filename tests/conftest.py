@@ -28,10 +28,16 @@ def spec_frames(q_deg_mm):
     out = [T]
     for (theta, d, a, alpha), v in zip(SPEC_DH, q_deg_mm):
         th, al = math.radians(theta(v)), math.radians(alpha)
-        Rz = np.array([[math.cos(th), -math.sin(th), 0, 0], [math.sin(th), math.cos(th), 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]])
-        Tz = np.eye(4); Tz[2, 3] = d(v)
-        Tx = np.eye(4); Tx[0, 3] = a
-        Rx = np.array([[1, 0, 0, 0], [0, math.cos(al), -math.sin(al), 0], [0, math.sin(al), math.cos(al), 0], [0, 0, 0, 1]])
+        Rz = np.array(
+            [[math.cos(th), -math.sin(th), 0, 0], [math.sin(th), math.cos(th), 0, 0], [0, 0, 1, 0], [0, 0, 0, 1]]
+        )
+        Tz = np.eye(4)
+        Tz[2, 3] = d(v)
+        Tx = np.eye(4)
+        Tx[0, 3] = a
+        Rx = np.array(
+            [[1, 0, 0, 0], [0, math.cos(al), -math.sin(al), 0], [0, math.sin(al), math.cos(al), 0], [0, 0, 0, 1]]
+        )
         T = T @ Rz @ Tz @ Tx @ Rx
         out.append(T)
     return out
@@ -51,6 +57,7 @@ def random_q(robot):
     def draw(n, seed=0):
         lo, hi = robot.limits
         return lo + (hi - lo) * np.random.default_rng(seed).random((n, 6))
+
     return draw
 
 

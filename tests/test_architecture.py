@@ -27,13 +27,15 @@ def imported_rooms(path: Path) -> set[str]:
     found = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom) and node.level > 0:
-            base = package[:len(package) - (node.level - 1)] if node.level > 1 else package
+            base = package[: len(package) - (node.level - 1)] if node.level > 1 else package
             parts = (*base, *(node.module.split(".") if node.module else ()))
             if parts:
                 found.add(parts[0])
-            else:   # `from .. import transforms`: a module at the top is a room, a name is the package's own
-                found.update(a.name if (PACKAGE / a.name).is_dir() or (PACKAGE / f"{a.name}.py").is_file()
-                             else "__init__" for a in node.names)
+            else:  # `from .. import transforms`: a module at the top is a room, a name is the package's own
+                found.update(
+                    a.name if (PACKAGE / a.name).is_dir() or (PACKAGE / f"{a.name}.py").is_file() else "__init__"
+                    for a in node.names
+                )
         elif isinstance(node, ast.ImportFrom) and node.module and node.module.startswith("clasp_cli."):
             found.add(node.module.split(".")[1])
     return found
@@ -55,7 +57,7 @@ def find_cycle(graph):
         stack.append(node)
         for nxt in sorted(graph.get(node, ())):
             if state.get(nxt) == "open":
-                return stack[stack.index(nxt):] + [nxt]
+                return stack[stack.index(nxt) :] + [nxt]
             if nxt not in state:
                 cycle = visit(nxt)
                 if cycle:
@@ -63,6 +65,7 @@ def find_cycle(graph):
         state[node] = "done"
         stack.pop()
         return None
+
     for node in sorted(graph):
         if node not in state:
             cycle = visit(node)
@@ -73,7 +76,7 @@ def find_cycle(graph):
 
 def test_rooms_import_each_other_without_a_cycle():
     graph = room_graph()
-    assert {"cli", "backends", "harvest", "control", "sim", "devices"} <= set(graph)   # the walk found the rooms
+    assert {"cli", "backends", "harvest", "control", "sim", "devices"} <= set(graph)  # the walk found the rooms
     assert find_cycle(graph) is None, " -> ".join(find_cycle(graph))
 
 
@@ -82,13 +85,27 @@ def test_the_cycle_finder_finds_a_cycle():
     assert find_cycle({"a": {"b"}, "b": set()}) is None
 
 
-@pytest.mark.parametrize("module", ["clasp_cli.control.gripper", "clasp_cli.control.harvest", "clasp_cli.planning.grasp",
-                                    "clasp_cli.planning.scan", "clasp_cli.planning.motion", "clasp_cli.planning.reach",
-                                    "clasp_cli.perception.local_stage", "clasp_cli.perception.global_stage",
-                                    "clasp_cli.perception.detector_choice", "clasp_cli.harvest.loop",
-                                    "clasp_cli.harvest.perceive", "clasp_cli.harvest.gripper_test",
-                                    "clasp_cli.force.sweep", "clasp_cli.calib.handeye", "clasp_cli.site",
-                                    "clasp_cli.backends"])
+@pytest.mark.parametrize(
+    "module",
+    [
+        "clasp_cli.control.gripper",
+        "clasp_cli.control.harvest",
+        "clasp_cli.planning.grasp",
+        "clasp_cli.planning.scan",
+        "clasp_cli.planning.motion",
+        "clasp_cli.planning.reach",
+        "clasp_cli.perception.local_stage",
+        "clasp_cli.perception.global_stage",
+        "clasp_cli.perception.detector_choice",
+        "clasp_cli.harvest.loop",
+        "clasp_cli.harvest.perceive",
+        "clasp_cli.harvest.gripper_test",
+        "clasp_cli.force.sweep",
+        "clasp_cli.calib.handeye",
+        "clasp_cli.site",
+        "clasp_cli.backends",
+    ],
+)
 def test_backend_free_layers_load_no_backend_library(module):
     code = f"import sys, {module}; print(','.join(m for m in {BACKEND_LIBRARIES!r} if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
@@ -107,8 +124,11 @@ def compared_names(path: Path) -> list[str]:
 
 
 def test_no_backend_is_named_below_the_command_line():
-    offenders = {str(p.relative_to(PACKAGE)): compared_names(p) for p in PACKAGE.rglob("*.py")
-                 if room(p) not in ("cli", "backends")}
+    offenders = {
+        str(p.relative_to(PACKAGE)): compared_names(p)
+        for p in PACKAGE.rglob("*.py")
+        if room(p) not in ("cli", "backends")
+    }
     assert {p: names for p, names in offenders.items() if names} == {}
 
 

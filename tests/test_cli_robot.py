@@ -36,6 +36,7 @@ def test_ik_json_reaches_an_fk_pose(robot):
     # roll: angle of x_T from the horizontal closure axis used by the command
     args = ["ik", *map(str, xyz), "--approach", *map(str, T[:3, 2]), "--json"]
     from clasp_cli.robot.targets import tool_target
+
     R0 = tool_target(T[:3, 3], T[:3, 2], 0.0)[:3, :3]
     roll = math.degrees(Rotation.from_matrix(R0.T @ T[:3, :3]).as_rotvec()[2])
     out = json.loads(run([*args, "--roll", str(roll)]).output)
@@ -61,7 +62,14 @@ def test_bad_robot_file_is_one_error_line(tmp_path, capsys):
 
 def test_robot_show_json():
     out = json.loads(run(["robot", "show", "--json"]).output)
-    assert [j["name"] for j in out["joints"]] == ["azimuth", "elevation", "extension", "wrist_roll", "wrist_pitch", "wrist_yaw"]
+    assert [j["name"] for j in out["joints"]] == [
+        "azimuth",
+        "elevation",
+        "extension",
+        "wrist_roll",
+        "wrist_pitch",
+        "wrist_yaw",
+    ]
     assert out["joints"][4]["sign"] == -1
 
 
@@ -98,8 +106,8 @@ def test_urdf_export_reproduces_fk(robot, random_q, tmp_path):
     movable = [j for j in root.findall("joint") if j.get("type") != "fixed"]
     assert [j.get("name") for j in movable] == robot.names
     lo, hi = robot.limits
-    for j, l, h in zip(movable, lo, hi):
-        assert float(j.find("limit").get("lower")) == pytest.approx(l)
-        assert float(j.find("limit").get("upper")) == pytest.approx(h)
+    for j, low, high in zip(movable, lo, hi):
+        assert float(j.find("limit").get("lower")) == pytest.approx(low)
+        assert float(j.find("limit").get("upper")) == pytest.approx(high)
     for q in random_q(20, seed=11):
         assert np.allclose(_urdf_fk(root, q), robot.fk(q), atol=1e-8)

@@ -14,7 +14,7 @@ from clasp_cli.data.augment import NOISE_FRACTION, pipeline
 from clasp_cli.data.dataset_import import import_dataset
 from clasp_cli.errors import InputError
 
-NAMES = ["immature", "mature", "semi-mature"]   # Roboflow's order is alphabetical, not ours
+NAMES = ["immature", "mature", "semi-mature"]  # Roboflow's order is alphabetical, not ours
 
 
 def _image(path, w, h, exif_orientation=None):
@@ -34,13 +34,14 @@ def yolo_export(tmp_path):
         (root / split / "images").mkdir(parents=True)
         (root / split / "labels").mkdir(parents=True)
     (root / "data.yaml").write_text(yaml.safe_dump({"names": NAMES, "nc": 3}))
-    _image(root / "train/images/a.jpg", 2000, 1000)            # shrinks to 1280 x 640
+    _image(root / "train/images/a.jpg", 2000, 1000)  # shrinks to 1280 x 640
     (root / "train/labels/a.txt").write_text(
-        "0 0.1 0.1 0.3 0.1 0.3 0.4 0.1 0.4\n"                   # a polygon: box x 0.1-0.3, y 0.1-0.4
-        "1 0.5 0.5 0.2 0.2\n"                                   # a detection line: cx cy w h
-        "2 0.6 0.6 0.7 0.6 0.7 0.8\n"                           # semi-mature: becomes immature
-        "1 0.2 0.2 oops 0.3 0.3 0.3\n")                         # corrupt
-    _image(root / "valid/images/b.jpg", 40, 20, exif_orientation=6)   # stored 40 x 20, shown 20 x 40
+        "0 0.1 0.1 0.3 0.1 0.3 0.4 0.1 0.4\n"  # a polygon: box x 0.1-0.3, y 0.1-0.4
+        "1 0.5 0.5 0.2 0.2\n"  # a detection line: cx cy w h
+        "2 0.6 0.6 0.7 0.6 0.7 0.8\n"  # semi-mature: becomes immature
+        "1 0.2 0.2 oops 0.3 0.3 0.3\n"
+    )  # corrupt
+    _image(root / "valid/images/b.jpg", 40, 20, exif_orientation=6)  # stored 40 x 20, shown 20 x 40
     (root / "valid/labels/b.txt").write_text("1 0.25 0.25 0.75 0.25 0.75 0.75 0.25 0.75\n")
     (root / "test/images/c.jpg").write_bytes(b"\xff\xd8 not a jpeg")
     (root / "test/labels/c.txt").write_text("")
@@ -52,12 +53,12 @@ def test_yolo_export_to_dataset(yolo_export, tmp_path):
     rep = import_dataset(yolo_export, out)
     assert dict(rep.images) == {"train": 1, "val": 1}
     assert rep.instances == {"immature": 2, "mature": 2} and rep.merged == {"semi-mature": 1}
-    assert any("a.txt:4" in p and "cannot parse" in p for p in rep.problems)      # file and line
+    assert any("a.txt:4" in p and "cannot parse" in p for p in rep.problems)  # file and line
     assert any("c.jpg" in p and "not a readable image" in p for p in rep.problems)
     with Image.open(out / "images/train/a.jpg") as im:
         assert im.size == (1280, 640)
     with Image.open(out / "images/val/b.jpg") as im:
-        assert im.size == (20, 40)                                              # turned upright by EXIF
+        assert im.size == (20, 40)  # turned upright by EXIF
     rows = [list(map(float, line.split())) for line in (out / "labels/train/a.txt").read_text().splitlines()]
     assert rows[0] == pytest.approx([0, 0.2, 0.25, 0.2, 0.3])
     assert rows[1] == pytest.approx([1, 0.5, 0.5, 0.2, 0.2])
@@ -79,13 +80,26 @@ def test_coco_export_in_a_zip_with_new_splits(tmp_path):
     folder.mkdir(parents=True)
     for k in range(10):
         _image(folder / f"im{k}.jpg", 100, 50)
-    doc = {"images": [{"id": k, "file_name": f"im{k}.jpg", "width": 100, "height": 50} for k in range(10)],
-           "categories": [{"id": 0, "name": "berries", "supercategory": "none"}, {"id": 1, "name": "Immature"},
-                          {"id": 2, "name": "Mature"}, {"id": 3, "name": "semi_mature"}],
-           "annotations": [{"id": 0, "image_id": 0, "category_id": 2, "bbox": [10, 5, 20, 10],
-                            "segmentation": [[10, 5, 30, 5, 30, 15, 10, 15]]},
-                           {"id": 1, "image_id": 1, "category_id": 3, "bbox": [0, 0, 50, 25], "segmentation": []},
-                           {"id": 2, "image_id": 2, "category_id": 9, "bbox": [0, 0, 5, 5]}]}
+    doc = {
+        "images": [{"id": k, "file_name": f"im{k}.jpg", "width": 100, "height": 50} for k in range(10)],
+        "categories": [
+            {"id": 0, "name": "berries", "supercategory": "none"},
+            {"id": 1, "name": "Immature"},
+            {"id": 2, "name": "Mature"},
+            {"id": 3, "name": "semi_mature"},
+        ],
+        "annotations": [
+            {
+                "id": 0,
+                "image_id": 0,
+                "category_id": 2,
+                "bbox": [10, 5, 20, 10],
+                "segmentation": [[10, 5, 30, 5, 30, 15, 10, 15]],
+            },
+            {"id": 1, "image_id": 1, "category_id": 3, "bbox": [0, 0, 50, 25], "segmentation": []},
+            {"id": 2, "image_id": 2, "category_id": 9, "bbox": [0, 0, 5, 5]},
+        ],
+    }
     (folder / "_annotations.coco.json").write_text(json.dumps(doc))
     zpath = tmp_path / "export.zip"
     with zipfile.ZipFile(zpath, "w") as z:
@@ -108,13 +122,13 @@ def test_augmentation_statistics():
     ratios, noisy = [], []
     for _ in range(300):
         out = aug(image=img)["image"].astype(float)
-        scale = np.median(out.reshape(-1, 3), axis=0) / 120          # the exposure times each channel's gain
+        scale = np.median(out.reshape(-1, 3), axis=0) / 120  # the exposure times each channel's gain
         ratios.append(scale)
-        off = np.abs(out - scale * 120).max(axis=2) > 2             # pixels the noise set to 0 or 255
+        off = np.abs(out - scale * 120).max(axis=2) > 2  # pixels the noise set to 0 or 255
         noisy.append(off.mean())
     ratios, noisy = np.array(ratios), np.array(noisy)
     assert ratios.min() >= 0.91 * 0.95 - 0.01 and ratios.max() <= 1.09 * 1.05 + 0.01
-    assert ratios.max() > 1.09 and ratios.min() < 0.91          # the range is used, not just its middle
+    assert ratios.max() > 1.09 and ratios.min() < 0.91  # the range is used, not just its middle
     assert noisy.max() <= NOISE_FRACTION + 1e-3 and noisy.max() > NOISE_FRACTION / 2 and noisy.min() < 0.002
 
 
@@ -127,6 +141,6 @@ def test_augment_command_doubles_the_train_split_only(yolo_export, tmp_path, cap
     assert sorted(p.name for p in (out / "images/train").iterdir()) == ["a.jpg", "a_aug1.jpg"]
     assert (out / "labels/train/a_aug1.txt").read_text() == (out / "labels/train/a.txt").read_text()
     assert len(list((out / "images/val").iterdir())) == 1
-    with pytest.raises(SystemExit):            # one clear line, not a second round of variants
+    with pytest.raises(SystemExit):  # one clear line, not a second round of variants
         main(["detect", "augment", str(out)])
     assert "already augmented" in capsys.readouterr().err

@@ -15,12 +15,17 @@ from clasp_cli.errors import InputError
 
 def test_the_published_all_row_follows_from_the_class_rows():
     """SPEC 4's table: its "all" row is the class mean of P, R and the mAPs, F1 from those."""
-    rows = table(p=[0.799, 0.795], r=[0.649, 0.699], ap50=[0.742, 0.792], ap=[0.478, 0.574],
-                 instances=[1665, 1134], images=68)
+    rows = table(
+        p=[0.799, 0.795], r=[0.649, 0.699], ap50=[0.742, 0.792], ap=[0.478, 0.574], instances=[1665, 1134], images=68
+    )
     a = rows["all"]
     assert a["instances"] == 2799 and a["images"] == 68
-    assert (a["p"], a["r"], a["f1"], a["map50"], a["map50_95"]) == pytest.approx((0.797, 0.674, 0.730, 0.767, 0.526), abs=5e-4)
-    assert rows["mature"]["f1"] == pytest.approx(0.744, abs=5e-4) and rows["immature"]["f1"] == pytest.approx(0.716, abs=5e-4)
+    assert (a["p"], a["r"], a["f1"], a["map50"], a["map50_95"]) == pytest.approx(
+        (0.797, 0.674, 0.730, 0.767, 0.526), abs=5e-4
+    )
+    assert rows["mature"]["f1"] == pytest.approx(0.744, abs=5e-4) and rows["immature"]["f1"] == pytest.approx(
+        0.716, abs=5e-4
+    )
 
 
 def test_confusion_matrix_counts_and_normalises_per_true_column():
@@ -54,31 +59,88 @@ def tiny_dataset(tmp_path_factory):
                 lines.append(f"{cls} {x / 160:.5f} {y / 96:.5f} {2 * r / 160:.5f} {2 * r / 96:.5f}")
             im.save(root / "images" / split / f"{k}.jpg")
             (root / "labels" / split / f"{k}.txt").write_text("\n".join(lines) + "\n")
-    (root / "data.yaml").write_text(yaml.safe_dump({"path": str(root), "train": "images/train", "val": "images/val",
-                                                    "test": "images/test", "names": {0: "immature", 1: "mature"}}))
+    (root / "data.yaml").write_text(
+        yaml.safe_dump(
+            {
+                "path": str(root),
+                "train": "images/train",
+                "val": "images/val",
+                "test": "images/test",
+                "names": {0: "immature", 1: "mature"},
+            }
+        )
+    )
     return root
 
 
 def test_one_epoch_of_training_then_the_eval_table(tiny_dataset, tmp_path, capsys, monkeypatch):
     from clasp_cli import paths
-    monkeypatch.setattr(paths, "project_root", lambda: tmp_path)          # runs/ under the test's folder
-    main(["detect", "train", "--data", str(tiny_dataset / "data.yaml"), "--imgsz", "160", "--epochs", "1",
-          "--name", "tiny", "--set", "batch=4", "--set", "workers=0", "--set", "plots=false"])
+
+    monkeypatch.setattr(paths, "project_root", lambda: tmp_path)  # runs/ under the test's folder
+    main(
+        [
+            "detect",
+            "train",
+            "--data",
+            str(tiny_dataset / "data.yaml"),
+            "--imgsz",
+            "160",
+            "--epochs",
+            "1",
+            "--name",
+            "tiny",
+            "--set",
+            "batch=4",
+            "--set",
+            "workers=0",
+            "--set",
+            "plots=false",
+        ]
+    )
     weights = tmp_path / "runs" / "detect" / "tiny" / "weights" / "best.pt"
     assert weights.is_file()
     capsys.readouterr()
-    main(["detect", "eval", "--model", str(weights), "--data", str(tiny_dataset / "data.yaml"), "--split", "test",
-          "--imgsz", "160", "--out", str(tmp_path / "eval"), "--json"])
-    out = json.loads(capsys.readouterr().out)                            # stdout: the JSON alone
+    main(
+        [
+            "detect",
+            "eval",
+            "--model",
+            str(weights),
+            "--data",
+            str(tiny_dataset / "data.yaml"),
+            "--split",
+            "test",
+            "--imgsz",
+            "160",
+            "--out",
+            str(tmp_path / "eval"),
+            "--json",
+        ]
+    )
+    out = json.loads(capsys.readouterr().out)  # stdout: the JSON alone
     assert set(out["classes"]) == {"immature", "mature", "all"}
     for row in out["classes"].values():
         assert set(row) >= {"p", "r", "f1", "map50", "map50_95", "instances"}
         assert 0 <= row["map50_95"] <= row["map50"] <= 1
     assert out["classes"]["all"]["instances"] == 16 and out["classes"]["all"]["images"] == 4
-    assert np.asarray(out["confusion_counts"]).sum(axis=0)[:2].sum() == 16   # every truth counted once
+    assert np.asarray(out["confusion_counts"]).sum(axis=0)[:2].sum() == 16  # every truth counted once
     assert (tmp_path / "eval" / "pr.png").is_file() and (tmp_path / "eval" / "confusion.png").is_file()
-    main(["detect", "predict", str(tiny_dataset / "images" / "val"), "--model", str(weights), "--imgsz", "160",
-          "--conf", "0.001", "--out", str(tmp_path / "pred"), "--json"])
+    main(
+        [
+            "detect",
+            "predict",
+            str(tiny_dataset / "images" / "val"),
+            "--model",
+            str(weights),
+            "--imgsz",
+            "160",
+            "--conf",
+            "0.001",
+            "--out",
+            str(tmp_path / "pred"),
+            "--json",
+        ]
+    )
     pred = json.loads(capsys.readouterr().out)
     assert len(pred["images"]) == 4 and len(list((tmp_path / "pred").glob("*.jpg"))) == 4
     for row in pred["images"]:
@@ -88,8 +150,22 @@ def test_one_epoch_of_training_then_the_eval_table(tiny_dataset, tmp_path, capsy
     onnx = weights.with_suffix(".onnx")
     assert onnx.is_file()
     capsys.readouterr()
-    main(["detect", "predict", str(tiny_dataset / "images" / "val"), "--model", str(onnx), "--imgsz", "160",
-          "--conf", "0.001", "--out", str(tmp_path / "pred-onnx"), "--json"])
+    main(
+        [
+            "detect",
+            "predict",
+            str(tiny_dataset / "images" / "val"),
+            "--model",
+            str(onnx),
+            "--imgsz",
+            "160",
+            "--conf",
+            "0.001",
+            "--out",
+            str(tmp_path / "pred-onnx"),
+            "--json",
+        ]
+    )
     pred_onnx = json.loads(capsys.readouterr().out)
     assert [r["image"] for r in pred_onnx["images"]] == [r["image"] for r in pred["images"]]
     for row in pred_onnx["images"]:
@@ -102,5 +178,6 @@ def test_missing_weights_and_unknown_arguments_are_one_clear_line(tiny_dataset, 
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "no such weights file" in err[0] and "yolo26n.pt" in err[0]
     from clasp_cli.data.training import parse_overrides
+
     with pytest.raises(InputError):
         parse_overrides(("batch",))

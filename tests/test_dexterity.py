@@ -13,8 +13,15 @@ from click.testing import CliRunner
 from clasp_cli import _native
 from clasp_cli.cli.main import cli
 from clasp_cli.robot import load_robot
-from clasp_cli.robot.dexterity import (DexteritySettings, compute_map, lambert_disc, lambert_disc_inverse,
-                                       reach, summarise, weighted_quantile)
+from clasp_cli.robot.dexterity import (
+    DexteritySettings,
+    compute_map,
+    lambert_disc,
+    lambert_disc_inverse,
+    reach,
+    summarise,
+    weighted_quantile,
+)
 from conftest import ROOT, spec_frames
 
 GOOD = yaml.safe_load((ROOT / "calib" / "robot.yaml").read_text())
@@ -47,8 +54,12 @@ def test_reach_against_the_closed_form_shell(robot):
     assert r["neutral_max_m"] * 1000 == pytest.approx(ends[1], abs=1e-6)
     assert 936 < ends[0] < 938 and 1332 < ends[1] < 1334
     # Articulated: brute force over wrist postures and the extension with the independent DH.
-    dists = [np.linalg.norm(spec_frames([0, 0, d3, th4, th5, 0])[-1][:3, 3] - PIVOT_MM)
-             for th4 in np.linspace(-30, 30, 13) for th5 in np.linspace(-60, 20, 17) for d3 in np.linspace(0, 396, 23)]
+    dists = [
+        np.linalg.norm(spec_frames([0, 0, d3, th4, th5, 0])[-1][:3, 3] - PIVOT_MM)
+        for th4 in np.linspace(-30, 30, 13)
+        for th5 in np.linspace(-60, 20, 17)
+        for d3 in np.linspace(0, 396, 23)
+    ]
     assert r["min_m"] * 1000 == pytest.approx(min(dists), abs=2.0)
     assert r["max_m"] * 1000 == pytest.approx(max(dists), abs=2.0)
     assert r["min_m"] < r["neutral_min_m"]  # wrist articulation brings the minimum reach in
@@ -121,7 +132,7 @@ def test_map_cells_are_in_range_and_inside_the_shell(robot):
     assert summary["rho_q1"] <= summary["rho_median"] <= summary["rho_q3"]
     # Volume swept about the base axis: cell by cell, azimuth range x R x cell area.
     lo, hi = robot.limits
-    assert summary["volume_m3"] == pytest.approx(((hi[0] - lo[0]) * RR[m.reachable] * 0.1 ** 2).sum())
+    assert summary["volume_m3"] == pytest.approx(((hi[0] - lo[0]) * RR[m.reachable] * 0.1**2).sum())
 
 
 def test_weighted_quantile_known_answers():
@@ -140,7 +151,7 @@ def test_lambert_disc_is_equal_area_and_invertible():
     assert r.max() <= 1 + 1e-12
     # uniform directions land uniformly on the disc: the share within radius r is r^2
     for radius in (0.3, 0.5, 0.8):
-        assert np.mean(r <= radius) == pytest.approx(radius ** 2, abs=0.005)
+        assert np.mean(r <= radius) == pytest.approx(radius**2, abs=0.005)
     # along the centre -> 0; perpendicular -> the rim
     assert np.allclose(lambert_disc(centre[None, :], centre), 0)
     perp = np.cross(centre, [1.0, 0, 0])
@@ -152,12 +163,27 @@ def test_lambert_disc_is_equal_area_and_invertible():
 
 def test_dexterity_command_writes_map_summary_and_figure(tmp_path):
     out = tmp_path / "run"
-    result = CliRunner().invoke(cli, ["dexterity", "--grid-mm", "100", "--directions", "400", "--wrist-step-deg", "4",
-                                      "--out", str(out), "--json"], catch_exceptions=False)
+    result = CliRunner().invoke(
+        cli,
+        ["dexterity", "--grid-mm", "100", "--directions", "400", "--wrist-step-deg", "4", "--out", str(out), "--json"],
+        catch_exceptions=False,
+    )
     summary = json.loads(result.stdout)
-    for key in ("volume_m3", "reach_min_mm", "reach_max_mm", "reach_neutral_min_mm", "rho_median", "rho_q1", "rho_q3",
-                "frac_rho_gt_20", "region_inner_mean", "region_low_mean", "rho_uncertainty_pp", "cells_reachable",
-                "seconds"):
+    for key in (
+        "volume_m3",
+        "reach_min_mm",
+        "reach_max_mm",
+        "reach_neutral_min_mm",
+        "rho_median",
+        "rho_q1",
+        "rho_q3",
+        "frac_rho_gt_20",
+        "region_inner_mean",
+        "region_low_mean",
+        "rho_uncertainty_pp",
+        "cells_reachable",
+        "seconds",
+    ):
         assert key in summary
     with np.load(out / "map.npz") as npz:
         assert {"R_m", "Z_m", "reachable", "rho"} <= set(npz.files)
@@ -172,24 +198,46 @@ def test_dexterity_compare_and_at(tmp_path):
     doc["joints"][2]["upper_mm"] = 600  # a longer extension
     longer = tmp_path / "longer.yaml"
     longer.write_text(yaml.safe_dump(doc))
-    result = CliRunner().invoke(cli, ["dexterity", "--grid-mm", "150", "--directions", "300", "--wrist-step-deg", "5",
-                                      "--compare", str(longer), "--out", str(tmp_path / "cmp"), "--json"],
-                                catch_exceptions=False)
+    result = CliRunner().invoke(
+        cli,
+        [
+            "dexterity",
+            "--grid-mm",
+            "150",
+            "--directions",
+            "300",
+            "--wrist-step-deg",
+            "5",
+            "--compare",
+            str(longer),
+            "--out",
+            str(tmp_path / "cmp"),
+            "--json",
+        ],
+        catch_exceptions=False,
+    )
     out = json.loads(result.stdout)
     assert out["compare"]["reach_max_mm"] > out["reach_max_mm"] + 150
     assert (tmp_path / "cmp" / "map_compare.npz").exists()
-    result = CliRunner().invoke(cli, ["dexterity", "at", "900", "900", "--directions", "1000", "--out",
-                                      str(tmp_path / "at"), "--json"], catch_exceptions=False)
+    result = CliRunner().invoke(
+        cli,
+        ["dexterity", "at", "900", "900", "--directions", "1000", "--out", str(tmp_path / "at"), "--json"],
+        catch_exceptions=False,
+    )
     at = json.loads(result.stdout)
     assert at["reachable"] and 0.2 < at["rho"] < 0.5 and at["rho_uncertainty_pp"] < 2
     assert (tmp_path / "at" / "disc.png").exists()
-    far = json.loads(CliRunner().invoke(cli, ["dexterity", "at", "3000", "0", "--directions", "100", "--out",
-                                             str(tmp_path / "far"), "--json"]).stdout)
+    far = json.loads(
+        CliRunner()
+        .invoke(cli, ["dexterity", "at", "3000", "0", "--directions", "100", "--out", str(tmp_path / "far"), "--json"])
+        .stdout
+    )
     assert not far["reachable"] and far["rho"] == 0
 
 
 def test_bad_mark_is_one_clear_error(tmp_path, capsys):
     from clasp_cli.cli import main
+
     with pytest.raises(SystemExit) as e:
         main(["dexterity", "--grid-mm", "200", "--directions", "50", "--mark", "900;800", "--out", str(tmp_path)])
     assert e.value.code == 2

@@ -9,14 +9,23 @@ import numpy as np
 import pytest
 
 from clasp_cli.devices.hw.dynamixel import DynamixelBus, ServoSpec
-from clasp_cli.errors import DeviceError
 from clasp_cli.devices.hw.dynamixel_tables import HW_OVERLOAD, ITEMS, MODE_CURRENT_POSITION, MODE_EXTENDED, model
-from clasp_cli.sim.emulators.dynamixel_chain import (ERR_CRC, DynamixelChain, EmulatedServo, crc16, packet, stuff,
-                                                     unstuff)
+from clasp_cli.errors import DeviceError
+from clasp_cli.sim.emulators.dynamixel_chain import (
+    ERR_CRC,
+    DynamixelChain,
+    EmulatedServo,
+    crc16,
+    packet,
+    stuff,
+    unstuff,
+)
 
-SERVOS = [ServoSpec("extension", 3, model("XC430-W150"), MODE_EXTENDED, 0.02),
-          ServoSpec("finger_left", 7, model("XC330-M288"), MODE_CURRENT_POSITION, 0.031),
-          ServoSpec("finger_right", 8, model("XC330-M288"), MODE_CURRENT_POSITION, 0.031)]
+SERVOS = [
+    ServoSpec("extension", 3, model("XC430-W150"), MODE_EXTENDED, 0.02),
+    ServoSpec("finger_left", 7, model("XC330-M288"), MODE_CURRENT_POSITION, 0.031),
+    ServoSpec("finger_right", 8, model("XC330-M288"), MODE_CURRENT_POSITION, 0.031),
+]
 
 
 def eventually(condition, timeout=1.0):
@@ -58,7 +67,11 @@ def test_scan_and_connect_find_every_servo(bus):
 
 
 def test_connect_reports_wrong_and_missing_servos(chain):
-    wrong = [SERVOS[0], ServoSpec("finger_left", 7, model("XC430-W150"), 3), ServoSpec("band_left", 9, model("XC330-M288"), 1)]
+    wrong = [
+        SERVOS[0],
+        ServoSpec("finger_left", 7, model("XC430-W150"), 3),
+        ServoSpec("band_left", 9, model("XC330-M288"), 1),
+    ]
     with pytest.raises(DeviceError) as exc:
         DynamixelBus(chain.port, 1_000_000, wrong).connect()
     msg = str(exc.value)
@@ -70,8 +83,14 @@ def test_modes_goals_and_feedback_through_sync_read_and_write(bus, chain):
     bus.configure()
     assert chain.servos[7].get("operating_mode") == MODE_CURRENT_POSITION and chain.servos[7].get("torque_enable") == 1
     bus.write_goals("profile_velocity", {n: 100 for n in ("extension", "finger_left", "finger_right")})
-    bus.write_goals("goal_position", {"extension": bus.ticks("extension", 0.05), "finger_left": bus.ticks("finger_left", 0.02),
-                                      "finger_right": bus.ticks("finger_right", 0.01)})
+    bus.write_goals(
+        "goal_position",
+        {
+            "extension": bus.ticks("extension", 0.05),
+            "finger_left": bus.ticks("finger_left", 0.02),
+            "finger_right": bus.ticks("finger_right", 0.01),
+        },
+    )
     bus.write_goals("goal_current", {"finger_left": 40, "finger_right": 35})
     assert eventually(lambda: chain.servos[7].get("goal_current") == 40)
     deadline = time.time() + 5
@@ -86,7 +105,7 @@ def test_modes_goals_and_feedback_through_sync_read_and_write(bus, chain):
 
 
 def test_a_value_that_needs_stuffing_round_trips(bus, chain):
-    value = 0x00FDFFFF   # little-endian bytes FF FF FD 00: stuffed on the wire
+    value = 0x00FDFFFF  # little-endian bytes FF FF FD 00: stuffed on the wire
     bus._write(bus.servos["finger_left"], "goal_position", value)
     assert chain.servos[7].get("goal_position") == value
     assert bus.read("finger_left", "goal_position") == value
@@ -95,13 +114,13 @@ def test_a_value_that_needs_stuffing_round_trips(bus, chain):
 def test_refusals_are_one_clear_error_and_leave_the_torque_off(bus, chain):
     bus.torque(True)
     with pytest.raises(DeviceError, match="not available to target address"):
-        bus._write(bus.servos["finger_left"], "operating_mode", 3)    # EEPROM while the torque is on
+        bus._write(bus.servos["finger_left"], "operating_mode", 3)  # EEPROM while the torque is on
     assert all(s.get("torque_enable") == 0 for s in chain.servos.values())
     with pytest.raises(DeviceError, match="has no goal_current"):
-        bus.write_goals("goal_current", {"extension": 10})            # XC430 has no current control
+        bus.write_goals("goal_current", {"extension": 10})  # XC430 has no current control
     bus.torque(False)
     with pytest.raises(DeviceError, match="out of range"):
-        bus._write(bus.servos["extension"], "operating_mode", 5)      # no current-based mode on an XC430
+        bus._write(bus.servos["extension"], "operating_mode", 5)  # no current-based mode on an XC430
 
 
 def test_an_alert_reads_the_hardware_error_and_stops_everything(bus, chain):
@@ -136,7 +155,7 @@ def test_waiting_for_a_status_packet_does_not_spin(bus, chain):
             bus.feedback(["finger_left"])
     wall, cpu = time.monotonic() - wall, time.process_time() - cpu
     chain.silent = False
-    assert wall > 0.3          # two tries and a safe stop of three servos, each ~34 ms, five times
+    assert wall > 0.3  # two tries and a safe stop of three servos, each ~34 ms, five times
     assert cpu < 0.3 * wall, (cpu, wall)
 
 
@@ -152,12 +171,13 @@ def test_crc_errors_and_garbage_on_the_line(bus):
     bad[-1] ^= 0xFF
     reply = _raw_exchange(bus, bytes(bad))
     assert reply[:5] == bytes.fromhex("FFFFFD0007") and reply[8] == ERR_CRC
-    reply = _raw_exchange(bus, b"\x00\x13\xff\xfd\xaa" + packet(7, 0x01))   # garbage, then a ping
+    reply = _raw_exchange(bus, b"\x00\x13\xff\xfd\xaa" + packet(7, 0x01))  # garbage, then a ping
     assert reply[4] == 7 and struct.unpack_from("<H", reply, 9)[0] == 1240
 
 
 def test_bulk_read_and_write_through_the_sdk(bus, chain):
     import dynamixel_sdk as sdk
+
     bw = sdk.GroupBulkWrite(bus.port, bus.ph)
     assert bw.addParam(3, ITEMS["led"].address, 1, [1]) and bw.addParam(7, ITEMS["goal_current"].address, 2, [25, 0])
     assert bw.txPacket() == sdk.COMM_SUCCESS
@@ -174,36 +194,46 @@ def test_gripper_test_runs_on_the_emulated_servos():
     from clasp_cli.harvest.gripper_test import gripper_test
     from clasp_cli.robot import load_robot
     from clasp_cli.site import load_site
+
     robot, site = load_robot(), load_site("lab")
-    res = gripper_test(robot, site, open_backend("emulated", robot, site, BackendOptions(seed=1)), GripperLoad(1, cluster=1),
-                       max_s=20.0)
+    res = gripper_test(
+        robot,
+        site,
+        open_backend("emulated", robot, site, BackendOptions(seed=1)),
+        GripperLoad(1, cluster=1),
+        max_s=20.0,
+    )
     tr = res.controller.trace
     assert res.summary["termination"] in ("vision", "current", "emptied")
     assert res.summary["mature_detached"] >= 1
-    assert np.median(np.diff(tr.t)) < 0.05    # near the 50 Hz rate through the real driver
+    assert np.median(np.diff(tr.t)) < 0.05  # near the 50 Hz rate through the real driver
 
 
 def test_devices_scan_and_check_on_the_emulated_bus():
     import json
+
     from click.testing import CliRunner
+
     from clasp_cli.cli.main import cli
+
     check = json.loads(CliRunner().invoke(cli, ["devices", "check", "--json"], catch_exceptions=False).stdout)
     assert check["ok"] and len(check["devices"]) == 10
     by_name = {d["name"]: d for d in check["devices"]}
     assert by_name["finger_left"]["model"] == "XC330-M288" and by_name["wrist_roll"]["model"] == "2XC430-W250"
     assert all(d["kind"] == "dynamixel" and d["ok"] and d["detail"] for d in check["devices"][:8])
     assert by_name["force_sensor"]["kind"] == "netft" and "streaming" in by_name["force_sensor"]["detail"]
-    assert by_name["steppers"]["kind"] == "stepper" and "axis 1" in by_name["steppers"]["detail"]   # firmware in simavr
+    assert by_name["steppers"]["kind"] == "stepper" and "axis 1" in by_name["steppers"]["detail"]  # firmware in simavr
     scan = json.loads(CliRunner().invoke(cli, ["devices", "scan", "--json"], catch_exceptions=False).stdout)
     assert [d["id"] for d in scan["devices"]] == [3, 4, 5, 6, 7, 8, 9, 10]
     res = CliRunner().invoke(cli, ["devices", "check", "--backend", "hw"])
-    assert res.exit_code != 0   # no port given: one clear error
+    assert res.exit_code != 0  # no port given: one clear error
 
 
 def test_the_arms_dynamixel_joints_in_joint_units_with_limits():
     from clasp_cli.devices.hw.dynamixel_arm import DynamixelJoints
     from clasp_cli.devices.hw.dynamixel_gripper import servo_specs
     from clasp_cli.robot import load_robot
+
     robot = load_robot().model
     with DynamixelChain([EmulatedServo(s.id, model(s.model)) for s in robot.bus.servos]) as chain:
         bus = DynamixelBus(chain.port, robot.bus.baud, servo_specs(robot, [s.name for s in robot.bus.servos]))
@@ -211,17 +241,21 @@ def test_the_arms_dynamixel_joints_in_joint_units_with_limits():
         joints = DynamixelJoints(bus, robot)
         assert joints.names == ["extension", "wrist_roll", "wrist_pitch", "wrist_yaw"]
         joints.configure()
-        assert chain.servos[3].get("operating_mode") == MODE_EXTENDED    # the belt needs several turns
+        assert chain.servos[3].get("operating_mode") == MODE_EXTENDED  # the belt needs several turns
         sent = joints.command({"extension": 0.05, "wrist_pitch": np.radians(-100), "wrist_yaw": 0.2})
-        assert sent["wrist_pitch"] == pytest.approx(np.radians(-60))       # clipped to the robot file's limit
+        assert sent["wrist_pitch"] == pytest.approx(np.radians(-60))  # clipped to the robot file's limit
+
         def arrived():
             pos = joints.state()[0]
             return all(abs(pos[n] - v) < 2e-3 for n, v in sent.items())
+
         assert eventually(arrived, timeout=5.0)
         pos, _ = joints.state()
-        assert pos["wrist_yaw"] == pytest.approx(0.2, abs=2e-3) and pos["wrist_pitch"] == pytest.approx(np.radians(-60), abs=2e-3)
+        assert pos["wrist_yaw"] == pytest.approx(0.2, abs=2e-3) and pos["wrist_pitch"] == pytest.approx(
+            np.radians(-60), abs=2e-3
+        )
         bus.close()
-        assert all(s.get("torque_enable") == 0 for s in chain.servos.values())   # torque off on exit
+        assert all(s.get("torque_enable") == 0 for s in chain.servos.values())  # torque off on exit
 
 
 def test_the_hardware_gripper_test_path_on_a_port():
@@ -235,14 +269,21 @@ def test_the_hardware_gripper_test_path_on_a_port():
     from clasp_cli.sim.field import generate_field
     from clasp_cli.sim.gripper_physics import GripperBench, hand_aligned
     from clasp_cli.site import load_site
+
     robot, site = load_robot(), load_site("lab")
     field = generate_field(site, 1, 0)
     c = field.clusters[1]
     bench = GripperBench(robot.model, 3, grasp=hand_aligned(c, [field.berries[i] for i in c.berries]))
     with gripper_chain(robot.model, bench) as chain:
         hw = open_backend("hw", robot, site, BackendOptions(port=chain.port))
-        res = gripper_test(robot, site, hw, GripperLoad(), 6.0, count=lambda: {"mature_detached": 3, "mature_total": 4,
-                                                                              "immature_detached": 0, "immature_total": 11})
+        res = gripper_test(
+            robot,
+            site,
+            hw,
+            GripperLoad(),
+            6.0,
+            count=lambda: {"mature_detached": 3, "mature_total": 4, "immature_detached": 0, "immature_total": 11},
+        )
         assert all(s.get("torque_enable") == 0 for s in chain.servos.values())
     states = [t["to"] for t in res.summary["transitions"]]
     assert "harvest" in states and res.summary["termination"] in ("current", "time limit")
@@ -251,12 +292,17 @@ def test_the_hardware_gripper_test_path_on_a_port():
 
 def test_hands_on_commands_through_the_driver():
     import json
+
     from click.testing import CliRunner
+
     from clasp_cli.cli.main import cli
-    run = lambda *a: json.loads(CliRunner().invoke(cli, ["gripper", *a, "--backend", "emulated", "--json"],  # noqa: E731
-                                                   catch_exceptions=False).stdout)
+
+    def run(*args):
+        res = CliRunner().invoke(cli, ["gripper", *args, "--backend", "emulated", "--json"], catch_exceptions=False)
+        return json.loads(res.stdout)
+
     mu = run("calibrate")["mu_ma"]
     closed = run("close", "--seconds", "0.8")
-    assert 20 <= min(mu) <= 30                                  # the XC330s' friction current, through the wire
+    assert 20 <= min(mu) <= 30  # the XC330s' friction current, through the wire
     assert min(closed["finger_position_mm"]) > 20 and min(closed["finger_current_ma"]) > max(mu) + 10
-    assert CliRunner().invoke(cli, ["gripper", "open", "--backend", "hw"]).exit_code != 0   # no port: one clear error
+    assert CliRunner().invoke(cli, ["gripper", "open", "--backend", "hw"]).exit_code != 0  # no port: one clear error

@@ -6,11 +6,20 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from conftest import ROOT
 from clasp_cli.cli.main import cli
 from clasp_cli.errors import InputError
-from clasp_cli.force.analysis import (IMMATURE, MATURE, analyse, detachment_stats, fit_curve, read_trials,
-                                      recommended_offset, repeatability, selective_window, trial_force)
+from clasp_cli.force.analysis import (
+    IMMATURE,
+    MATURE,
+    analyse,
+    detachment_stats,
+    fit_curve,
+    read_trials,
+    recommended_offset,
+    repeatability,
+    selective_window,
+    trial_force,
+)
 
 
 def test_trial_force_is_half_the_peak_of_a_50_ms_average():
@@ -34,8 +43,9 @@ def test_curve_fit_recovers_a_known_slope_and_saturation():
 
 def test_a_sweep_with_one_offset_is_refused_in_one_line():
     t = np.arange(0, 1, 0.01)
-    trials = [{"offset_ma": 30, "diameter_mm": 30, "repetition": r, "t": t, "fz": np.full(t.size, 2.0)}
-              for r in range(2)]
+    trials = [
+        {"offset_ma": 30, "diameter_mm": 30, "repetition": r, "t": t, "fz": np.full(t.size, 2.0)} for r in range(2)
+    ]
     with pytest.raises(InputError, match="30 mm trials have one current offset"):
         analyse(trials)
 
@@ -51,24 +61,32 @@ def test_repeatability_and_window():
 
 
 def test_malformed_trial_and_detachment_rows_name_file_and_line(tmp_path):
-    (tmp_path / "a.csv").write_text("time_s,fx_n,fy_n,fz_n,tx_nm,ty_nm,tz_nm,offset_ma,diameter_mm,repetition\n"
-                                    "0,0,0,1,0,0,0,5,23,0\n0.01,0,0,oops,0,0,0,5,23,0\n")
+    (tmp_path / "a.csv").write_text(
+        "time_s,fx_n,fy_n,fz_n,tx_nm,ty_nm,tz_nm,offset_ma,diameter_mm,repetition\n"
+        "0,0,0,1,0,0,0,5,23,0\n0.01,0,0,oops,0,0,0,5,23,0\n"
+    )
     with pytest.raises(InputError, match=r"a\.csv:3"):
         read_trials(tmp_path)
     det = tmp_path / "det.csv"
     det.write_text("maturity,force_n\nmature,0.5\nripe,0.7\n")
     with pytest.raises(InputError, match=r"det\.csv:3"):
         detachment_stats(det)
-    det.write_text("maturity,force_n\n" + "".join(f"mature,{v}\n" for v in (0.5, 0.7, 0.9)) +
-                   "".join(f"immature,{v}\n" for v in (2.0, 2.5, 3.0)))
+    det.write_text(
+        "maturity,force_n\n"
+        + "".join(f"mature,{v}\n" for v in (0.5, 0.7, 0.9))
+        + "".join(f"immature,{v}\n" for v in (2.0, 2.5, 3.0))
+    )
     stats = detachment_stats(det)
     assert stats["mature"]["mean_n"] == pytest.approx(0.7) and stats["ratio"] == pytest.approx(2.5 / 0.7)
 
 
 def test_simulated_sweep_reproduces_spec_6_and_reanalyses_from_its_csv(tmp_path):
     out = tmp_path / "sweep"
-    result = CliRunner().invoke(cli, ["force", "sweep", "--diameters", "23,35", "--offsets", "5:40:5", "--reps", "3",
-                                      "--out", str(out), "--json"], catch_exceptions=False)
+    result = CliRunner().invoke(
+        cli,
+        ["force", "sweep", "--diameters", "23,35", "--offsets", "5:40:5", "--reps", "3", "--out", str(out), "--json"],
+        catch_exceptions=False,
+    )
     s = json.loads(result.stdout)
     for key in ("slope_n_per_ma", "saturation_n", "cv_mean", "cv_max", "window_n", "recommended_offset_ma"):
         assert key in s
@@ -78,17 +96,28 @@ def test_simulated_sweep_reproduces_spec_6_and_reanalyses_from_its_csv(tmp_path)
     assert s["saturation_n"]["35"] == pytest.approx(3.09, rel=0.1)
     assert s["cv_mean"] < 0.05
     assert (out / "force.png").exists() and (out / "trials.csv").exists()
-    again = CliRunner().invoke(cli, ["force", "analyze", str(out), "--out", str(tmp_path / "re"), "--json"],
-                               catch_exceptions=False)
+    again = CliRunner().invoke(
+        cli, ["force", "analyze", str(out), "--out", str(tmp_path / "re"), "--json"], catch_exceptions=False
+    )
     assert json.loads(again.stdout)["slope_n_per_ma"]["23"] == pytest.approx(s["slope_n_per_ma"]["23"])
 
 
 def test_gripper_test_command_reports_its_outcome(tmp_path):
-    result = CliRunner().invoke(cli, ["gripper", "test", "--site", "lab", "--seed", "1", "--out", str(tmp_path / "g"),
-                                      "--json"], catch_exceptions=False)
+    result = CliRunner().invoke(
+        cli,
+        ["gripper", "test", "--site", "lab", "--seed", "1", "--out", str(tmp_path / "g"), "--json"],
+        catch_exceptions=False,
+    )
     s = json.loads(result.stdout)
-    for key in ("termination", "duration_s", "mature_detached", "mature_total", "immature_detached",
-                "immature_total", "berries_per_min"):
+    for key in (
+        "termination",
+        "duration_s",
+        "mature_detached",
+        "mature_total",
+        "immature_detached",
+        "immature_total",
+        "berries_per_min",
+    ):
         assert key in s
     assert s["termination"] in ("current", "vision", "fault", "time limit")
     assert s["transitions"][0]["to"] == "close"
@@ -99,12 +128,15 @@ def test_selective_setpoint_from_a_sweep_spares_immature_berries(tmp_path):
     """Issue 7's target: with the shipped sweep's recommendation by cluster width, on every
     hand-aligned lab cluster of five seeds, >= 90% of mature berries come off and <= 5% of
     immature ones do."""
-    result = CliRunner().invoke(cli, ["gripper", "selectivity", "--site", "lab", "--seeds", "1:5", "--out",
-                                      str(tmp_path / "sel"), "--json"], catch_exceptions=False)
+    result = CliRunner().invoke(
+        cli,
+        ["gripper", "selectivity", "--site", "lab", "--seeds", "1:5", "--out", str(tmp_path / "sel"), "--json"],
+        catch_exceptions=False,
+    )
     s = json.loads(result.stdout)
     rows = (tmp_path / "sel" / "clusters.csv").read_text().splitlines()
     assert len(rows) == 1 + s["clusters"] and (tmp_path / "sel" / "selectivity.png").exists()
-    assert s["mature_total"] > 80 and s["immature_total"] > 100   # enough berries for the shares to mean something
+    assert s["mature_total"] > 80 and s["immature_total"] > 100  # enough berries for the shares to mean something
     assert s["mature_detached"] / s["mature_total"] >= 0.90
     assert s["immature_detached"] / s["immature_total"] <= 0.05
     # calibrated to the field's hand-aligned 32 berries/min (SPEC 7) on tifton; lab clusters
@@ -117,7 +149,23 @@ def test_hands_on_commands_and_pose_grid(tmp_path):
     opened = json.loads(CliRunner().invoke(cli, ["gripper", "open", "--json"], catch_exceptions=False).stdout)
     assert min(closed["finger_position_mm"]) > 20 and max(opened["finger_position_mm"]) < 1
     assert min(closed["finger_current_ma"]) > max(opened["finger_current_ma"])  # squeezing the sphere draws current
-    result = CliRunner().invoke(cli, ["force", "sweep", "--diameters", "30", "--offsets", "10,30", "--reps", "2",
-                                      "--pose-grid", "--out", str(tmp_path / "pg"), "--json"], catch_exceptions=False)
+    result = CliRunner().invoke(
+        cli,
+        [
+            "force",
+            "sweep",
+            "--diameters",
+            "30",
+            "--offsets",
+            "10,30",
+            "--reps",
+            "2",
+            "--pose-grid",
+            "--out",
+            str(tmp_path / "pg"),
+            "--json",
+        ],
+        catch_exceptions=False,
+    )
     grid = json.loads(result.stdout)["pose_grid"]
     assert np.array(grid["force_n"]).shape == (5, 5) and (tmp_path / "pg" / "pose_grid.png").exists()

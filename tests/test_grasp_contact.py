@@ -9,15 +9,21 @@ import pytest
 
 from clasp_cli.control.gripper import GripperController
 from clasp_cli.control.harvest import HarvestMachine, Phase
-from clasp_cli.harvest.gripper_cycle import run_cycle
 from clasp_cli.harvest.grip import grip_params
+from clasp_cli.harvest.gripper_cycle import run_cycle
 from clasp_cli.planning.grasp import grasp_target, recentring_shift
 from clasp_cli.robot import load_robot
 from clasp_cli.robot.model import FINGER_SIDES_X
 from clasp_cli.sim.adapters import BenchClock, BenchGripper
 from clasp_cli.sim.field import generate_field
-from clasp_cli.sim.gripper_physics import (CLUSTER_SWAY_N_PER_M, K_F_N_PER_A, R_WORLD_TOOL, GraspContents,
-                                           GripperBench, hand_aligned)
+from clasp_cli.sim.gripper_physics import (
+    CLUSTER_SWAY_N_PER_M,
+    K_F_N_PER_A,
+    R_WORLD_TOOL,
+    GraspContents,
+    GripperBench,
+    hand_aligned,
+)
 from clasp_cli.site import load_site
 
 
@@ -36,15 +42,16 @@ def lab_cluster():
 def shifted(contents: GraspContents, dx: float, dz: float = 0.0) -> GraspContents:
     """The same cluster `dx` along x_T and `dz` along z_T: the TCP placed that far off it."""
     d = np.array([dx, 0.0, dz])
-    return GraspContents(contents.berries, contents.p_tool + d, contents.width_m,
-                         {k: v + d for k, v in contents.tops_tool.items()})
+    return GraspContents(
+        contents.berries, contents.p_tool + d, contents.width_m, {k: v + d for k, v in contents.tops_tool.items()}
+    )
 
 
 def test_a_cluster_gives_way_to_a_push_by_its_sway_stiffness(robot, lab_cluster):
     bench = GripperBench(robot.model, 1, grasp=lab_cluster)
     bodies = [bb.body for bb in bench.berries]
     start = bench.data.xipos[bodies].mean(axis=0).copy()
-    push = 0.1   # N, small: the cluster turns a few degrees, where the spring is linear
+    push = 0.1  # N, small: the cluster turns a few degrees, where the spring is linear
     for _ in range(1500):
         bench.data.xfrc_applied[:] = 0
         bench.data.xfrc_applied[bodies, :3] = R_WORLD_TOOL @ np.array([push / len(bodies), 0, 0])
@@ -52,7 +59,7 @@ def test_a_cluster_gives_way_to_a_push_by_its_sway_stiffness(robot, lab_cluster)
     moved = R_WORLD_TOOL.T @ (bench.data.xipos[bodies].mean(axis=0) - start)
     # pushed along x_T at its centroid, the cluster moves about push / stiffness that way
     assert moved[0] == pytest.approx(push / CLUSTER_SWAY_N_PER_M, rel=0.3)
-    assert all(bb.attached for bb in bench.berries)   # a push is no pull: nothing came off
+    assert all(bb.attached for bb in bench.berries)  # a push is no pull: nothing came off
 
 
 def test_recentring_shift_moves_towards_the_finger_that_found_the_cluster():
@@ -68,19 +75,25 @@ def grip(robot, contents, seed=3):
     bench = GripperBench(robot.model, seed, grasp=contents)
     ctl = GripperController(grip_params(robot, load_site("lab")))
     positions = []
-    run_cycle(BenchGripper(bench), BenchClock(bench), ctl, bench.vision_count, 20.0,
-              on_tick=lambda s, cmd: positions.append(s.finger_position))
+    run_cycle(
+        BenchGripper(bench),
+        BenchClock(bench),
+        ctl,
+        bench.vision_count,
+        20.0,
+        on_tick=lambda s, cmd: positions.append(s.finger_position),
+    )
     return ctl, np.median(positions[-25:], axis=0)
 
 
 def test_an_off_centre_cluster_is_found_again_after_one_recentring(robot, lab_cluster):
-    off = FINGER_SIDES_X[1] * (lab_cluster.width_m / 2 + 0.004)   # wholly on finger 1's side of the middle
+    off = FINGER_SIDES_X[1] * (lab_cluster.width_m / 2 + 0.004)  # wholly on finger 1's side of the middle
     ctl, positions = grip(robot, shifted(lab_cluster, off))
     assert ctl.termination == "empty" and ctl.contact.tolist() == [False, True]
     shift = recentring_shift(ctl.contact, positions, robot.model.gripper.opening_m, lab_cluster.width_m)
     assert np.sign(shift) == np.sign(off) and abs(shift) < abs(off) + 0.01
-    ctl, _ = grip(robot, shifted(lab_cluster, off - shift))   # the TCP moved by shift: the cluster by -shift
-    assert ctl.termination in ("current", "vision")          # bilateral contact, then a harvest
+    ctl, _ = grip(robot, shifted(lab_cluster, off - shift))  # the TCP moved by shift: the cluster by -shift
+    assert ctl.termination in ("current", "vision")  # bilateral contact, then a harvest
 
 
 def test_grasp_target_swung_about_the_axis_stays_normal_and_aligned():
@@ -90,20 +103,41 @@ def test_grasp_target_swung_about_the_axis_stays_normal_and_aligned():
     straight = grasp_target(s, c)[:3, :3]
     for swing in np.radians([-30, 10, 25]):
         R = grasp_target(s, c, swing_rad=swing)[:3, :3]
-        assert abs(R[:, 2] @ s) < 1e-9                                  # z_T still normal to s
-        assert abs(R[:, 0] @ s) < 1e-9                                  # beta = 0: s in the neutral plane
+        assert abs(R[:, 2] @ s) < 1e-9  # z_T still normal to s
+        assert abs(R[:, 0] @ s) < 1e-9  # beta = 0: s in the neutral plane
         assert np.degrees(np.arccos(R[:, 2] @ straight[:, 2])) == pytest.approx(abs(np.degrees(swing)))
 
 
 def test_machine_recentres_then_grasps_or_retreats():
     m = HarvestMachine()
-    for o in ["candidates", "scan poses", "next", "arrived", "cluster seen", "estimated", "planned",
-              "at harvest pose", "off centre", "re-centred", "contact"]:
+    for o in [
+        "candidates",
+        "scan poses",
+        "next",
+        "arrived",
+        "cluster seen",
+        "estimated",
+        "planned",
+        "at harvest pose",
+        "off centre",
+        "re-centred",
+        "contact",
+    ]:
         m.report(0.0, o, "why")
     assert m.state == Phase.HARVEST
     m = HarvestMachine()
-    for o in ["candidates", "scan poses", "next", "arrived", "cluster seen", "estimated", "planned",
-              "at harvest pose", "off centre", "blocked"]:
+    for o in [
+        "candidates",
+        "scan poses",
+        "next",
+        "arrived",
+        "cluster seen",
+        "estimated",
+        "planned",
+        "at harvest pose",
+        "off centre",
+        "blocked",
+    ]:
         m.report(0.0, o, "why")
     assert m.state == Phase.RETREAT
 
@@ -117,19 +151,21 @@ def rolled_gravity(roll_deg: float) -> np.ndarray:
 @pytest.mark.parametrize("roll_deg", [-25.0, 20.0])
 def test_open_fingers_draw_the_current_that_holds_their_weight(robot, roll_deg):
     from clasp_cli.sim.gripper_physics import holding_current
+
     bench = GripperBench(robot.model, 5, gravity_world=R_WORLD_TOOL @ rolled_gravity(roll_deg), unloaded_a=np.zeros(2))
     bench.set_fingers(np.zeros(2), np.full(2, 0.030))
     bench.step(0.5)
     measured = np.mean([bench.finger_current() for _ in range(200)], axis=0)
     # the physics' actuator force and the open-finger formula the field's gripper reports agree
     assert measured == pytest.approx(holding_current(rolled_gravity(roll_deg)), abs=0.0015)
-    assert np.sign(measured[0]) == -np.sign(measured[1])       # one finger is held back, the other up
+    assert np.sign(measured[0]) == -np.sign(measured[1])  # one finger is held back, the other up
 
 
 def band_normals(robot, contents, **bench_options):
     """One controller cycle on `contents`: the controller and each tick's (left, right) force
     the bands pulled with (what the physics passed to traction)."""
     import clasp_cli.sim.gripper_physics as gp
+
     normals = []
     original = gp.traction
     gp.traction = lambda n, d, grip=1.0: (normals.append(n), original(n, d, grip))[1]
@@ -173,11 +209,11 @@ def test_each_band_twists_the_berries_it_pulls_off_in_turn(robot, lab_cluster):
     bench.set_fingers(np.full(2, robot.model.gripper.finger_stroke_m), bench.mu_true + 0.015)
     bench.step(0.6)
     touching = {geom for side, geom, n in bench._contacts() if n > 0}
-    assert len(touching & {bb.geom for bb in bench.berries}) > 4   # more than the bound below
+    assert len(touching & {bb.geom for bb in bench.berries}) > 4  # more than the bound below
     bench.set_bands(bench.band_speed)
     step = 0.05
     for k in range(1, 81):
         bench.step(step)
         detached = sum(not bb.attached for bb in bench.berries)
         assert detached <= 2 * k * step / roll_off
-    assert detached >= 3   # and they do come off
+    assert detached >= 3  # and they do come off

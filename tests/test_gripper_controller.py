@@ -35,7 +35,8 @@ def run(ctl, plant, seconds, t0=0.0, extra=None):
     return t, cmd
 
 
-def calibrated(params=GripperParams()):
+def calibrated(params: GripperParams | None = None):
+    params = params or GripperParams()
     ctl = GripperController(params)
     t, _ = run(ctl, None, params.calibration_s + DT)
     assert ctl.state == State.CLOSE
@@ -55,7 +56,9 @@ def test_a_spike_is_not_contact_but_a_sustained_rise_is():
         ctl.tick(GripperSample(t, cur, np.zeros(2)))
         t += DT
     assert ctl.state == State.CLOSE
-    assert ctl.alpha[0] < 0.3 and ctl.alpha[1] == pytest.approx(30 * 0.01)  # the spike only backed finger 0 off one step
+    assert ctl.alpha[0] < 0.3 and ctl.alpha[1] == pytest.approx(
+        30 * 0.01
+    )  # the spike only backed finger 0 off one step
     for _ in range(12):
         ctl.tick(GripperSample(t, MU + 0.03, np.zeros(2)))
         t += DT
@@ -136,7 +139,7 @@ def test_release_margin_stays_below_a_small_grip_setpoint(offset_ma, ends):
     t, _ = run(ctl, Squeezed(0.0065), 2.0, t)
     assert (ctl.state == State.DONE and ctl.termination == "current") == ends
     if not ends:
-        run(ctl, Plant(contact=(5.0, 5.0)), 2.0, t)    # it lets go in the end
+        run(ctl, Plant(contact=(5.0, 5.0)), 2.0, t)  # it lets go in the end
         assert ctl.state == State.DONE and ctl.termination == "current"
 
 
@@ -156,12 +159,15 @@ def test_vision_termination(counts, final):
         assert ctl.termination == "vision"
 
 
-@pytest.mark.parametrize("make_sample, cause", [
-    (lambda t: GripperSample(t, MU, np.zeros(2), servo_error=True), "servo error"),
-    (lambda t: GripperSample(t - 0.5, MU, np.zeros(2)), "stale"),
-    (lambda t: GripperSample(t + 0.5, MU, np.zeros(2)), "stale"),
-    (lambda t: GripperSample(t, MU + 1.0, np.zeros(2)), "over-current"),
-])
+@pytest.mark.parametrize(
+    "make_sample, cause",
+    [
+        (lambda t: GripperSample(t, MU, np.zeros(2), servo_error=True), "servo error"),
+        (lambda t: GripperSample(t - 0.5, MU, np.zeros(2)), "stale"),
+        (lambda t: GripperSample(t + 0.5, MU, np.zeros(2)), "stale"),
+        (lambda t: GripperSample(t, MU + 1.0, np.zeros(2)), "over-current"),
+    ],
+)
 def test_faults_open_the_fingers_and_stop_the_bands(make_sample, cause):
     ctl, t = calibrated()
     t, _ = run(ctl, Plant(), 2.0, t)
@@ -179,22 +185,29 @@ def test_timeout_is_a_fault():
 
 
 def test_parameters_from_a_site_section():
-    p = GripperParams.from_mapping({"approach_margin_ma": 20, "harvest_offset_ma": 30, "window_samples": 8,
-                                    "band_speed_mm_s": 40}, "site.yaml", finger_travel_m=0.04)
+    p = GripperParams.from_mapping(
+        {"approach_margin_ma": 20, "harvest_offset_ma": 30, "window_samples": 8, "band_speed_mm_s": 40},
+        "site.yaml",
+        finger_travel_m=0.04,
+    )
     assert p.approach_margin_a == pytest.approx(0.020) and p.harvest_offset_a == pytest.approx(0.030)
     assert p.window_samples == 8 and p.band_speed_m_s == pytest.approx(0.04) and p.finger_travel_m == 0.04
-    assert p.release_hold_s == GripperParams().release_hold_s       # a key left out keeps its default
-    with pytest.raises(ConfigError, match=r"site.yaml: gripper_controller: unknown key 'harvest_ofset_ma' "
-                                          r"\(did you mean 'harvest_offset_ma'\?\)"):
+    assert p.release_hold_s == GripperParams().release_hold_s  # a key left out keeps its default
+    with pytest.raises(
+        ConfigError,
+        match=r"site.yaml: gripper_controller: unknown key 'harvest_ofset_ma' "
+        r"\(did you mean 'harvest_offset_ma'\?\)",
+    ):
         GripperParams.from_mapping({"harvest_ofset_ma": 30}, "site.yaml")
     with pytest.raises(ConfigError, match="baseline_lambda"):
         GripperParams.from_mapping({"baseline_lambda": 1.5})
     with pytest.raises(ConfigError, match="contact can never be detected"):
         GripperParams.from_mapping({"approach_current_offset_ma": 10, "approach_margin_ma": 15})
     with pytest.raises(ConfigError, match=r"'current_offset_ma' = 1e\+06 is outside"):
-        GripperParams.from_mapping({"current_offset_ma": 1e6})     # far above what an XC330 can draw
+        GripperParams.from_mapping({"current_offset_ma": 1e6})  # far above what an XC330 can draw
     with pytest.raises(ConfigError, match="'rate_hz' must be a finite number"):
         GripperParams.from_mapping({"rate_hz": "50"})
+
 
 def test_goal_current_leaves_room_for_contact_then_sets_the_grip():
     p = GripperParams(current_offset_a=0.010, approach_current_offset_a=0.030, vision_period_s=100)
@@ -218,7 +231,7 @@ def test_goal_current_leaves_room_for_contact_then_sets_the_grip():
 def test_a_finger_closing_fully_on_nothing_ends_the_cycle():
     # finger 1 meets a cluster, finger 0 never does (the cluster is out of its reach)
     ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
-    t, cmd = run(ctl, Plant(contact=(2.0, 0.35)), 2.0 + 1.2, t)   # 2 s to close fully (0.01 a tick), 1 s held
+    t, cmd = run(ctl, Plant(contact=(2.0, 0.35)), 2.0 + 1.2, t)  # 2 s to close fully (0.01 a tick), 1 s held
     assert ctl.state == State.DONE and ctl.termination == "empty"
     assert "finger 0 closed fully" in ctl.transitions[-1].cause
     assert np.all(cmd.finger_position_m == 0) and np.all(cmd.band_velocity_m_s == 0)
@@ -243,5 +256,5 @@ class LightAtFullClosure(Plant):
 def test_a_finger_dithering_at_full_closure_without_contact_ends_the_cycle():
     ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
     run(ctl, LightAtFullClosure(contact=(2.0, 0.35)), 2.0 + 1.5, t)
-    assert ctl.state == State.DONE and ctl.termination == "empty"    # not a 40 s timeout
+    assert ctl.state == State.DONE and ctl.termination == "empty"  # not a 40 s timeout
     assert "finger 0 closed fully" in ctl.transitions[-1].cause

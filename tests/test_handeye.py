@@ -10,9 +10,10 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
-from clasp_cli.calib import handeye as he
-from clasp_cli.devices import handeye_file as hf
 from clasp_cli import transforms as tf
+from clasp_cli.backends import BackendOptions
+from clasp_cli.backends.sim import SimBackend
+from clasp_cli.calib import handeye as he
 from clasp_cli.calib.board import BoardDetector
 from clasp_cli.calib.bundle import Bundle, View
 from clasp_cli.calib.capture_folder import read_capture
@@ -21,9 +22,8 @@ from clasp_cli.calib.plan import axis_spread_deg
 from clasp_cli.calib.rig import load_rig
 from clasp_cli.calib.solve import solve
 from clasp_cli.cli import main
+from clasp_cli.devices import handeye_file as hf
 from clasp_cli.errors import ClaspError, ConfigError
-from clasp_cli.backends import BackendOptions
-from clasp_cli.backends.sim import SimBackend
 from clasp_cli.site import load_site
 
 # A mount and a board pose chosen here, not read from the project's files.
@@ -53,7 +53,7 @@ def test_closed_forms_recover_a_known_mount_in_metres(camera):
     for s in sols:
         assert s.discarded is None, (s.method, s.discarded)
         rot, trans = tf.errors(s.X, X)
-        assert rot < 1e-3 and trans < 1e-2, (s.method, rot, trans)    # exact poses: exact answers
+        assert rot < 1e-3 and trans < 1e-2, (s.method, rot, trans)  # exact poses: exact answers
         assert s.residual_trans_mm < 1e-2
     # metres in, metres out: the translation is the mount's, not a thousandth or a thousand times it
     assert np.linalg.norm(best(sols).X[:3, 3]) == pytest.approx(np.linalg.norm(X[:3, 3]), rel=1e-4)
@@ -95,7 +95,7 @@ def _synthetic_views(robot, setup, seed, joint_noise, px_noise=0.03):
     plan = he.make_plan(robot, setup, 15, seed)
     P = setup.rig.board.corners_board()
     K = setup.intrinsics.matrix()
-    Y = setup.view_model(robot).T_board   # where the planner puts the board
+    Y = setup.view_model(robot).T_board  # where the planner puts the board
     views, C = [], []
     for q in plan.poses:
         T = tf.inv(X_TRUE) @ tf.inv(robot.fk(q)) @ Y
@@ -113,7 +113,7 @@ def test_bundle_adjustment_recovers_the_mount_from_exact_joints(robot, setup):
     _, s = setup
     views, problem, P, K = _synthetic_views(robot, s, 0, np.zeros(6))
     start = best(closed_forms(problem))
-    exact = s.sigma_q * 1e-3   # the prior says what is true here: the joints are exact
+    exact = s.sigma_q * 1e-3  # the prior says what is true here: the joints are exact
     res = Bundle(robot, "eye-in-hand", views, P, K, np.zeros(5), exact, sigma_px=0.03).solve(start.X, start.Y)
     rot, trans = tf.errors(res.X, X_TRUE)
     assert rot < 0.01 and trans < 0.1
@@ -134,6 +134,7 @@ def test_bundle_adjustment_beats_the_closed_forms_under_encoder_noise(robot, set
         ba.append(tf.errors(res.X, X_TRUE)[1])
         # the covariance is honest: the error is within 3 sigma of what it claims
         from clasp_cli.calib.bundle import translation_sigma_mm
+
         assert ba[-1] < 3 * translation_sigma_mm(res.cov_X) + 0.05
     assert np.mean(ba) < 0.5 * np.mean(cf), (ba, cf)
     assert np.mean(ba) < 0.5
@@ -156,7 +157,7 @@ def test_board_corners_in_rendered_images_are_unbiased(robot, setup):
             frame = dev.eye_camera.grab()
             found = det.detect(frame.rgb)
             assert len(found.ids) >= 20
-            T_true = dev.arm.world.camera_pose("eye_in_hand")   # frames carry the calibrated pose, not this
+            T_true = dev.arm.world.camera_pose("eye_in_hand")  # frames carry the calibrated pose, not this
             p_cam = (P[found.ids] @ board_T[:3, :3].T + board_T[:3, 3] - T_true[:3, 3]) @ T_true[:3, :3]
             k = frame.intrinsics
             uv = np.column_stack([k.fx * p_cam[:, 0] / p_cam[:, 2] + k.cx, k.fy * p_cam[:, 1] / p_cam[:, 2] + k.cy])
@@ -164,8 +165,8 @@ def test_board_corners_in_rendered_images_are_unbiased(robot, setup):
     finally:
         dev.close()
     e = np.concatenate(errors)
-    assert np.all(np.abs(e.mean(axis=0)) < 0.05), e.mean(axis=0)   # no bias (a half-pixel convention error shows here)
-    assert np.sqrt(np.mean(e ** 2)) < 0.2
+    assert np.all(np.abs(e.mean(axis=0)) < 0.05), e.mean(axis=0)  # no bias (a half-pixel convention error shows here)
+    assert np.sqrt(np.mean(e**2)) < 0.2
 
 
 # -- the capture folder and the workflow ------------------------------------------------------
@@ -234,8 +235,23 @@ def test_intrinsics_from_the_capture(sim_capture, tmp_path, capsys):
 
 @pytest.mark.parametrize("camera", ["eye-in-hand", "eye-to-hand"])
 def test_sim_one_go_against_the_true_mount(camera, tmp_path, capsys):
-    main(["calib", "handeye", "--backend", "sim", "--camera", camera, "--seed", "2", "--poses", "10",
-          "--out", str(tmp_path / camera), "--json"])
+    main(
+        [
+            "calib",
+            "handeye",
+            "--backend",
+            "sim",
+            "--camera",
+            camera,
+            "--seed",
+            "2",
+            "--poses",
+            "10",
+            "--out",
+            str(tmp_path / camera),
+            "--json",
+        ]
+    )
     out = json.loads(capsys.readouterr().out)
     assert out["method"] == "bundle-adjustment" and out["poses_used"] >= 8
     assert out["rot_err_deg"] < 0.2 and out["trans_err_mm"] < (1.5 if camera == "eye-in-hand" else 3.0)
@@ -257,6 +273,6 @@ def test_plan_poses_are_reachable_diverse_and_read_back(robot, setup, tmp_path, 
     view = s.view_model(robot)
     for qi in q:
         assert np.all(qi >= lo - 1e-9) and np.all(qi <= hi + 1e-9)
-        assert view.judge(qi)[0]            # the whole board in view, near enough, not too oblique
+        assert view.judge(qi)[0]  # the whole board in view, near enough, not too oblique
     with pytest.raises(ConfigError, match="not eye-to-hand"):
         he.read_plan(tmp_path / "plan.yaml", robot, "eye-to-hand")

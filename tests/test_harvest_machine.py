@@ -18,8 +18,25 @@ def drive(outcomes):
 
 
 def test_a_full_cluster_cycle_and_every_state_reachable():
-    m = drive(["candidates", "scan poses", "next", "arrived", "nothing seen", "cluster seen", "estimated", "planned",
-               "at harvest pose", "contact", "terminated", "inspected", "at scan pose", "none left", "no more stops"])
+    m = drive(
+        [
+            "candidates",
+            "scan poses",
+            "next",
+            "arrived",
+            "nothing seen",
+            "cluster seen",
+            "estimated",
+            "planned",
+            "at harvest pose",
+            "contact",
+            "terminated",
+            "inspected",
+            "at scan pose",
+            "none left",
+            "no more stops",
+        ]
+    )
     assert m.finished
     assert [s.target for s in m.steps][-3:] == [Phase.NEXT_CLUSTER, Phase.NEXT_STOP, Phase.DONE]
     assert all(s.cause for s in m.steps)  # every transition logged with its cause
@@ -40,7 +57,7 @@ def test_safe_stop_from_every_state(state, outcome):
 def test_unknown_outcomes_and_reports_after_the_end_are_errors():
     m = HarvestMachine()
     with pytest.raises(ClaspError, match="no transition"):
-        m.report(0.0, Outcome.ARRIVED)       # not an outcome of the global scan
+        m.report(0.0, Outcome.ARRIVED)  # not an outcome of the global scan
     with pytest.raises(ClaspError, match="not an outcome"):
         m.report(0.0, "candidatez")
     m = drive(["no candidates", "no more stops"])
@@ -49,14 +66,28 @@ def test_unknown_outcomes_and_reports_after_the_end_are_errors():
 
 
 def test_failed_grasp_and_blocked_approach_retreat_to_the_scan_pose():
-    m = drive(["candidates", "scan poses", "next", "arrived", "cluster seen", "estimated", "planned", "at harvest pose",
-               "no contact"])
+    m = drive(
+        [
+            "candidates",
+            "scan poses",
+            "next",
+            "arrived",
+            "cluster seen",
+            "estimated",
+            "planned",
+            "at harvest pose",
+            "no contact",
+        ]
+    )
     assert m.state == Phase.RETREAT
     m = drive(["candidates", "scan poses", "next", "arrived", "cluster seen", "estimated", "planned", "blocked"])
     assert m.state == Phase.RETREAT
 
 
-LIMITS = (np.radians([-90, -15, 0, -30, -60, -45]) * [1, 1, 0, 1, 1, 1], np.array([1.13, 1.57, 0.396, 0.52, 0.35, 0.79]))
+LIMITS = (
+    np.radians([-90, -15, 0, -30, -60, -45]) * [1, 1, 0, 1, 1, 1],
+    np.array([1.13, 1.57, 0.396, 0.52, 0.35, 0.79]),
+)
 VMAX = np.array([0.52, 0.35, 0.15, 2.1, 2.1, 2.1])
 AMAX = np.array([1.05, 0.7, 0.4, 7.0, 7.0, 7.0])
 
@@ -69,22 +100,22 @@ def test_staged_move_retracts_first_extends_last_and_stays_in_limits():
     p = traj.path
     assert np.allclose(p[0], a) and np.allclose(p[-1], b)
     assert np.all(p >= lo - 1e-12) and np.all(p <= hi + 1e-12)
-    ext_done = np.argmax(np.isclose(p[:, 2], 0.25))           # extension reaches min(start, goal) ...
+    ext_done = np.argmax(np.isclose(p[:, 2], 0.25))  # extension reaches min(start, goal) ...
     first_shoulder = np.argmax(np.abs(p[:, 0] - a[0]) > 1e-9)
-    assert ext_done <= first_shoulder                         # ... before the shoulder moves
+    assert ext_done <= first_shoulder  # ... before the shoulder moves
     wrist_start = np.argmax(np.abs(p[:, 3:] - a[3:]).max(axis=1) > 1e-9)
     shoulder_end = np.argmax(np.all(np.isclose(p[:, :2], b[:2]), axis=1))
-    assert shoulder_end <= wrist_start                        # then the wrist
+    assert shoulder_end <= wrist_start  # then the wrist
     v = np.diff(p, axis=0) / np.diff(traj.times)[:, None]
-    assert np.all(np.abs(v) <= VMAX * 1.02)                   # trapezoids within the speed limits
+    assert np.all(np.abs(v) <= VMAX * 1.02)  # trapezoids within the speed limits
     dt = np.diff(traj.times)
     assert np.all(dt > 0)
 
 
 def test_trapezoid_times_triangle_and_plateau():
     assert trapezoid_time(0.0, 1.0, 1.0) == 0.0
-    assert trapezoid_time(0.25, 1.0, 1.0) == pytest.approx(1.0)        # triangular: 2 sqrt(d/a)
-    assert trapezoid_time(3.0, 1.0, 1.0) == pytest.approx(4.0)         # d/v + v/a
+    assert trapezoid_time(0.25, 1.0, 1.0) == pytest.approx(1.0)  # triangular: 2 sqrt(d/a)
+    assert trapezoid_time(3.0, 1.0, 1.0) == pytest.approx(4.0)  # d/v + v/a
 
 
 def test_staged_move_rejects_goals_outside_limits():
@@ -96,13 +127,18 @@ def test_staged_move_rejects_goals_outside_limits():
 def seen_from(centres, camera):
     """A frame's cluster as the local stage makes it: berry centres seen from a camera position."""
     centres, camera = np.asarray(centres, float), np.asarray(camera, float)
-    return LocalCluster(shape_from_views(centres, np.broadcast_to(camera, centres.shape), 0.015), (), centres, camera, 0.015)
+    return LocalCluster(
+        shape_from_views(centres, np.broadcast_to(camera, centres.shape), 0.015), (), centres, camera, 0.015
+    )
 
 
 def ring_cluster(centre, rings=6, per_ring=4, radius=0.008, pitch=0.012):
     """Berry centres on rings about a vertical stem, as the simulator hangs them; their mean is `centre`."""
-    pts = [[radius * np.cos(a), radius * np.sin(a), -pitch * k] for k in range(rings)
-           for a in np.linspace(0, 2 * np.pi, per_ring, endpoint=False) + 0.7 * k]
+    pts = [
+        [radius * np.cos(a), radius * np.sin(a), -pitch * k]
+        for k in range(rings)
+        for a in np.linspace(0, 2 * np.pi, per_ring, endpoint=False) + 0.7 * k
+    ]
     pts = np.array(pts)
     return pts - pts.mean(axis=0) + centre
 
@@ -113,12 +149,12 @@ def test_tracking_associates_by_distance():
     cam = np.array([0.86, 0.0, 0.6])
     A, B = ring_cluster(a), ring_cluster(b)
     tr.update([seen_from(A, cam), seen_from(B, cam)])
-    tr.update([seen_from(B + 0.005, cam), seen_from(A + 0.004, cam)])   # order swapped
+    tr.update([seen_from(B + 0.005, cam), seen_from(A + 0.004, cam)])  # order swapped
     tr.update([seen_from(A - 0.003, cam)])
     assert len(tr.tracks) == 2
     near_a = tr.nearest(a)
     assert near_a.frames == 3 and np.linalg.norm(near_a.centroid - near_a.seen[0].shape.centroid) < 0.005
-    tr.update([seen_from(A + [0.2, 0, 0], cam)])                          # far from both: a new track
+    tr.update([seen_from(A + [0.2, 0, 0], cam)])  # far from both: a new track
     assert len(tr.tracks) == 3
     assert tr.nearest(a, min_frames=4) is None
 
@@ -130,14 +166,17 @@ def test_looks_from_the_sides_fuse_into_a_truer_cluster():
     stays vertical."""
     truth = np.array([1.0, 0.0, 0.6])
     berries = ring_cluster(truth)
+
     def camera(yaw_deg):
         y = np.radians(yaw_deg)
         return truth - 0.14 * np.array([np.cos(y), np.sin(y), 0.0])
+
     def front(cam, rows=slice(None)):
         towards = (cam - truth) / np.linalg.norm(cam - truth)
-        pick = ((berries - truth) @ towards > 0)
+        pick = (berries - truth) @ towards > 0
         pick[np.arange(len(berries)) // 4 >= (rows.stop or 99)] = False
         return berries[pick]
+
     scan_view = seen_from(front(camera(0), slice(0, 3)), camera(0))
     tr = ClusterTracker()
     tr.update([scan_view])
@@ -167,16 +206,33 @@ def test_on_the_robot_the_vision_check_counts_mature_detections_and_every_served
         def detect(self, frame):
             assert frame == "frame"
             m, i = CLASSES.index("mature"), CLASSES.index("immature")
-            return [Detection((0, 0, 9, 9), m, 0.9), Detection((20, 0, 29, 9), i, 0.8), Detection((40, 0, 49, 9), m, 0.7)]
+            return [
+                Detection((0, 0, 9, 9), m, 0.9),
+                Detection((20, 0, 29, 9), i, 0.8),
+                Detection((40, 0, 49, 9), m, 0.7),
+            ]
 
     assert mature_in_view(Camera(), Detector()) == 2 and Camera.grabs == 1
-    row = dict(truth_cluster=None, outcome="grasped", reason="", mature_total=0, mature_harvested=0, immature_total=0,
-               immature_detached=0, gripping_s=10.0, t_start=0.0, t_end=30.0, perception_s=1.0, motion_s=5.0,
-               centroid_err_mm=None, axis_err_deg=None)
+    row = dict(
+        truth_cluster=None,
+        outcome="grasped",
+        reason="",
+        mature_total=0,
+        mature_harvested=0,
+        immature_total=0,
+        immature_detached=0,
+        gripping_s=10.0,
+        t_start=0.0,
+        t_end=30.0,
+        perception_s=1.0,
+        motion_s=5.0,
+        centroid_err_mm=None,
+        axis_err_deg=None,
+    )
     failed = {**row, "outcome": "failed", "reason": "no bilateral contact (empty)"}
     robot = summarise([row, failed], 60.0, 60.0, 1, has_truth=False)
     assert robot["clusters_presented"] == 2 and robot["success_rate"] == 0.5
-    sim = summarise([row, failed], 60.0, 60.0, 1)   # the simulator matched neither to a cluster: spurious
+    sim = summarise([row, failed], 60.0, 60.0, 1)  # the simulator matched neither to a cluster: spurious
     assert sim["clusters_presented"] == 0 and sim["spurious_candidates"] == 2
 
 
@@ -185,8 +241,11 @@ class ScriptedEye:
 
     def __init__(self, monkeypatch, script):
         import clasp_cli.harvest.scanning as scanning
+
         self.script, self.grabs = list(script), 0
-        monkeypatch.setattr(scanning, "local_clusters", lambda frame, dets: self.script[min(frame, len(self.script) - 1)])
+        monkeypatch.setattr(
+            scanning, "local_clusters", lambda frame, dets: self.script[min(frame, len(self.script) - 1)]
+        )
 
     def grab(self):
         self.grabs += 1
@@ -198,19 +257,22 @@ class ScriptedEye:
 
 def test_a_look_stops_at_the_first_frame_that_sees_the_region_and_tries_several_before_giving_up(monkeypatch):
     from clasp_cli.harvest.scanning import LOCAL_FRAMES, local_look
+
     p = np.array([1.0, 0.0, 0.6])
     cam = np.array([0.86, 0.0, 0.6])
     eye = ScriptedEye(monkeypatch, [[], [seen_from(ring_cluster(p), cam)]])
     look = local_look(eye, eye, p)
     assert len(look.frames) == 2 and look.cluster_near(p) is not None
-    eye = ScriptedEye(monkeypatch, [[seen_from(ring_cluster(p + [0.3, 0, 0]), cam)]])   # a cluster, but elsewhere
+    eye = ScriptedEye(monkeypatch, [[seen_from(ring_cluster(p + [0.3, 0, 0]), cam)]])  # a cluster, but elsewhere
     look = local_look(eye, eye, p)
     assert len(look.frames) == LOCAL_FRAMES and look.cluster_near(p) is None
 
 
 def test_side_looks_leave_out_poses_out_of_reach_and_keep_the_estimate_without_them(monkeypatch):
-    import clasp_cli.harvest.scanning as scanning
     from types import SimpleNamespace
+
+    import clasp_cli.harvest.scanning as scanning
+
     p = np.array([1.0, 0.0, 0.6])
     cam = np.array([0.86, 0.0, 0.6])
     eye = ScriptedEye(monkeypatch, [[seen_from(ring_cluster(p), cam)], [seen_from(ring_cluster(p) + 0.002, cam)]])
@@ -218,8 +280,9 @@ def test_side_looks_leave_out_poses_out_of_reach_and_keep_the_estimate_without_t
     first = look.cluster_near(p)
     monkeypatch.setattr(scanning, "natural_roll", lambda robot: 0.0)
     reach = {"ok": False}
-    robot = SimpleNamespace(ik=lambda target, q0, mode: SimpleNamespace(
-        position_error_m=0.0 if reach["ok"] else 0.05, q=np.zeros(6)))
+    robot = SimpleNamespace(
+        ik=lambda target, q0, mode: SimpleNamespace(position_error_m=0.0 if reach["ok"] else 0.05, q=np.zeros(6))
+    )
     moves = []
     shape, taken = scanning.side_looks(robot, moves.append, lambda: np.zeros(6), eye, eye, look, first)
     assert taken == 0 and not moves and shape is first and len(look.frames) == 1
@@ -233,7 +296,7 @@ def test_outcomes_are_an_enum_whose_words_the_records_keep():
     m = HarvestMachine()
     m.report(0.0, Outcome.CANDIDATES, "3 regions")
     assert m.steps[-1].outcome is Outcome.CANDIDATES and m.steps[-1].outcome.value == "candidates"
-    assert {o for _, o in TABLE} | set(TO_SAFE_STOP) == set(Outcome)   # every outcome leads somewhere
+    assert {o for _, o in TABLE} | set(TO_SAFE_STOP) == set(Outcome)  # every outcome leads somewhere
 
 
 def test_perception_ends_each_cluster_with_its_plan():

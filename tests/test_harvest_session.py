@@ -13,25 +13,37 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from clasp_cli.cli.main import cli
-from clasp_cli.errors import ClaspError
 from clasp_cli.backends import BackendOptions
 from clasp_cli.backends.sim import SimBackend
+from clasp_cli.cli.main import cli
+from clasp_cli.errors import ClaspError
 from clasp_cli.harvest.loop import HarvestRun, HarvestSettings
 from clasp_cli.harvest.records import SessionRecords, read_session
 from clasp_cli.perception.detector_choice import camera_detectors
 from clasp_cli.site import load_site
 from conftest import ROOT
 
-KEYS = ("clusters_presented", "clusters_attempted", "clusters_grasped", "success_rate", "mature_harvested_frac",
-        "immature_detached_frac", "berries_per_min", "sim_seconds", "wall_seconds")
+KEYS = (
+    "clusters_presented",
+    "clusters_attempted",
+    "clusters_grasped",
+    "success_rate",
+    "mature_harvested_frac",
+    "immature_detached_frac",
+    "berries_per_min",
+    "sim_seconds",
+    "wall_seconds",
+)
 
 
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     out = tmp_path_factory.mktemp("harvest") / "s"
-    res = CliRunner().invoke(cli, ["harvest", "--site", "tifton", "--seed", "1", "--stops", "1", "--clusters", "2",
-                                   "--out", str(out), "--json"], catch_exceptions=False)
+    res = CliRunner().invoke(
+        cli,
+        ["harvest", "--site", "tifton", "--seed", "1", "--stops", "1", "--clusters", "2", "--out", str(out), "--json"],
+        catch_exceptions=False,
+    )
     assert res.exit_code == 0, res.output
     return out, json.loads(res.stdout)
 
@@ -47,9 +59,9 @@ def test_short_session_reports_and_records(session):
     steps = data["transitions"]
     assert steps[0]["source"] == "global_scan" and steps[-1]["target"] == "done"
     for a, b in zip(steps, steps[1:]):
-        assert a["target"] == b["source"]                     # one unbroken chain of states
+        assert a["target"] == b["source"]  # one unbroken chain of states
     if summary["clusters_attempted"]:
-        assert data["gripper_samples"]                        # 50 Hz samples of the gripper cycles
+        assert data["gripper_samples"]  # 50 Hz samples of the gripper cycles
         t = np.array([r["t"] for r in data["gripper_samples"] if r["k"] == data["attempts"][0]["k"]])
         assert np.median(np.diff(t)) == pytest.approx(0.02, abs=1e-6)
     for f in ("summary.json", "clusters.csv", "timeline.png", "outcomes.png"):
@@ -77,9 +89,26 @@ def test_report_on_something_else_is_one_clear_error(tmp_path):
 def test_the_database_survives_a_kill(tmp_path):
     out = tmp_path / "killed"
     env = {**os.environ, "CLASP_ROOT": str(ROOT)}
-    proc = subprocess.Popen([sys.executable, "-c", "from clasp_cli.cli.main import main; main()", "harvest",
-                             "--seed", "2", "--stops", "3", "--detector", "oracle", "--out", str(out), "--json"], env=env,
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-c",
+            "from clasp_cli.cli.main import main; main()",
+            "harvest",
+            "--seed",
+            "2",
+            "--stops",
+            "3",
+            "--detector",
+            "oracle",
+            "--out",
+            str(out),
+            "--json",
+        ],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     db = out / "session.db"
     deadline = time.time() + 120
     try:
@@ -99,8 +128,8 @@ def test_the_database_survives_a_kill(tmp_path):
         if proc.poll() is None:
             proc.kill()
     data = read_session(out)
-    assert data["session"]["ended_wall"] is None              # it never ended ...
-    assert len(data["transitions"]) >= 6                      # ... and what it recorded is there
+    assert data["session"]["ended_wall"] is None  # it never ended ...
+    assert len(data["transitions"]) >= 6  # ... and what it recorded is there
     steps = data["transitions"]
     for a, b in zip(steps, steps[1:]):
         assert a["target"] == b["source"]
@@ -154,7 +183,7 @@ def test_interrupt_or_fault_mid_move_ends_in_a_safe_stop_with_records(robot, tmp
             run.run()
     else:
         run.run()
-    assert backend.arms[0].stopped                            # the arm was held
+    assert backend.arms[0].stopped  # the arm was held
     records.close()
     steps = read_session(tmp_path)["transitions"]
     assert [s["target"] for s in steps[-2:]] == ["safe_stop", "done"]
@@ -165,12 +194,30 @@ def test_a_session_on_emulated_devices(tmp_path):
     """The same loop through the real drivers: the stepper firmware in simavr, the Dynamixel
     chain on a pseudo-terminal (the field's gripper physics behind the fingers), wall time."""
     out = tmp_path / "em"
-    res = CliRunner().invoke(cli, ["harvest", "--backend", "emulated", "--seed", "1", "--stops", "1", "--clusters", "1",
-                                   "--detector", "oracle", "--out", str(out), "--json"], catch_exceptions=False)
+    res = CliRunner().invoke(
+        cli,
+        [
+            "harvest",
+            "--backend",
+            "emulated",
+            "--seed",
+            "1",
+            "--stops",
+            "1",
+            "--clusters",
+            "1",
+            "--detector",
+            "oracle",
+            "--out",
+            str(out),
+            "--json",
+        ],
+        catch_exceptions=False,
+    )
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout)
     assert s["clusters_presented"] == 1 and s["clusters_attempted"] == 1
-    assert s["wall_seconds"] >= s["sim_seconds"] * 0.9        # devices in real time
+    assert s["wall_seconds"] >= s["sim_seconds"] * 0.9  # devices in real time
     steps = read_session(out)["transitions"]
     assert any(t["target"] == "grasp" for t in steps) and steps[-1]["target"] == "done"
 
@@ -184,17 +231,20 @@ def test_the_robot_backend_brings_the_arm_up_on_its_two_ports(robot):
     from clasp_cli.sim.emulators.gripper_servos import robot_chain
     from clasp_cli.sim.emulators.stepper_board import StepperBoard
     from clasp_cli.sim.world import SimWorld
+
     site = load_site("lab")
     axes = sorted(stepper_axes(robot.model), key=lambda a: a.axis)
     board = StepperBoard(tuple(a.steps_per_rev for a in axes))
     chain = robot_chain(robot.model, SimGripper(SimWorld(robot, site, 0)), lambda dt: None)
     try:
-        dev = HardwareBackend(robot, site, BackendOptions(steppers=board.port, port=chain.port)).open_stop(0, cameras=())
+        dev = HardwareBackend(robot, site, BackendOptions(steppers=board.port, port=chain.port)).open_stop(
+            0, cameras=()
+        )
         try:
             s = dev.arm.state()
             assert s.q.shape == (6,) and np.all(np.abs(s.q) < 1e-2) and not s.faults
             assert dev.eye_camera is None and dev.global_camera is None
-            assert dev.vision_count is None   # the harvest counts with the detector on D435 frames
+            assert dev.vision_count is None  # the harvest counts with the detector on D435 frames
         finally:
             dev.close()
     finally:

@@ -14,8 +14,10 @@ from clasp_cli.robot.targets import tool_target
 
 def pose_errors(robot, q, T):
     Tq = robot.fk(q)
-    return (np.linalg.norm(Tq[:3, 3] - T[:3, 3]),
-            np.linalg.norm(Rotation.from_matrix(T[:3, :3].T @ Tq[:3, :3]).as_rotvec()))
+    return (
+        np.linalg.norm(Tq[:3, 3] - T[:3, 3]),
+        np.linalg.norm(Rotation.from_matrix(T[:3, :3].T @ Tq[:3, :3]).as_rotvec()),
+    )
 
 
 def inside(robot, q):
@@ -71,16 +73,21 @@ def _scipy_reference(robot, T):
         F = robot.frames(q)
         Tq = F[-1]
         u = F[s.travel_joint][:3, 2] * robot.model.joints[s.travel_joint].sign
-        return np.concatenate([
-            (T[:3, 3] - Tq[:3, 3]) / s.position_m,
-            Rotation.from_matrix(T[:3, :3].T @ Tq[:3, :3]).as_rotvec() / s.orientation_rad,
-            (u - T[:3, 2]) / s.travel_axis_rad,
-            [q[s.straight_wrist_joint] / s.straight_wrist_rad],
-        ])
+        return np.concatenate(
+            [
+                (T[:3, 3] - Tq[:3, 3]) / s.position_m,
+                Rotation.from_matrix(T[:3, :3].T @ Tq[:3, :3]).as_rotvec() / s.orientation_rad,
+                (u - T[:3, 2]) / s.travel_axis_rad,
+                [q[s.straight_wrist_joint] / s.straight_wrist_rad],
+            ]
+        )
 
-    return min(float(np.sum(least_squares(residual, np.clip(q0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi),
-                                          method="trf").fun ** 2))
-               for q0 in _native.task_starts(robot.chain, T, None))
+    return min(
+        float(
+            np.sum(least_squares(residual, np.clip(q0, lo + 1e-9, hi - 1e-9), bounds=(lo, hi), method="trf").fun ** 2)
+        )
+        for q0 in _native.task_starts(robot.chain, T, None)
+    )
 
 
 def test_task_objective_no_worse_than_scipy_trf(robot, random_q):
@@ -122,11 +129,14 @@ def test_reachable_position_with_impossible_orientation(robot):
     assert inside(robot, res.q)
 
 
-@pytest.mark.parametrize("mutate", [
-    lambda T: T.__setitem__((0, 3), np.nan),
-    lambda T: T.__setitem__((0, 0), 2.0),
-    lambda T: T.__setitem__((3, 0), 1.0),
-])
+@pytest.mark.parametrize(
+    "mutate",
+    [
+        lambda T: T.__setitem__((0, 3), np.nan),
+        lambda T: T.__setitem__((0, 0), 2.0),
+        lambda T: T.__setitem__((3, 0), 1.0),
+    ],
+)
 def test_bad_targets_are_rejected(robot, mutate):
     T = robot.fk(np.zeros(6))
     mutate(T)
@@ -147,7 +157,8 @@ def test_batch_agrees_with_single_calls_and_stays_in_limits(robot, random_q):
     for i in range(0, 400, 25):
         assert robot.ik(T[i]).success == ok[i]
     assert not ok[::7].any()
-    reachable = np.ones(400, bool); reachable[::7] = False
+    reachable = np.ones(400, bool)
+    reachable[::7] = False
     assert ok[reachable].all()
 
 
@@ -189,10 +200,13 @@ def test_residual_jacobian_matches_finite_differences(robot, random_q):
     targets = [robot.fk(q) for q in random_q(10, seed=12)]
     for q, T in zip(random_q(10, seed=13), targets):
         r, J = _native.task_residual(robot.chain, T, q, options)
-        assert np.isclose(np.sum(r ** 2), robot.task_objective(T, q))
+        assert np.isclose(np.sum(r**2), robot.task_objective(T, q))
         h = 1e-6
         for i in range(6):
-            dq = np.zeros(6); dq[i] = h
-            fd = (_native.task_residual(robot.chain, T, q + dq, options)[0]
-                  - _native.task_residual(robot.chain, T, q - dq, options)[0]) / (2 * h)
+            dq = np.zeros(6)
+            dq[i] = h
+            fd = (
+                _native.task_residual(robot.chain, T, q + dq, options)[0]
+                - _native.task_residual(robot.chain, T, q - dq, options)[0]
+            ) / (2 * h)
             assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-5), (i, J[:, i], fd)

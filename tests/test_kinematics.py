@@ -55,7 +55,8 @@ def test_jacobian_matches_finite_differences(robot, random_q):
         J = robot.jacobian(q)
         T0 = robot.fk(q)
         for i in range(6):
-            dq = np.zeros(6); dq[i] = h
+            dq = np.zeros(6)
+            dq[i] = h
             T1 = robot.fk(q + dq)
             v = (T1[:3, 3] - T0[:3, 3]) / h
             w = Rotation.from_matrix(T1[:3, :3] @ T0[:3, :3].T).as_rotvec() / h
@@ -65,7 +66,8 @@ def test_jacobian_matches_finite_differences(robot, random_q):
 
 def test_travel_axis_is_direction_of_extension(robot, random_q):
     for q in random_q(30, seed=2):
-        dq = np.zeros(6); dq[2] = 1e-6
+        dq = np.zeros(6)
+        dq[2] = 1e-6
         fd = (robot.fk(q + dq)[:3, 3] - robot.fk(q)[:3, 3]) / 1e-6
         assert np.allclose(robot.travel_axis(q), fd / np.linalg.norm(fd), atol=1e-7)
 
@@ -80,5 +82,6 @@ def test_travel_axis_equals_approach_only_with_straight_wrist(robot):
 @pytest.mark.parametrize("bad", [np.zeros(5), np.array([0, 0, np.nan, 0, 0, 0])])
 def test_bad_configuration_is_an_input_error(robot, bad):
     from clasp_cli.errors import InputError
+
     with pytest.raises(InputError):
         robot.fk(bad)

@@ -48,7 +48,7 @@ def test_lost_datagrams_are_counted(box, sensor):
     box.drop_every = 5
     for _ in range(100):
         sensor.read()
-    assert 15 <= sensor.lost <= 25     # one in five of ~120 sent
+    assert 15 <= sensor.lost <= 25  # one in five of ~120 sent
 
 
 def test_a_silent_box_and_a_bad_status_are_clear_errors(box, sensor):
@@ -62,17 +62,37 @@ def test_a_silent_box_and_a_bad_status_are_clear_errors(box, sensor):
     with pytest.raises(DeviceError, match="sent nothing"):
         for _ in range(50):
             sensor.read()
-    assert not sensor.streaming        # the stream was stopped
+    assert not sensor.streaming  # the stream was stopped
 
 
 def test_force_sweep_through_the_drivers_on_emulated_devices(tmp_path):
     """The emulated sweep: gripper on the Dynamixel emulator, Fz through the Net F/T emulator,
     the bench behind both; the slope lands in SPEC 6's range, and hw asks for its devices."""
     import json
+
     from click.testing import CliRunner
+
     from clasp_cli.cli.main import cli
-    res = CliRunner().invoke(cli, ["force", "sweep", "--backend", "emulated", "--diameters", "30", "--offsets", "10,20",
-                                   "--reps", "2", "--out", str(tmp_path / "s"), "--json"], catch_exceptions=False)
+
+    res = CliRunner().invoke(
+        cli,
+        [
+            "force",
+            "sweep",
+            "--backend",
+            "emulated",
+            "--diameters",
+            "30",
+            "--offsets",
+            "10,20",
+            "--reps",
+            "2",
+            "--out",
+            str(tmp_path / "s"),
+            "--json",
+        ],
+        catch_exceptions=False,
+    )
     s = json.loads(res.stdout)
     assert 0.09 <= s["slope_n_per_ma"]["30"] <= 0.16
     again = CliRunner().invoke(cli, ["force", "analyze", str(tmp_path / "s"), "--out", str(tmp_path / "a"), "--json"])

@@ -9,18 +9,43 @@ from click.testing import CliRunner
 from clasp_cli.cli.main import cli
 from clasp_cli.devices.ports import CameraFrame, Intrinsics
 from clasp_cli.errors import InputError
+from clasp_cli.perception.detections import Detection
 from clasp_cli.perception.local_stage import local_clusters
 from clasp_cli.perception.ply import read_ply, write_ply
-from clasp_cli.perception.detections import Detection
 
-KEYS = ("clusters", "candidate_recall", "local_detect_rate", "centroid_err_mm_median", "centroid_err_mm_p90",
-        "axis_err_deg_median", "axis_err_deg_p90", "planned", "rejected")
+KEYS = (
+    "clusters",
+    "candidate_recall",
+    "local_detect_rate",
+    "centroid_err_mm_median",
+    "centroid_err_mm_p90",
+    "axis_err_deg_median",
+    "axis_err_deg_p90",
+    "planned",
+    "rejected",
+)
 
 
 def test_perceive_scores_a_stop_against_ground_truth(tmp_path):
     out = tmp_path / "p"
-    res = CliRunner().invoke(cli, ["perceive", "--site", "tifton", "--seed", "3", "--stops", "1", "--detector", "oracle",
-                                   "--out", str(out), "--json"], catch_exceptions=False)
+    res = CliRunner().invoke(
+        cli,
+        [
+            "perceive",
+            "--site",
+            "tifton",
+            "--seed",
+            "3",
+            "--stops",
+            "1",
+            "--detector",
+            "oracle",
+            "--out",
+            str(out),
+            "--json",
+        ],
+        catch_exceptions=False,
+    )
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout)
     assert all(k in s for k in KEYS)
@@ -51,8 +76,9 @@ def test_ply_round_trip_and_garbage(tmp_path):
 
 @pytest.mark.parametrize("depth", [np.full((360, 640), np.nan, np.float32), np.zeros((360, 640), np.float32) * np.nan])
 def test_a_frame_without_depth_gives_no_cluster_not_an_error(depth):
-    frame = CameraFrame(0.0, np.zeros((360, 640, 3), np.uint8), depth, Intrinsics(640, 360, 460.0, 460.0, 320.0, 180.0),
-                        np.eye(4))
+    frame = CameraFrame(
+        0.0, np.zeros((360, 640, 3), np.uint8), depth, Intrinsics(640, 360, 460.0, 460.0, 320.0, 180.0), np.eye(4)
+    )
     dets = [Detection((100 + 12 * k, 100, 110 + 12 * k, 110), 1, 0.9, k) for k in range(5)]
     assert local_clusters(frame, dets) == []
     assert local_clusters(frame, []) == []

@@ -7,11 +7,24 @@ import pytest
 
 from clasp_cli.devices.ports import Intrinsics
 from clasp_cli.errors import InputError
-from clasp_cli.perception.geometry import (axis_error_rad, backproject, cluster_shape, knn_inliers, project,
-                                           stem_line, towards_centres)
+from clasp_cli.perception.geometry import (
+    axis_error_rad,
+    backproject,
+    cluster_shape,
+    knn_inliers,
+    project,
+    stem_line,
+    towards_centres,
+)
 from clasp_cli.perception.local_stage import RING_RADIUS_DIAMETERS, shape_from_views
-from clasp_cli.planning.grasp import (HANGING, admissible, approach_axis, misalignment, plan_grasp_or_hanging,
-                                      roll_aligning)
+from clasp_cli.planning.grasp import (
+    HANGING,
+    admissible,
+    approach_axis,
+    misalignment,
+    plan_grasp_or_hanging,
+    roll_aligning,
+)
 from clasp_cli.robot.targets import scan_target
 
 INTR = Intrinsics(640, 360, 460.0, 460.0, 320.0, 180.0)
@@ -33,10 +46,12 @@ def test_backprojection_round_trip_and_bad_depth():
 
 def test_pca_axis_and_extent_with_noise_outliers_and_sign():
     rng = np.random.default_rng(1)
-    axis = np.array([0.3, 0.2, -0.93]); axis /= np.linalg.norm(axis)
-    u = np.cross(axis, [1, 0, 0]); u /= np.linalg.norm(u)
-    t = rng.uniform(-0.04, 0.04, 400)          # length 80 mm
-    r = rng.uniform(-0.012, 0.012, 400)        # width 24 mm along u
+    axis = np.array([0.3, 0.2, -0.93])
+    axis /= np.linalg.norm(axis)
+    u = np.cross(axis, [1, 0, 0])
+    u /= np.linalg.norm(u)
+    t = rng.uniform(-0.04, 0.04, 400)  # length 80 mm
+    r = rng.uniform(-0.012, 0.012, 400)  # width 24 mm along u
     pts = np.array([1.0, 0.1, 0.7]) + np.outer(t, axis) + np.outer(r, u) + rng.normal(0, 0.001, (400, 3))
     outliers = np.array([1.0, 0.1, 0.7]) + rng.normal(0, 0.3, (12, 3))
     cloud = np.vstack([pts, outliers])
@@ -44,7 +59,7 @@ def test_pca_axis_and_extent_with_noise_outliers_and_sign():
     assert keep[:400].mean() > 0.97 and keep[400:].mean() < 0.2
     shape = cluster_shape(cloud[keep])
     assert math.degrees(axis_error_rad(shape.axis, axis)) < 2
-    assert shape.axis[2] < 0                     # sign chosen along the hanging direction
+    assert shape.axis[2] < 0  # sign chosen along the hanging direction
     assert shape.length_m == pytest.approx(0.08, abs=0.006) and shape.width_m == pytest.approx(0.024, abs=0.006)
     assert np.allclose(shape.centroid, [1.0, 0.1, 0.7], atol=0.004)
     assert axis_error_rad(axis, -axis) == pytest.approx(0.0, abs=1e-7)  # unoriented
@@ -64,7 +79,7 @@ def test_the_hanging_prior_leaves_elongated_clouds_and_steadies_round_ones():
         errs_pca.append(math.degrees(axis_error_rad(cluster_shape(ball).axis, [0, 0, 1])))
         errs_prior.append(math.degrees(axis_error_rad(cluster_shape(ball, hanging_prior=2.0).axis, [0, 0, 1])))
     assert np.median(errs_prior) < 25 < np.median(errs_pca)
-    assert cluster_shape(ball, hanging_prior=2.0).axis[2] < 0     # oriented down, as without it
+    assert cluster_shape(ball, hanging_prior=2.0).axis[2] < 0  # oriented down, as without it
 
 
 def _near_side_cluster(rng, tilt_deg, rings=5, per_ring=3, d=0.016, noise_m=0.001):
@@ -73,7 +88,8 @@ def _near_side_cluster(rng, tilt_deg, rings=5, per_ring=3, d=0.016, noise_m=0.00
     near half of their ring), the cluster's true centroid (of all its berries), its axis,
     and the camera."""
     axis = np.array([0.0, math.sin(math.radians(tilt_deg)), -math.cos(math.radians(tilt_deg))])
-    u = np.cross(axis, [1.0, 0, 0]); u /= np.linalg.norm(u)
+    u = np.cross(axis, [1.0, 0, 0])
+    u /= np.linalg.norm(u)
     v = np.cross(axis, u)
     top = np.array([0.6, 0.0, 0.4])
     centres = []
@@ -98,7 +114,7 @@ def test_the_stem_line_finds_the_axis_of_a_cluster_seen_from_one_side():
     guess = np.array([0.0, math.sin(math.radians(20)), -math.cos(math.radians(20))])
     fitted, on_stem = stem_line(seen, 0.55 * 0.016, guess, seen.mean(axis=0) + [0.008, 0, 0])
     assert math.degrees(axis_error_rad(fitted, axis)) < 0.5
-    assert np.linalg.norm(np.cross(on_stem - centroid, axis)) < 0.0005      # on the true stem line
+    assert np.linalg.norm(np.cross(on_stem - centroid, axis)) < 0.0005  # on the true stem line
     # with 1 mm noise, over draws: well ahead of PCA, whose near-half cloud is hardly elongated
     errs_fit, errs_pca = [], []
     for _ in range(30):
@@ -136,20 +152,21 @@ def test_scan_pose_is_140_mm_back_horizontal_and_facing():
     T = scan_target(p)
     radial = np.array([0.9, 0.4, 0.0]) / np.hypot(0.9, 0.4)
     assert np.linalg.norm(p - T[:3, 3]) == pytest.approx(0.14)
-    assert T[2, 3] == pytest.approx(0.8)                      # horizontal: same height
-    assert np.allclose(T[:3, 2], radial)                      # facing the region, away from the base
+    assert T[2, 3] == pytest.approx(0.8)  # horizontal: same height
+    assert np.allclose(T[:3, 2], radial)  # facing the region, away from the base
     assert np.allclose(T[:3, :3].T @ T[:3, :3], np.eye(3))
 
 
 def test_beta_gamma_and_the_roll_that_zeroes_beta():
     R = np.eye(3)  # x_T, y_T, z_T along the base axes
     assert misalignment([0, 1, 0], R) == pytest.approx((0.0, 0.0))
-    b, g = misalignment([1, 1, 0], R)                    # half out of the neutral plane
+    b, g = misalignment([1, 1, 0], R)  # half out of the neutral plane
     assert b == pytest.approx(math.radians(45)) and g == pytest.approx(0.0)
-    b, g = misalignment([0, 1, 1], R)                    # in the plane, tilted towards the approach
+    b, g = misalignment([0, 1, 1], R)  # in the plane, tilted towards the approach
     assert b == pytest.approx(0.0) and g == pytest.approx(math.radians(45))
     assert misalignment([0, -1, 0], R) == pytest.approx((0.0, 0.0))  # unoriented
-    s = np.array([0.2, -0.3, -0.93]); s /= np.linalg.norm(s)
+    s = np.array([0.2, -0.3, -0.93])
+    s /= np.linalg.norm(s)
     z = approach_axis(s, [1.0, 0.2, 0.6])
     assert abs(np.dot(z, s)) < 1e-12 and np.dot(z, [1.0, 0.2, 0.0]) > 0
     Rt = roll_aligning(s, z)
@@ -157,13 +174,13 @@ def test_beta_gamma_and_the_roll_that_zeroes_beta():
     assert misalignment(s, Rt) == pytest.approx((0.0, 0.0), abs=1e-9)  # z normal to s: the ideal s x y_T = 0
     z_tilted = np.array([1.0, 0.0, 0.3]) / np.linalg.norm([1.0, 0.0, 0.3])
     b, g = misalignment(s, roll_aligning(s, z_tilted))
-    assert b == pytest.approx(0.0, abs=1e-9) and g > 0     # roll drives beta to 0; gamma is what z leaves
+    assert b == pytest.approx(0.0, abs=1e-9) and g > 0  # roll drives beta to 0; gamma is what z leaves
 
 
 def test_admissibility_edges():
     g = c = 0.100
     assert admissible(0.08, 0.03, 0.0, 0.0, g, c).ok
-    edge = math.asin((0.100 - 0.03) / 0.08)                 # L sin(gamma) + W = c exactly: still admissible
+    edge = math.asin((0.100 - 0.03) / 0.08)  # L sin(gamma) + W = c exactly: still admissible
     assert admissible(0.08, 0.03, 0.0, edge, g, c).ok
     late = admissible(0.08, 0.03, 0.0, edge + 0.01, g, c)
     assert not late.ok and "rolling region" in late.reasons[0]
@@ -178,21 +195,22 @@ def test_an_axis_the_wrist_cannot_follow_is_served_as_hanging(robot):
     the wrist's roll cannot zero: planned for the hanging axis instead, and said so. A servable
     axis, or a cluster out of reach, is left as planned."""
     centroid = np.array([0.9, 0.0, 0.7])
-    plan, refused = plan_grasp_or_hanging(robot, centroid, np.array([0.0, 1.0, 0.0]), 0.06, 0.032,
-                                          np.zeros(6), 0.08)
+    plan, refused = plan_grasp_or_hanging(robot, centroid, np.array([0.0, 1.0, 0.0]), 0.06, 0.032, np.zeros(6), 0.08)
     assert plan.ok and refused is not None and "neutral plane" in refused
     beta, _ = misalignment(HANGING, robot.fk(plan.q_harvest)[:3, :3])
     assert beta <= math.radians(5)
     tilted = np.array([0.71, 0.0, -0.71])
     plan, refused = plan_grasp_or_hanging(robot, centroid, tilted, 0.06, 0.032, np.zeros(6), 0.08)
     assert plan.ok and refused is None and misalignment(tilted, robot.fk(plan.q_harvest)[:3, :3])[0] <= math.radians(5)
-    far, refused = plan_grasp_or_hanging(robot, np.array([2.5, 0.0, 0.7]), np.array([0.0, 1.0, 0.0]), 0.06, 0.032,
-                                         np.zeros(6), 0.08)
+    far, refused = plan_grasp_or_hanging(
+        robot, np.array([2.5, 0.0, 0.7]), np.array([0.0, 1.0, 0.0]), 0.06, 0.032, np.zeros(6), 0.08
+    )
     assert not far.ok and refused is None and "out of reach" in far.reasons[0]
 
 
 def test_candidate_regions_group_by_radius():
     from clasp_cli.perception.global_stage import candidate_regions
+
     rng = np.random.default_rng(2)
     a = np.array([1.0, 0.0, 0.6]) + rng.normal(0, 0.01, (6, 3))
     b = np.array([1.1, 0.3, 0.9]) + rng.normal(0, 0.01, (5, 3))
@@ -206,12 +224,15 @@ def test_candidate_regions_group_by_radius():
 
 def test_scan_planning_feasibility_reasons_and_order(robot):
     from clasp_cli.planning.scan import MOTION_WEIGHTS, STRICT_M, plan_scans
+
     q0 = np.array([0.0, 1.2, 0.1, 0.0, 0.0, 0.0])
-    regions = [np.array([1.1, 0.3, 0.7]),    # reachable, the approach a few degrees from horizontal
-               np.array([1.1, -0.4, 0.9]),   # too high for the wrist to level the approach (pitch stops at 20 deg)
-               np.array([1.15, 0.0, 0.5]),   # exactly reachable
-               np.array([-1.0, 0.0, 0.6]),   # behind the robot: the azimuth stops at -90 / 65 deg
-               np.array([3.0, 0.0, 0.5])]    # far beyond the extension
+    regions = [
+        np.array([1.1, 0.3, 0.7]),  # reachable, the approach a few degrees from horizontal
+        np.array([1.1, -0.4, 0.9]),  # too high for the wrist to level the approach (pitch stops at 20 deg)
+        np.array([1.15, 0.0, 0.5]),  # exactly reachable
+        np.array([-1.0, 0.0, 0.6]),  # behind the robot: the azimuth stops at -90 / 65 deg
+        np.array([3.0, 0.0, 0.5]),
+    ]  # far beyond the extension
     scans, rejected, tol = plan_scans(robot, regions, q0)
     assert tol == STRICT_M
     assert sorted(s.candidate for s in scans) == [0, 2]
@@ -229,6 +250,7 @@ def test_scan_planning_feasibility_reasons_and_order(robot):
 
 def test_a_scannable_region_beyond_the_harvest_reach_is_not_visited(robot):
     from clasp_cli.planning.scan import plan_scans
+
     # 1.4 m out, 0.5 m up: the scan pose 140 mm nearer is within reach, the TCP at the region
     # itself (1.45 m from the pivot) is not (SPEC 1.1: reach up to about 1333 mm).
     far = np.array([1.4, 0.0, 0.5])
@@ -240,24 +262,32 @@ def test_a_scannable_region_beyond_the_harvest_reach_is_not_visited(robot):
 def test_the_reach_window_boxes_the_pixels_in_reach_grown_by_the_margin():
     from clasp_cli.devices.ports import CameraFrame
     from clasp_cli.perception.global_stage import reach_window
+
     # a wall 1 m ahead of a camera at the base origin looking along +z (base frame = camera frame)
     frame = CameraFrame(0.0, np.zeros((360, 640, 3), np.uint8), np.full((360, 640), 1.0, np.float32), INTR, np.eye(4))
     # in reach: x between 0.1 and 0.3 m, y above -0.1 m: pixels u 366-458, v 134 on
     window = reach_window(frame, lambda p: (p[:, 0] >= 0.1) & (p[:, 0] <= 0.3) & (p[:, 1] >= -0.1), margin_m=0.02)
-    grow = math.ceil(0.02 * 460)       # 20 mm at 1 m
+    grow = math.ceil(0.02 * 460)  # 20 mm at 1 m
     assert window == (366 - grow, 134 - grow, 458 + grow, 359)
     assert reach_window(frame, lambda p: np.zeros(len(p), bool)) is None
     holes = CameraFrame(0.0, frame.rgb, np.full((360, 640), np.nan, np.float32), INTR, np.eye(4))
-    assert reach_window(holes, lambda p: np.ones(len(p), bool)) is None     # no depth: nothing known in reach
+    assert reach_window(holes, lambda p: np.ones(len(p), bool)) is None  # no depth: nothing known in reach
 
 
 def test_the_oracle_keeps_the_labels_centred_in_a_window():
     from clasp_cli.devices.ports import CameraFrame
     from clasp_cli.perception.oracle import OracleDetector, OracleRates
     from clasp_cli.sim.render import BerryLabel
+
     labels = [BerryLabel(k, 0, True, (x, 10, x + 9, 19), 80, 1.0) for k, x in enumerate((0, 100, 200))]
-    frame = CameraFrame(0.0, np.zeros((40, 300, 3), np.uint8), np.zeros((40, 300), np.float32), INTR, np.eye(4),
-                        extra={"labels": labels})
+    frame = CameraFrame(
+        0.0,
+        np.zeros((40, 300, 3), np.uint8),
+        np.zeros((40, 300), np.float32),
+        INTR,
+        np.eye(4),
+        extra={"labels": labels},
+    )
     oracle = OracleDetector(OracleRates(0, 0, 0, 0))
     assert [d.berry for d in oracle.detect(frame, (90, 0, 299, 39))] == [1, 2]
     assert [d.berry for d in oracle.detect(frame)] == [0, 1, 2]

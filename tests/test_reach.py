@@ -22,8 +22,8 @@ def test_the_map_holds_every_region_plan_scans_takes_and_not_many_more(robot, re
     taken = np.array([bool(plan_scans(robot, [p], q0)[0]) for p in pts])
     inside = reach.contains(pts)
     assert taken.sum() >= 10
-    assert inside[taken].all()                       # never a region lost
-    assert inside.sum() <= 2 * taken.sum()           # and no mere box round the arm: a grown edge
+    assert inside[taken].all()  # never a region lost
+    assert inside.sum() <= 2 * taken.sum()  # and no mere box round the arm: a grown edge
     lower, upper = robot.limits
     beyond = (bearing < lower[0] - 0.1) | (bearing > upper[0] + 0.1)
     assert beyond.sum() > 5 and not inside[beyond].any()

@@ -5,9 +5,9 @@ import pytest
 
 from clasp_cli.devices.hw.realsense import RealSenseCamera, record
 from clasp_cli.errors import DeviceError
+from clasp_cli.planning.scan import plan_scans
 from clasp_cli.robot import load_robot
 from clasp_cli.sim.adapters import SimCamera
-from clasp_cli.planning.scan import plan_scans
 from clasp_cli.sim.world import SimWorld
 from clasp_cli.site import load_site
 
@@ -17,9 +17,9 @@ def sim_frames():
     robot = load_robot()
     world = SimWorld(robot, load_site("lab"), seed=1)
     scans, _, _ = plan_scans(robot, [c.centroid for c in world.field.clusters], np.zeros(6))
-    world.set_configuration(scans[0].q)         # looking at a cluster on the bench
+    world.set_configuration(scans[0].q)  # looking at a cluster on the bench
     cam = SimCamera(world, "eye_in_hand", seed=0, scale=0.25)
-    frames = [cam.grab() for _ in range(8)]   # spares: a busy machine may see several dropped
+    frames = [cam.grab() for _ in range(8)]  # spares: a busy machine may see several dropped
     cam.close()
     return frames
 
@@ -38,7 +38,7 @@ def test_playback_of_a_recording_of_simulator_frames(tmp_path, sim_frames):
             try:
                 got.append(cam.grab())
             except DeviceError:
-                break                   # the end of the recording
+                break  # the end of the recording
     finally:
         cam.close()
     # librealsense may drop frames of a playback (the first, or more on a busy machine): each
@@ -52,7 +52,7 @@ def test_playback_of_a_recording_of_simulator_frames(tmp_path, sim_frames):
         err = np.abs(last.depth_m[ok] - ref.depth_m[ok])
         # millimetre units on the wire; aligning depth to colour may move a pixel at a depth edge
         assert np.median(err) <= 0.0005 and np.mean(err <= 0.0006) > 0.99
-        assert np.mean(np.isnan(last.depth_m) == np.isnan(ref.depth_m)) > 0.97   # holes: the same, edges aside
+        assert np.mean(np.isnan(last.depth_m) == np.isnan(ref.depth_m)) > 0.97  # holes: the same, edges aside
     assert np.array_equal(last.T_base_cam, pose)
 
 
@@ -63,7 +63,9 @@ def test_a_missing_recording_is_one_clear_error(tmp_path):
 
 def test_the_zed_without_its_sdk_says_what_to_install():
     import importlib.util
+
     from clasp_cli.devices.hw.zed import ZedCamera
+
     if importlib.util.find_spec("pyzed") is not None:
         pytest.skip("a pyzed is installed here")
     with pytest.raises(DeviceError, match="ZED SDK"):

@@ -24,24 +24,42 @@ def broken(change):
     return doc
 
 
-@pytest.mark.parametrize("change, expected", [
-    (lambda d: d["joints"][2].pop("d_mm"), ["joints[2] (extension)", "missing key 'd_mm'"]),
-    (lambda d: d["joints"][0].__setitem__("a_mm", "zero"), ["joints[0] (azimuth)", "'a_mm' must be a finite number"]),
-    (lambda d: d["joints"][4].__setitem__("lower_deg", 30), ["joints[4] (wrist_pitch)", "'lower_deg' (30) is greater than 'upper_deg' (20)"]),
-    (lambda d: d["joints"][1].__setitem__("type", "helical"), ["joints[1] (elevation)", "'type' must be one of"]),
-    (lambda d: d["joints"][3].__setitem__("alpah_deg", 90), ["joints[3] (wrist_roll)", "unknown key 'alpah_deg'", "did you mean 'alpha_deg'"]),
-    (lambda d: d["joints"][2].__setitem__("lower_deg", 0), ["joints[2] (extension)", "unknown key 'lower_deg'"]),
-    (lambda d: d["joints"][5].__setitem__("sign", 2), ["joints[5] (wrist_yaw)", "'sign' must be 1 or -1"]),
-    (lambda d: d["joints"].pop(), ["joints", "6 joints, found 5"]),
-    (lambda d: d["ik"].__setitem__("travel_joint", "wrist_yaw"), ["ik", "must be a prismatic joint"]),
-    (lambda d: d["ik"].__setitem__("travel_joint", "elbow"), ["ik", "names no joint"]),
-    (lambda d: d["ik"].__setitem__("scale_position_mm", -1), ["ik", "must be positive"]),
-    (lambda d: d.pop("ik"), ["missing key 'ik'"]),
-    (lambda d: d["actuators"].pop("elevation"), ["actuators", "missing actuator for joint 'elevation'"]),
-    (lambda d: d["actuators"]["extension"].__setitem__("max_speed_deg_s", 5), ["actuators.extension", "unknown key 'max_speed_deg_s'"]),
-    (lambda d: d["actuators"]["azimuth"].__setitem__("kind", "hydraulic"), ["actuators.azimuth", "'kind' must be one of"]),
-    (lambda d: d["gripper"].__setitem__("opening_mm", -5), ["gripper", "'opening_mm' = -5 is outside"]),
-])
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        (lambda d: d["joints"][2].pop("d_mm"), ["joints[2] (extension)", "missing key 'd_mm'"]),
+        (
+            lambda d: d["joints"][0].__setitem__("a_mm", "zero"),
+            ["joints[0] (azimuth)", "'a_mm' must be a finite number"],
+        ),
+        (
+            lambda d: d["joints"][4].__setitem__("lower_deg", 30),
+            ["joints[4] (wrist_pitch)", "'lower_deg' (30) is greater than 'upper_deg' (20)"],
+        ),
+        (lambda d: d["joints"][1].__setitem__("type", "helical"), ["joints[1] (elevation)", "'type' must be one of"]),
+        (
+            lambda d: d["joints"][3].__setitem__("alpah_deg", 90),
+            ["joints[3] (wrist_roll)", "unknown key 'alpah_deg'", "did you mean 'alpha_deg'"],
+        ),
+        (lambda d: d["joints"][2].__setitem__("lower_deg", 0), ["joints[2] (extension)", "unknown key 'lower_deg'"]),
+        (lambda d: d["joints"][5].__setitem__("sign", 2), ["joints[5] (wrist_yaw)", "'sign' must be 1 or -1"]),
+        (lambda d: d["joints"].pop(), ["joints", "6 joints, found 5"]),
+        (lambda d: d["ik"].__setitem__("travel_joint", "wrist_yaw"), ["ik", "must be a prismatic joint"]),
+        (lambda d: d["ik"].__setitem__("travel_joint", "elbow"), ["ik", "names no joint"]),
+        (lambda d: d["ik"].__setitem__("scale_position_mm", -1), ["ik", "must be positive"]),
+        (lambda d: d.pop("ik"), ["missing key 'ik'"]),
+        (lambda d: d["actuators"].pop("elevation"), ["actuators", "missing actuator for joint 'elevation'"]),
+        (
+            lambda d: d["actuators"]["extension"].__setitem__("max_speed_deg_s", 5),
+            ["actuators.extension", "unknown key 'max_speed_deg_s'"],
+        ),
+        (
+            lambda d: d["actuators"]["azimuth"].__setitem__("kind", "hydraulic"),
+            ["actuators.azimuth", "'kind' must be one of"],
+        ),
+        (lambda d: d["gripper"].__setitem__("opening_mm", -5), ["gripper", "'opening_mm' = -5 is outside"]),
+    ],
+)
 def test_malformed_robot_file_names_file_row_and_field(tmp_path, change, expected):
     path = write(tmp_path, broken(change))
     with pytest.raises(ConfigError) as err:
@@ -78,13 +96,19 @@ def test_mount_roll_needs_a_last_row_that_it_can_fold_into(tmp_path):
         load_robot(path)
 
 
-@pytest.mark.parametrize("change, message", [
-    (lambda d: d["bus"]["servos"]["wrist_yaw"].__setitem__("id", 3), "id 3 is used twice"),
-    (lambda d: d["bus"]["servos"]["wrist_yaw"].__setitem__("mode", 5), "no operating mode 5"),
-    (lambda d: d["bus"]["servos"].__setitem__("elbow", {"id": 20, "model": "XC330-M288", "mode": 3}), "bus.servos.elbow"),
-    (lambda d: d["steppers"]["joints"]["elevation"].__setitem__("axis", 0), "two joints on one axis"),
-    (lambda d: d["steppers"]["joints"]["azimuth"].__setitem__("gear", 47), "gear"),
-])
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        (lambda d: d["bus"]["servos"]["wrist_yaw"].__setitem__("id", 3), "id 3 is used twice"),
+        (lambda d: d["bus"]["servos"]["wrist_yaw"].__setitem__("mode", 5), "no operating mode 5"),
+        (
+            lambda d: d["bus"]["servos"].__setitem__("elbow", {"id": 20, "model": "XC330-M288", "mode": 3}),
+            "bus.servos.elbow",
+        ),
+        (lambda d: d["steppers"]["joints"]["elevation"].__setitem__("axis", 0), "two joints on one axis"),
+        (lambda d: d["steppers"]["joints"]["azimuth"].__setitem__("gear", 47), "gear"),
+    ],
+)
 def test_bus_and_stepper_sections_are_validated(tmp_path, change, message):
     doc = yaml.safe_load((ROOT / "calib" / "robot.yaml").read_text())
     change(doc)
@@ -96,4 +120,4 @@ def test_bus_and_stepper_sections_are_validated(tmp_path, change, message):
 
 def test_stepper_gearing_from_the_robot_file(robot):
     steps = {j.name: j.steps_per_rev for j in robot.model.steppers.joints}
-    assert steps == {"azimuth": 400 * 47, "elevation": 400 * 40}   # SPEC 1.2: 47:1 (+ belt), 40:1 worm
+    assert steps == {"azimuth": 400 * 47, "elevation": 400 * 40}  # SPEC 1.2: 47:1 (+ belt), 40:1 worm

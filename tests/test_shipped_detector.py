@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 from click.testing import CliRunner
 
-from clasp_cli.cli.main import cli
 from clasp_cli.backends import BackendOptions, open_backend
+from clasp_cli.cli.main import cli
 from clasp_cli.data.evaluation import iou
 from clasp_cli.errors import InputError
 from clasp_cli.paths import project_root
@@ -47,7 +47,12 @@ def test_the_shipped_model_finds_the_labelled_berries(eye_frames, weights):
         h, w = frame.rgb.shape[:2]
         assert all(0 <= d.box[0] <= d.box[2] < w and 0 <= d.box[1] <= d.box[3] < h for d in dets)
         f, t = _matched(dets, frame.extra["labels"])
-        found, labelled, true_dets, n_dets = found + f, labelled + len(frame.extra["labels"]), true_dets + t, n_dets + len(dets)
+        found, labelled, true_dets, n_dets = (
+            found + f,
+            labelled + len(frame.extra["labels"]),
+            true_dets + t,
+            n_dets + len(dets),
+        )
     assert labelled >= 10
     # A learned detector at work, not near chance: a colour-order slip (mature is blue, immature
     # green), a box off by its size or a wrong input size each drive class-aware matches towards
@@ -60,7 +65,7 @@ def test_the_site_gives_each_camera_its_input_size():
     dets = camera_detectors("yolo", site, seed=0)
     assert dets.global_camera.imgsz == site.detector.imgsz["global"] > dets.eye_in_hand.imgsz
     assert dets.eye_in_hand.weights == site.detector.weights
-    assert dets.global_camera.model is dets.eye_in_hand.model       # one model loaded, two input sizes
+    assert dets.global_camera.model is dets.eye_in_hand.model  # one model loaded, two input sizes
 
 
 def test_missing_weights_are_one_clear_error(tmp_path):
@@ -73,9 +78,27 @@ def test_missing_weights_are_one_clear_error(tmp_path):
 
 def test_predict_from_the_simulated_eye_in_hand_camera(tmp_path):
     out = tmp_path / "p"
-    res = CliRunner().invoke(cli, ["detect", "predict", "--camera", "eye_in_hand", "--frames", "2", "--seed", "7",
-                                   "--model", str(MODELS / "berry-yolo26n.onnx"), "--imgsz", "640", "--out", str(out),
-                                   "--json"], catch_exceptions=False)
+    res = CliRunner().invoke(
+        cli,
+        [
+            "detect",
+            "predict",
+            "--camera",
+            "eye_in_hand",
+            "--frames",
+            "2",
+            "--seed",
+            "7",
+            "--model",
+            str(MODELS / "berry-yolo26n.onnx"),
+            "--imgsz",
+            "640",
+            "--out",
+            str(out),
+            "--json",
+        ],
+        catch_exceptions=False,
+    )
     assert res.exit_code == 0, res.output
     rows = json.loads(res.stdout)["images"]
     assert len(rows) == 2 and sum(r["counts"]["mature"] + r["counts"]["immature"] for r in rows) > 0
@@ -91,11 +114,19 @@ def test_a_window_is_detected_at_the_frame_scale_and_boxed_in_frame_pixels(eye_f
         h, w = frame.rgb.shape[:2]
         window = (w // 4, h // 5, w - 1, h - 1)
         crop = det.detect(frame, window)
-        assert all(window[0] <= d.box[0] <= d.box[2] <= window[2] and window[1] <= d.box[1] <= d.box[3] <= window[3]
-                   for d in crop)
+        assert all(
+            window[0] <= d.box[0] <= d.box[2] <= window[2] and window[1] <= d.box[1] <= d.box[3] <= window[3]
+            for d in crop
+        )
         margin = 16
-        full = [d for d in det.detect(frame) if d.box[0] >= window[0] + margin and d.box[1] >= window[1] + margin
-                and d.box[2] <= window[2] - margin and d.box[3] <= window[3] - margin]
+        full = [
+            d
+            for d in det.detect(frame)
+            if d.box[0] >= window[0] + margin
+            and d.box[1] >= window[1] + margin
+            and d.box[2] <= window[2] - margin
+            and d.box[3] <= window[3] - margin
+        ]
         inside += len(full)
         t = np.array([d.box for d in full], float).reshape(-1, 4) + [0, 0, 1, 1]
         p = np.array([d.box for d in crop], float).reshape(-1, 4) + [0, 0, 1, 1]

@@ -11,16 +11,16 @@ import yaml
 from click.testing import CliRunner
 
 from clasp_cli.cli.main import cli
+from clasp_cli.config import Spread
 from clasp_cli.devices import Arm, Camera, Clock, Gripper
 from clasp_cli.errors import ConfigError, InputError
+from clasp_cli.force.setpoint import GripWidth
 from clasp_cli.sim.adapters import SimArm, SimCamera, SimClock, SimGripper
 from clasp_cli.sim.field import generate_field
 from clasp_cli.sim.mjcf import robot_mjcf
 from clasp_cli.sim.render import CameraRenderer, cluster_visibility, project
-from clasp_cli.config import Spread
-from clasp_cli.force.setpoint import GripWidth
-from clasp_cli.site import load_site
 from clasp_cli.sim.world import SimWorld
+from clasp_cli.site import load_site
 from conftest import ROOT
 
 TIFTON = yaml.safe_load((ROOT / "calib" / "sites" / "tifton.yaml").read_text())
@@ -50,17 +50,32 @@ def global_frame(world):
         cam.close()
 
 
-@pytest.mark.parametrize("change, expected", [
-    (lambda d: d["canopy"].pop("depth_m"), ["canopy", "missing key 'depth_m'"]),
-    (lambda d: d["canopy"].__setitem__("leaf_densty_per_m3", 5), ["canopy", "unknown key 'leaf_densty_per_m3'", "leaf_density_per_m3"]),
-    (lambda d: d["cultivars"][1].__setitem__("share", 0.9), ["cultivars", "add up to"]),
-    (lambda d: d["cultivars"][0]["berries_per_cluster"].__setitem__("min", 40), ["cultivars[0].berries_per_cluster", "'min' (40) is greater"]),
-    (lambda d: d["light"].__setitem__("hours", [20, 7]), ["light", "hours"]),
-    (lambda d: d["cameras"]["global"].__setitem__("xyz_m", [1, 2]), ["cameras.global", "'xyz_m' must be a list of 3"]),
-    (lambda d: d.__setitem__("kind", "orchard"), ["'kind' must be one of"]),
-    (lambda d: d["grip_width_mm"].__setitem__("estimate_sd", 0), ["grip_width_mm", "must be above 0"]),
-    (lambda d: d["grip_width_mm"].__setitem__("estimate_bias", "-1.7"), ["grip_width_mm", "'estimate_bias' must be a finite number"]),
-])
+@pytest.mark.parametrize(
+    "change, expected",
+    [
+        (lambda d: d["canopy"].pop("depth_m"), ["canopy", "missing key 'depth_m'"]),
+        (
+            lambda d: d["canopy"].__setitem__("leaf_densty_per_m3", 5),
+            ["canopy", "unknown key 'leaf_densty_per_m3'", "leaf_density_per_m3"],
+        ),
+        (lambda d: d["cultivars"][1].__setitem__("share", 0.9), ["cultivars", "add up to"]),
+        (
+            lambda d: d["cultivars"][0]["berries_per_cluster"].__setitem__("min", 40),
+            ["cultivars[0].berries_per_cluster", "'min' (40) is greater"],
+        ),
+        (lambda d: d["light"].__setitem__("hours", [20, 7]), ["light", "hours"]),
+        (
+            lambda d: d["cameras"]["global"].__setitem__("xyz_m", [1, 2]),
+            ["cameras.global", "'xyz_m' must be a list of 3"],
+        ),
+        (lambda d: d.__setitem__("kind", "orchard"), ["'kind' must be one of"]),
+        (lambda d: d["grip_width_mm"].__setitem__("estimate_sd", 0), ["grip_width_mm", "must be above 0"]),
+        (
+            lambda d: d["grip_width_mm"].__setitem__("estimate_bias", "-1.7"),
+            ["grip_width_mm", "'estimate_bias' must be a finite number"],
+        ),
+    ],
+)
 def test_malformed_site_files_name_file_key_and_reason(tmp_path, change, expected):
     doc = copy.deepcopy(TIFTON)
     change(doc)
@@ -158,7 +173,7 @@ def test_depth_noise_follows_the_spec_figures(world):
         for z, rmse in ((0.30, 0.00313), (1.50, 0.02472)):  # SPEC 7
             noisy = cam.noisy_depth(np.full((200, 200), z, np.float32), rng)
             err = noisy[np.isfinite(noisy)] - z
-            assert np.sqrt(np.mean(err ** 2)) == pytest.approx(rmse, rel=0.05)
+            assert np.sqrt(np.mean(err**2)) == pytest.approx(rmse, rel=0.05)
         near = cam.noisy_depth(np.full((10, 10), 0.1, np.float32), rng)
         assert np.isnan(near).all()  # inside the D435's minimum range
     finally:
@@ -202,7 +217,7 @@ def test_trajectory_following_and_stop(robot, lab):
     # (vmax^2 / 2a) plus the servo's tracking lag, and not on to the target
     amax = np.array([a.max_accel for a in robot.model.actuators])
     vmax = np.array([a.max_speed for a in robot.model.actuators])
-    assert np.all(np.abs(arm.state().q - before.q) <= vmax ** 2 / (2 * amax) + 0.02)
+    assert np.all(np.abs(arm.state().q - before.q) <= vmax**2 / (2 * amax) + 0.02)
     assert arm.state().q[1] > 0.25
     with pytest.raises(InputError):
         arm.follow([0.0, 1.0], np.zeros((3, 6)))
@@ -219,8 +234,8 @@ def test_mjcf_export_matches_native_fk(robot, random_q):
         assert np.allclose(d.site("tcp").xpos, T[:3, 3], atol=1e-9)
         assert np.allclose(d.site("tcp").xmat.reshape(3, 3), T[:3, :3], atol=1e-9)
     lo, hi = robot.limits
-    for n, l, h in zip(robot.names, lo, hi):
-        assert np.allclose(m.jnt_range[m.joint(n).id], [l, h])
+    for n, low, high in zip(robot.names, lo, hi):
+        assert np.allclose(m.jnt_range[m.joint(n).id], [low, high])
 
 
 def test_sim_adapters_implement_the_ports(world):
@@ -239,6 +254,7 @@ def test_sim_adapters_implement_the_ports(world):
 
 def test_frames_without_labels_render_no_segmentation_and_the_oracle_says_so(world):
     from clasp_cli.perception.oracle import OracleDetector
+
     with_labels, bare = SimCamera(world, "global", scale=0.25), SimCamera(world, "global", scale=0.25, labels=False)
     try:
         a, b = with_labels.grab(), bare.grab()
@@ -252,8 +268,11 @@ def test_frames_without_labels_render_no_segmentation_and_the_oracle_says_so(wor
 
 
 def test_sim_field_command_json(tmp_path):
-    result = CliRunner().invoke(cli, ["sim", "field", "--site", "lab", "--seed", "2", "--out", str(tmp_path / "f"), "--json"],
-                                catch_exceptions=False)
+    result = CliRunner().invoke(
+        cli,
+        ["sim", "field", "--site", "lab", "--seed", "2", "--out", str(tmp_path / "f"), "--json"],
+        catch_exceptions=False,
+    )
     out = json.loads(result.stdout)
     assert out["clusters"] and 0 <= out["visible_global_fraction"] <= 1
     for key in ("id", "centroid_m", "axis", "length_m", "width_m", "n_mature", "n_immature", "visible_global"):
@@ -265,8 +284,23 @@ def test_sim_field_command_json(tmp_path):
 
 def test_sim_dataset_is_yolo_and_atomic(tmp_path):
     out = tmp_path / "ds"
-    args = ["sim", "dataset", "--site", "lab", "--images", "6", "--seed", "1", "--imgsz", "320", "--out", str(out),
-            "--split", "0.5,0.5,0", "--json"]
+    args = [
+        "sim",
+        "dataset",
+        "--site",
+        "lab",
+        "--images",
+        "6",
+        "--seed",
+        "1",
+        "--imgsz",
+        "320",
+        "--out",
+        str(out),
+        "--split",
+        "0.5,0.5,0",
+        "--json",
+    ]
     summary = json.loads(CliRunner().invoke(cli, args, catch_exceptions=False).stdout)
     assert summary["images"] == 6
     data = yaml.safe_load((out / "data.yaml").read_text())
@@ -289,11 +323,14 @@ def test_sim_dataset_is_yolo_and_atomic(tmp_path):
 
 def test_oracle_detector_misses_and_confuses_at_its_rates(global_frame):
     from clasp_cli.perception.oracle import OracleDetector, OracleRates
+
     labels = global_frame.extra["labels"]
     truth = {lab.berry: lab.mature for lab in labels}
     kept = confused = 0
     trials = 40
-    det = OracleDetector(OracleRates(miss_mature=0.2, miss_immature=0.2, confuse_mature=0.1, confuse_immature=0.1), seed=3)
+    det = OracleDetector(
+        OracleRates(miss_mature=0.2, miss_immature=0.2, confuse_mature=0.1, confuse_immature=0.1), seed=3
+    )
     for _ in range(trials):
         found = det.detect(global_frame)
         kept += len(found)
@@ -310,6 +347,7 @@ def test_oracle_detector_misses_and_confuses_at_its_rates(global_frame):
 def test_global_stage_finds_the_clusters_the_global_camera_sees(world, global_frame):
     from clasp_cli.perception.global_stage import candidate_recall, detection_points, global_candidates
     from clasp_cli.perception.oracle import OracleDetector, OracleRates
+
     dets = OracleDetector(OracleRates(0, 0, 0, 0)).detect(global_frame)
     pts, used = detection_points(global_frame, [d.box for d in dets])
     truth = np.array([world.field.berries[dets[k].berry].p for k in used])
@@ -330,10 +368,10 @@ def test_local_stage_estimates_the_scanned_cluster(robot, tifton):
     true centroid (issue 6's targets, 5 mm and 10 deg, are not met yet: see the issue note)."""
     import collections
 
-    from clasp_cli.perception.local_stage import local_clusters
+    from clasp_cli.perception.local_stage import berry_centres, local_clusters
     from clasp_cli.perception.oracle import OracleDetector, OracleRates
     from clasp_cli.sim.snapshot import take_snapshot
-    from clasp_cli.perception.local_stage import berry_centres
+
     for stop in range(6):  # the first stop whose scanned cluster shows 4 berries through the leaves
         snap = take_snapshot(robot, tifton, seed=77, stop=stop)
         frame = snap.frames["eye_in_hand"]
@@ -349,7 +387,9 @@ def test_local_stage_estimates_the_scanned_cluster(robot, tifton):
     found = local_clusters(frame, dets)
     best = None
     for lc in found:
-        cid = collections.Counter(snap.world.field.berries[dets[k].berry].cluster for k in lc.detections).most_common(1)[0][0]
+        cid = collections.Counter(snap.world.field.berries[dets[k].berry].cluster for k in lc.detections).most_common(
+            1
+        )[0][0]
         if cid == snap.eye_in_hand_target:
             best = lc
     assert best is not None

@@ -16,6 +16,7 @@ from .errors import ConfigError
 @dataclass(frozen=True)
 class Spread:
     """A quantity's mean and standard deviation, as files give distributions."""
+
     mean: float
     sd: float
 
@@ -54,8 +55,15 @@ def mapping(path: Path, where: str, parent: dict, key: str) -> dict:
     return value
 
 
-def number(path: Path, where: str, parent: dict, key: str, low: float | None = None, high: float | None = None,
-           default: float | None = None) -> float:
+def number(
+    path: Path,
+    where: str,
+    parent: dict,
+    key: str,
+    low: float | None = None,
+    high: float | None = None,
+    default: float | None = None,
+) -> float:
     if key not in parent:
         if default is not None:
             return float(default)

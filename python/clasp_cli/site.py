@@ -70,9 +70,9 @@ class CameraMount:
 
 @dataclass(frozen=True)
 class DetectorSettings:
-    weights: Path              # exported .onnx (ONNX Runtime) or .pt (PyTorch)
-    conf: dict[str, float]     # per camera ("global", "eye_in_hand"): the confidence a box needs
-    imgsz: dict[str, int]      # per camera: the frame's long side at the model's input
+    weights: Path  # exported .onnx (ONNX Runtime) or .pt (PyTorch)
+    conf: dict[str, float]  # per camera ("global", "eye_in_hand"): the confidence a box needs
+    imgsz: dict[str, int]  # per camera: the frame's long side at the model's input
 
 
 @dataclass(frozen=True)
@@ -88,18 +88,20 @@ class Site:
     light: Light
     global_camera: CameraMount
     eye_in_hand_camera: CameraMount
-    gripper: GripperParams     # SPEC 5.4's table: the defaults, less what the site file changes
-    sweep: SweepSetpoints | None   # a `clasp force sweep` summary: grip setpoints by cluster width
-    grip_width: GripWidth | None   # where absent, the setpoint follows the estimated width alone
-    detector: DetectorSettings | None   # the learned detector (`--detector yolo`)
+    gripper: GripperParams  # SPEC 5.4's table: the defaults, less what the site file changes
+    sweep: SweepSetpoints | None  # a `clasp force sweep` summary: grip setpoints by cluster width
+    grip_width: GripWidth | None  # where absent, the setpoint follows the estimated width alone
+    detector: DetectorSettings | None  # the learned detector (`--detector yolo`)
     source: Path
 
 
 def _spread(path, where, parent, key, scale=1.0, low=0.0) -> Spread:
     m = mapping(path, where, parent, key)
     unknown_keys(path, f"{where}.{key}", m, ("mean", "sd"))
-    return Spread(number(path, f"{where}.{key}", m, "mean", low=low) * scale,
-                  number(path, f"{where}.{key}", m, "sd", low=0) * scale)
+    return Spread(
+        number(path, f"{where}.{key}", m, "mean", low=low) * scale,
+        number(path, f"{where}.{key}", m, "sd", low=0) * scale,
+    )
 
 
 def _range(path, where, parent, key) -> tuple[int, int]:
@@ -120,14 +122,23 @@ def _cultivars(path, doc) -> tuple[Cultivar, ...]:
         where = f"cultivars[{i}]"
         if not isinstance(row, dict):
             raise fail(path, where, "must be a mapping")
-        unknown_keys(path, where, row, ("name", "type", "share", "berry_diameter_mm", "berries_per_cluster", "mature_fraction"))
+        unknown_keys(
+            path, where, row, ("name", "type", "share", "berry_diameter_mm", "berries_per_cluster", "mature_fraction")
+        )
         lo, hi = _range(path, where, row, "berries_per_cluster")
         if lo < 1:
             raise fail(path, f"{where}.berries_per_cluster", "a cluster needs at least one berry")
-        out.append(Cultivar(text(path, where, row, "name"), text(path, where, row, "type"),
-                            number(path, where, row, "share", low=0, high=1),
-                            _spread(path, where, row, "berry_diameter_mm", 1e-3, low=1), lo, hi,
-                            _spread(path, where, row, "mature_fraction", low=0)))
+        out.append(
+            Cultivar(
+                text(path, where, row, "name"),
+                text(path, where, row, "type"),
+                number(path, where, row, "share", low=0, high=1),
+                _spread(path, where, row, "berry_diameter_mm", 1e-3, low=1),
+                lo,
+                hi,
+                _spread(path, where, row, "mature_fraction", low=0),
+            )
+        )
     total = sum(c.share for c in out)
     if abs(total - 1.0) > 0.02:
         raise fail(path, "cultivars", f"shares must add up to 1, they add up to {total:g}")
@@ -136,20 +147,39 @@ def _cultivars(path, doc) -> tuple[Cultivar, ...]:
 
 def _canopy(path, doc) -> Canopy:
     c = mapping(path, "top level", doc, "canopy")
-    keys = ("front_x_m", "depth_m", "width_m", "cluster_z_m", "clusters_per_stop", "cluster_tilt_deg",
-            "canes_per_stop", "cane_radius_mm", "leaf_density_per_m3", "leaf_length_mm", "leaf_width_ratio")
+    keys = (
+        "front_x_m",
+        "depth_m",
+        "width_m",
+        "cluster_z_m",
+        "clusters_per_stop",
+        "cluster_tilt_deg",
+        "canes_per_stop",
+        "cane_radius_mm",
+        "leaf_density_per_m3",
+        "leaf_length_mm",
+        "leaf_width_ratio",
+    )
     unknown_keys(path, "canopy", c, keys)
     z = vector(path, "canopy", c, "cluster_z_m", 2)
     if z[0] > z[1]:
         raise fail(path, "canopy", "cluster_z_m must be [low, high]")
     clusters, canes = _range(path, "canopy", c, "clusters_per_stop"), _range(path, "canopy", c, "canes_per_stop")
-    return Canopy(number(path, "canopy", c, "front_x_m", low=0.1), number(path, "canopy", c, "depth_m", low=0.01),
-                  number(path, "canopy", c, "width_m", low=0.05), (z[0], z[1]), clusters[0], clusters[1],
-                  _spread(path, "canopy", c, "cluster_tilt_deg", math.radians(1)), canes[0], canes[1],
-                  number(path, "canopy", c, "cane_radius_mm", low=1) / 1000,
-                  number(path, "canopy", c, "leaf_density_per_m3", low=0),
-                  _spread(path, "canopy", c, "leaf_length_mm", 1e-3, low=5),
-                  number(path, "canopy", c, "leaf_width_ratio", low=0.05, high=1))
+    return Canopy(
+        number(path, "canopy", c, "front_x_m", low=0.1),
+        number(path, "canopy", c, "depth_m", low=0.01),
+        number(path, "canopy", c, "width_m", low=0.05),
+        (z[0], z[1]),
+        clusters[0],
+        clusters[1],
+        _spread(path, "canopy", c, "cluster_tilt_deg", math.radians(1)),
+        canes[0],
+        canes[1],
+        number(path, "canopy", c, "cane_radius_mm", low=1) / 1000,
+        number(path, "canopy", c, "leaf_density_per_m3", low=0),
+        _spread(path, "canopy", c, "leaf_length_mm", 1e-3, low=5),
+        number(path, "canopy", c, "leaf_width_ratio", low=0.05, high=1),
+    )
 
 
 def _mount(path, cams, key) -> CameraMount:
@@ -216,9 +246,27 @@ def load_site(name_or_path: str | Path) -> Site:
     p = Path(name_or_path)
     path = p if p.suffix in (".yaml", ".yml") else project_root() / "calib" / "sites" / f"{name_or_path}.yaml"
     doc = read_yaml_mapping(path, "site file")
-    unknown_keys(path, "top level", doc, ("name", "kind", "description", "platform_height_m", "cultivars",
-                                          "semi_mature_share", "detachment_force_n", "canopy", "light", "cameras",
-                                          "gripper_controller", "force_sweep", "grip_width_mm", "detector"))
+    unknown_keys(
+        path,
+        "top level",
+        doc,
+        (
+            "name",
+            "kind",
+            "description",
+            "platform_height_m",
+            "cultivars",
+            "semi_mature_share",
+            "detachment_force_n",
+            "canopy",
+            "light",
+            "cameras",
+            "gripper_controller",
+            "force_sweep",
+            "grip_width_mm",
+            "detector",
+        ),
+    )
     controller = doc.get("gripper_controller") or {}
     if not isinstance(controller, dict):
         raise fail(path, "gripper_controller", "must be a mapping")
@@ -240,8 +288,11 @@ def load_site(name_or_path: str | Path) -> Site:
         detach_mature_n=_spread(path, "detachment_force_n", det, "mature"),
         detach_immature_n=_spread(path, "detachment_force_n", det, "immature"),
         canopy=_canopy(path, doc),
-        light=Light((hours[0], hours[1]), number(path, "light", light, "solar_noon", low=0, high=24),
-                    math.radians(number(path, "light", light, "max_sun_elevation_deg", low=0, high=90))),
+        light=Light(
+            (hours[0], hours[1]),
+            number(path, "light", light, "solar_noon", low=0, high=24),
+            math.radians(number(path, "light", light, "max_sun_elevation_deg", low=0, high=90)),
+        ),
         global_camera=_mount(path, cams, "global"),
         eye_in_hand_camera=_mount(path, cams, "eye_in_hand"),
         gripper=GripperParams.from_mapping(controller, path),

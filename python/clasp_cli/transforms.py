@@ -51,7 +51,7 @@ def average(Ts: np.ndarray) -> np.ndarray:
 
 
 def quaternion_xyzw(R: np.ndarray) -> np.ndarray:
-    return Rotation.from_matrix(R).as_quat()   # scipy's order: x, y, z, w
+    return Rotation.from_matrix(R).as_quat()  # scipy's order: x, y, z, w
 
 
 def from_quaternion_xyzw(q, t) -> np.ndarray:
@@ -78,7 +78,14 @@ def look_at(position, target) -> np.ndarray:
 
 def rpy_matrix(roll, pitch, yaw) -> np.ndarray:
     """R = Rz(yaw) Ry(pitch) Rx(roll), angles in radians."""
-    cr, sr, cp, sp, cy, sy = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch), math.cos(yaw), math.sin(yaw)
+    cr, sr, cp, sp, cy, sy = (
+        math.cos(roll),
+        math.sin(roll),
+        math.cos(pitch),
+        math.sin(pitch),
+        math.cos(yaw),
+        math.sin(yaw),
+    )
     Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
     Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
     Rz = np.array([[cy, -sy, 0], [sy, cy, 0], [0, 0, 1]])

@@ -12,8 +12,8 @@ from __future__ import annotations
 
 from importlib import import_module
 
-from ..errors import InputError
 from ..devices.ports import GripperLoad
+from ..errors import InputError
 from .base import Backend, BackendOptions, CalibrationScene
 
 # name -> (module, class)
@@ -32,9 +32,17 @@ def backend_class(name: str) -> type[Backend]:
     return getattr(import_module(f"{__name__}.{module}"), cls)
 
 
-def open_backend(name: str, robot, site, options: BackendOptions = BackendOptions()) -> Backend:
-    return backend_class(name)(robot, site, options)
+def open_backend(name: str, robot, site, options: BackendOptions | None = None) -> Backend:
+    return backend_class(name)(robot, site, options or BackendOptions())
 
 
-__all__ = ["NAMES", "REGISTRY", "Backend", "BackendOptions", "CalibrationScene", "GripperLoad", "backend_class",
-           "open_backend"]
+__all__ = [
+    "NAMES",
+    "REGISTRY",
+    "Backend",
+    "BackendOptions",
+    "CalibrationScene",
+    "GripperLoad",
+    "backend_class",
+    "open_backend",
+]

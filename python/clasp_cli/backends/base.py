@@ -21,19 +21,21 @@ CAMERAS = ("global", "eye_in_hand")
 @dataclass(frozen=True)
 class BackendOptions:
     """What a command passes on from its options; each backend reads the fields it needs."""
-    seed: int = 0                    # the simulated field's
-    steppers: str | None = None      # the stepper controller's serial port (the robot)
-    port: str | None = None          # the Dynamixel adapter's serial port (the robot)
-    netft: str | None = None         # the Net F/T box's host (the robot)
-    labels: bool = True              # simulated frames carry berry labels (the oracle and scoring read them)
-    eye_scale: float = 0.5           # simulated D435 frames at this share of 1280 x 720 (see sim_field.EYE_SCALE)
-    place: Callable[[float], None] = lambda d_m: None   # ask a person to place the next sphere (the robot's force rig)
+
+    seed: int = 0  # the simulated field's
+    steppers: str | None = None  # the stepper controller's serial port (the robot)
+    port: str | None = None  # the Dynamixel adapter's serial port (the robot)
+    netft: str | None = None  # the Net F/T box's host (the robot)
+    labels: bool = True  # simulated frames carry berry labels (the oracle and scoring read them)
+    eye_scale: float = 0.5  # simulated D435 frames at this share of 1280 x 720 (see sim_field.EYE_SCALE)
+    place: Callable[[float], None] = lambda d_m: None  # ask a person to place the next sphere (the robot's force rig)
 
 
 @dataclass(frozen=True)
 class CalibrationScene:
     """How the simulator sets up the calibration rig: world options (bare ground, the board)
     and the true camera mount the result is compared with."""
+
     world_options: dict
     T_true: np.ndarray
 
@@ -42,8 +44,8 @@ class Backend:
     """Base of the backends: each capability a backend lacks answers with an InputError."""
 
     name = "?"
-    has_truth = False      # knows where every cluster is: sessions are scored against it
-    exact_joints = False   # joint readings carry no encoder noise (a calibration capture adds the rig's)
+    has_truth = False  # knows where every cluster is: sessions are scored against it
+    exact_joints = False  # joint readings carry no encoder noise (a calibration capture adds the rig's)
     turns_gravity = False  # the force rig can turn gravity about the gripper (the wrist-pose grid)
 
     def __init__(self, robot: Robot, site: Site, options: BackendOptions = BackendOptions()):
@@ -52,8 +54,9 @@ class Backend:
     def _lacks(self, what: str) -> InputError:
         return InputError(f"the {self.name} backend has no {what}")
 
-    def open_stop(self, stop: int, cameras: tuple[str, ...] = CAMERAS,
-                  calibration: CalibrationScene | None = None) -> StopDevices:
+    def open_stop(
+        self, stop: int, cameras: tuple[str, ...] = CAMERAS, calibration: CalibrationScene | None = None
+    ) -> StopDevices:
         """The arm, gripper, cameras and clock of one stop (with the calibration rig's scene)."""
         raise self._lacks("stops")
 

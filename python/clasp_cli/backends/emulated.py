@@ -64,39 +64,55 @@ class SyncedGripper:
 class EmulatedBackend(SimulatedField):
     name = "emulated"
 
-    def open_stop(self, stop: int, cameras: tuple[str, ...] = CAMERAS,
-                  calibration: CalibrationScene | None = None) -> StopDevices:
+    def open_stop(
+        self, stop: int, cameras: tuple[str, ...] = CAMERAS, calibration: CalibrationScene | None = None
+    ) -> StopDevices:
         from ..devices.hw.stepper_link import stepper_axes
         from ..sim.adapters import SimGripper
         from ..sim.emulators.gripper_servos import robot_chain
         from ..sim.emulators.stepper_board import StepperBoard
+
         m = self.robot.model
         world = self._world(stop, calibration)
         axes = stepper_axes(m)
         board = StepperBoard(tuple(a.steps_per_rev for a in sorted(axes, key=lambda a: a.axis)))
         closers = [board.close]
         try:
+
             def step_gripper(dt):
                 if world.gripper_bench is not None:
                     world.gripper_bench.step(dt)
+
             chain = robot_chain(m, SimGripper(world, seed=self.options.seed * 1000 + stop), step_gripper)
             closers.append(chain.close)
             arm, gripper, clock = robot_on_ports(self.robot, board.port, chain.port, closers)
             cams = [SyncedCamera(c, world, arm) for c in self._cameras(world, stop)]
-            closers[1:1] = [c.close for c in cams]   # after the arm's safe stop
+            closers[1:1] = [c.close for c in cams]  # after the arm's safe stop
         except Exception:
             close_all(closers)
             raise
-        return StopDevices(stop, arm, SyncedGripper(gripper, world, arm), cams[0], cams[1], clock,
-                           self._vision_counter(world), self._truth(world), lambda: close_all(closers))
+        return StopDevices(
+            stop,
+            arm,
+            SyncedGripper(gripper, world, arm),
+            cams[0],
+            cams[1],
+            clock,
+            self._vision_counter(world),
+            self._truth(world),
+            lambda: close_all(closers),
+        )
 
     @contextmanager
     def open_gripper(self, load: GripperLoad) -> Iterator[GripperRig]:
         """Emulated XC330s with the bench behind them: the servos step it as wall time passes."""
         from ..sim.emulators.gripper_servos import gripper_chain
+
         bench, held, width_m = self._bench(load)
-        with gripper_chain(self.robot.model, bench) as chain, gripper_on_bus(self.robot.model, chain.port) \
-                as (gripper, clock):
+        with (
+            gripper_chain(self.robot.model, bench) as chain,
+            gripper_on_bus(self.robot.model, chain.port) as (gripper, clock),
+        ):
             yield GripperRig(gripper, clock, bench.vision_count, held, width_m, bench.detached)
 
     @contextmanager
@@ -104,10 +120,11 @@ class EmulatedBackend(SimulatedField):
         """Each trial a fresh bench with its sphere, behind the emulated servos and Net F/T box."""
         from ..devices.hw.netft import NetFT, read_calibration
         from ..force.device_trials import trial_on_devices
+        from ..force.sweep import FT_RATE_HZ
         from ..sim.emulators.gripper_servos import gripper_chain
         from ..sim.emulators.netft_box import NetFTBox
-        from ..force.sweep import FT_RATE_HZ
         from ..sim.gripper_physics import GripperBench
+
         model = self.robot.model
 
         def trial(d_m, offset_a, seed, gravity_world):
@@ -117,11 +134,17 @@ class EmulatedBackend(SimulatedField):
                 fz = bench.fz_log.fz[-1] if bench.fz_log.fz else 0.0
                 return np.array([0.0, 0.0, fz, 0.0, 0.0, 0.0])
 
-            with NetFTBox(wrench, rate_hz=FT_RATE_HZ) as box, tempfile.TemporaryDirectory() as tmp, \
-                    gripper_chain(model, bench) as chain, gripper_on_bus(model, chain.port) as (gripper, clock), \
-                    NetFT(box.host, read_calibration(str(box.netftapi2_xml(tmp))), port=box.port) as sensor:
-                return trial_on_devices(gripper, clock, sensor, model.gripper.finger_stroke_m, offset_a,
-                                        band_speed_m_s())
+            with (
+                NetFTBox(wrench, rate_hz=FT_RATE_HZ) as box,
+                tempfile.TemporaryDirectory() as tmp,
+                gripper_chain(model, bench) as chain,
+                gripper_on_bus(model, chain.port) as (gripper, clock),
+                NetFT(box.host, read_calibration(str(box.netftapi2_xml(tmp))), port=box.port) as sensor,
+            ):
+                return trial_on_devices(
+                    gripper, clock, sensor, model.gripper.finger_stroke_m, offset_a, band_speed_m_s()
+                )
+
         yield ForceRig(place=lambda d_m: None, trial=trial)
 
     @contextmanager
@@ -129,6 +152,7 @@ class EmulatedBackend(SimulatedField):
         """The robot file's servos emulated on a pseudo-terminal."""
         from ..devices.hw.dynamixel_tables import model
         from ..sim.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
+
         with DynamixelChain([EmulatedServo(s.id, model(s.model)) for s in self.robot.model.bus.servos]) as chain:
             yield chain.port
 
@@ -136,6 +160,7 @@ class EmulatedBackend(SimulatedField):
     def stepper_port(self) -> Iterator[str | None]:
         """The stepper firmware in simavr."""
         from ..sim.emulators.stepper_board import StepperBoard
+
         with StepperBoard() as board:
             yield board.port
 
@@ -143,5 +168,6 @@ class EmulatedBackend(SimulatedField):
     def netft(self) -> Iterator[tuple[str, int, str] | None]:
         """An unloaded Net F/T box on loopback, its calibration file written for the driver."""
         from ..sim.emulators.netft_box import NetFTBox
+
         with NetFTBox(lambda: np.zeros(6)) as box, tempfile.TemporaryDirectory() as tmp:
             yield box.host, box.port, str(box.netftapi2_xml(tmp))

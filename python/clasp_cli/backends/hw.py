@@ -26,6 +26,7 @@ def robot_on_ports(robot: Robot, stepper_port: str, dynamixel_port: str, closers
     from ..devices.hw.dynamixel_arm import DynamixelJoints
     from ..devices.hw.dynamixel_gripper import DynamixelGripper, servo_specs
     from ..devices.hw.stepper_link import StepperJoints, StepperLink, stepper_axes
+
     m = robot.model
     link = StepperLink(stepper_port, m.steppers.baud)
     closers.insert(0, link.close)
@@ -49,6 +50,7 @@ def gripper_on_bus(robot_model, port: str) -> Iterator[tuple]:
     from ..devices.hw.clock import WallClock
     from ..devices.hw.dynamixel import DynamixelBus
     from ..devices.hw.dynamixel_gripper import BANDS, FINGERS, DynamixelGripper, servo_specs
+
     bus = DynamixelBus(port, robot_model.bus.baud, servo_specs(robot_model, (*FINGERS, *BANDS)))
     bus.connect()
     try:
@@ -62,6 +64,7 @@ def gripper_on_bus(robot_model, port: str) -> Iterator[tuple]:
 def band_speed_m_s() -> float:
     """The bands' surface speed in a force trial: the controller's."""
     from ..control.gripper import GripperParams
+
     return GripperParams().band_speed_m_s
 
 
@@ -75,10 +78,12 @@ class HardwareBackend(Backend):
             raise InputError(f"--backend hw needs {what}")
         return value
 
-    def open_stop(self, stop: int, cameras: tuple[str, ...] = CAMERAS,
-                  calibration: CalibrationScene | None = None) -> StopDevices:
+    def open_stop(
+        self, stop: int, cameras: tuple[str, ...] = CAMERAS, calibration: CalibrationScene | None = None
+    ) -> StopDevices:
         from ..devices.hw.realsense import RealSenseCamera
         from ..devices.hw.zed import ZedCamera
+
         steppers = self._needs(self.options.steppers, "--steppers PORT (the Arduino)")
         port = self._needs(self.options.port, "--port PORT (the Dynamixel adapter)")
         closers: list = []
@@ -100,34 +105,43 @@ class HardwareBackend(Backend):
     @contextmanager
     def open_gripper(self, load: GripperLoad) -> Iterator[GripperRig]:
         """A person holds the cluster; no eye-in-hand detector is wired to the gripper alone."""
-        with gripper_on_bus(self.robot.model, self._needs(self.options.port, "--port (the Dynamixel adapter)")) \
-                as (gripper, clock):
+        with gripper_on_bus(self.robot.model, self._needs(self.options.port, "--port (the Dynamixel adapter)")) as (
+            gripper,
+            clock,
+        ):
             yield GripperRig(gripper, clock, vision_count=None)
 
     @contextmanager
     def open_force_rig(self) -> Iterator[ForceRig]:
         from ..devices.hw.netft import NetFT, read_calibration
         from ..force.device_trials import trial_on_devices
+
         port = self._needs(self.options.port, "--port (the Dynamixel adapter)")
         host = self._needs(self.options.netft, "--netft (the Net F/T box)")
         stroke = self.robot.model.gripper.finger_stroke_m
-        with gripper_on_bus(self.robot.model, port) as (gripper, clock), \
-                NetFT(host, read_calibration(f"http://{host}/netftapi2.xml")) as sensor:
+        with (
+            gripper_on_bus(self.robot.model, port) as (gripper, clock),
+            NetFT(host, read_calibration(f"http://{host}/netftapi2.xml")) as sensor,
+        ):
+
             def place(d_m: float) -> None:
                 self.options.place(d_m)
                 sensor.bias()
 
             def trial(d_m, offset_a, seed, gravity_world):
                 return trial_on_devices(gripper, clock, sensor, stroke, offset_a, band_speed_m_s())
+
             yield ForceRig(place, trial)
 
     def frames(self, camera: str, count: int) -> Iterator[CameraFrame]:
         check_camera(camera)
         if camera == "eye_in_hand":
             from ..devices.hw.realsense import RealSenseCamera
-            cam = RealSenseCamera(lambda: np.eye(4))       # the pose does not matter to boxes
+
+            cam = RealSenseCamera(lambda: np.eye(4))  # the pose does not matter to boxes
         else:
             from ..devices.hw.zed import ZedCamera
+
             cam = ZedCamera(np.eye(4))
         try:
             for _ in range(count):
@@ -146,5 +160,6 @@ class HardwareBackend(Backend):
     @contextmanager
     def netft(self) -> Iterator[tuple[str, int, str] | None]:
         from ..devices.hw.netft import RDT_PORT
+
         host = self.options.netft
         yield None if not host else (host, RDT_PORT, f"http://{host}/netftapi2.xml")

@@ -17,8 +17,8 @@ from .base import Backend, CalibrationScene, check_camera
 # The simulated D435 renders at half its 1280 x 720 (640 x 360): perception's pixels per berry
 # are the same as on the robot's frames at the detector's input size (the site's detector imgsz).
 EYE_SCALE = 0.5
-VISION_MISS_RATE = 0.2        # the eye-in-hand count of mature berries misses this share (SPEC 4)
-BOARD_PX_PER_SQUARE = 128     # the simulated board's print: finer than any view's pixels
+VISION_MISS_RATE = 0.2  # the eye-in-hand count of mature berries misses this share (SPEC 4)
+BOARD_PX_PER_SQUARE = 128  # the simulated board's print: finer than any view's pixels
 BOARD_MARGIN_SQUARES = 0.5
 # how far the simulated rig sits from its description (a stand placed by hand, a plate
 # screwed on): the calibration must not depend on either being exact
@@ -31,34 +31,49 @@ class SimulatedField(Backend):
 
     def _world(self, stop: int, calibration: CalibrationScene | None):
         from ..sim.world import SimWorld
-        return SimWorld(self.robot, self.site, self.options.seed, stop,
-                        **(calibration.world_options if calibration else {}))
+
+        return SimWorld(
+            self.robot, self.site, self.options.seed, stop, **(calibration.world_options if calibration else {})
+        )
 
     def _cameras(self, world, stop: int, eye_scale: float | None = None, labels: bool | None = None) -> list:
         """The global and the eye-in-hand camera, their frames posed by the site's hand-eye
         calibration where it has one."""
         from ..sim.adapters import SimCamera
+
         labels = self.options.labels if labels is None else labels
         scale = self.options.eye_scale if eye_scale is None else eye_scale
-        return [SimCamera(world, "global", seed=stop, T_mount=self.site.global_camera.T_calibrated, labels=labels),
-                SimCamera(world, "eye_in_hand", seed=stop, scale=scale, T_mount=self.site.eye_in_hand_camera.T_calibrated,
-                          labels=labels)]
+        return [
+            SimCamera(world, "global", seed=stop, T_mount=self.site.global_camera.T_calibrated, labels=labels),
+            SimCamera(
+                world,
+                "eye_in_hand",
+                seed=stop,
+                scale=scale,
+                T_mount=self.site.eye_in_hand_camera.T_calibrated,
+                labels=labels,
+            ),
+        ]
 
     def _vision_counter(self, world):
         """The detector's count of mature berries left on the gripped cluster, its misses included."""
+
         def count() -> int:
             bench = world.gripper_bench
             return bench.vision_count(VISION_MISS_RATE) if bench is not None else 0
+
         return count
 
     def _truth(self, world):
         from ..sim.adapters import SimTruth
+
         return SimTruth(world.field, world.picked)
 
     # -- the gripper on its own ----------------------------------------------------------
     def _field(self, seed: int):
         """The field at (seed, stop 0), made once: a selectivity survey grips all its clusters."""
         from ..sim.field import generate_field
+
         fields = self.__dict__.setdefault("_fields", {})
         if seed not in fields:
             fields[seed] = generate_field(self.site, seed, stop=0)
@@ -70,14 +85,18 @@ class SimulatedField(Backend):
     def _bench(self, load: GripperLoad):
         """The gripper bench with the load between its fingers, what was put there and its width."""
         from ..sim.gripper_physics import GripperBench, hand_aligned
+
         if load.cluster is None:
             return GripperBench(self.robot.model, load.seed, sphere_d_m=load.sphere_d_m), None, None
         field = self._field(load.seed)
         if not 0 <= load.cluster < len(field.clusters):
             raise InputError(f"cluster {load.cluster} does not exist at this stop (0..{len(field.clusters) - 1})")
         c = field.clusters[load.cluster]
-        bench = GripperBench(self.robot.model, load.seed * 1009 + load.cluster,
-                             grasp=hand_aligned(c, [field.berries[i] for i in c.berries]))
+        bench = GripperBench(
+            self.robot.model,
+            load.seed * 1009 + load.cluster,
+            grasp=hand_aligned(c, [field.berries[i] for i in c.berries]),
+        )
         held = {"id": c.id, "cultivar": c.cultivar, "length_mm": c.length_m * 1000, "width_mm": c.width_m * 1000}
         return bench, held, c.width_m
 
@@ -88,6 +107,7 @@ class SimulatedField(Backend):
         keep the simulator's labels (tests score the boxes against them)."""
         from ..sim.snapshot import scan_configuration
         from ..sim.world import SimWorld
+
         check_camera(camera)
         made, stop = 0, 0
         while made < count:
@@ -120,6 +140,7 @@ class SimulatedField(Backend):
         and the true mount to compare with."""
         from ..sim.calib_board import BoardPlacement
         from ..sim.field import bare_field
+
         rng = np.random.default_rng([seed, 0xB0A2D])
         board = setup.rig.board
         margin = BOARD_MARGIN_SQUARES * board.square_m
@@ -129,8 +150,9 @@ class SimulatedField(Backend):
             T = setup.view_model(self.robot).T_board @ _jitter(rng, STAND_ERROR_M, STAND_ERROR_RAD)
             placement = BoardPlacement(image, extent, "world", T)
         else:
-            placement = BoardPlacement(image, extent, "tool",
-                                       setup.rig.T_tool_board @ _jitter(rng, PLATE_ERROR_M, PLATE_ERROR_RAD))
+            placement = BoardPlacement(
+                image, extent, "tool", setup.rig.T_tool_board @ _jitter(rng, PLATE_ERROR_M, PLATE_ERROR_RAD)
+            )
         options = {"field": bare_field(self.site, seed), "board": placement, "q0": setup.rig.home_q}
         return CalibrationScene(options, setup.T_nominal)
 

@@ -26,7 +26,7 @@ class BoardSpec:
     square_mm: float
     marker_mm: float
     dictionary: str = "DICT_5X5_100"
-    legacy_pattern: bool = False   # boards with an even number of rows printed before OpenCV 4.6
+    legacy_pattern: bool = False  # boards with an even number of rows printed before OpenCV 4.6
 
     @property
     def square_m(self) -> float:
@@ -42,9 +42,14 @@ class BoardSpec:
 
     def cv_board(self):
         import cv2
+
         aruco = cv2.aruco
-        board = aruco.CharucoBoard((self.squares_x, self.squares_y), self.square_m, self.marker_mm / 1000,
-                                   aruco.getPredefinedDictionary(getattr(aruco, self.dictionary)))
+        board = aruco.CharucoBoard(
+            (self.squares_x, self.squares_y),
+            self.square_m,
+            self.marker_mm / 1000,
+            aruco.getPredefinedDictionary(getattr(aruco, self.dictionary)),
+        )
         board.setLegacyPattern(self.legacy_pattern)
         return board
 
@@ -87,13 +92,14 @@ def board_doc(board: BoardSpec) -> dict:
 
 @dataclass(frozen=True)
 class BoardView:
-    ids: np.ndarray          # (n,) corner indices
-    corners_px: np.ndarray   # (n, 2) subpixel image positions (OpenCV: pixel centres at integers)
+    ids: np.ndarray  # (n,) corner indices
+    corners_px: np.ndarray  # (n, 2) subpixel image positions (OpenCV: pixel centres at integers)
 
 
 class BoardDetector:
     def __init__(self, board: BoardSpec):
         import cv2
+
         self.board = board
         markers = cv2.aruco.DetectorParameters()
         # small, oblique markers (a board on the gripper seen from the platform, 1-2 m away):
@@ -105,6 +111,7 @@ class BoardDetector:
 
     def detect(self, image: np.ndarray) -> BoardView:
         import cv2
+
         if image.ndim == 3:
             image = cv2.cvtColor(image, cv2.COLOR_RGB2GRAY)
         if image.dtype != np.uint8:

@@ -24,16 +24,16 @@ from scipy.optimize import least_squares
 
 from .. import transforms as tf
 
-HUBER_SIGMAS = 3.0      # the robust pass's loss turns linear beyond this many sigmas
-OUTLIER_SIGMAS = 5.0    # corners this far off after the robust pass are dropped
+HUBER_SIGMAS = 3.0  # the robust pass's loss turns linear beyond this many sigmas
+OUTLIER_SIGMAS = 5.0  # corners this far off after the robust pass are dropped
 MAX_EVALUATIONS = 200
-FD_STEP = 1e-7          # rad and m: the unknowns are small corrections
+FD_STEP = 1e-7  # rad and m: the unknowns are small corrections
 
 
 @dataclass(frozen=True)
 class View:
-    q: np.ndarray           # (6,) recorded joints, rad / m
-    ids: np.ndarray         # (n,) corner indices
+    q: np.ndarray  # (6,) recorded joints, rad / m
+    ids: np.ndarray  # (n,) corner indices
     corners_px: np.ndarray  # (n, 2)
 
 
@@ -41,17 +41,26 @@ class View:
 class BundleResult:
     X: np.ndarray
     Y: np.ndarray
-    dq: np.ndarray              # (N, 6) joint corrections
+    dq: np.ndarray  # (N, 6) joint corrections
     reprojection_rms_px: float
-    cov_X: np.ndarray           # (6, 6) of X's right perturbation [rotation vector, translation]
+    cov_X: np.ndarray  # (6, 6) of X's right perturbation [rotation vector, translation]
     cost: float
     evaluations: int
     corners_dropped: int
 
 
 class Bundle:
-    def __init__(self, robot, camera: str, views: list[View], corners_board: np.ndarray, K: np.ndarray,
-                 dist: np.ndarray, sigma_q: np.ndarray, sigma_px: float = 0.5):
+    def __init__(
+        self,
+        robot,
+        camera: str,
+        views: list[View],
+        corners_board: np.ndarray,
+        K: np.ndarray,
+        dist: np.ndarray,
+        sigma_q: np.ndarray,
+        sigma_px: float = 0.5,
+    ):
         self.robot, self.camera, self.views = robot, camera, views
         self.P = np.asarray(corners_board, float)
         self.K, self.dist = np.asarray(K, float), np.asarray(dist, float).reshape(-1)
@@ -62,15 +71,15 @@ class Bundle:
         T = self.robot.fk(q)
         return T if self.camera == "eye-in-hand" else tf.inv(T)
 
-    def project(self, X: np.ndarray, Y: np.ndarray, view: View, dq=np.zeros(6)) -> np.ndarray:
+    def project(self, X: np.ndarray, Y: np.ndarray, view: View, dq: np.ndarray | None = None) -> np.ndarray:
         """Where the view's corners land for mount X, board Y and joints q + dq."""
-        C = tf.inv(X) @ tf.inv(self._G(view.q + dq)) @ Y
+        C = tf.inv(X) @ tf.inv(self._G(view.q if dq is None else view.q + dq)) @ Y
         rvec, _ = cv2.Rodrigues(C[:3, :3])
         uv, _ = cv2.projectPoints(self.P[view.ids], rvec, C[:3, 3], self.K, self.dist)
         return uv.reshape(-1, 2)
 
     def rms_px(self, X: np.ndarray, Y: np.ndarray, dq: np.ndarray | None = None) -> float:
-        d = [self.project(X, Y, v, np.zeros(6) if dq is None else dq[i]) - v.corners_px for i, v in enumerate(self.views)]
+        d = [self.project(X, Y, v, None if dq is None else dq[i]) - v.corners_px for i, v in enumerate(self.views)]
         return float(np.sqrt(np.mean(np.concatenate(d) ** 2)))
 
     def _unpack(self, x, X0, Y0, with_dq):
@@ -100,18 +109,29 @@ class Bundle:
             n_views = len(views)
             for j in range(6):
                 xj = x.copy()
-                xj[12 + j::6] += FD_STEP
+                xj[12 + j :: 6] += FD_STEP
                 d = (self._residuals(xj, views, X0, Y0, with_dq) - f0) / FD_STEP
                 for i in range(n_views):
-                    J[rows[i]:rows[i + 1], 12 + 6 * i + j] = d[rows[i]:rows[i + 1]]
+                    J[rows[i] : rows[i + 1], 12 + 6 * i + j] = d[rows[i] : rows[i + 1]]
             prior = rows[-1] + np.arange(6 * n_views)
             J[prior, 12 + np.arange(6 * n_views)] = 1.0 / np.tile(self.sigma_q, n_views)
         return J
 
     def _least_squares(self, x0, views, X0, Y0, joint_correction, loss):
-        return least_squares(self._residuals, x0, jac=self.jacobian, args=(views, X0, Y0, joint_correction),
-                             loss=loss, f_scale=HUBER_SIGMAS, x_scale="jac", method="trf", tr_solver="exact",
-                             xtol=1e-12, ftol=1e-12, max_nfev=MAX_EVALUATIONS)
+        return least_squares(
+            self._residuals,
+            x0,
+            jac=self.jacobian,
+            args=(views, X0, Y0, joint_correction),
+            loss=loss,
+            f_scale=HUBER_SIGMAS,
+            x_scale="jac",
+            method="trf",
+            tr_solver="exact",
+            xtol=1e-12,
+            ftol=1e-12,
+            max_nfev=MAX_EVALUATIONS,
+        )
 
     def _inliers(self, x, X0, Y0, joint_correction) -> list[View]:
         """The views with only the corners within OUTLIER_SIGMAS of where the robust fit puts them."""
@@ -136,8 +156,9 @@ class Bundle:
         # stands; rescaling by the residuals' spread would let the many corner residuals, which
         # fit to a fraction of their sigma, shrink it far below the truth.
         cov = np.linalg.pinv(res.jac.T @ res.jac)
-        return BundleResult(X, Y, dq, self.rms_px(X, Y, dq), cov[:6, :6], float(res.cost),
-                            int(robust.nfev + res.nfev), dropped)
+        return BundleResult(
+            X, Y, dq, self.rms_px(X, Y, dq), cov[:6, :6], float(res.cost), int(robust.nfev + res.nfev), dropped
+        )
 
 
 def point_error_mm(X: np.ndarray, cov_X: np.ndarray, p_cam: np.ndarray) -> float:

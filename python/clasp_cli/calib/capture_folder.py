@@ -28,32 +28,39 @@ import numpy as np
 import yaml
 
 from ..config import fail, mapping, number, read_yaml_mapping, text, unknown_keys
+from ..devices.handeye_file import CAMERAS
 from ..devices.ports import Intrinsics
 from ..errors import InputError
 from .board import BoardSpec, board_doc, load_board
-from ..devices.handeye_file import CAMERAS
 
 
 @dataclass(frozen=True)
 class CameraCalibration:
     width: int
     height: int
-    K: np.ndarray        # (3, 3)
-    dist: np.ndarray     # (5,)
+    K: np.ndarray  # (3, 3)
+    dist: np.ndarray  # (5,)
 
     @classmethod
     def from_intrinsics(cls, intr: Intrinsics, dist=None) -> CameraCalibration:
         return cls(intr.width, intr.height, intr.matrix(), np.zeros(5) if dist is None else np.asarray(dist, float))
 
     def doc(self) -> dict:
-        return {"width": self.width, "height": self.height, "fx": float(self.K[0, 0]), "fy": float(self.K[1, 1]),
-                "cx": float(self.K[0, 2]), "cy": float(self.K[1, 2]), "distortion": [float(d) for d in self.dist]}
+        return {
+            "width": self.width,
+            "height": self.height,
+            "fx": float(self.K[0, 0]),
+            "fy": float(self.K[1, 1]),
+            "cx": float(self.K[0, 2]),
+            "cy": float(self.K[1, 2]),
+            "distortion": [float(d) for d in self.dist],
+        }
 
 
 @dataclass(frozen=True)
 class PoseEntry:
-    image: str              # relative to the folder
-    q: np.ndarray           # (6,) rad / m
+    image: str  # relative to the folder
+    q: np.ndarray  # (6,) rad / m
 
 
 @dataclass(frozen=True)
@@ -77,13 +84,28 @@ def joint_keys(robot) -> list[str]:
 
 
 class CaptureWriter:
-    def __init__(self, folder: Path, camera: str, robot, board: BoardSpec, calibration: CameraCalibration,
-                 backend: str, notes: dict | None = None):
+    def __init__(
+        self,
+        folder: Path,
+        camera: str,
+        robot,
+        board: BoardSpec,
+        calibration: CameraCalibration,
+        backend: str,
+        notes: dict | None = None,
+    ):
         self.folder, self.robot = Path(folder), robot
         (self.folder / "images").mkdir(parents=True, exist_ok=True)
-        _atomic_yaml(self.folder / "capture.yaml", {
-            "camera": camera, "robot": robot.model.name, "backend": backend,
-            "created": datetime.now(timezone.utc).isoformat(timespec="seconds"), "notes": notes or {}})
+        _atomic_yaml(
+            self.folder / "capture.yaml",
+            {
+                "camera": camera,
+                "robot": robot.model.name,
+                "backend": backend,
+                "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+                "notes": notes or {},
+            },
+        )
         _atomic_yaml(self.folder / "board.yaml", board_doc(board))
         _atomic_yaml(self.folder / "intrinsics.yaml", calibration.doc())
         self.poses: list[dict] = []
@@ -93,7 +115,9 @@ class CaptureWriter:
         name = f"images/{len(self.poses):03d}.png"
         if not cv2.imwrite(str(self.folder / name), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR)):
             raise InputError(f"{self.folder / name}: could not be written")
-        joints = {k: float(v * 1000 if k.endswith("_mm") else math.degrees(v)) for k, v in zip(joint_keys(self.robot), q)}
+        joints = {
+            k: float(v * 1000 if k.endswith("_mm") else math.degrees(v)) for k, v in zip(joint_keys(self.robot), q)
+        }
         self.poses.append({"image": name, "joints": joints})
         _atomic_yaml(self.folder / "poses.yaml", {"poses": self.poses})
         return name
@@ -108,8 +132,10 @@ def read_capture(folder: Path, robot) -> Capture:
     camera = text(folder / "capture.yaml", "top level", head, "camera", CAMERAS)
     robot_name = text(folder / "capture.yaml", "top level", head, "robot")
     if robot_name != robot.model.name:
-        raise InputError(f"{folder}/capture.yaml: captured with robot '{robot_name}', but the robot file is "
-                         f"'{robot.model.name}' (--robot)")
+        raise InputError(
+            f"{folder}/capture.yaml: captured with robot '{robot_name}', but the robot file is "
+            f"'{robot.model.name}' (--robot)"
+        )
     board = load_board(folder / "board.yaml")
     path = folder / "intrinsics.yaml"
     k = read_yaml_mapping(path, "intrinsics file")
@@ -148,6 +174,8 @@ def load_image(capture: Capture, entry: PoseEntry) -> np.ndarray:
     if img is None:
         raise InputError(f"{path}: not a readable image (corrupt or not an image format)")
     if img.shape != (capture.calibration.height, capture.calibration.width):
-        raise InputError(f"{path}: {img.shape[1]} x {img.shape[0]} px, but intrinsics.yaml is for "
-                         f"{capture.calibration.width} x {capture.calibration.height}")
+        raise InputError(
+            f"{path}: {img.shape[1]} x {img.shape[0]} px, but intrinsics.yaml is for "
+            f"{capture.calibration.width} x {capture.calibration.height}"
+        )
     return img

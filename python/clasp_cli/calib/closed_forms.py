@@ -16,17 +16,22 @@ import numpy as np
 
 from .. import transforms as tf
 
-HAND_EYE_METHODS = {"tsai": cv2.CALIB_HAND_EYE_TSAI, "park": cv2.CALIB_HAND_EYE_PARK,
-                    "horaud": cv2.CALIB_HAND_EYE_HORAUD, "andreff": cv2.CALIB_HAND_EYE_ANDREFF,
-                    "daniilidis": cv2.CALIB_HAND_EYE_DANIILIDIS}
+HAND_EYE_METHODS = {
+    "tsai": cv2.CALIB_HAND_EYE_TSAI,
+    "park": cv2.CALIB_HAND_EYE_PARK,
+    "horaud": cv2.CALIB_HAND_EYE_HORAUD,
+    "andreff": cv2.CALIB_HAND_EYE_ANDREFF,
+    "daniilidis": cv2.CALIB_HAND_EYE_DANIILIDIS,
+}
 ROBOT_WORLD_METHODS = {"shah": cv2.CALIB_ROBOT_WORLD_HAND_EYE_SHAH, "li": cv2.CALIB_ROBOT_WORLD_HAND_EYE_LI}
-MIN_RELATIVE_ROTATION_DEG = 2.0   # below this between every pair, no closed form is determined
+MIN_RELATIVE_ROTATION_DEG = 2.0  # below this between every pair, no closed form is determined
+
 
 @dataclass
 class Problem:
-    camera: str                # "eye-in-hand" or "eye-to-hand"
+    camera: str  # "eye-in-hand" or "eye-to-hand"
     T_base_flange: np.ndarray  # (N, 4, 4) from the recorded joints
-    T_cam_board: np.ndarray    # (N, 4, 4) from PnP, metres
+    T_cam_board: np.ndarray  # (N, 4, 4) from PnP, metres
 
     @property
     def G(self) -> np.ndarray:
@@ -36,15 +41,17 @@ class Problem:
         """Y from X, averaged over the views."""
         return tf.average(self.G @ X @ self.T_cam_board)
 
+
 @dataclass
 class Solution:
     method: str
     X: np.ndarray | None
     Y: np.ndarray | None
-    residual_rot_deg: float = float("nan")    # mean over view pairs of A X = X B
+    residual_rot_deg: float = float("nan")  # mean over view pairs of A X = X B
     residual_trans_mm: float = float("nan")
-    discarded: str | None = None              # why the method's answer is not used
+    discarded: str | None = None  # why the method's answer is not used
     extra: dict = field(default_factory=dict)
+
 
 def ax_xb_residuals(problem: Problem, X: np.ndarray) -> tuple[float, float]:
     """Mean rotation (deg) and translation (mm) misfit of A X = X B over all view pairs."""
@@ -60,24 +67,36 @@ def ax_xb_residuals(problem: Problem, X: np.ndarray) -> tuple[float, float]:
             trans.append(np.linalg.norm(E[:3, 3]) * 1000)
     return float(np.mean(rot)), float(np.mean(trans))
 
+
 def max_relative_rotation_deg(problem: Problem) -> float:
     G = problem.G
-    return max((tf.rotation_deg((tf.inv(G[i]) @ G[j])[:3, :3]) for i in range(len(G)) for j in range(i + 1, len(G))),
-               default=0.0)
+    return max(
+        (tf.rotation_deg((tf.inv(G[i]) @ G[j])[:3, :3]) for i in range(len(G)) for j in range(i + 1, len(G))),
+        default=0.0,
+    )
+
 
 def _hand_eye(problem: Problem, method: str) -> np.ndarray:
     G, C = problem.G, problem.T_cam_board
     # method by keyword: positionally it lands in an output argument and every method is Tsai
-    R, t = cv2.calibrateHandEye(list(G[:, :3, :3]), list(G[:, :3, 3]), list(C[:, :3, :3]), list(C[:, :3, 3]),
-                                method=HAND_EYE_METHODS[method])
+    R, t = cv2.calibrateHandEye(
+        list(G[:, :3, :3]), list(G[:, :3, 3]), list(C[:, :3, :3]), list(C[:, :3, 3]), method=HAND_EYE_METHODS[method]
+    )
     return tf.make(R, t)
+
 
 def _robot_world(problem: Problem, method: str) -> tuple[np.ndarray, np.ndarray]:
     Gi, C = tf.inv(problem.G), problem.T_cam_board
     # C_i = X^-1 G_i^-1 Y: world = board, "base2gripper" = G_i^-1, gripper2cam = X^-1, base2world = Y^-1
-    R_bw, t_bw, R_gc, t_gc = cv2.calibrateRobotWorldHandEye(list(C[:, :3, :3]), list(C[:, :3, 3:4]), list(Gi[:, :3, :3]),
-                                                            list(Gi[:, :3, 3:4]), method=ROBOT_WORLD_METHODS[method])
+    R_bw, t_bw, R_gc, t_gc = cv2.calibrateRobotWorldHandEye(
+        list(C[:, :3, :3]),
+        list(C[:, :3, 3:4]),
+        list(Gi[:, :3, :3]),
+        list(Gi[:, :3, 3:4]),
+        method=ROBOT_WORLD_METHODS[method],
+    )
     return tf.inv(tf.make(R_gc, t_gc)), tf.inv(tf.make(R_bw, t_bw))
+
 
 def closed_forms(problem: Problem) -> list[Solution]:
     """Every closed form, each with its A X = X B misfit, or the reason it was discarded."""
@@ -87,8 +106,15 @@ def closed_forms(problem: Problem) -> list[Solution]:
     out = []
     for method in (*HAND_EYE_METHODS, *ROBOT_WORLD_METHODS):
         if spread < MIN_RELATIVE_ROTATION_DEG:
-            out.append(Solution(method, None, None, discarded=f"the views rotate at most {spread:.2f} deg relative to "
-                                                              "each other: no closed form is determined"))
+            out.append(
+                Solution(
+                    method,
+                    None,
+                    None,
+                    discarded=f"the views rotate at most {spread:.2f} deg relative to "
+                    "each other: no closed form is determined",
+                )
+            )
             continue
         try:
             if method in HAND_EYE_METHODS:
@@ -110,22 +136,27 @@ def closed_forms(problem: Problem) -> list[Solution]:
         out.append(sol)
     return out
 
+
 def best(solutions: list[Solution]) -> Solution:
     usable = [s for s in solutions if s.discarded is None]
     if not usable:
-        raise ValueError("every closed form was discarded: " + "; ".join(f"{s.method}: {s.discarded}" for s in solutions))
+        raise ValueError(
+            "every closed form was discarded: " + "; ".join(f"{s.method}: {s.discarded}" for s in solutions)
+        )
     return min(usable, key=lambda s: s.residual_rot_deg / 0.1 + s.residual_trans_mm)
+
 
 def inverted_inputs(problem: Problem) -> str | None:
     """Which input looks inverted, if one does: the A X = X B misfit of Park's answer falls
     five-fold or more when the robot poses or the board poses are taken the other way round."""
+
     def misfit(p: Problem) -> float:
         try:
             X = _hand_eye(p, "park")
         except cv2.error:
             return float("inf")
         rot, trans = ax_xb_residuals(p, X)
-        return rot / 0.1 + trans   # 0.1 deg weighs as 1 mm
+        return rot / 0.1 + trans  # 0.1 deg weighs as 1 mm
 
     given = misfit(problem)
     flipped_board = misfit(Problem(problem.camera, problem.T_base_flange, tf.inv(problem.T_cam_board)))

@@ -15,23 +15,23 @@ from typing import Callable
 
 import numpy as np
 
+from .. import transforms as tf
 from ..config import fail, read_yaml_mapping, text, unknown_keys, vector
 from ..devices.camera_model import load_camera_model
+from ..devices.handeye_file import CAMERAS, FRAME_NAME
 from ..devices.ports import Intrinsics
 from ..errors import ClaspError, InputError
 from ..harvest.arm_moves import ArmMover
 from ..robot.targets import SCAN_STANDOFF_M
-from .. import transforms as tf
 from .capture_folder import CameraCalibration, CaptureWriter
 from .closed_forms import HAND_EYE_METHODS, ROBOT_WORLD_METHODS
-from ..devices.handeye_file import CAMERAS, FRAME_NAME
 from .plan import Plan, ViewModel, plan_poses
 from .rig import CameraRig, Rig, joints_deg_mm, joints_si
 from .solve import HandEyeResult
 
-SIM_CAMERA = {"eye-in-hand": "eye_in_hand", "eye-to-hand": "global"}   # the simulator's camera names
+SIM_CAMERA = {"eye-in-hand": "eye_in_hand", "eye-to-hand": "global"}  # the simulator's camera names
 CLOSED_FORM_NAMES = (*HAND_EYE_METHODS, *ROBOT_WORLD_METHODS)
-SETTLE_S = 0.5                   # after arrival, before the image and the joint reading
+SETTLE_S = 0.5  # after arrival, before the image and the joint reading
 
 
 @dataclass(frozen=True)
@@ -39,8 +39,8 @@ class Setup:
     camera: str
     rig: CameraRig
     intrinsics: Intrinsics
-    T_nominal: np.ndarray       # the site's mount: T_tool_cam (eye-in-hand) or T_base_cam (eye-to-hand)
-    working_distance_m: float   # camera to what it looks at while harvesting
+    T_nominal: np.ndarray  # the site's mount: T_tool_cam (eye-in-hand) or T_base_cam (eye-to-hand)
+    working_distance_m: float  # camera to what it looks at while harvesting
     sigma_q: np.ndarray
     max_view_angle_rad: float
     min_square_px: float
@@ -53,31 +53,48 @@ def camera_setup(site, rig: Rig, camera: str) -> Setup:
     if camera not in CAMERAS:
         raise InputError(f"unknown camera '{camera}' ({', '.join(CAMERAS)})")
     mount = site.eye_in_hand_camera if camera == "eye-in-hand" else site.global_camera
-    if camera == "eye-in-hand":   # the scan pose's target, 140 mm ahead of the TCP
+    if camera == "eye-in-hand":  # the scan pose's target, 140 mm ahead of the TCP
         p_cam = tf.inv(mount.T) @ np.array([0, 0, SCAN_STANDOFF_M, 1.0])
-    else:                         # the middle of the canopy section in front of the robot
+    else:  # the middle of the canopy section in front of the robot
         c = site.canopy
         p_base = np.array([c.front_x_m + c.depth_m / 2, 0.0, sum(c.cluster_z_m) / 2, 1.0])
         p_cam = tf.inv(mount.T) @ p_base
-    return Setup(camera, rig.cameras[camera], load_camera_model(mount.model).intrinsics, mount.T,
-                 float(np.linalg.norm(p_cam[:3])), rig.sigma_q, rig.max_view_angle_rad, rig.min_square_px)
+    return Setup(
+        camera,
+        rig.cameras[camera],
+        load_camera_model(mount.model).intrinsics,
+        mount.T,
+        float(np.linalg.norm(p_cam[:3])),
+        rig.sigma_q,
+        rig.max_view_angle_rad,
+        rig.min_square_px,
+    )
 
 
 # -- plans ---------------------------------------------------------------------------------
 def plan_doc(robot, plan: Plan) -> dict:
-    return {"camera": plan.camera, "robot": robot.model.name,
-            "joint_order": [f"{j.name}_{'mm' if j.type == 'prismatic' else 'deg'}" for j in robot.model.joints],
-            "axis_spread_deg": [round(float(s), 2) for s in plan.axis_spread_deg],
-            "predicted_1sigma_mm": {"position_at_working_distance": round(plan.predicted_position_mm, 3),
-                                    "translation": round(plan.predicted_translation_mm, 3)},
-            "warnings": plan.warnings,
-            "poses": [[round(v, 4) for v in joints_deg_mm(robot, q)] for q in plan.poses]}
+    return {
+        "camera": plan.camera,
+        "robot": robot.model.name,
+        "joint_order": [f"{j.name}_{'mm' if j.type == 'prismatic' else 'deg'}" for j in robot.model.joints],
+        "axis_spread_deg": [round(float(s), 2) for s in plan.axis_spread_deg],
+        "predicted_1sigma_mm": {
+            "position_at_working_distance": round(plan.predicted_position_mm, 3),
+            "translation": round(plan.predicted_translation_mm, 3),
+        },
+        "warnings": plan.warnings,
+        "poses": [[round(v, 4) for v in joints_deg_mm(robot, q)] for q in plan.poses],
+    }
 
 
 def read_plan(path: Path, robot, camera: str) -> np.ndarray:
     doc = read_yaml_mapping(path, "calibration plan")
-    unknown_keys(path, "top level", doc, ("camera", "robot", "joint_order", "axis_spread_deg", "predicted_1sigma_mm",
-                                          "warnings", "poses"))
+    unknown_keys(
+        path,
+        "top level",
+        doc,
+        ("camera", "robot", "joint_order", "axis_spread_deg", "predicted_1sigma_mm", "warnings", "poses"),
+    )
     if text(path, "top level", doc, "camera", CAMERAS) != camera:
         raise fail(path, "camera", f"the plan is for {doc['camera']}, not {camera}")
     if not isinstance(doc.get("poses"), list) or len(doc["poses"]) < 3:
@@ -94,21 +111,37 @@ def read_plan(path: Path, robot, camera: str) -> np.ndarray:
 
 def make_plan(robot, setup: Setup, n_poses: int, seed: int) -> Plan:
     try:
-        return plan_poses(robot, setup.rig, setup.view_model(robot), n_poses, setup.sigma_q, setup.working_distance_m, seed)
+        return plan_poses(
+            robot, setup.rig, setup.view_model(robot), n_poses, setup.sigma_q, setup.working_distance_m, seed
+        )
     except ValueError as exc:
         raise ClaspError(str(exc)) from None
 
 
 # -- capture -------------------------------------------------------------------------------
-def capture(dev, robot, setup: Setup, poses: np.ndarray, folder: Path, backend: str,
-            joint_noise: np.ndarray | None = None, seed: int = 0,
-            progress: Callable[[int, int], None] = lambda k, n: None) -> list[str]:
+def capture(
+    dev,
+    robot,
+    setup: Setup,
+    poses: np.ndarray,
+    folder: Path,
+    backend: str,
+    joint_noise: np.ndarray | None = None,
+    seed: int = 0,
+    progress: Callable[[int, int], None] = lambda k, n: None,
+) -> list[str]:
     """Visit the poses, settle, and record the image and the joints the arm reports (with
     simulated encoder noise added when `joint_noise` is given). Returns what went wrong."""
     camera = dev.eye_camera if setup.camera == "eye-in-hand" else dev.global_camera
-    writer = CaptureWriter(folder, setup.camera, robot, setup.rig.board,
-                           CameraCalibration.from_intrinsics(camera.intrinsics()), backend,
-                           {"joint_noise_added": None if joint_noise is None else joints_deg_mm(robot, joint_noise)})
+    writer = CaptureWriter(
+        folder,
+        setup.camera,
+        robot,
+        setup.rig.board,
+        CameraCalibration.from_intrinsics(camera.intrinsics()),
+        backend,
+        {"joint_noise_added": None if joint_noise is None else joints_deg_mm(robot, joint_noise)},
+    )
     rng = np.random.default_rng([seed, 0x1015E])
     mover, problems = ArmMover(robot), []
     for k, q in enumerate(poses):
@@ -131,22 +164,34 @@ def sim_joint_noise(robot, setup: Setup, revolute_deg: float) -> np.ndarray | No
     rig's figure on the extension; None (exact joints) at 0."""
     if revolute_deg <= 0:
         return None
-    return np.array([s if j.type == "prismatic" else math.radians(revolute_deg)
-                     for s, j in zip(setup.sigma_q, robot.model.joints)])
+    return np.array(
+        [s if j.type == "prismatic" else math.radians(revolute_deg) for s, j in zip(setup.sigma_q, robot.model.joints)]
+    )
 
 
 def summary(result: HandEyeResult, truth: np.ndarray | None = None) -> dict:
     """JSON-ready: the chosen result, every method's, the views, and the errors against the
     truth where there is one (the simulator)."""
     chosen = result.methods[result.method]
-    out = {"camera": result.camera, "frame": FRAME_NAME[result.camera], "method": result.method,
-           "T": result.X.tolist(), "poses_used": result.poses_used, "poses": len(result.views),
-           "reprojection_rms_px": chosen["reprojection_rms_px"],
-           "uncertainty": {"rotation_deg_1sigma": result.rot_sigma_deg, "translation_mm_1sigma": result.trans_sigma_mm,
-                           "working_distance_m": result.working_distance_m,
-                           "position_mm_1sigma_at_working_distance": result.position_error_mm},
-           "joint_corrections_rms_deg_mm": np.sqrt(np.mean(result.joint_corrections_deg_mm ** 2, axis=0)).tolist(),
-           "views": [vars(v) for v in result.views], "methods": {}, "warnings": result.warnings}
+    out = {
+        "camera": result.camera,
+        "frame": FRAME_NAME[result.camera],
+        "method": result.method,
+        "T": result.X.tolist(),
+        "poses_used": result.poses_used,
+        "poses": len(result.views),
+        "reprojection_rms_px": chosen["reprojection_rms_px"],
+        "uncertainty": {
+            "rotation_deg_1sigma": result.rot_sigma_deg,
+            "translation_mm_1sigma": result.trans_sigma_mm,
+            "working_distance_m": result.working_distance_m,
+            "position_mm_1sigma_at_working_distance": result.position_error_mm,
+        },
+        "joint_corrections_rms_deg_mm": np.sqrt(np.mean(result.joint_corrections_deg_mm**2, axis=0)).tolist(),
+        "views": [vars(v) for v in result.views],
+        "methods": {},
+        "warnings": result.warnings,
+    }
     for name, row in result.methods.items():
         entry = {k: v for k, v in row.items() if k != "T"}
         if truth is not None and row.get("T") is not None:
@@ -154,8 +199,11 @@ def summary(result: HandEyeResult, truth: np.ndarray | None = None) -> dict:
         out["methods"][name] = entry
     if truth is not None:
         out["rot_err_deg"], out["trans_err_mm"] = tf.errors(result.X, truth)
-        closed = [m for n, m in out["methods"].items() if n in CLOSED_FORM_NAMES and "trans_err_mm" in m
-                  and m["discarded"] is None]
+        closed = [
+            m
+            for n, m in out["methods"].items()
+            if n in CLOSED_FORM_NAMES and "trans_err_mm" in m and m["discarded"] is None
+        ]
         if closed:
             out["best_closed_form_trans_err_mm"] = min(m["trans_err_mm"] for m in closed)
     return out

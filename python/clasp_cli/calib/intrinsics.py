@@ -53,8 +53,10 @@ def calibrate_intrinsics(folder: Path, fix_distortion: bool = False) -> Intrinsi
         img.append(i.astype(np.float32))
         names.append(path.name)
     if len(obj) < MIN_VIEWS:
-        raise ClaspError(f"{folder}: {len(obj)} usable views (need {MIN_VIEWS}); rejected: "
-                         + "; ".join(f"{k}: {v}" for k, v in rejected.items()))
+        raise ClaspError(
+            f"{folder}: {len(obj)} usable views (need {MIN_VIEWS}); rejected: "
+            + "; ".join(f"{k}: {v}" for k, v in rejected.items())
+        )
     flags = cv2.CALIB_FIX_K3
     if fix_distortion:
         flags |= cv2.CALIB_ZERO_TANGENT_DIST | cv2.CALIB_FIX_K1 | cv2.CALIB_FIX_K2
@@ -63,4 +65,6 @@ def calibrate_intrinsics(folder: Path, fix_distortion: bool = False) -> Intrinsi
     for name, o, i, r, t in zip(names, obj, img, rvecs, tvecs):
         uv, _ = cv2.projectPoints(o, r, t, K, dist)
         per_view[name] = float(np.sqrt(np.mean((uv.reshape(-1, 2) - i.reshape(-1, 2)) ** 2)))
-    return IntrinsicsResult(CameraCalibration(size[0], size[1], K, dist.reshape(-1)[:5]), float(rms), per_view, rejected)
+    return IntrinsicsResult(
+        CameraCalibration(size[0], size[1], K, dist.reshape(-1)[:5]), float(rms), per_view, rejected
+    )

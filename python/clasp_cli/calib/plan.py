@@ -13,15 +13,15 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from ..devices.ports import Intrinsics
 from .. import transforms as tf
+from ..devices.ports import Intrinsics
 from .bundle import Bundle, View, point_error_mm, rotation_sigma_deg, translation_sigma_mm
 from .rig import CameraRig
 
 CANDIDATES = 6000
 IMAGE_MARGIN_PX = 30
-PLAN_SIGMA_PX = 0.1               # the corners' noise the planner assumes
-TARGET_AXIS_SPREAD_DEG = 30.0     # relative rotations wanted about each camera axis
+PLAN_SIGMA_PX = 0.1  # the corners' noise the planner assumes
+TARGET_AXIS_SPREAD_DEG = 30.0  # relative rotations wanted about each camera axis
 # how far from home the base joints may go when sampling (the wrist uses its full range)
 AZIMUTH_SPAN_RAD, ELEVATION_SPAN_RAD, EXTENSION_SPAN_M = math.radians(30), math.radians(22), 0.25
 
@@ -29,11 +29,11 @@ AZIMUTH_SPAN_RAD, ELEVATION_SPAN_RAD, EXTENSION_SPAN_M = math.radians(30), math.
 @dataclass
 class Plan:
     camera: str
-    poses: np.ndarray                 # (N, 6) rad / m, in visiting order
-    axis_spread_deg: np.ndarray       # (3,) the largest relative rotation about camera x, y, z
-    distances_m: np.ndarray           # (N,) camera to board centre, nominal
-    view_angles_deg: np.ndarray       # (N,)
-    predicted_position_mm: float      # 1 sigma at the working distance, if the noise is as the rig says
+    poses: np.ndarray  # (N, 6) rad / m, in visiting order
+    axis_spread_deg: np.ndarray  # (3,) the largest relative rotation about camera x, y, z
+    distances_m: np.ndarray  # (N,) camera to board centre, nominal
+    view_angles_deg: np.ndarray  # (N,)
+    predicted_position_mm: float  # 1 sigma at the working distance, if the noise is as the rig says
     predicted_translation_mm: float
     warnings: list[str] = field(default_factory=list)
 
@@ -41,11 +41,18 @@ class Plan:
 class ViewModel:
     """Where the board appears for a configuration, with the nominal mounts."""
 
-    def __init__(self, robot, rig: CameraRig, intr: Intrinsics, T_mount_nominal: np.ndarray, max_angle_rad: float,
-                 min_square_px: float):
+    def __init__(
+        self,
+        robot,
+        rig: CameraRig,
+        intr: Intrinsics,
+        T_mount_nominal: np.ndarray,
+        max_angle_rad: float,
+        min_square_px: float,
+    ):
         self.robot, self.rig, self.intr = robot, rig, intr
         self.max_angle_rad, self.min_square_px = max_angle_rad, min_square_px
-        self.T_mount = T_mount_nominal   # T_tool_cam (eye-in-hand) or T_base_cam (eye-to-hand)
+        self.T_mount = T_mount_nominal  # T_tool_cam (eye-in-hand) or T_base_cam (eye-to-hand)
         self.corners = rig.board.corners_board()
         # the board's nominal pose: in the base frame (eye-in-hand) or the tool frame (eye-to-hand)
         if rig.camera == "eye-in-hand":
@@ -74,7 +81,9 @@ class ViewModel:
         u = self.intr.fx * p[:, 0] / p[:, 2] + self.intr.cx
         v = self.intr.fy * p[:, 1] / p[:, 2] + self.intr.cy
         m = IMAGE_MARGIN_PX
-        inside = (u.min() >= m and v.min() >= m and u.max() <= self.intr.width - 1 - m and v.max() <= self.intr.height - 1 - m)
+        inside = (
+            u.min() >= m and v.min() >= m and u.max() <= self.intr.width - 1 - m and v.max() <= self.intr.height - 1 - m
+        )
         near, far = self.rig.view_distance_m
         return bool(inside and near <= distance <= far), distance, angle
 
@@ -83,9 +92,14 @@ def axis_spread_deg(rotations: np.ndarray) -> np.ndarray:
     """The largest relative rotation about each camera axis over all pairs of views
     (components of the relative rotation vector in the camera frame)."""
     from scipy.spatial.transform import Rotation
+
     best = np.zeros(3)
     for i in range(len(rotations)):
-        rel = Rotation.from_matrix(rotations[i] @ np.swapaxes(rotations[i + 1:], 1, 2)).as_rotvec() if i + 1 < len(rotations) else np.zeros((0, 3))
+        rel = (
+            Rotation.from_matrix(rotations[i] @ np.swapaxes(rotations[i + 1 :], 1, 2)).as_rotvec()
+            if i + 1 < len(rotations)
+            else np.zeros((0, 3))
+        )
         if len(rel):
             best = np.maximum(best, np.abs(np.degrees(rel)).max(axis=0))
     return best
@@ -117,8 +131,16 @@ def view_information(robot, view: ViewModel, q: np.ndarray, sigma_q: np.ndarray)
     C = view.T_cam_board(q)
     K, dist = view.intr.matrix(), np.zeros(5)
     uv, _ = cv2.projectPoints(view.corners, cv2.Rodrigues(C[:3, :3])[0], C[:3, 3], K, dist)
-    b = Bundle(robot, view.rig.camera, [View(q, np.arange(len(view.corners)), uv.reshape(-1, 2))], view.corners, K,
-               dist, sigma_q, PLAN_SIGMA_PX)
+    b = Bundle(
+        robot,
+        view.rig.camera,
+        [View(q, np.arange(len(view.corners)), uv.reshape(-1, 2))],
+        view.corners,
+        K,
+        dist,
+        sigma_q,
+        PLAN_SIGMA_PX,
+    )
     J = b.jacobian(np.zeros(18), b.views, view.T_mount, view.T_board, True)
     H = J.T @ J
     return H[:12, :12] - H[:12, 12:] @ np.linalg.solve(H[12:, 12:], H[12:, :12])
@@ -129,13 +151,19 @@ def _most_informative(robot, view, candidates, first, n_poses, sigma_q, working_
     (position at the working distance, translation, rotation); returns the chosen indices and
     the predicted covariance of X."""
     info = np.array([view_information(robot, view, q, sigma_q) for q in candidates])
-    H = np.eye(12) + info[first]   # a prior of 1 m and 1 rad: nothing against the views, but the first sums invert
+    H = np.eye(12) + info[first]  # a prior of 1 m and 1 rad: nothing against the views, but the first sums invert
     chosen = [first]
     p = np.array([0.0, 0.0, working_distance_m])
     for _ in range(n_poses - 1):
         cov = np.linalg.inv(H[None] + info)[:, :6, :6]
-        score = np.array([point_error_mm(view.T_mount, c, p) ** 2 + translation_sigma_mm(c) ** 2
-                          + (rotation_sigma_deg(c) * view.rig.rotation_weight_mm_per_deg) ** 2 for c in cov])
+        score = np.array(
+            [
+                point_error_mm(view.T_mount, c, p) ** 2
+                + translation_sigma_mm(c) ** 2
+                + (rotation_sigma_deg(c) * view.rig.rotation_weight_mm_per_deg) ** 2
+                for c in cov
+            ]
+        )
         score[chosen] = np.inf
         score[~np.isfinite(score)] = np.inf
         k = int(np.argmin(score))
@@ -144,8 +172,9 @@ def _most_informative(robot, view, candidates, first, n_poses, sigma_q, working_
     return chosen, np.linalg.inv(H)[:6, :6]
 
 
-def plan_poses(robot, rig: CameraRig, view: ViewModel, n_poses: int, sigma_q: np.ndarray, working_distance_m: float,
-               seed: int = 0) -> Plan:
+def plan_poses(
+    robot, rig: CameraRig, view: ViewModel, n_poses: int, sigma_q: np.ndarray, working_distance_m: float, seed: int = 0
+) -> Plan:
     if n_poses < 3:
         raise ValueError("a hand-eye capture needs at least 3 poses")
     rng = np.random.default_rng([seed, 0xCA1B])
@@ -158,8 +187,10 @@ def plan_poses(robot, rig: CameraRig, view: ViewModel, n_poses: int, sigma_q: np
             ang.append(a)
     warnings = []
     if len(ok) < n_poses:
-        raise ValueError(f"only {len(ok)} of {len(cands)} sampled poses see the whole board: move the board or "
-                         "the home pose (calib/handeye/rig.yaml)")
+        raise ValueError(
+            f"only {len(ok)} of {len(cands)} sampled poses see the whole board: move the board or "
+            "the home pose (calib/handeye/rig.yaml)"
+        )
     ok = np.array(ok)
     chosen, cov_X = _most_informative(robot, view, ok, int(np.argmin(ang)), n_poses, sigma_q, working_distance_m)
     poses = _visiting_order(ok[chosen], np.array([a.max_speed for a in robot.model.actuators]), rig.home_q)
@@ -167,9 +198,18 @@ def plan_poses(robot, rig: CameraRig, view: ViewModel, n_poses: int, sigma_q: np
     spread = axis_spread_deg(rots)
     for axis, s in zip("xyz", spread):
         if s < TARGET_AXIS_SPREAD_DEG:
-            warnings.append(f"low diversity: relative rotations about the camera's {axis} axis reach only {s:.0f} deg "
-                            f"(want {TARGET_AXIS_SPREAD_DEG:.0f}); expect a less certain result")
+            warnings.append(
+                f"low diversity: relative rotations about the camera's {axis} axis reach only {s:.0f} deg "
+                f"(want {TARGET_AXIS_SPREAD_DEG:.0f}); expect a less certain result"
+            )
     judged = [view.judge(q) for q in poses]
-    return Plan(rig.camera, poses, spread, np.array([j[1] for j in judged]), np.degrees([j[2] for j in judged]),
-                point_error_mm(view.T_mount, cov_X, np.array([0.0, 0.0, working_distance_m])),
-                translation_sigma_mm(cov_X), warnings)
+    return Plan(
+        rig.camera,
+        poses,
+        spread,
+        np.array([j[1] for j in judged]),
+        np.degrees([j[2] for j in judged]),
+        point_error_mm(view.T_mount, cov_X, np.array([0.0, 0.0, working_distance_m])),
+        translation_sigma_mm(cov_X),
+        warnings,
+    )

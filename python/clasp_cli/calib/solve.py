@@ -9,8 +9,8 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from ..errors import ClaspError, InputError
 from .. import transforms as tf
+from ..errors import ClaspError, InputError
 from .board import BoardDetector
 from .bundle import Bundle, View, point_error_mm, rotation_sigma_deg, translation_sigma_mm
 from .capture_folder import Capture, load_image
@@ -19,9 +19,9 @@ from .closed_forms import Problem, Solution, ax_xb_residuals, best, closed_forms
 MIN_CORNERS = 12
 MAX_PNP_RMS_PX = 1.0
 MIN_VIEWS = 4
-MIN_SIGMA_PX = 0.02   # corner noise is never taken as smaller than this
+MIN_SIGMA_PX = 0.02  # corner noise is never taken as smaller than this
 BUNDLE = "bundle-adjustment"
-TRUSTED = "reprojection-only"   # the refinement that trusts the recorded joints
+TRUSTED = "reprojection-only"  # the refinement that trusts the recorded joints
 
 
 @dataclass
@@ -35,14 +35,14 @@ class ViewCheck:
 @dataclass
 class HandEyeResult:
     camera: str
-    X: np.ndarray                      # T_flange_cam or T_base_cam
+    X: np.ndarray  # T_flange_cam or T_base_cam
     method: str
     views: list[ViewCheck]
-    methods: dict[str, dict]           # per method: transform, residuals, reprojection, discarded
+    methods: dict[str, dict]  # per method: transform, residuals, reprojection, discarded
     rot_sigma_deg: float
     trans_sigma_mm: float
     working_distance_m: float
-    position_error_mm: float           # 1 sigma at the working distance along the optical axis
+    position_error_mm: float  # 1 sigma at the working distance along the optical axis
     joint_corrections_deg_mm: np.ndarray
     warnings: list[str] = field(default_factory=list)
 
@@ -88,19 +88,31 @@ def detect_views(capture: Capture, min_corners: int = MIN_CORNERS, max_rms_px: f
 def _method_row(problem: Problem, bundle: Bundle, s: Solution) -> dict:
     row = {"discarded": s.discarded}
     if s.X is not None:
-        row.update(T=s.X.tolist(), ax_xb_rot_deg=s.residual_rot_deg, ax_xb_trans_mm=s.residual_trans_mm,
-                   reprojection_rms_px=bundle.rms_px(s.X, s.Y))
+        row.update(
+            T=s.X.tolist(),
+            ax_xb_rot_deg=s.residual_rot_deg,
+            ax_xb_trans_mm=s.residual_trans_mm,
+            reprojection_rms_px=bundle.rms_px(s.X, s.Y),
+        )
     return row
 
 
-def solve(capture: Capture, robot, sigma_q: np.ndarray, working_distance_m: float,
-          T_nominal: np.ndarray | None = None, min_corners: int = MIN_CORNERS,
-          max_rms_px: float = MAX_PNP_RMS_PX) -> HandEyeResult:
+def solve(
+    capture: Capture,
+    robot,
+    sigma_q: np.ndarray,
+    working_distance_m: float,
+    T_nominal: np.ndarray | None = None,
+    min_corners: int = MIN_CORNERS,
+    max_rms_px: float = MAX_PNP_RMS_PX,
+) -> HandEyeResult:
     checks, kept = detect_views(capture, min_corners, max_rms_px)
     if len(kept) < MIN_VIEWS:
         why = "; ".join(f"{c.image}: {c.rejected}" for c in checks if c.rejected)
-        raise ClaspError(f"{capture.folder}: only {len(kept)} usable views of {len(checks)} (need {MIN_VIEWS})"
-                         + (f": {why}" if why else ""))
+        raise ClaspError(
+            f"{capture.folder}: only {len(kept)} usable views of {len(checks)} (need {MIN_VIEWS})"
+            + (f": {why}" if why else "")
+        )
     views = [v for v, _ in kept]
     T_base_flange = np.array([robot.fk(v.q) for v in views])
     problem = Problem(capture.camera, T_base_flange, np.array([C for _, C in kept]))
@@ -111,24 +123,48 @@ def solve(capture: Capture, robot, sigma_q: np.ndarray, working_distance_m: floa
     solutions = closed_forms(problem)
     # the corners' noise as the PnP fits show it (their RMS leaves 6 of 2n degrees of freedom)
     sigma_px = max(MIN_SIGMA_PX, float(np.median([c.pnp_rms_px for c in checks if c.rejected is None])) * 1.1)
-    bundle = Bundle(robot, capture.camera, views, capture.board.corners_board(), capture.calibration.K,
-                    capture.calibration.dist, sigma_q, sigma_px)
+    bundle = Bundle(
+        robot,
+        capture.camera,
+        views,
+        capture.board.corners_board(),
+        capture.calibration.K,
+        capture.calibration.dist,
+        sigma_q,
+        sigma_px,
+    )
     methods = {s.method: _method_row(problem, bundle, s) for s in solutions}
     start = best(solutions)
     trusted = bundle.solve(start.X, start.Y, joint_correction=False)
     methods[TRUSTED] = {"discarded": None, "T": trusted.X.tolist(), "reprojection_rms_px": trusted.reprojection_rms_px}
     methods[TRUSTED]["ax_xb_rot_deg"], methods[TRUSTED]["ax_xb_trans_mm"] = ax_xb_residuals(problem, trusted.X)
     res = bundle.solve(start.X, start.Y, joint_correction=True)
-    methods[BUNDLE] = {"discarded": None, "T": res.X.tolist(), "reprojection_rms_px": res.reprojection_rms_px,
-                       "started_from": start.method}
+    methods[BUNDLE] = {
+        "discarded": None,
+        "T": res.X.tolist(),
+        "reprojection_rms_px": res.reprojection_rms_px,
+        "started_from": start.method,
+    }
     methods[BUNDLE]["ax_xb_rot_deg"], methods[BUNDLE]["ax_xb_trans_mm"] = ax_xb_residuals(problem, res.X)
     if T_nominal is not None:
         near = tf.errors(res.X, T_nominal)
         near_inv = tf.errors(tf.inv(res.X), T_nominal)
         if near_inv[0] + near_inv[1] / 10 < 0.5 * (near[0] + near[1] / 10):
-            warnings.append("the result looks inverted: its inverse is much nearer the nominal mount than it is "
-                            f"({near_inv[0]:.1f} deg / {near_inv[1]:.0f} mm against {near[0]:.1f} deg / {near[1]:.0f} mm)")
+            warnings.append(
+                "the result looks inverted: its inverse is much nearer the nominal mount than it is "
+                f"({near_inv[0]:.1f} deg / {near_inv[1]:.0f} mm against {near[0]:.1f} deg / {near[1]:.0f} mm)"
+            )
     dq_units = np.array([1000.0 if j.type == "prismatic" else np.degrees(1.0) for j in robot.model.joints])
-    return HandEyeResult(capture.camera, res.X, BUNDLE, checks, methods, rotation_sigma_deg(res.cov_X),
-                         translation_sigma_mm(res.cov_X), working_distance_m,
-                         point_error_mm(res.X, res.cov_X, np.array([0, 0, working_distance_m])), res.dq * dq_units, warnings)
+    return HandEyeResult(
+        capture.camera,
+        res.X,
+        BUNDLE,
+        checks,
+        methods,
+        rotation_sigma_deg(res.cov_X),
+        translation_sigma_mm(res.cov_X),
+        working_distance_m,
+        point_error_mm(res.X, res.cov_X, np.array([0, 0, working_distance_m])),
+        res.dq * dq_units,
+        warnings,
+    )

@@ -13,16 +13,31 @@ from rich.table import Table
 from ..backends import backend_class
 from ..errors import InputError
 from ..robot import load_robot
-from .options import (backend_option, dynamixel_port_option, json_option, open_backend, options, robot_option,
-                      run_outputs, seed_option, site_option, stepper_port_option)
+from .options import (
+    backend_option,
+    dynamixel_port_option,
+    json_option,
+    open_backend,
+    options,
+    robot_option,
+    run_outputs,
+    seed_option,
+    site_option,
+    stepper_port_option,
+)
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
 CAMERA_CHOICE = click.Choice(["eye-in-hand", "eye-to-hand"])
 camera_option = click.option("--camera", type=CAMERA_CHOICE, help="eye-in-hand (the D435) or eye-to-hand (the ZED 2).")
 site_flag = site_option(help="Site (its camera mounts are the nominal ones).")
-rig_option = click.option("--rig", "rig_file", type=click.Path(dir_okay=False), default=None,
-                          help="Calibration rig file (default calib/handeye/rig.yaml).")
+rig_option = click.option(
+    "--rig",
+    "rig_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Calibration rig file (default calib/handeye/rig.yaml).",
+)
 
 
 # what every command that writes a run folder takes: site, rig, robot, where to write
@@ -33,21 +48,38 @@ def _setup(robot_file, site, rig_file, camera, robot=None):
     from ..calib.handeye import camera_setup
     from ..calib.rig import load_rig
     from ..site import load_site
+
     robot = robot or load_robot(robot_file)
     site_obj = load_site(site)
     return robot, site_obj, camera_setup(site_obj, load_rig(robot, rig_file), camera)
 
 
 def _progress(label: str):
-    return Progress(TextColumn(label), BarColumn(), TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn(),
-                    console=stderr, transient=True)
+    return Progress(
+        TextColumn(label),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}"),
+        TimeElapsedColumn(),
+        console=stderr,
+        transient=True,
+    )
 
 
-def _capture(robot, site, setup, poses, folder: Path, backend: str, seed: int, joint_noise_deg: float | None,
-             ports: tuple[str | None, str | None] = (None, None)):
+def _capture(
+    robot,
+    site,
+    setup,
+    poses,
+    folder: Path,
+    backend: str,
+    seed: int,
+    joint_noise_deg: float | None,
+    ports: tuple[str | None, str | None] = (None, None),
+):
     """Capture on the simulator, the emulated devices or the robot (`ports`: the stepper
     controller's and the Dynamixel adapter's); the true mount where there is one."""
     from ..calib.handeye import SIM_CAMERA, capture, sim_joint_noise
+
     steppers, port = ports
     be = open_backend(backend, robot, site, seed=seed, steppers=steppers, port=port, eye_scale=1.0)
     scene = be.calibration_scene(setup, seed)
@@ -56,8 +88,9 @@ def _capture(robot, site, setup, poses, folder: Path, backend: str, seed: int, j
     try:
         with _progress(f"capturing {setup.camera} on {backend}") as bar:
             task = bar.add_task("", total=len(poses))
-            problems = capture(dev, robot, setup, poses, folder, backend, noise, seed,
-                               lambda k, n: bar.update(task, completed=k))
+            problems = capture(
+                dev, robot, setup, poses, folder, backend, noise, seed, lambda k, n: bar.update(task, completed=k)
+            )
     finally:
         dev.arm.stop()
         dev.close()
@@ -70,6 +103,7 @@ def _solve(robot, setup, folder: Path, truth=None, cap=None):
     from ..calib.capture_folder import read_capture
     from ..calib.handeye import summary
     from ..calib.solve import solve
+
     cap = cap or read_capture(folder, robot)
     if cap.camera != setup.camera:
         raise InputError(f"{folder}: a capture of the {cap.camera} camera, not the {setup.camera} one")
@@ -80,6 +114,7 @@ def _solve(robot, setup, folder: Path, truth=None, cap=None):
 
 def _show(s: dict, folder: Path, as_json: bool) -> None:
     from ..report.handeye_figure import handeye_figure
+
     write_json(folder / "result.json", s)
     handeye_figure(folder / "handeye.png", s)
     stderr.print(f"wrote {folder}/result.json, handeye.png")
@@ -108,13 +143,16 @@ def _show(s: dict, folder: Path, as_json: bool) -> None:
         table.add_row(*row, style="bold" if name == s["method"] else None)
     stdout.print(table)
     u = s["uncertainty"]
-    stdout.print(f"{s['method']}: 1 sigma {u['rotation_deg_1sigma']:.3f} deg, {u['translation_mm_1sigma']:.2f} mm; "
-                 f"{u['position_mm_1sigma_at_working_distance']:.2f} mm at the working distance "
-                 f"({u['working_distance_m'] * 1000:.0f} mm)")
+    stdout.print(
+        f"{s['method']}: 1 sigma {u['rotation_deg_1sigma']:.3f} deg, {u['translation_mm_1sigma']:.2f} mm; "
+        f"{u['position_mm_1sigma_at_working_distance']:.2f} mm at the working distance "
+        f"({u['working_distance_m'] * 1000:.0f} mm)"
+    )
 
 
 def _save(result, camera: str, source: str, to: str | None) -> None:
     from ..devices.handeye_file import handeye_file, save_result
+
     path = Path(to) if to else handeye_file(camera)
     save_result(result, path, source)
     stderr.print(f"saved {path}")
@@ -130,13 +168,19 @@ def calib_group():
 @camera_option
 @seed_option
 @click.option("--poses", type=int, default=15, show_default=True)
-@click.option("--joint-noise-deg", type=float, default=0.1, show_default=True,
-              help="Encoder noise added to the recorded joints (simulator).")
+@click.option(
+    "--joint-noise-deg",
+    type=float,
+    default=0.1,
+    show_default=True,
+    help="Encoder noise added to the recorded joints (simulator).",
+)
 @click.option("--save", is_flag=True, help="Also save the result to calib/handeye/<camera>.yaml.")
 @run_options
 @click.pass_context
-def handeye_group(ctx, backend, camera, seed, poses, joint_noise_deg, save, site, rig_file, robot_file, out, name,
-                  as_json):
+def handeye_group(
+    ctx, backend, camera, seed, poses, joint_noise_deg, save, site, rig_file, robot_file, out, name, as_json
+):
     """Hand-eye calibration. Without a subcommand: plan, capture and solve in one go on the
     simulator (or the emulated devices), compared with the simulator's true mount.
 
@@ -150,6 +194,7 @@ def handeye_group(ctx, backend, camera, seed, poses, joint_noise_deg, save, site
     if not backend_class(backend).has_truth:
         raise InputError("on the robot, run the steps one by one: plan, capture --backend hw, solve")
     from ..calib.handeye import make_plan
+
     robot, site_obj, setup = _setup(robot_file, site, rig_file, camera)
     folder = new_run_dir("calib/handeye", out, name or f"{camera}-{backend}-{seed}", ctx.params)
     plan = make_plan(robot, setup, poses, seed)
@@ -159,8 +204,13 @@ def handeye_group(ctx, backend, camera, seed, poses, joint_noise_deg, save, site
     result, s = _solve(robot, setup, folder / "capture", truth)
     _show(s, folder, as_json)
     if save:
-        _save(result, camera, f"simulator: clasp calib handeye --backend {backend} --camera {camera} --seed {seed} "
-                              f"--poses {poses} --joint-noise-deg {joint_noise_deg:g}", None)
+        _save(
+            result,
+            camera,
+            f"simulator: clasp calib handeye --backend {backend} --camera {camera} --seed {seed} "
+            f"--poses {poses} --joint-noise-deg {joint_noise_deg:g}",
+            None,
+        )
 
 
 @handeye_group.command("plan")
@@ -176,6 +226,7 @@ def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name
     Example: clasp calib handeye plan --camera eye-in-hand --poses 20
     """
     from ..calib.handeye import make_plan, plan_doc
+
     if camera is None:
         raise click.UsageError("--camera is needed")
     robot, _, setup = _setup(robot_file, site, rig_file, camera)
@@ -187,34 +238,53 @@ def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name
     for w in plan.warnings:
         stderr.print(f"[yellow]warning:[/] {w}")
     if as_json:
-        emit_json({**doc, "distances_m": plan.distances_m.tolist(), "view_angles_deg": plan.view_angles_deg.tolist(),
-                   "out": str(folder)})
+        emit_json(
+            {
+                **doc,
+                "distances_m": plan.distances_m.tolist(),
+                "view_angles_deg": plan.view_angles_deg.tolist(),
+                "out": str(folder),
+            }
+        )
         return
-    stdout.print(f"{len(plan.poses)} poses; relative rotations up to {plan.axis_spread_deg[0]:.0f} / "
-                 f"{plan.axis_spread_deg[1]:.0f} / {plan.axis_spread_deg[2]:.0f} deg about the camera's x / y / z; "
-                 f"board {plan.distances_m.min() * 1000:.0f}-{plan.distances_m.max() * 1000:.0f} mm away, "
-                 f"at most {plan.view_angles_deg.max():.0f} deg off its normal; predicted 1 sigma "
-                 f"{plan.predicted_translation_mm:.2f} mm in translation, {plan.predicted_position_mm:.2f} mm at the "
-                 "working distance")
+    stdout.print(
+        f"{len(plan.poses)} poses; relative rotations up to {plan.axis_spread_deg[0]:.0f} / "
+        f"{plan.axis_spread_deg[1]:.0f} / {plan.axis_spread_deg[2]:.0f} deg about the camera's x / y / z; "
+        f"board {plan.distances_m.min() * 1000:.0f}-{plan.distances_m.max() * 1000:.0f} mm away, "
+        f"at most {plan.view_angles_deg.max():.0f} deg off its normal; predicted 1 sigma "
+        f"{plan.predicted_translation_mm:.2f} mm in translation, {plan.predicted_position_mm:.2f} mm at the "
+        "working distance"
+    )
 
 
 @handeye_group.command("capture")
 @camera_option
 @backend_option()
-@click.option("--plan", "plan_file", type=click.Path(dir_okay=False, exists=True), default=None,
-              help="A plan.yaml from `plan` (default: plan one now).")
+@click.option(
+    "--plan",
+    "plan_file",
+    type=click.Path(dir_okay=False, exists=True),
+    default=None,
+    help="A plan.yaml from `plan` (default: plan one now).",
+)
 @click.option("--poses", type=int, default=20, show_default=True, help="Poses when planning now.")
 @seed_option
-@click.option("--joint-noise-deg", type=float, default=0.1, show_default=True,
-              help="Encoder noise added to the recorded joints (simulator).")
+@click.option(
+    "--joint-noise-deg",
+    type=float,
+    default=0.1,
+    show_default=True,
+    help="Encoder noise added to the recorded joints (simulator).",
+)
 @stepper_port_option
 @dynamixel_port_option
 @site_flag
 @rig_option
 @robot_option
 @click.option("--out", type=click.Path(file_okay=False), required=True, help="The capture folder to write.")
-def capture_command(camera, backend, plan_file, poses, seed, joint_noise_deg, steppers, port, site, rig_file,
-                    robot_file, out):
+def capture_command(
+    camera, backend, plan_file, poses, seed, joint_noise_deg, steppers, port, site, rig_file, robot_file, out
+):
     """Move through the plan, settle, and record an image and the joints at each pose.
 
     Writes the capture folder (capture.yaml, board.yaml, intrinsics.yaml, poses.yaml, images/):
@@ -223,6 +293,7 @@ def capture_command(camera, backend, plan_file, poses, seed, joint_noise_deg, st
     Example: clasp calib handeye capture --camera eye-in-hand --out runs/calib/cap1
     """
     from ..calib.handeye import make_plan, read_plan
+
     if camera is None:
         raise click.UsageError("--camera is needed")
     robot, site_obj, setup = _setup(robot_file, site, rig_file, camera)
@@ -244,6 +315,7 @@ def solve_command(ctx, folder, save, save_to, site, rig_file, robot_file, out, n
     Example: clasp calib handeye solve runs/calib/cap1
     """
     from ..calib.capture_folder import read_capture
+
     robot = load_robot(robot_file)
     cap = read_capture(Path(folder), robot)
     _, _, setup = _setup(robot_file, site, rig_file, cap.camera, robot)
@@ -257,8 +329,13 @@ def solve_command(ctx, folder, save, save_to, site, rig_file, robot_file, out, n
 @calib_group.command("intrinsics")
 @click.argument("folder", type=click.Path(file_okay=False, exists=True))
 @click.option("--no-distortion", is_flag=True, help="Fit a pinhole only (fx, fy, cx, cy).")
-@click.option("--write", "write_to", type=click.Path(dir_okay=False), default=None,
-              help="Write the intrinsics.yaml here (default FOLDER/intrinsics.yaml).")
+@click.option(
+    "--write",
+    "write_to",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Write the intrinsics.yaml here (default FOLDER/intrinsics.yaml).",
+)
 @json_option
 def intrinsics_command(folder, no_distortion, write_to, as_json):
     """ChArUco camera calibration from FOLDER/board.yaml and FOLDER/images/.
@@ -267,18 +344,26 @@ def intrinsics_command(folder, no_distortion, write_to, as_json):
     Example: clasp calib intrinsics runs/calib/cap1 --write runs/calib/d435-intrinsics.yaml
     """
     from ..calib.intrinsics import calibrate_intrinsics
+
     res = calibrate_intrinsics(Path(folder), no_distortion)
     path = Path(write_to) if write_to else Path(folder) / "intrinsics.yaml"
     path.write_text(yaml.safe_dump(res.calibration.doc(), sort_keys=False))
     for name, why in res.rejected.items():
         stderr.print(f"[yellow]view rejected:[/] {name}: {why}")
     stderr.print(f"wrote {path}")
-    out = {**res.calibration.doc(), "rms_px": res.rms_px, "per_view_rms_px": res.per_view_rms_px,
-           "rejected": res.rejected, "out": str(path)}
+    out = {
+        **res.calibration.doc(),
+        "rms_px": res.rms_px,
+        "per_view_rms_px": res.per_view_rms_px,
+        "rejected": res.rejected,
+        "out": str(path),
+    }
     if as_json:
         emit_json(out)
         return
     c = res.calibration.doc()
-    stdout.print(f"fx {c['fx']:.2f}  fy {c['fy']:.2f}  cx {c['cx']:.2f}  cy {c['cy']:.2f}  distortion "
-                 f"{', '.join(f'{d:.4f}' for d in c['distortion'])}; RMS {res.rms_px:.3f} px over "
-                 f"{len(res.per_view_rms_px)} views")
+    stdout.print(
+        f"fx {c['fx']:.2f}  fy {c['fy']:.2f}  cx {c['cx']:.2f}  cy {c['cy']:.2f}  distortion "
+        f"{', '.join(f'{d:.4f}' for d in c['distortion'])}; RMS {res.rms_px:.3f} px over "
+        f"{len(res.per_view_rms_px)} views"
+    )

@@ -34,19 +34,28 @@ def import_command(src, out, split, seed, strict, force, as_json):
     Example: clasp detect import blueberries.v3i.yolov8.zip --out datasets/field --split 0.70,0.20,0.10
     """
     from ..data.dataset_import import import_dataset
+
     rep = import_dataset(Path(src), Path(out), parse_split(split) if split else None, seed, strict, force)
     for p in rep.problems:
         stderr.print(f"[yellow]left out:[/] {p}")
     stderr.print(f"wrote {out}/data.yaml")
-    summary = {"images": dict(rep.images), "instances": dict(rep.instances), "merged": dict(rep.merged),
-               "problems": rep.problems, "out": str(out)}
+    summary = {
+        "images": dict(rep.images),
+        "instances": dict(rep.instances),
+        "merged": dict(rep.merged),
+        "problems": rep.problems,
+        "out": str(out),
+    }
     if as_json:
         emit_json(summary)
         return
     merged = ", ".join(f"{n} {k} merged into immature" for k, n in rep.merged.items())
-    stdout.print(f"images: {', '.join(f'{s} {rep.images[s]}' for s in ('train', 'val', 'test'))}; instances: "
-                 f"immature {rep.instances['immature']}, mature {rep.instances['mature']}"
-                 + (f" ({merged})" if merged else "") + f"; {len(rep.problems)} problems")
+    stdout.print(
+        f"images: {', '.join(f'{s} {rep.images[s]}' for s in ('train', 'val', 'test'))}; instances: "
+        f"immature {rep.instances['immature']}, mature {rep.instances['mature']}"
+        + (f" ({merged})" if merged else "")
+        + f"; {len(rep.problems)} problems"
+    )
 
 
 @detect_group.command("augment")
@@ -61,6 +70,7 @@ def augment_command(folder, copies, seed, as_json):
     Example: clasp detect augment datasets/field
     """
     from ..data.augment import augment_dataset
+
     rep = augment_dataset(Path(folder), copies, seed)
     for p in rep.problems:
         stderr.print(f"[yellow]skipped:[/] {p}")
@@ -75,13 +85,27 @@ def augment_command(folder, copies, seed, as_json):
 @click.option("--out", type=click.Path(file_okay=False), required=True, help="The tiled dataset folder to write.")
 @click.option("--size", type=int, default=320, show_default=True, help="Tile side in pixels.")
 @click.option("--overlap", type=int, default=64, show_default=True, help="Least overlap of neighbouring tiles (px).")
-@click.option("--min-kept", type=float, default=0.5, show_default=True,
-              help="A box cut by a tile edge is kept when this share of its area is inside.")
-@click.option("--scale", default="1", show_default=True,
-              help="Resize each folder's frames by this first, one factor or one per folder (comma-separated); "
-                   "the model then runs on them at imgsz = scale x frame width.")
-@click.option("--keep-empty", type=float, default=1.0, show_default=True,
-              help="Share of the tiles without a box to keep (drawn by --seed).")
+@click.option(
+    "--min-kept",
+    type=float,
+    default=0.5,
+    show_default=True,
+    help="A box cut by a tile edge is kept when this share of its area is inside.",
+)
+@click.option(
+    "--scale",
+    default="1",
+    show_default=True,
+    help="Resize each folder's frames by this first, one factor or one per folder (comma-separated); "
+    "the model then runs on them at imgsz = scale x frame width.",
+)
+@click.option(
+    "--keep-empty",
+    type=float,
+    default=1.0,
+    show_default=True,
+    help="Share of the tiles without a box to keep (drawn by --seed).",
+)
 @click.option("--seed", type=int, default=0, show_default=True)
 @json_option
 def tile_command(folders, out, size, overlap, min_kept, scale, keep_empty, seed, as_json):
@@ -94,6 +118,7 @@ def tile_command(folders, out, size, overlap, min_kept, scale, keep_empty, seed,
     """
     from ..data.tiles import tile_dataset
     from ..errors import InputError
+
     try:
         scales = [float(v) for v in scale.split(",")]
     except ValueError:
@@ -102,17 +127,22 @@ def tile_command(folders, out, size, overlap, min_kept, scale, keep_empty, seed,
         scales *= len(folders)
     if len(scales) != len(folders):
         raise InputError(f"--scale gives {len(scales)} factors for {len(folders)} folders")
-    rep = tile_dataset([(Path(f), s) for f, s in zip(folders, scales)], Path(out), size, overlap, min_kept,
-                       keep_empty, seed)
+    rep = tile_dataset(
+        [(Path(f), s) for f, s in zip(folders, scales)], Path(out), size, overlap, min_kept, keep_empty, seed
+    )
     for p in rep.problems:
         stderr.print(f"[yellow]skipped:[/] {p}")
     stderr.print(f"wrote {out}/data.yaml")
     if as_json:
         emit_json({**rep.__dict__, "out": str(out)})
         return
-    stdout.print("; ".join(f"{s}: {rep.images[s]} images" + (f" -> {rep.tiles[s]} tiles" if s in rep.tiles else " (whole)")
-                           for s in rep.images)
-                 + f"; {len(rep.problems)} problems")
+    stdout.print(
+        "; ".join(
+            f"{s}: {rep.images[s]} images" + (f" -> {rep.tiles[s]} tiles" if s in rep.tiles else " (whole)")
+            for s in rep.images
+        )
+        + f"; {len(rep.problems)} problems"
+    )
 
 
 @detect_group.command("train", context_settings={"ignore_unknown_options": False})
@@ -130,16 +160,24 @@ def train_command(data, model, imgsz, epochs, device, name, overrides):
     Example: clasp detect train --data datasets/field/data.yaml --device 0 --set batch=16
     """
     from ..data.training import parse_overrides, train
-    with contextlib.redirect_stdout(sys.stderr):   # progress on the terminal, as every command's
-        folder = train(Path(data), model, name, device, {"imgsz": imgsz, "epochs": epochs, **parse_overrides(overrides)})
+
+    with contextlib.redirect_stdout(sys.stderr):  # progress on the terminal, as every command's
+        folder = train(
+            Path(data), model, name, device, {"imgsz": imgsz, "epochs": epochs, **parse_overrides(overrides)}
+        )
     stderr.print(f"wrote {folder} (weights/best.pt)")
 
 
 def model_run_options(command):
     """What eval and predict share: the model, how it runs, where results go."""
-    for option in reversed((click.option("--model", required=True, help="Weights (.pt) or an exported .onnx."),
-                            click.option("--imgsz", type=int, default=1280, show_default=True),
-                            click.option("--device", default="cpu", show_default=True), run_outputs)):
+    for option in reversed(
+        (
+            click.option("--model", required=True, help="Weights (.pt) or an exported .onnx."),
+            click.option("--imgsz", type=int, default=1280, show_default=True),
+            click.option("--device", default="cpu", show_default=True),
+            run_outputs,
+        )
+    ):
         command = option(command)
     return click.pass_context(command)
 
@@ -155,11 +193,13 @@ def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
     Example: clasp detect eval --model models/yolo26n-sim.pt --data datasets/sim/data.yaml
     """
     from rich.table import Table
+
     from ..data.evaluation import evaluate
     from ..report.detect_figures import confusion_figure, pr_figure
     from .runs import new_run_dir, write_json
+
     folder = new_run_dir("detect-eval", out, name or Path(model).stem, ctx.params)
-    with contextlib.redirect_stdout(sys.stderr):   # Ultralytics' progress bars: stdout is for --json
+    with contextlib.redirect_stdout(sys.stderr):  # Ultralytics' progress bars: stdout is for --json
         ev = evaluate(model, Path(data), split, imgsz, device, folder / "ultralytics")
     write_json(folder / "eval.json", ev)
     pr_figure(folder / "pr.png", ev)
@@ -172,14 +212,20 @@ def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
     for c in ("class", "images", "instances", "P", "R", "F1", "mAP50", "mAP50-95"):
         t.add_column(c, justify="right")
     for cls, row in ev["classes"].items():
-        t.add_row(cls, str(row["images"]), str(row["instances"]), *(f"{row[k]:.3f}" for k in ("p", "r", "f1", "map50", "map50_95")))
+        t.add_row(
+            cls,
+            str(row["images"]),
+            str(row["instances"]),
+            *(f"{row[k]:.3f}" for k in ("p", "r", "f1", "map50", "map50_95")),
+        )
     stdout.print(t)
 
 
 @detect_group.command("predict")
 @click.argument("src", type=click.Path(exists=True), required=False)
-@click.option("--camera", type=click.Choice(["global", "eye_in_hand"]), default=None,
-              help="Frames from a camera instead of SRC.")
+@click.option(
+    "--camera", type=click.Choice(["global", "eye_in_hand"]), default=None, help="Frames from a camera instead of SRC."
+)
 @backend_option(["sim", "hw"], help="The camera's: simulated (eye-in-hand posed before each cluster) or the robot's.")
 @click.option("--frames", type=click.IntRange(1), default=4, show_default=True, help="Camera frames to grab.")
 @site_option()
@@ -187,8 +233,9 @@ def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
 @click.option("--conf", type=float, default=0.25, show_default=True)
 @robot_option
 @model_run_options
-def predict_command(ctx, src, camera, backend, frames, site, seed, conf, robot_file, model, imgsz, device, out, name,
-                    as_json):
+def predict_command(
+    ctx, src, camera, backend, frames, site, seed, conf, robot_file, model, imgsz, device, out, name, as_json
+):
     """Boxes and per-class counts for an image, a folder of images or a camera's frames;
     annotated copies saved.
 
@@ -198,16 +245,19 @@ def predict_command(ctx, src, camera, backend, frames, site, seed, conf, robot_f
               clasp detect predict --camera eye_in_hand --frames 4 --model models/berry-yolo26n.onnx --imgsz 640
     """
     from PIL import Image
+
     from ..data.dataset_import import IMAGE_SUFFIXES
     from ..data.evaluation import predict
     from ..errors import InputError
     from .runs import new_run_dir, write_json
+
     if (src is None) == (camera is None):
         raise InputError("give SRC (an image or a folder) or --camera, not both or neither")
     folder = new_run_dir("detect-predict", out, name or camera or Path(src).stem, ctx.params)
     if camera:
         from ..robot import load_robot
         from ..site import load_site
+
         robot = load_robot(robot_file)
         grabbed = open_backend(backend, robot, load_site(site), seed=seed).frames(camera, frames)
         (folder / "frames").mkdir()
@@ -217,6 +267,7 @@ def predict_command(ctx, src, camera, backend, frames, site, seed, conf, robot_f
                 path = folder / "frames" / f"{camera}_{k:03d}.png"
                 Image.fromarray(frame.rgb).save(path)
                 yield path
+
         sources = saved_frames()
     else:
         path = Path(src)
@@ -245,6 +296,7 @@ def export_command(model, fmt, imgsz, dynamic):
     Writes <model>.onnx beside the weights. Example: clasp detect export --model runs/detect/field/weights/best.pt
     """
     from ..data.evaluation import export_onnx
+
     with contextlib.redirect_stdout(sys.stderr):
         path = export_onnx(model, imgsz, dynamic)
     stderr.print(f"wrote {path}")

@@ -10,12 +10,21 @@ from rich.table import Table
 
 from ..backends.base import Backend
 from ..robot import load_robot
-from .options import (backend_option, dynamixel_port_option, json_option, netft_option, open_backend, options,
-                      robot_option, stepper_port_option)
+from .options import (
+    backend_option,
+    dynamixel_port_option,
+    json_option,
+    netft_option,
+    open_backend,
+    options,
+    robot_option,
+    stepper_port_option,
+)
 from .output import emit_json, stdout
 
-device_options = options(backend_option(["emulated", "hw"], default="emulated"), dynamixel_port_option, json_option,
-                         robot_option)
+device_options = options(
+    backend_option(["emulated", "hw"], default="emulated"), dynamixel_port_option, json_option, robot_option
+)
 
 
 def _backend(backend: str, robot_file, **ports) -> tuple:
@@ -37,6 +46,7 @@ def scan_command(backend, port, as_json, robot_file):
     """
     from ..devices.hw.dynamixel import DynamixelBus
     from ..devices.hw.dynamixel_tables import MODEL_BY_NUMBER
+
     robot, devices = _backend(backend, robot_file, port=port)
     with devices.dynamixel_port() as p:
         bus = DynamixelBus(p, robot.model.bus.baud, [])
@@ -45,8 +55,10 @@ def scan_command(backend, port, as_json, robot_file):
             found = bus.scan()
         finally:
             bus.port.closePort()
-    devices = [{"id": i, "model": MODEL_BY_NUMBER[n].name if n in MODEL_BY_NUMBER else f"model number {n}",
-                "firmware": fw} for i, (n, fw) in sorted(found.items())]
+    devices = [
+        {"id": i, "model": MODEL_BY_NUMBER[n].name if n in MODEL_BY_NUMBER else f"model number {n}", "firmware": fw}
+        for i, (n, fw) in sorted(found.items())
+    ]
     if as_json:
         emit_json({"port": p, "devices": devices})
         return
@@ -62,6 +74,7 @@ def _check_netft(devices: Backend) -> dict:
     """The force sensor answers: a few RDT records, their status and the lost count."""
     from ..devices.hw.netft import NetFT, read_calibration
     from ..errors import DeviceError
+
     entry = {"name": "force_sensor", "kind": "netft", "model": "ATI Nano17 / Net F/T", "id": None}
     try:
         with devices.netft() as where:
@@ -72,8 +85,11 @@ def _check_netft(devices: Backend) -> dict:
             with NetFT(host, read_calibration(calibration), port=port) as sensor:
                 samples = [sensor.read() for _ in range(50)]
                 f = samples[-1].force_n
-                return {**entry, "ok": True, "detail": f"streaming; F = ({f[0]:+.3f}, {f[1]:+.3f}, {f[2]:+.3f}) N, "
-                                                       f"{sensor.lost} of 50 lost"}
+                return {
+                    **entry,
+                    "ok": True,
+                    "detail": f"streaming; F = ({f[0]:+.3f}, {f[1]:+.3f}, {f[2]:+.3f}) N, {sensor.lost} of 50 lost",
+                }
     except DeviceError as exc:
         return {**entry, "ok": False, "detail": str(exc)}
 
@@ -82,6 +98,7 @@ def _check_steppers(devices: Backend) -> dict:
     """The stepper controller answers its status request (on emulated: the firmware in simavr)."""
     from ..devices.hw.stepper_link import StepperLink
     from ..errors import DeviceError
+
     entry = {"name": "steppers", "kind": "stepper", "model": "Arduino Mega 2560 + 2 x DM556Y", "id": None}
     try:
         with devices.stepper_port() as port:
@@ -93,10 +110,16 @@ def _check_steppers(devices: Backend) -> dict:
                 estopped, axes = link.status()
             finally:
                 link.ser.close()
-        detail = ", ".join(f"axis {a}: {x.steps} steps, encoder {x.encoder}{', limit' if x.limit else ''}"
-                           f"{', STALLED' if x.stalled else ''}" for a, x in enumerate(axes))
-        return {**entry, "ok": not estopped and not any(x.stalled for x in axes),
-                "detail": ("EMERGENCY STOP latched; " if estopped else "") + detail}
+        detail = ", ".join(
+            f"axis {a}: {x.steps} steps, encoder {x.encoder}{', limit' if x.limit else ''}"
+            f"{', STALLED' if x.stalled else ''}"
+            for a, x in enumerate(axes)
+        )
+        return {
+            **entry,
+            "ok": not estopped and not any(x.stalled for x in axes),
+            "detail": ("EMERGENCY STOP latched; " if estopped else "") + detail,
+        }
     except DeviceError as exc:
         return {**entry, "ok": False, "detail": str(exc)}
 
@@ -111,9 +134,10 @@ def check_command(backend, port, as_json, robot_file, netft, steppers):
     Example: clasp devices check --backend emulated
     """
     from ..devices.hw.dynamixel import DynamixelBus
-    from ..errors import DeviceError
     from ..devices.hw.dynamixel_gripper import servo_specs
     from ..devices.hw.dynamixel_tables import hardware_errors
+    from ..errors import DeviceError
+
     robot, backend_ = _backend(backend, robot_file, port=port, netft=netft, steppers=steppers)
     specs = servo_specs(robot.model, [s.name for s in robot.model.bus.servos])
     devices = []
@@ -135,8 +159,13 @@ def check_command(backend, port, as_json, robot_file, netft, steppers):
                     temp = bus.read(s.name, "present_temperature")
                     errors = hardware_errors(bus.read(s.name, "hardware_error_status"))
                     angle = math.degrees((pos - s.zero_tick) * 2 * math.pi / 4096)
-                    entry.update(ok=not errors, detail=(f"horn {angle:+.1f} deg, {volts:.1f} V, {temp} C"
-                                                        + (f", hardware error: {', '.join(errors)}" if errors else "")))
+                    entry.update(
+                        ok=not errors,
+                        detail=(
+                            f"horn {angle:+.1f} deg, {volts:.1f} V, {temp} C"
+                            + (f", hardware error: {', '.join(errors)}" if errors else "")
+                        ),
+                    )
                 except DeviceError as exc:
                     entry.update(ok=False, detail=str(exc))
             devices.append(entry)
@@ -146,8 +175,15 @@ def check_command(backend, port, as_json, robot_file, netft, steppers):
     devices.append(_check_steppers(backend_))
     ok = all(d["ok"] for d in devices)
     if as_json:
-        emit_json({"ok": ok, "port": p, "latency": bus.latency_note, "devices": devices,
-                   "not_checked": "the cameras (checked by grabbing a frame through their drivers)"})
+        emit_json(
+            {
+                "ok": ok,
+                "port": p,
+                "latency": bus.latency_note,
+                "devices": devices,
+                "not_checked": "the cameras (checked by grabbing a frame through their drivers)",
+            }
+        )
         return
     t = Table(title=f"devices on {p} ({bus.latency_note}): {'all answer' if ok else 'PROBLEMS'}")
     for col in ("name", "kind", "model", "id", "ok", "detail"):

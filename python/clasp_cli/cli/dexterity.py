@@ -11,10 +11,19 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, Ti
 from rich.table import Table
 
 from ..errors import InputError
-from ..report.dexterity_figure import disc_figure, disc_raster, dexterity_figure
+from ..report.dexterity_figure import dexterity_figure, disc_figure, disc_raster
 from ..robot import load_robot
-from ..robot.dexterity import (DexteritySettings, achievable, compute_map, convergence_uncertainty_pp,
-                               default_marks, lambert_disc, lambert_disc_inverse, neutral_axis, summarise)
+from ..robot.dexterity import (
+    DexteritySettings,
+    achievable,
+    compute_map,
+    convergence_uncertainty_pp,
+    default_marks,
+    lambert_disc,
+    lambert_disc_inverse,
+    neutral_axis,
+    summarise,
+)
 from .kinematics import NUMBERS_MAY_BE_NEGATIVE
 from .options import robot_option, run_outputs
 from .output import emit_json, stderr, stdout
@@ -39,8 +48,9 @@ SUMMARY_ROWS = [
 
 
 def settings_from(grid_mm, directions, wrist_step_deg, threads) -> DexteritySettings:
-    return DexteritySettings(grid_m=grid_mm / 1000, directions=directions,
-                             wrist_step_rad=math.radians(wrist_step_deg), threads=threads)
+    return DexteritySettings(
+        grid_m=grid_mm / 1000, directions=directions, wrist_step_rad=math.radians(wrist_step_deg), threads=threads
+    )
 
 
 def parse_marks(marks) -> list[tuple[float, float]]:
@@ -59,8 +69,16 @@ def parse_marks(marks) -> list[tuple[float, float]]:
 def run_map(robot, settings, label: str, quiet: bool):
     """The map with a progress bar on stderr, its summary and its sampling uncertainty."""
     t0 = time.perf_counter()
-    with Progress(TextColumn(f"[bold]{label}"), BarColumn(), TextColumn("{task.completed}/{task.total} cells"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=stderr, disable=quiet, transient=False) as bar:
+    with Progress(
+        TextColumn(f"[bold]{label}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} cells"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=stderr,
+        disable=quiet,
+        transient=False,
+    ) as bar:
         task = bar.add_task("map", total=None)
         m = compute_map(robot, settings, progress=lambda done, total: bar.update(task, completed=done, total=total))
     seconds = time.perf_counter() - t0
@@ -79,6 +97,7 @@ def disc_for(robot, settings, r_m, z_m):
 
 def rho_at(robot, settings, r_m, z_m) -> float:
     from .. import _native
+
     return float(achievable(robot, r_m, z_m, _native.fibonacci_hemisphere(settings.directions), settings).mean())
 
 
@@ -99,8 +118,13 @@ def print_summaries(columns: list[tuple[str, dict]]) -> None:
 common = [
     click.option("--grid-mm", type=float, default=25.0, show_default=True, help="Cross-section cell size."),
     click.option("--directions", type=int, default=4000, show_default=True, help="Cluster-axis directions over RP^2."),
-    click.option("--wrist-step-deg", type=float, default=1.5, show_default=True,
-                 help="Sampling step of wrist roll and pitch when solving for alignment."),
+    click.option(
+        "--wrist-step-deg",
+        type=float,
+        default=1.5,
+        show_default=True,
+        help="Sampling step of wrist roll and pitch when solving for alignment.",
+    ),
     click.option("--threads", type=int, default=0, show_default=True, help="Worker threads (0: all cores)."),
     robot_option,
     run_outputs,
@@ -115,14 +139,40 @@ def with_common(f):
 
 @click.group("dexterity", invoke_without_command=True)
 @with_common
-@click.option("--mark", "marks", multiple=True, metavar="R,Z", help="Position to show S(P) at, mm (repeatable, up to 3 drawn).")
-@click.option("--compare", "compare_file", type=click.Path(dir_okay=False, exists=True), default=None,
-              help="A second robot file: both summaries side by side, both maps in one figure.")
-@click.option("--inner-mm", type=float, default=1000.0, show_default=True, help="Inner band: min reach to this distance from the pivot.")
+@click.option(
+    "--mark", "marks", multiple=True, metavar="R,Z", help="Position to show S(P) at, mm (repeatable, up to 3 drawn)."
+)
+@click.option(
+    "--compare",
+    "compare_file",
+    type=click.Path(dir_okay=False, exists=True),
+    default=None,
+    help="A second robot file: both summaries side by side, both maps in one figure.",
+)
+@click.option(
+    "--inner-mm",
+    type=float,
+    default=1000.0,
+    show_default=True,
+    help="Inner band: min reach to this distance from the pivot.",
+)
 @click.option("--low-z-mm", type=float, default=400.0, show_default=True, help="Low region: below this Z.")
 @click.pass_context
-def dexterity_group(ctx, grid_mm, directions, wrist_step_deg, threads, robot_file, out, name, as_json, marks,
-                    compare_file, inner_mm, low_z_mm):
+def dexterity_group(
+    ctx,
+    grid_mm,
+    directions,
+    wrist_step_deg,
+    threads,
+    robot_file,
+    out,
+    name,
+    as_json,
+    marks,
+    compare_file,
+    inner_mm,
+    low_z_mm,
+):
     """Reachable cross-section and orientation dexterity rho(P) of the arm.
 
     Writes map.npz (per cell R, Z, reachable, rho), summary.json and dexterity.png.
@@ -140,16 +190,29 @@ def dexterity_group(ctx, grid_mm, directions, wrist_step_deg, threads, robot_fil
         m, seconds = run_map(robot, settings, f"{robot.model.name} ({label})", quiet=False)
         summary = summarise(robot, m, inner_mm=inner_mm, low_z_mm=low_z_mm)
         conv = convergence_uncertainty_pp(robot, m)
-        summary.update({"rho_uncertainty_pp": conv["rms_pp"], "rho_uncertainty": conv, "seconds": seconds,
-                        "robot_file": str(robot.model.source), "settings": {
-                            "grid_mm": grid_mm, "directions": directions, "wrist_step_deg": wrist_step_deg}})
+        summary.update(
+            {
+                "rho_uncertainty_pp": conv["rms_pp"],
+                "rho_uncertainty": conv,
+                "seconds": seconds,
+                "robot_file": str(robot.model.source),
+                "settings": {"grid_mm": grid_mm, "directions": directions, "wrist_step_deg": wrist_step_deg},
+            }
+        )
         maps.append((f"{robot.model.name}", m))
         summaries.append((robot.model.name if label == "robot" else f"{robot.model.name} (compare)", summary))
         suffix = "" if label == "robot" else "_compare"
         R_cells, Z_cells = m.positions()
-        np.savez_compressed(folder / f"map{suffix}.npz", R_m=R_cells, Z_m=Z_cells, reachable=m.reachable, rho=m.rho,
-                            grid_m=settings.grid_m, directions=settings.directions,
-                            wrist_step_rad=settings.wrist_step_rad)
+        np.savez_compressed(
+            folder / f"map{suffix}.npz",
+            R_m=R_cells,
+            Z_m=Z_cells,
+            reachable=m.reachable,
+            rho=m.rho,
+            grid_m=settings.grid_m,
+            directions=settings.directions,
+            wrist_step_rad=settings.wrist_step_rad,
+        )
     first_robot, first_map = robots[0][1], maps[0][1]
     mark_list = parse_marks(marks) or default_marks(first_map)
     discs = []
@@ -185,6 +248,7 @@ def at(ctx, r_mm, z_mm, grid_mm, directions, wrist_step_deg, threads, robot_file
     robot = load_robot(robot_file)
     r_m, z_m = r_mm / 1000, z_mm / 1000
     from .. import _native
+
     dirs = _native.fibonacci_hemisphere(settings.directions)
     mask = achievable(robot, r_m, z_m, dirs, settings)
     reachable, _ = _native.dexterity_cells(robot.chain, np.array([[r_m, z_m]]), dirs[:1], settings.native())
@@ -194,14 +258,22 @@ def at(ctx, r_mm, z_mm, grid_mm, directions, wrist_step_deg, threads, robot_file
     folder = new_run_dir("dexterity", out, name or "at", ctx.params)
     raster, inside, landmarks = disc_for(robot, settings, r_m, z_m)
     disc_figure(folder / "disc.png", raster, inside, rho, (r_mm, z_mm), landmarks)
-    result = {"R_mm": r_mm, "Z_mm": z_mm, "reachable": bool(reachable[0]), "rho": rho,
-              "rho_uncertainty_pp": abs(rho - rho_fine) * 100, "rho_fine": rho_fine,
-              "uncertainty_method": f"|rho - rho at {fine.directions} directions and half the wrist step|",
-              "out": str(folder)}
+    result = {
+        "R_mm": r_mm,
+        "Z_mm": z_mm,
+        "reachable": bool(reachable[0]),
+        "rho": rho,
+        "rho_uncertainty_pp": abs(rho - rho_fine) * 100,
+        "rho_fine": rho_fine,
+        "uncertainty_method": f"|rho - rho at {fine.directions} directions and half the wrist step|",
+        "out": str(folder),
+    }
     write_json(folder / "summary.json", result)
     stderr.print(f"wrote {folder}/disc.png, summary.json")
     if as_json:
         emit_json(result)
     else:
-        stdout.print(f"P = (R {r_mm:g}, Z {z_mm:g}) mm: {'reachable' if result['reachable'] else 'NOT reachable'}, "
-                     f"rho = {rho:.3f} ± {result['rho_uncertainty_pp']:.2f} pp")
+        stdout.print(
+            f"P = (R {r_mm:g}, Z {z_mm:g}) mm: {'reachable' if result['reachable'] else 'NOT reachable'}, "
+            f"rho = {rho:.3f} ± {result['rho_uncertainty_pp']:.2f} pp"
+        )

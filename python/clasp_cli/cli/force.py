@@ -10,8 +10,17 @@ from rich.table import Table
 
 from ..errors import InputError
 from ..robot import load_robot
-from .options import (backend_option, dynamixel_port_option, json_option, netft_option, open_backend, out_option,
-                      robot_option, run_outputs, seed_option)
+from .options import (
+    backend_option,
+    dynamixel_port_option,
+    json_option,
+    netft_option,
+    open_backend,
+    out_option,
+    robot_option,
+    run_outputs,
+    seed_option,
+)
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
@@ -32,6 +41,7 @@ def parse_offsets(text: str) -> list[float]:
 
 def report(analysis: dict, folder: Path, as_json: bool) -> None:
     from ..report.force_figure import force_figure
+
     write_json(folder / "summary.json", analysis)
     force_figure(folder / "force.png", analysis)
     stderr.print(f"wrote {folder}/summary.json, force.png")
@@ -43,8 +53,14 @@ def report(analysis: dict, folder: Path, as_json: bool) -> None:
         table.add_column(col, justify="right")
     for d, r in analysis["diameters"].items():
         rec = r["recommended_offset_ma"]
-        table.add_row(d, f"{r['slope_n_per_ma']:.3f}", f"{r['saturation_n']:.2f}", f"{r['cv_mean']:.1%}",
-                      f"{r['cv_max']:.1%}", "—" if rec is None else f"{rec:.1f}")
+        table.add_row(
+            d,
+            f"{r['slope_n_per_ma']:.3f}",
+            f"{r['saturation_n']:.2f}",
+            f"{r['cv_mean']:.1%}",
+            f"{r['cv_max']:.1%}",
+            "—" if rec is None else f"{rec:.1f}",
+        )
     stdout.print(table)
 
 
@@ -76,6 +92,7 @@ def sweep_command(ctx, backend, port, netft, diameters, offsets, reps, seed, pos
     from ..force.analysis import analyse
     from ..force.sweep import sweep
     from ..site import load_site
+
     ds = [float(v) for v in diameters.split(",")]
     offs = parse_offsets(offsets)
     if reps < 2:
@@ -83,21 +100,31 @@ def sweep_command(ctx, backend, port, netft, diameters, offsets, reps, seed, pos
     robot = load_robot(robot_file)
 
     def place(d_m: float) -> None:
-        click.confirm(f"place the {d_m * 1000:g} mm sphere on the sensor, then go on", default=True, abort=True, err=True)
+        click.confirm(
+            f"place the {d_m * 1000:g} mm sphere on the sensor, then go on", default=True, abort=True, err=True
+        )
+
     rigs = open_backend(backend, robot, load_site("lab"), port=port, netft=netft, place=place)
     if pose_grid and not rigs.turns_gravity:
         raise InputError("--pose-grid turns gravity on the simulated bench; on hardware, pose the wrist by hand")
     with rigs.open_force_rig() as rig:
         folder = new_run_dir("force", out, name or "sweep", ctx.params)
-        with Progress(TextColumn("[bold]trials"), BarColumn(), TextColumn("{task.completed}/{task.total}"),
-                      TimeElapsedColumn(), console=stderr) as bar:
+        with Progress(
+            TextColumn("[bold]trials"),
+            BarColumn(),
+            TextColumn("{task.completed}/{task.total}"),
+            TimeElapsedColumn(),
+            console=stderr,
+        ) as bar:
             task = bar.add_task("trials", total=len(ds) * len(offs) * reps)
-            trials = sweep(rig, ds, offs, reps, seed, folder,
-                           progress=lambda done, total: bar.update(task, completed=done))
+            trials = sweep(
+                rig, ds, offs, reps, seed, folder, progress=lambda done, total: bar.update(task, completed=done)
+            )
         analysis = analyse(trials)
         if pose_grid:
             from ..force.sweep import pose_grid as run_pose_grid
             from ..report.force_figure import pose_grid_figure
+
             with stderr.status("pose grid"):
                 analysis["pose_grid"] = run_pose_grid(rig, 0.030, 0.030, seed)
             pose_grid_figure(folder / "pose_grid.png", analysis["pose_grid"])
@@ -115,6 +142,7 @@ def analyze_command(ctx, folder, out, as_json):
     Example: clasp force analyze runs/force/sweep
     """
     from ..force.analysis import analyse, read_trials
+
     report(analyse(read_trials(Path(folder))), new_run_dir("force", out, "analyze", ctx.params), as_json)
 
 
@@ -124,12 +152,15 @@ def analyze_command(ctx, folder, out, as_json):
 def detach_command(csv_file, as_json):
     """Detachment-force statistics per maturity from clipper measurements (CSV: maturity, force_n)."""
     from ..force.analysis import detachment_stats
+
     stats = detachment_stats(Path(csv_file))
     if as_json:
         emit_json(stats)
         return
     for k in ("mature", "immature"):
         s = stats[k]
-        stdout.print(f"{k}: n={s['n']}, mean {s['mean_n']:.2f} N, sd {s['sd_n'] if s['sd_n'] is None else round(s['sd_n'], 2)} N")
+        stdout.print(
+            f"{k}: n={s['n']}, mean {s['mean_n']:.2f} N, sd {s['sd_n'] if s['sd_n'] is None else round(s['sd_n'], 2)} N"
+        )
     if "window_n" in stats:
         stdout.print(f"ratio {stats['ratio']:.1f}, selective window {stats['window_n']:.2f} N")

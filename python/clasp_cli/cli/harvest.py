@@ -12,8 +12,19 @@ from rich.table import Table
 from ..errors import InputError
 from ..perception.detector_choice import DETECTORS
 from ..robot import load_robot
-from .options import (backend_option, dynamixel_port_option, json_option, open_backend, robot_option, run_outputs,
-                      seed_option, side_look_yaws, side_looks_option, site_option, stepper_port_option)
+from .options import (
+    backend_option,
+    dynamixel_port_option,
+    json_option,
+    open_backend,
+    robot_option,
+    run_outputs,
+    seed_option,
+    side_look_yaws,
+    side_looks_option,
+    site_option,
+    stepper_port_option,
+)
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
@@ -32,19 +43,24 @@ def _live_table(live) -> Table:
 
 def write_report(folder: Path) -> dict:
     """summary.json, clusters.csv and the figures from a session database."""
+    import csv
+    import json
+
     from ..backends import backend_class
     from ..harvest.records import read_session
     from ..harvest.summary import summarise
     from ..report.harvest_figures import outcome_figure, timeline_figure
-    import csv
-    import json
+
     session = read_session(folder)
     s = session["session"]
     wall = (s["ended_wall"] or time.time()) - s["started_wall"]
-    sim_seconds = s["sim_seconds"] if s["sim_seconds"] is not None else sum((st["t_end"] or 0) for st in session["stops"])
-    summary = summarise(session["clusters"], sim_seconds, wall, len(session["stops"]),
-                        has_truth=backend_class(s["backend"]).has_truth)
-    summary["interrupted"] = (json.loads(s["summary"]).get("interrupted") if s["summary"] else "session did not end")
+    sim_seconds = (
+        s["sim_seconds"] if s["sim_seconds"] is not None else sum((st["t_end"] or 0) for st in session["stops"])
+    )
+    summary = summarise(
+        session["clusters"], sim_seconds, wall, len(session["stops"]), has_truth=backend_class(s["backend"]).has_truth
+    )
+    summary["interrupted"] = json.loads(s["summary"]).get("interrupted") if s["summary"] else "session did not end"
     write_json(folder / "summary.json", summary)
     if session["clusters"]:
         with open(folder / "clusters.csv", "w", newline="") as fh:
@@ -63,19 +79,29 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
     t.add_column("value", justify="right")
     t.add_column("field trial (SPEC 7)", justify="right")
     ft = summary["field_trial"]
-    t.add_row("clusters presented / attempted / grasped",
-              f"{summary['clusters_presented']} / {summary['clusters_attempted']} / {summary['clusters_grasped']}", "25 / - / 23")
+    t.add_row(
+        "clusters presented / attempted / grasped",
+        f"{summary['clusters_presented']} / {summary['clusters_attempted']} / {summary['clusters_grasped']}",
+        "25 / - / 23",
+    )
     t.add_row("success rate", f"{summary['success_rate'] * 100:.0f}%", f"{ft['success_rate'] * 100:.0f}%")
     t.add_row("mature harvested on grasped", f"{summary['mature_harvested_frac'] * 100:.0f}%", "")
     t.add_row("immature detached on grasped", f"{summary['immature_detached_frac'] * 100:.1f}%", "")
-    t.add_row("berries per minute of gripping", f"{summary['berries_per_min']:.0f}",
-              f"{ft['gripper_berries_per_min']:.0f} (person {ft['human_berries_per_min']:.0f})")
+    t.add_row(
+        "berries per minute of gripping",
+        f"{summary['berries_per_min']:.0f}",
+        f"{ft['gripper_berries_per_min']:.0f} (person {ft['human_berries_per_min']:.0f})",
+    )
     for k, v in {**summary["clusters_skipped"], **summary["clusters_failed"]}.items():
         t.add_row(f"  not grasped: {k}", str(v), "")
     tp = summary["time_per_cluster_s"]
-    t.add_row("median s per cluster: perception / motion / gripping",
-              " / ".join("-" if tp[k] is None else f"{tp[k]:.1f}" for k in ("perception_median", "motion_median",
-                                                                               "gripping_median")), "")
+    t.add_row(
+        "median s per cluster: perception / motion / gripping",
+        " / ".join(
+            "-" if tp[k] is None else f"{tp[k]:.1f}" for k in ("perception_median", "motion_median", "gripping_median")
+        ),
+        "",
+    )
     t.add_row("simulated / wall time", f"{summary['sim_seconds']:.0f} s / {summary['wall_seconds']:.0f} s", "")
     stdout.print(t)
 
@@ -86,16 +112,22 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @seed_option
 @click.option("--stops", type=click.IntRange(1), default=8, show_default=True, help="Most stops to visit.")
 @click.option("--clusters", type=click.IntRange(1), default=None, help="Stop once this many clusters were presented.")
-@click.option("--detector", type=click.Choice(DETECTORS), default="yolo", show_default=True,
-              help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.")
+@click.option(
+    "--detector",
+    type=click.Choice(DETECTORS),
+    default="yolo",
+    show_default=True,
+    help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.",
+)
 @stepper_port_option
 @dynamixel_port_option
 @robot_option
 @side_looks_option
 @run_outputs
 @click.pass_context
-def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers, port, robot_file, side_looks, out, name,
-                  as_json):
+def harvest_group(
+    ctx, site, backend, seed, stops, clusters, detector, steppers, port, robot_file, side_looks, out, name, as_json
+):
     """The autonomous harvest loop, stop after stop (simulator by default).
 
     Example: clasp harvest --site tifton --seed 1 --clusters 25
@@ -107,6 +139,7 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers,
     from ..harvest.records import SessionRecords
     from ..perception.detector_choice import camera_detectors
     from ..site import load_site
+
     robot, site_ = load_robot(robot_file), load_site(site)
     # the learned detector needs no simulator labels: one render a frame fewer
     backend_ = open_backend(backend, robot, site_, seed=seed, steppers=steppers, port=port, labels=detector == "oracle")
@@ -126,9 +159,11 @@ def harvest_group(ctx, site, backend, seed, stops, clusters, detector, steppers,
             result = run.run()
     finally:
         from ..harvest.summary import summarise
+
         rows = [c.row() for c in run.result.clusters]
-        partial = summarise(rows, run.result.sim_seconds, time.time() - wall0, run.result.stops_done,
-                            has_truth=backend_.has_truth)
+        partial = summarise(
+            rows, run.result.sim_seconds, time.time() - wall0, run.result.stops_done, has_truth=backend_.has_truth
+        )
         partial["interrupted"] = run.result.interrupted
         records.end(time.time(), run.result.sim_seconds, partial)
         records.close()
@@ -151,6 +186,7 @@ def report_command(folder, as_json):
     Example: clasp harvest report runs/harvest/tifton
     """
     from ..harvest.records import read_session
+
     summary = write_report(Path(folder))
     stderr.print(f"wrote {folder}/summary.json, clusters.csv, timeline.png, outcomes.png")
     if as_json:

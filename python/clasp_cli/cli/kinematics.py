@@ -21,7 +21,6 @@ from .output import emit_json, stdout
 NUMBERS_MAY_BE_NEGATIVE = {"ignore_unknown_options": True}
 
 
-
 def _to_si(robot, values) -> np.ndarray:
     scale = [math.radians(1.0) if j.type == "revolute" else 1e-3 for j in robot.model.joints]
     return np.asarray(values, float) * np.array(scale)
@@ -75,10 +74,20 @@ def fk_command(q, si, as_json, robot_file):
 @click.command("ik", context_settings=NUMBERS_MAY_BE_NEGATIVE)
 @click.argument("xyz", nargs=3, type=float)
 @click.option("--approach", nargs=3, type=float, required=True, help="Approach axis z_T (any length).")
-@click.option("--roll", type=float, default=0.0, show_default=True,
-              help="Roll about z_T (deg; rad with --si). 0: finger closure axis horizontal.")
-@click.option("--mode", type=click.Choice(["pose", "task"]), default="pose", show_default=True,
-              help="pose: reach the pose exactly; task: SPEC 2.1's weighted least squares.")
+@click.option(
+    "--roll",
+    type=float,
+    default=0.0,
+    show_default=True,
+    help="Roll about z_T (deg; rad with --si). 0: finger closure axis horizontal.",
+)
+@click.option(
+    "--mode",
+    type=click.Choice(["pose", "task"]),
+    default="pose",
+    show_default=True,
+    help="pose: reach the pose exactly; task: SPEC 2.1's weighted least squares.",
+)
 @click.option("--si", is_flag=True, help="Position in m and roll in rad (joints printed in rad and m).")
 @json_option
 @robot_option

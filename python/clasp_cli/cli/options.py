@@ -10,20 +10,34 @@ from ..backends import NAMES as BACKEND_NAMES
 
 def options(*decorators):
     """One decorator applying several options, in the order listed (as --help shows them)."""
+
     def apply(f):
         for d in reversed(decorators):
             f = d(f)
         return f
+
     return apply
 
 
-json_option = click.option("--json", "as_json", is_flag=True,
-                           help="Print exactly one JSON object on stdout (progress and logs go to stderr).")
-out_option = click.option("--out", type=click.Path(file_okay=False), default=None,
-                          help="Write results to this folder instead of runs/<command>/<name>/.")
-name_option = click.option("--name", default=None, help="The run folder's name under runs/<command>/ (numbered when taken).")
-robot_option = click.option("--robot", "robot_file", type=click.Path(dir_okay=False), default=None,
-                            help="Robot file (default: calib/robot.yaml).")
+json_option = click.option(
+    "--json", "as_json", is_flag=True, help="Print exactly one JSON object on stdout (progress and logs go to stderr)."
+)
+out_option = click.option(
+    "--out",
+    type=click.Path(file_okay=False),
+    default=None,
+    help="Write results to this folder instead of runs/<command>/<name>/.",
+)
+name_option = click.option(
+    "--name", default=None, help="The run folder's name under runs/<command>/ (numbered when taken)."
+)
+robot_option = click.option(
+    "--robot",
+    "robot_file",
+    type=click.Path(dir_okay=False),
+    default=None,
+    help="Robot file (default: calib/robot.yaml).",
+)
 seed_option = click.option("--seed", type=int, default=0, show_default=True, help="The simulated field's seed.")
 run_outputs = options(out_option, name_option, json_option)
 
@@ -33,29 +47,41 @@ def site_option(default: str = "tifton", help: str = "Site name (calib/sites/<na
 
 
 def backend_option(choices=BACKEND_NAMES, default: str = "sim", help: str | None = None):
-    return click.option("--backend", type=click.Choice(list(choices)), default=default, show_default=True,
-                        help=help or "sim: the simulator; emulated: the real drivers against emulated devices; "
-                                     "hw: the robot.")
+    return click.option(
+        "--backend",
+        type=click.Choice(list(choices)),
+        default=default,
+        show_default=True,
+        help=help or "sim: the simulator; emulated: the real drivers against emulated devices; hw: the robot.",
+    )
 
 
 dynamixel_port_option = click.option(
-    "--port", default=None, help="The Dynamixel adapter's serial port (hw), e.g. /dev/ttyUSB0.")
+    "--port", default=None, help="The Dynamixel adapter's serial port (hw), e.g. /dev/ttyUSB0."
+)
 stepper_port_option = click.option(
-    "--steppers", default=None, help="The stepper controller's serial port (hw), e.g. /dev/ttyACM0.")
+    "--steppers", default=None, help="The stepper controller's serial port (hw), e.g. /dev/ttyACM0."
+)
 netft_option = click.option("--netft", default=None, help="Host name or address of the Net F/T box (hw).")
 
 side_looks_option = click.option(
-    "--side-looks/--no-side-looks", default=True, show_default=True,
+    "--side-looks/--no-side-looks",
+    default=True,
+    show_default=True,
     help="Look at each cluster again from 25 deg either side and fuse the views into its estimate "
-         "(--no-side-looks: the scan pose's look alone; quicker, coarser).")
+    "(--no-side-looks: the scan pose's look alone; quicker, coarser).",
+)
 
 
 def side_look_yaws(enabled: bool) -> tuple[float, ...]:
     from ..harvest.scanning import SIDE_LOOK_YAW_DEG
+
     return SIDE_LOOK_YAW_DEG if enabled else ()
 
 
 def open_backend(name: str, robot, site, **options):
     """The backend `--backend` names, given the options a command parsed (BackendOptions' fields)."""
-    from ..backends import BackendOptions, open_backend as open_named
+    from ..backends import BackendOptions
+    from ..backends import open_backend as open_named
+
     return open_named(name, robot, site, BackendOptions(**options))

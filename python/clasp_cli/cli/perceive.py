@@ -7,10 +7,18 @@ from rich.progress import Progress
 from rich.table import Table
 
 from ..errors import InputError
-from ..robot import load_robot
 from ..perception.detector_choice import DETECTORS, camera_detectors
-from .options import (backend_option, open_backend, robot_option, run_outputs, seed_option, side_look_yaws,
-                      side_looks_option, site_option)
+from ..robot import load_robot
+from .options import (
+    backend_option,
+    open_backend,
+    robot_option,
+    run_outputs,
+    seed_option,
+    side_look_yaws,
+    side_looks_option,
+    site_option,
+)
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
@@ -20,8 +28,13 @@ from .runs import new_run_dir, write_json
 @backend_option(["sim"], help="Scoring needs the simulator's ground truth.")
 @seed_option
 @click.option("--stops", type=click.IntRange(1), default=3, show_default=True)
-@click.option("--detector", type=click.Choice(DETECTORS), default="yolo", show_default=True,
-              help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.")
+@click.option(
+    "--detector",
+    type=click.Choice(DETECTORS),
+    default="yolo",
+    show_default=True,
+    help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.",
+)
 @robot_option
 @side_looks_option
 @run_outputs
@@ -34,12 +47,20 @@ def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, side
     from ..harvest.perceive import perceive, perceive_summary
     from ..report.perception_figures import cloud_figure, error_histograms, scan_figure
     from ..site import load_site
+
     robot, site_ = load_robot(robot_file), load_site(site)
     folder = new_run_dir("perceive", out, name or site, ctx.params)
     with Progress(console=stderr, transient=True) as bar:
         task = bar.add_task("stops", total=stops)
-        res = perceive(robot, open_backend(backend, robot, site_, seed=seed), camera_detectors(detector, site_, seed), stops,
-                       folder, on_stop=lambda k: bar.advance(task), side_looks_deg=side_look_yaws(side_looks))
+        res = perceive(
+            robot,
+            open_backend(backend, robot, site_, seed=seed),
+            camera_detectors(detector, site_, seed),
+            stops,
+            folder,
+            on_stop=lambda k: bar.advance(task),
+            side_looks_deg=side_look_yaws(side_looks),
+        )
     summary = perceive_summary(res)
     write_json(folder / "summary.json", summary)
     if not summary["clusters"]:
@@ -61,16 +82,27 @@ def perceive_command(ctx, site, backend, seed, stops, detector, robot_file, side
 
     def f(v, fmt):
         return "-" if v is None else fmt.format(v)
+
     t.add_row("clusters scanned (matched to truth)", str(summary["clusters"]), "")
     t.add_row("candidate recall (global camera, in reach)", f(summary["candidate_recall"], "{:.1%}"), "")
     t.add_row("local detection rate", f(summary["local_detect_rate"], "{:.1%}"), "")
-    t.add_row("centroid error median / p90", f"{f(summary['centroid_err_mm_median'], '{:.1f}')} / "
-              f"{f(summary['centroid_err_mm_p90'], '{:.1f}')} mm", "<= 5 mm")
-    t.add_row("axis error median / p90", f"{f(summary['axis_err_deg_median'], '{:.1f}')} / "
-              f"{f(summary['axis_err_deg_p90'], '{:.1f}')} deg", "<= 10 deg")
-    t.add_row("width error mean / median / sd", f"{f(summary['width_err_mm_mean'], '{:+.1f}')} / "
-              f"{f(summary['width_err_mm_median'], '{:+.1f}')} / "
-              f"{f(summary['width_err_mm_sd'], '{:.1f}')} mm", "")
+    t.add_row(
+        "centroid error median / p90",
+        f"{f(summary['centroid_err_mm_median'], '{:.1f}')} / {f(summary['centroid_err_mm_p90'], '{:.1f}')} mm",
+        "<= 5 mm",
+    )
+    t.add_row(
+        "axis error median / p90",
+        f"{f(summary['axis_err_deg_median'], '{:.1f}')} / {f(summary['axis_err_deg_p90'], '{:.1f}')} deg",
+        "<= 10 deg",
+    )
+    t.add_row(
+        "width error mean / median / sd",
+        f"{f(summary['width_err_mm_mean'], '{:+.1f}')} / "
+        f"{f(summary['width_err_mm_median'], '{:+.1f}')} / "
+        f"{f(summary['width_err_mm_sd'], '{:.1f}')} mm",
+        "",
+    )
     t.add_row("grasps planned", str(summary["planned"]), "")
     for k, v in summary["rejected"].items():
         t.add_row(f"  rejected: {k}", str(v), "")

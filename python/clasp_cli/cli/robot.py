@@ -29,11 +29,20 @@ def show(as_json, robot_file):
     for j in robot.model.joints:
         rev = j.type == "revolute"
         to_unit = math.degrees if rev else (lambda v: v * 1e3)
-        rows.append({
-            "name": j.name, "type": j.type, "theta_offset_deg": math.degrees(j.theta), "sign": j.sign,
-            "d_mm": j.d * 1e3, "a_mm": j.a * 1e3, "alpha_deg": math.degrees(j.alpha),
-            "lower": to_unit(j.lower), "upper": to_unit(j.upper), "limit_unit": "deg" if rev else "mm",
-        })
+        rows.append(
+            {
+                "name": j.name,
+                "type": j.type,
+                "theta_offset_deg": math.degrees(j.theta),
+                "sign": j.sign,
+                "d_mm": j.d * 1e3,
+                "a_mm": j.a * 1e3,
+                "alpha_deg": math.degrees(j.alpha),
+                "lower": to_unit(j.lower),
+                "upper": to_unit(j.upper),
+                "limit_unit": "deg" if rev else "mm",
+            }
+        )
     if as_json:
         emit_json({"name": robot.model.name, "source": str(robot.model.source), "joints": rows})
         return
@@ -41,9 +50,17 @@ def show(as_json, robot_file):
     for col in ("#", "joint", "type", "theta off [deg]", "sign", "d [mm]", "a [mm]", "alpha [deg]", "range"):
         table.add_column(col, justify="right" if col not in ("joint", "type") else "left")
     for i, r in enumerate(rows, 1):
-        table.add_row(str(i), r["name"], r["type"], f"{r['theta_offset_deg']:g}", f"{r['sign']:+g}",
-                      f"{r['d_mm']:g}", f"{r['a_mm']:g}", f"{r['alpha_deg']:g}",
-                      f"[{r['lower']:g}, {r['upper']:g}] {r['limit_unit']}")
+        table.add_row(
+            str(i),
+            r["name"],
+            r["type"],
+            f"{r['theta_offset_deg']:g}",
+            f"{r['sign']:+g}",
+            f"{r['d_mm']:g}",
+            f"{r['a_mm']:g}",
+            f"{r['alpha_deg']:g}",
+            f"[{r['lower']:g}, {r['upper']:g}] {r['limit_unit']}",
+        )
     stdout.print(table)
 
 
@@ -75,4 +92,5 @@ def mjcf(out, robot_file):
     Example: clasp robot mjcf --out clasp.xml
     """
     from ..sim.mjcf import robot_mjcf
+
     write_or_print(robot_mjcf(load_robot(robot_file).model), out)

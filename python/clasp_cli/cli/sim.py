@@ -34,8 +34,9 @@ def field(ctx, site, seed, stop, robot_file, out, name, as_json):
     Example: clasp sim field --site tifton --seed 3
     """
     from ..report.sim_sheet import camera_preview
-    from ..site import load_site
     from ..sim.snapshot import take_snapshot
+    from ..site import load_site
+
     site_obj = load_site(site)
     folder = new_run_dir("sim", out, name or f"field-{site_obj.name}-{seed}-{stop}", ctx.params)
     with stderr.status("rendering the stop"):
@@ -46,21 +47,44 @@ def field(ctx, site, seed, stop, robot_file, out, name, as_json):
         camera_preview(folder / f"{cam}.png", frame, f"{cam}: {site_obj.name} seed {seed} stop {stop}")
     stderr.print(f"wrote {folder}/truth.json, global.png, eye_in_hand.png")
     summary = {k: truth[k] for k in ("site", "seed", "stop", "hour", "visible_global_fraction", "eye_in_hand_target")}
-    summary["clusters"] = [{k: c[k] for k in ("id", "centroid_m", "axis", "length_m", "width_m", "n_mature",
-                                               "n_immature", "visible_global", "cultivar")} for c in truth["clusters"]]
+    summary["clusters"] = [
+        {
+            k: c[k]
+            for k in (
+                "id",
+                "centroid_m",
+                "axis",
+                "length_m",
+                "width_m",
+                "n_mature",
+                "n_immature",
+                "visible_global",
+                "cultivar",
+            )
+        }
+        for c in truth["clusters"]
+    ]
     summary["berries"] = len(truth["berries"])
     summary["out"] = str(folder)
     if as_json:
         emit_json(summary)
         return
-    table = Table(title=f"{site_obj.name}, seed {seed}, stop {stop}: {len(truth['clusters'])} clusters, "
-                        f"{summary['visible_global_fraction']:.0%} visible from the global camera")
+    table = Table(
+        title=f"{site_obj.name}, seed {seed}, stop {stop}: {len(truth['clusters'])} clusters, "
+        f"{summary['visible_global_fraction']:.0%} visible from the global camera"
+    )
     for col in ("id", "cultivar", "centroid [mm]", "L x W [mm]", "mature", "immature", "global view"):
         table.add_column(col, justify="right")
     for c in summary["clusters"]:
-        table.add_row(str(c["id"]), c["cultivar"], " ".join(f"{v * 1000:.0f}" for v in c["centroid_m"]),
-                      f"{c['length_m'] * 1000:.0f} x {c['width_m'] * 1000:.0f}", str(c["n_mature"]),
-                      str(c["n_immature"]), "seen" if c["visible_global"] else "hidden")
+        table.add_row(
+            str(c["id"]),
+            c["cultivar"],
+            " ".join(f"{v * 1000:.0f}" for v in c["centroid_m"]),
+            f"{c['length_m'] * 1000:.0f} x {c['width_m'] * 1000:.0f}",
+            str(c["n_mature"]),
+            str(c["n_immature"]),
+            "seen" if c["visible_global"] else "hidden",
+        )
     stdout.print(table)
 
 
@@ -78,8 +102,9 @@ def view(ctx, site, seed, stop, robot_file, out, name):
     Example: clasp sim view --site tifton --seed 3
     """
     from ..report.sim_sheet import contact_sheet
-    from ..site import load_site
     from ..sim.snapshot import take_snapshot
+    from ..site import load_site
+
     site_obj = load_site(site)
     folder = new_run_dir("sim", out, name or f"view-{site_obj.name}-{seed}-{stop}", ctx.params)
     with stderr.status("rendering the stop"):
@@ -90,6 +115,7 @@ def view(ctx, site, seed, stop, robot_file, out, name):
 
 def parse_split(text: str) -> tuple[float, float, float]:
     from ..errors import InputError
+
     try:
         parts = tuple(float(v) for v in text.split(","))
     except ValueError:
@@ -107,8 +133,12 @@ def parse_split(text: str) -> tuple[float, float, float]:
 @click.option("--out", type=click.Path(file_okay=False), required=True, help="Dataset folder (must not exist).")
 @click.option("--imgsz", type=int, default=1280, show_default=True, help="Image width in pixels (aspect kept).")
 @click.option("--split", default="0.7,0.2,0.1", show_default=True, help="train,val,test fractions (by stop).")
-@click.option("--cameras", default="global,eye_in_hand", show_default=True,
-              help="Which cameras' views to render (comma-separated).")
+@click.option(
+    "--cameras",
+    default="global,eye_in_hand",
+    show_default=True,
+    help="Which cameras' views to render (comma-separated).",
+)
 @json_option
 def dataset(site, seed, robot_file, images, out, imgsz, split, cameras, as_json):
     """A YOLO detection dataset (immature, mature) from randomised simulated stops.
@@ -117,13 +147,28 @@ def dataset(site, seed, robot_file, images, out, imgsz, split, cameras, as_json)
     """
     from ..sim.dataset import write_dataset
     from ..site import load_site
+
     site_obj = load_site(site)
-    with Progress(TextColumn("[bold]rendering"), BarColumn(), TextColumn("{task.completed}/{task.total} images"),
-                  TimeElapsedColumn(), TimeRemainingColumn(), console=stderr) as bar:
+    with Progress(
+        TextColumn("[bold]rendering"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total} images"),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=stderr,
+    ) as bar:
         task = bar.add_task("images", total=images)
-        summary = write_dataset(load_robot(robot_file), site_obj, images, seed, Path(out), imgsz, parse_split(split),
-                                progress=lambda done, total: bar.update(task, completed=done),
-                                cameras=[c.strip() for c in cameras.split(",") if c.strip()])
+        summary = write_dataset(
+            load_robot(robot_file),
+            site_obj,
+            images,
+            seed,
+            Path(out),
+            imgsz,
+            parse_split(split),
+            progress=lambda done, total: bar.update(task, completed=done),
+            cameras=[c.strip() for c in cameras.split(",") if c.strip()],
+        )
     stderr.print(f"wrote {out}/data.yaml, images/, labels/ ({summary['images']} images)")
     if as_json:
         emit_json(summary)

@@ -50,61 +50,86 @@ class State(str, Enum):
     FAULT = "fault"
 
 
-FULLY_CLOSED_STEPS = 3   # closure steps short of 1 that still count as fully closed (see _close)
+FULLY_CLOSED_STEPS = 3  # closure steps short of 1 that still count as fully closed (see _close)
 INT_FIELDS = frozenset({"window_samples", "vision_frames", "vision_mature_threshold"})
 # Physical bounds of the site keys that have one: an XC330 stalls at about 1.8 A; a controller
 # ticking faster than the bus's 1 Mbps round trip, or waiting for hours, is a typo.
-SITE_KEY_MAX = {"closure_step": 1.0, "rate_hz": 200.0, "window_samples": 500, "vision_frames": 100,
-                "vision_mature_threshold": 1000, "approach_margin_ma": 1800, "harvest_offset_ma": 1800,
-                "release_margin_ma": 1800, "current_offset_ma": 1800, "approach_current_offset_ma": 1800,
-                "overcurrent_ma": 1800, "band_speed_mm_s": 500, "timeout_s": 3600, "vision_period_s": 3600}
+SITE_KEY_MAX = {
+    "closure_step": 1.0,
+    "rate_hz": 200.0,
+    "window_samples": 500,
+    "vision_frames": 100,
+    "vision_mature_threshold": 1000,
+    "approach_margin_ma": 1800,
+    "harvest_offset_ma": 1800,
+    "release_margin_ma": 1800,
+    "current_offset_ma": 1800,
+    "approach_current_offset_ma": 1800,
+    "overcurrent_ma": 1800,
+    "band_speed_mm_s": 500,
+    "timeout_s": 3600,
+    "vision_period_s": 3600,
+}
 
 
 @dataclass(frozen=True)
 class GripperParams:
     """SPEC 5.4's table as defaults; currents in A, times in s (site files use mA and mm)."""
 
-    closure_step: float = 0.01            # Delta, per tick
-    approach_margin_a: float = 0.015      # I_cal
-    baseline_lambda: float = 0.97         # lambda (about 0.67 s at 50 Hz)
-    harvest_offset_a: float = 0.035       # delta
+    closure_step: float = 0.01  # Delta, per tick
+    approach_margin_a: float = 0.015  # I_cal
+    baseline_lambda: float = 0.97  # lambda (about 0.67 s at 50 Hz)
+    harvest_offset_a: float = 0.035  # delta
     rate_hz: float = 50.0
-    window_samples: int = 12              # 240 ms
+    window_samples: int = 12  # 240 ms
     contact_confirm_s: float = 0.3
     release_margin_a: float = 0.008
     release_hold_s: float = 0.8
     vision_period_s: float = 5.0
     vision_frames: int = 8
-    vision_mature_threshold: int = 1      # stop when the largest count falls below this
+    vision_mature_threshold: int = 1  # stop when the largest count falls below this
     calibration_s: float = 0.5
-    current_offset_a: float = 0.010       # harvest goal current above mu_i: the grip (from `clasp force sweep`)
-    approach_current_offset_a: float = 0.030  # goal current above mu_i while closing: above I_cal, or no contact is seen
+    current_offset_a: float = 0.010  # harvest goal current above mu_i: the grip (from `clasp force sweep`)
+    approach_current_offset_a: float = (
+        0.030  # goal current above mu_i while closing: above I_cal, or no contact is seen
+    )
     overcurrent_a: float = 0.400
-    stale_s: float = 0.1                  # a sample older than this (or not newer) is stale
+    stale_s: float = 0.1  # a sample older than this (or not newer) is stale
     timeout_s: float = 40.0
-    empty_hold_s: float = 1.0             # a finger fully closed without contact this long: nothing to grip
-    grip_settle_s: float = 0.1            # bands wait this long at the grip setpoint (see HARVEST)
+    empty_hold_s: float = 1.0  # a finger fully closed without contact this long: nothing to grip
+    grip_settle_s: float = 0.1  # bands wait this long at the grip setpoint (see HARVEST)
     band_speed_m_s: float = 0.06
-    finger_travel_m: float = 0.046        # travel from open (alpha 0) to closed (alpha 1)
+    finger_travel_m: float = 0.046  # travel from open (alpha 0) to closed (alpha 1)
 
     # site-file key -> (field, factor to SI)
     SITE_KEYS = {
-        "closure_step": ("closure_step", 1.0), "approach_margin_ma": ("approach_margin_a", 1e-3),
-        "baseline_lambda": ("baseline_lambda", 1.0), "harvest_offset_ma": ("harvest_offset_a", 1e-3),
-        "rate_hz": ("rate_hz", 1.0), "window_samples": ("window_samples", 1), "contact_confirm_s": ("contact_confirm_s", 1.0),
-        "release_margin_ma": ("release_margin_a", 1e-3), "release_hold_s": ("release_hold_s", 1.0),
-        "vision_period_s": ("vision_period_s", 1.0), "vision_frames": ("vision_frames", 1),
-        "vision_mature_threshold": ("vision_mature_threshold", 1), "calibration_s": ("calibration_s", 1.0),
-        "current_offset_ma": ("current_offset_a", 1e-3), "overcurrent_ma": ("overcurrent_a", 1e-3),
+        "closure_step": ("closure_step", 1.0),
+        "approach_margin_ma": ("approach_margin_a", 1e-3),
+        "baseline_lambda": ("baseline_lambda", 1.0),
+        "harvest_offset_ma": ("harvest_offset_a", 1e-3),
+        "rate_hz": ("rate_hz", 1.0),
+        "window_samples": ("window_samples", 1),
+        "contact_confirm_s": ("contact_confirm_s", 1.0),
+        "release_margin_ma": ("release_margin_a", 1e-3),
+        "release_hold_s": ("release_hold_s", 1.0),
+        "vision_period_s": ("vision_period_s", 1.0),
+        "vision_frames": ("vision_frames", 1),
+        "vision_mature_threshold": ("vision_mature_threshold", 1),
+        "calibration_s": ("calibration_s", 1.0),
+        "current_offset_ma": ("current_offset_a", 1e-3),
+        "overcurrent_ma": ("overcurrent_a", 1e-3),
         "approach_current_offset_ma": ("approach_current_offset_a", 1e-3),
-        "stale_s": ("stale_s", 1.0), "timeout_s": ("timeout_s", 1.0), "empty_hold_s": ("empty_hold_s", 1.0),
+        "stale_s": ("stale_s", 1.0),
+        "timeout_s": ("timeout_s", 1.0),
+        "empty_hold_s": ("empty_hold_s", 1.0),
         "grip_settle_s": ("grip_settle_s", 1.0),
         "band_speed_mm_s": ("band_speed_m_s", 1e-3),
     }
 
     @classmethod
-    def from_mapping(cls, values: dict, path: Path | str = "site file", where: str = "gripper_controller",
-                     **fields) -> "GripperParams":
+    def from_mapping(
+        cls, values: dict, path: Path | str = "site file", where: str = "gripper_controller", **fields
+    ) -> "GripperParams":
         """From a site file's gripper_controller section (units in the key names); keys it
         leaves out keep the defaults above, `fields` set others (in SI). Every problem is one
         ConfigError naming the file, the key and, for a typo, the nearest valid key."""
@@ -119,26 +144,30 @@ class GripperParams:
             raise fail(path, where, "needs 0 < baseline_lambda < 1, window_samples >= 1 and rate_hz > 0")
         if p.approach_current_offset_a <= p.approach_margin_a:
             # the goal current bounds the present current: below mu + I_cal no contact is ever seen
-            raise fail(path, where, f"approach_current_offset_ma ({p.approach_current_offset_a * 1e3:g}) must exceed "
-                                    f"approach_margin_ma ({p.approach_margin_a * 1e3:g}), or contact can never be detected")
+            raise fail(
+                path,
+                where,
+                f"approach_current_offset_ma ({p.approach_current_offset_a * 1e3:g}) must exceed "
+                f"approach_margin_ma ({p.approach_margin_a * 1e3:g}), or contact can never be detected",
+            )
         return p
 
 
 @dataclass(frozen=True)
 class GripperSample:
-    t: float                          # s
-    current_a: np.ndarray             # (2,) present current of the finger servos
-    position_m: np.ndarray            # (2,) finger travel from open
+    t: float  # s
+    current_a: np.ndarray  # (2,) present current of the finger servos
+    position_m: np.ndarray  # (2,) finger travel from open
     servo_error: bool = False
-    vision_mature_count: int | None = None   # one frame's count, when a frame was taken this tick
+    vision_mature_count: int | None = None  # one frame's count, when a frame was taken this tick
 
 
 @dataclass(frozen=True)
 class GripperCommand:
-    finger_position_m: np.ndarray     # (2,) goal positions
-    finger_current_a: np.ndarray      # (2,) goal currents (force bound)
-    band_velocity_m_s: np.ndarray     # (2,)
-    want_vision: bool = False         # the fingers are open for a vision count: send counts
+    finger_position_m: np.ndarray  # (2,) goal positions
+    finger_current_a: np.ndarray  # (2,) goal currents (force bound)
+    band_velocity_m_s: np.ndarray  # (2,)
+    want_vision: bool = False  # the fingers are open for a vision count: send counts
 
 
 @dataclass
@@ -152,6 +181,7 @@ class Transition:
 @dataclass
 class Trace:
     """What each tick saw and decided, for logs and plots."""
+
     t: list = field(default_factory=list)
     current: list = field(default_factory=list)
     threshold: list = field(default_factory=list)
@@ -175,9 +205,9 @@ class GripperController:
         self._last_t = None
         self._entered = 0.0
         self._calibration: list[np.ndarray] = []
-        self._since: float | None = None    # start of a condition being held (confirm, release)
+        self._since: float | None = None  # start of a condition being held (confirm, release)
         self._harvest_onset: float | None = None
-        self._grip_from = 0.0                # when the grip setpoint last took over (HARVEST entered)
+        self._grip_from = 0.0  # when the grip setpoint last took over (HARVEST entered)
         self._last_vision: float = 0.0
         self._counts: list[int] = []
         self.contact = np.zeros(2, bool)
@@ -191,17 +221,25 @@ class GripperController:
 
     def _command(self, bands: bool = False, want_vision: bool = False) -> GripperCommand:
         offset = self.p.current_offset_a if self.state == State.HARVEST else self.p.approach_current_offset_a
-        return GripperCommand(self.alpha * self.p.finger_travel_m, self.mu + offset,
-                              np.full(2, self.p.band_speed_m_s if bands else 0.0), want_vision)
+        return GripperCommand(
+            self.alpha * self.p.finger_travel_m,
+            self.mu + offset,
+            np.full(2, self.p.band_speed_m_s if bands else 0.0),
+            want_vision,
+        )
 
     def _regulate(self, current: np.ndarray) -> None:
         """+-Delta per tick against the threshold, no dead band."""
-        self.alpha = np.clip(self.alpha + np.where(current > self.threshold, -self.p.closure_step,
-                                                   self.p.closure_step), 0.0, 1.0)
+        self.alpha = np.clip(
+            self.alpha + np.where(current > self.threshold, -self.p.closure_step, self.p.closure_step), 0.0, 1.0
+        )
 
     def _update_contact(self, avg: np.ndarray) -> np.ndarray:
-        self.contact = np.where(avg > self.mu + self.p.approach_margin_a, True,
-                                np.where(avg <= self.mu + self.p.release_margin_a, False, self.contact))
+        self.contact = np.where(
+            avg > self.mu + self.p.approach_margin_a,
+            True,
+            np.where(avg <= self.mu + self.p.release_margin_a, False, self.contact),
+        )
         return self.contact
 
     def _held(self, condition: bool, t: float, duration: float) -> bool:
@@ -217,7 +255,7 @@ class GripperController:
             return "servo error"
         if self._last_t is not None and (s.t <= self._last_t or s.t - self._last_t > self.p.stale_s):
             return f"stale samples ({s.t - self._last_t:+.3f} s since the last)"
-        if np.any(np.abs(s.current_a) > self.p.overcurrent_a):   # signed: either way
+        if np.any(np.abs(s.current_a) > self.p.overcurrent_a):  # signed: either way
             return f"over-current ({np.max(np.abs(s.current_a)) * 1000:.0f} mA)"
         if s.t - self._t0 > self.p.timeout_s:
             return f"timeout ({self.p.timeout_s:g} s)"
@@ -312,7 +350,11 @@ class GripperController:
         if self._held(released, t, p.release_hold_s):
             self.termination = "current"
             self.alpha[:] = 0.0
-            self._go(t, State.DONE, f"both currents within {self.release_margin_a * 1e3:g} mA of unloaded for {p.release_hold_s:g} s")
+            self._go(
+                t,
+                State.DONE,
+                f"both currents within {self.release_margin_a * 1e3:g} mA of unloaded for {p.release_hold_s:g} s",
+            )
             return self._command()
         if t - self._last_vision >= p.vision_period_s - 1e-9:
             self.alpha[:] = 0.0

@@ -37,6 +37,7 @@ class Phase(str, Enum):
 
 class Outcome(str, Enum):
     """How a phase's work ended: what the service observed. The values are the records' words."""
+
     CANDIDATES = "candidates"
     NO_CANDIDATES = "no candidates"
     SCAN_POSES = "scan poses"
@@ -68,43 +69,43 @@ class Outcome(str, Enum):
     EMERGENCY_STOP = "emergency stop"
 
 
-P, O = Phase, Outcome
+Ph, Out = Phase, Outcome
 # (phase, outcome) -> next phase.
 TABLE: dict[tuple[Phase, Outcome], Phase] = {
-    (P.GLOBAL_SCAN, O.CANDIDATES): P.SELECT,
-    (P.GLOBAL_SCAN, O.NO_CANDIDATES): P.NEXT_STOP,
-    (P.SELECT, O.SCAN_POSES): P.NEXT_CLUSTER,
-    (P.SELECT, O.NONE_FEASIBLE): P.NEXT_STOP,
-    (P.NEXT_CLUSTER, O.NEXT): P.MOVE_TO_SCAN,
-    (P.NEXT_CLUSTER, O.NONE_LEFT): P.NEXT_STOP,
-    (P.NEXT_CLUSTER, O.ENOUGH): P.DONE,
-    (P.MOVE_TO_SCAN, O.ARRIVED): P.LOCAL_SCAN,
-    (P.MOVE_TO_SCAN, O.BLOCKED): P.NEXT_CLUSTER,
-    (P.LOCAL_SCAN, O.SEEN): P.ESTIMATE,
-    (P.LOCAL_SCAN, O.NOTHING_SEEN): P.WRIST_SEARCH,
-    (P.WRIST_SEARCH, O.SEEN): P.ESTIMATE,
-    (P.WRIST_SEARCH, O.EXHAUSTED): P.NEXT_CLUSTER,
-    (P.ESTIMATE, O.ESTIMATED): P.PLAN_GRASP,
-    (P.ESTIMATE, O.NO_ESTIMATE): P.NEXT_CLUSTER,
-    (P.PLAN_GRASP, O.PLANNED): P.APPROACH,
-    (P.PLAN_GRASP, O.REJECTED): P.NEXT_CLUSTER,
-    (P.APPROACH, O.AT_HARVEST_POSE): P.GRASP,
-    (P.APPROACH, O.BLOCKED): P.RETREAT,
-    (P.GRASP, O.CONTACT): P.HARVEST,
-    (P.GRASP, O.NO_CONTACT): P.RETREAT,
-    (P.GRASP, O.OFF_CENTRE): P.RECENTRE,
-    (P.RECENTRE, O.RECENTRED): P.GRASP,
-    (P.RECENTRE, O.BLOCKED): P.RETREAT,
-    (P.HARVEST, O.TERMINATED): P.INSPECT,
-    (P.INSPECT, O.INSPECTED): P.RETREAT,
-    (P.RETREAT, O.AT_SCAN_POSE): P.NEXT_CLUSTER,
-    (P.NEXT_STOP, O.NEXT): P.GLOBAL_SCAN,
-    (P.NEXT_STOP, O.NO_MORE_STOPS): P.DONE,
-    (P.SAFE_STOP, O.SAFE): P.DONE,
+    (Ph.GLOBAL_SCAN, Out.CANDIDATES): Ph.SELECT,
+    (Ph.GLOBAL_SCAN, Out.NO_CANDIDATES): Ph.NEXT_STOP,
+    (Ph.SELECT, Out.SCAN_POSES): Ph.NEXT_CLUSTER,
+    (Ph.SELECT, Out.NONE_FEASIBLE): Ph.NEXT_STOP,
+    (Ph.NEXT_CLUSTER, Out.NEXT): Ph.MOVE_TO_SCAN,
+    (Ph.NEXT_CLUSTER, Out.NONE_LEFT): Ph.NEXT_STOP,
+    (Ph.NEXT_CLUSTER, Out.ENOUGH): Ph.DONE,
+    (Ph.MOVE_TO_SCAN, Out.ARRIVED): Ph.LOCAL_SCAN,
+    (Ph.MOVE_TO_SCAN, Out.BLOCKED): Ph.NEXT_CLUSTER,
+    (Ph.LOCAL_SCAN, Out.SEEN): Ph.ESTIMATE,
+    (Ph.LOCAL_SCAN, Out.NOTHING_SEEN): Ph.WRIST_SEARCH,
+    (Ph.WRIST_SEARCH, Out.SEEN): Ph.ESTIMATE,
+    (Ph.WRIST_SEARCH, Out.EXHAUSTED): Ph.NEXT_CLUSTER,
+    (Ph.ESTIMATE, Out.ESTIMATED): Ph.PLAN_GRASP,
+    (Ph.ESTIMATE, Out.NO_ESTIMATE): Ph.NEXT_CLUSTER,
+    (Ph.PLAN_GRASP, Out.PLANNED): Ph.APPROACH,
+    (Ph.PLAN_GRASP, Out.REJECTED): Ph.NEXT_CLUSTER,
+    (Ph.APPROACH, Out.AT_HARVEST_POSE): Ph.GRASP,
+    (Ph.APPROACH, Out.BLOCKED): Ph.RETREAT,
+    (Ph.GRASP, Out.CONTACT): Ph.HARVEST,
+    (Ph.GRASP, Out.NO_CONTACT): Ph.RETREAT,
+    (Ph.GRASP, Out.OFF_CENTRE): Ph.RECENTRE,
+    (Ph.RECENTRE, Out.RECENTRED): Ph.GRASP,
+    (Ph.RECENTRE, Out.BLOCKED): Ph.RETREAT,
+    (Ph.HARVEST, Out.TERMINATED): Ph.INSPECT,
+    (Ph.INSPECT, Out.INSPECTED): Ph.RETREAT,
+    (Ph.RETREAT, Out.AT_SCAN_POSE): Ph.NEXT_CLUSTER,
+    (Ph.NEXT_STOP, Out.NEXT): Ph.GLOBAL_SCAN,
+    (Ph.NEXT_STOP, Out.NO_MORE_STOPS): Ph.DONE,
+    (Ph.SAFE_STOP, Out.SAFE): Ph.DONE,
 }
 # Perception alone (`clasp perceive`): each cluster ends with its grasp plan.
-PERCEPTION_TABLE = {**TABLE, (P.PLAN_GRASP, O.PLANNED): P.NEXT_CLUSTER}
-TO_SAFE_STOP = (O.FAULT, O.INTERRUPT, O.EMERGENCY_STOP)
+PERCEPTION_TABLE = {**TABLE, (Ph.PLAN_GRASP, Out.PLANNED): Ph.NEXT_CLUSTER}
+TO_SAFE_STOP = (Out.FAULT, Out.INTERRUPT, Out.EMERGENCY_STOP)
 
 
 @dataclass(frozen=True)
@@ -130,7 +131,7 @@ class HarvestMachine:
     def report(self, t: float, outcome: Outcome, cause: str = "") -> Phase:
         """The outcome of the current phase's work; returns the phase to do next."""
         try:
-            outcome = Outcome(outcome)   # a record's word read back is an outcome too
+            outcome = Outcome(outcome)  # a record's word read back is an outcome too
         except ValueError:
             raise ClaspError(f"'{outcome}' is not an outcome of a harvest phase") from None
         if self.finished:

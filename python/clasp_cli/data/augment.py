@@ -25,11 +25,15 @@ SUFFIX = "_aug"
 
 def pipeline(seed: int):
     import albumentations as A
-    return A.Compose([
-        A.MultiplicativeNoise(multiplier=(1 - EXPOSURE, 1 + EXPOSURE), per_channel=False, elementwise=False, p=1.0),
-        A.MultiplicativeNoise(multiplier=(1 - GAIN, 1 + GAIN), per_channel=True, elementwise=False, p=1.0),
-        A.SaltAndPepper(amount=(0.0, NOISE_FRACTION), p=1.0),
-    ], seed=seed)
+
+    return A.Compose(
+        [
+            A.MultiplicativeNoise(multiplier=(1 - EXPOSURE, 1 + EXPOSURE), per_channel=False, elementwise=False, p=1.0),
+            A.MultiplicativeNoise(multiplier=(1 - GAIN, 1 + GAIN), per_channel=True, elementwise=False, p=1.0),
+            A.SaltAndPepper(amount=(0.0, NOISE_FRACTION), p=1.0),
+        ],
+        seed=seed,
+    )
 
 
 @dataclass

@@ -24,7 +24,7 @@ from PIL import Image, ImageOps
 from ..errors import InputError
 from ..perception.detections import CLASSES
 
-MERGED = {"semi-mature": "immature"}      # SPEC 4: visually ambiguous, counted as immature
+MERGED = {"semi-mature": "immature"}  # SPEC 4: visually ambiguous, counted as immature
 SPLITS = ("train", "val", "test")
 SPLIT_ALIASES = {"train": "train", "valid": "val", "val": "val", "test": "test"}
 MAX_SIZE = (1280, 720)
@@ -38,16 +38,16 @@ def class_key(name: str) -> str:
 @dataclass
 class Item:
     image: Path
-    split: str | None              # as exported (None: not split there)
-    boxes: list[tuple[int, float, float, float, float]]   # class, cx, cy, w, h (normalised)
+    split: str | None  # as exported (None: not split there)
+    boxes: list[tuple[int, float, float, float, float]]  # class, cx, cy, w, h (normalised)
 
 
 @dataclass
 class ImportReport:
-    images: Counter = field(default_factory=Counter)       # per split
-    instances: Counter = field(default_factory=Counter)    # per class
-    merged: Counter = field(default_factory=Counter)       # source name -> count
-    problems: list[str] = field(default_factory=list)      # "file[:line]: why"
+    images: Counter = field(default_factory=Counter)  # per split
+    instances: Counter = field(default_factory=Counter)  # per class
+    merged: Counter = field(default_factory=Counter)  # source name -> count
+    problems: list[str] = field(default_factory=list)  # "file[:line]: why"
 
 
 def _box(cls: int, xs, ys) -> tuple[int, float, float, float, float] | None:
@@ -88,8 +88,9 @@ def _yolo_items(root: Path, report: ImportReport) -> list[Item]:
         raise InputError(f"{root}/data.yaml: no 'names' (a list or mapping of class names)")
     classes = ClassMap({int(k): str(v) for k, v in names.items()}, report)
     for name in sorted({str(n) for n in names.values() if class_key(str(n)) not in (*CLASSES, *MERGED)}):
-        report.problems.append(f"{root}/data.yaml: class '{name}' is neither immature, semi-mature nor mature; "
-                               "its instances are left out")
+        report.problems.append(
+            f"{root}/data.yaml: class '{name}' is neither immature, semi-mature nor mature; its instances are left out"
+        )
     items = []
     for images in sorted(p for p in root.rglob("images") if p.is_dir()):
         split = SPLIT_ALIASES.get(images.parent.name) if images.parent != root else None
@@ -104,7 +105,7 @@ def _yolo_items(root: Path, report: ImportReport) -> list[Item]:
                         continue
                     try:
                         k, values = int(parts[0]), [float(v) for v in parts[1:]]
-                        if len(values) == 4:      # a detection export: cx cy w h
+                        if len(values) == 4:  # a detection export: cx cy w h
                             cx, cy, w, h = values
                             xs, ys = [cx - w / 2, cx + w / 2], [cy - h / 2, cy + h / 2]
                         elif len(values) >= 6 and len(values) % 2 == 0:
@@ -163,7 +164,7 @@ def _coco_items(root: Path, report: ImportReport) -> list[Item]:
             if cls is None:
                 if a["category_id"] not in names:
                     report.problems.append(f"{where}: category {a['category_id']} is not defined")
-                continue   # Roboflow's dataset-level category, or a class we do not detect
+                continue  # Roboflow's dataset-level category, or a class we do not detect
             box = _box(cls, xs, ys)
             if box is None:
                 report.problems.append(f"{where}: an empty box")
@@ -200,8 +201,14 @@ def _assign_splits(items: list[Item], split: tuple[float, float, float] | None, 
     return out
 
 
-def import_dataset(src: Path, out: Path, split: tuple[float, float, float] | None = None, seed: int = 0,
-                   strict: bool = False, force: bool = False) -> ImportReport:
+def import_dataset(
+    src: Path,
+    out: Path,
+    split: tuple[float, float, float] | None = None,
+    seed: int = 0,
+    strict: bool = False,
+    force: bool = False,
+) -> ImportReport:
     src, out = Path(src), Path(out)
     if out.exists() and not force:
         raise InputError(f"{out} exists (--force replaces it)")
@@ -241,16 +248,36 @@ def import_dataset(src: Path, out: Path, split: tuple[float, float, float] | Non
                 names[it.image.stem] += 1
                 im.save(staging / "images" / s / f"{stem}.jpg", quality=95)
                 (staging / "labels" / s / f"{stem}.txt").write_text(
-                    "".join(f"{c} {cx:.6f} {cy:.6f} {w:.6f} {h:.6f}\n" for c, cx, cy, w, h in it.boxes))
+                    "".join(f"{c} {cx:.6f} {cy:.6f} {w:.6f} {h:.6f}\n" for c, cx, cy, w, h in it.boxes)
+                )
                 report.images[s] += 1
             if strict and report.problems:
                 raise InputError(f"{len(report.problems)} problems (--strict): " + "; ".join(report.problems[:5]))
-            (staging / "data.yaml").write_text(yaml.safe_dump({
-                "path": str(out.resolve()), "train": "images/train", "val": "images/val", "test": "images/test",
-                "names": dict(enumerate(CLASSES))}, sort_keys=False))
-            (staging / "import_report.json").write_text(json.dumps({
-                "source": str(src), "images": dict(report.images), "instances": dict(report.instances),
-                "merged": dict(report.merged), "problems": report.problems}, indent=2) + "\n")
+            (staging / "data.yaml").write_text(
+                yaml.safe_dump(
+                    {
+                        "path": str(out.resolve()),
+                        "train": "images/train",
+                        "val": "images/val",
+                        "test": "images/test",
+                        "names": dict(enumerate(CLASSES)),
+                    },
+                    sort_keys=False,
+                )
+            )
+            (staging / "import_report.json").write_text(
+                json.dumps(
+                    {
+                        "source": str(src),
+                        "images": dict(report.images),
+                        "instances": dict(report.instances),
+                        "merged": dict(report.merged),
+                        "problems": report.problems,
+                    },
+                    indent=2,
+                )
+                + "\n"
+            )
             if out.exists():
                 shutil.rmtree(out)
             os.replace(staging, out)

@@ -10,9 +10,9 @@ from typing import Iterable
 
 import numpy as np
 
+from ..perception.yolo import load_model, ready_model
 from .dataset_import import CLASSES
 from .labels import read_boxes
-from ..perception.yolo import load_model, ready_model
 
 CONFUSION_CONF = 0.25
 CONFUSION_IOU = 0.5
@@ -24,12 +24,25 @@ def table(p, r, ap50, ap, instances, images: int) -> dict:
     rows = {}
     for k, name in enumerate(CLASSES):
         f1 = 2 * p[k] * r[k] / (p[k] + r[k]) if p[k] + r[k] > 0 else 0.0
-        rows[name] = {"images": images, "instances": int(instances[k]), "p": float(p[k]), "r": float(r[k]),
-                      "f1": float(f1), "map50": float(ap50[k]), "map50_95": float(ap[k])}
+        rows[name] = {
+            "images": images,
+            "instances": int(instances[k]),
+            "p": float(p[k]),
+            "r": float(r[k]),
+            "f1": float(f1),
+            "map50": float(ap50[k]),
+            "map50_95": float(ap[k]),
+        }
     P, R = float(np.mean(p)), float(np.mean(r))
-    rows["all"] = {"images": images, "instances": int(np.sum(instances)), "p": P, "r": R,
-                   "f1": 2 * P * R / (P + R) if P + R > 0 else 0.0, "map50": float(np.mean(ap50)),
-                   "map50_95": float(np.mean(ap))}
+    rows["all"] = {
+        "images": images,
+        "instances": int(np.sum(instances)),
+        "p": P,
+        "r": R,
+        "f1": 2 * P * R / (P + R) if P + R > 0 else 0.0,
+        "map50": float(np.mean(ap50)),
+        "map50_95": float(np.mean(ap)),
+    }
     return rows
 
 
@@ -44,8 +57,9 @@ def iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return inter / (area(a)[:, None] + area(b)[None, :] - inter + 1e-12)
 
 
-def confusion(pred_boxes, pred_cls, true_boxes, true_cls, n_classes: int = len(CLASSES),
-              iou_min: float = CONFUSION_IOU) -> np.ndarray:
+def confusion(
+    pred_boxes, pred_cls, true_boxes, true_cls, n_classes: int = len(CLASSES), iou_min: float = CONFUSION_IOU
+) -> np.ndarray:
     """Counts [predicted, true] with a background row and column (index n_classes): each truth
     matched greedily to its best unmatched prediction at IoU >= iou_min, whatever the classes."""
     m = np.zeros((n_classes + 1, n_classes + 1), int)
@@ -76,9 +90,19 @@ def per_true_column(m: np.ndarray) -> np.ndarray:
 
 def evaluate(model: str, data: Path, split: str, imgsz: int, device: str, out: Path) -> dict:
     import yaml
+
     yolo = load_model(model)
-    v = yolo.val(data=str(data), split=split, imgsz=imgsz, device=device, plots=False, verbose=False,
-                 project=str(out.parent), name=out.name, exist_ok=True)
+    v = yolo.val(
+        data=str(data),
+        split=split,
+        imgsz=imgsz,
+        device=device,
+        plots=False,
+        verbose=False,
+        project=str(out.parent),
+        name=out.name,
+        exist_ok=True,
+    )
     box = v.box
     # per-class arrays cover the classes present; fill the absent ones with zeros
     p, r, ap50, ap = (np.zeros(len(CLASSES)) for _ in range(4))
@@ -89,24 +113,35 @@ def evaluate(model: str, data: Path, split: str, imgsz: int, device: str, out: P
     images = sorted((root / doc[split]).glob("*.*"))
     counts = np.zeros((len(CLASSES) + 1, len(CLASSES) + 1), int)
     instances = np.zeros(len(CLASSES), int)
-    for res in yolo.predict([str(p) for p in images], imgsz=imgsz, conf=CONFUSION_CONF, device=device,
-                            verbose=False, stream=True):
+    for res in yolo.predict(
+        [str(p) for p in images], imgsz=imgsz, conf=CONFUSION_CONF, device=device, verbose=False, stream=True
+    ):
         path = Path(res.path)
         h, w = res.orig_shape
         tb, tc = read_boxes(path.parents[2] / "labels" / path.parent.name / f"{path.stem}.txt", w, h)
-        instances += np.bincount(tc, minlength=len(CLASSES))[:len(CLASSES)]
+        instances += np.bincount(tc, minlength=len(CLASSES))[: len(CLASSES)]
         counts += confusion(res.boxes.xyxy.cpu().numpy(), res.boxes.cls.cpu().numpy().astype(int), tb, tc)
-    curves = {"recall": box.px.tolist() if hasattr(box, "px") else [],
-              "precision": np.asarray(box.curves_results[0][1]).tolist() if box.curves_results else []}
-    return {"classes": table(p, r, ap50, ap, instances, len(images)), "confusion_counts": counts.tolist(),
-            "confusion_per_true": per_true_column(counts).tolist(), "confusion_conf": CONFUSION_CONF,
-            "pr_curves": curves, "split": split, "imgsz": imgsz, "model": model}
+    curves = {
+        "recall": box.px.tolist() if hasattr(box, "px") else [],
+        "precision": np.asarray(box.curves_results[0][1]).tolist() if box.curves_results else [],
+    }
+    return {
+        "classes": table(p, r, ap50, ap, instances, len(images)),
+        "confusion_counts": counts.tolist(),
+        "confusion_per_true": per_true_column(counts).tolist(),
+        "confusion_conf": CONFUSION_CONF,
+        "pr_curves": curves,
+        "split": split,
+        "imgsz": imgsz,
+        "model": model,
+    }
 
 
 def predict(model: str, sources: Iterable[Path], imgsz: int, conf: float, device: str, out: Path) -> list[dict]:
     """Boxes and per-class counts per image; annotated copies written to `out`. `sources` may
     be lazy (a camera's frames saved as they are grabbed): the model is ready before the first."""
     from PIL import Image
+
     yolo = ready_model(model, imgsz, device)
     out.mkdir(parents=True, exist_ok=True)
     rows = []
@@ -114,9 +149,16 @@ def predict(model: str, sources: Iterable[Path], imgsz: int, conf: float, device
         res = yolo.predict(str(src), imgsz=imgsz, conf=conf, device=device, verbose=False)[0]
         cls = res.boxes.cls.cpu().numpy().astype(int)
         Image.fromarray(res.plot()[..., ::-1]).save(out / f"{Path(res.path).stem}.jpg", quality=90)
-        rows.append({"image": res.path, "counts": {c: int(np.count_nonzero(cls == k)) for k, c in enumerate(CLASSES)},
-                     "boxes": [{"class": CLASSES[c], "conf": float(s), "xyxy": [float(v) for v in b]}
-                               for b, c, s in zip(res.boxes.xyxy.cpu().numpy(), cls, res.boxes.conf.cpu().numpy())]})
+        rows.append(
+            {
+                "image": res.path,
+                "counts": {c: int(np.count_nonzero(cls == k)) for k, c in enumerate(CLASSES)},
+                "boxes": [
+                    {"class": CLASSES[c], "conf": float(s), "xyxy": [float(v) for v in b]}
+                    for b, c, s in zip(res.boxes.xyxy.cpu().numpy(), cls, res.boxes.conf.cpu().numpy())
+                ],
+            }
+        )
     return rows
 
 

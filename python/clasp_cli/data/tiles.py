@@ -34,7 +34,6 @@ from .labels import format_boxes, read_boxes
 TILED_SPLITS = ("train", "val")
 
 
-
 def tile_origins(length: int, size: int, overlap: int) -> list[int]:
     """Evenly spaced tile starts covering [0, length) with tiles of `size` overlapping by at
     least `overlap`; one tile (of the whole length) when it is no longer than `size`."""
@@ -44,12 +43,22 @@ def tile_origins(length: int, size: int, overlap: int) -> list[int]:
     return [round(i * (length - size) / (n - 1)) for i in range(n)]
 
 
-def crop_boxes(boxes: np.ndarray, classes: np.ndarray, x0: int, y0: int, w: int, h: int,
-               min_kept: float) -> tuple[np.ndarray, np.ndarray]:
+def crop_boxes(
+    boxes: np.ndarray, classes: np.ndarray, x0: int, y0: int, w: int, h: int, min_kept: float
+) -> tuple[np.ndarray, np.ndarray]:
     """The boxes inside the window (x0, y0, w, h), clipped and shifted into it."""
-    clipped = np.column_stack([np.clip(boxes[:, 0] - x0, 0, w), np.clip(boxes[:, 1] - y0, 0, h),
-                               np.clip(boxes[:, 2] - x0, 0, w), np.clip(boxes[:, 3] - y0, 0, h)])
-    area = lambda b: np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None)
+    clipped = np.column_stack(
+        [
+            np.clip(boxes[:, 0] - x0, 0, w),
+            np.clip(boxes[:, 1] - y0, 0, h),
+            np.clip(boxes[:, 2] - x0, 0, w),
+            np.clip(boxes[:, 3] - y0, 0, h),
+        ]
+    )
+
+    def area(b):
+        return np.clip(b[:, 2] - b[:, 0], 0, None) * np.clip(b[:, 3] - b[:, 1], 0, None)
+
     full = area(boxes)
     keep = (full > 0) & (area(clipped) >= min_kept * np.where(full > 0, full, 1))
     return clipped[keep], classes[keep]
@@ -57,7 +66,7 @@ def crop_boxes(boxes: np.ndarray, classes: np.ndarray, x0: int, y0: int, w: int,
 
 @dataclass
 class TileReport:
-    images: Counter = field(default_factory=Counter)      # per split
+    images: Counter = field(default_factory=Counter)  # per split
     tiles: Counter = field(default_factory=Counter)
     instances: Counter = field(default_factory=Counter)
     problems: list[str] = field(default_factory=list)
@@ -77,11 +86,22 @@ def _split_folders(src: Path) -> tuple[dict, dict[str, tuple[Path, Path]]]:
     return doc, out
 
 
-def _tile_split(images: Path, labels: Path, dest: Path, size: int, overlap: int, min_kept: float, scale: float,
-                keep_empty: float, rng: np.random.Generator, split: str, rep: TileReport) -> None:
+def _tile_split(
+    images: Path,
+    labels: Path,
+    dest: Path,
+    size: int,
+    overlap: int,
+    min_kept: float,
+    scale: float,
+    keep_empty: float,
+    rng: np.random.Generator,
+    split: str,
+    rep: TileReport,
+) -> None:
     files = sorted(p for p in images.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
     rep.images[split] += len(files)
-    rep.tiles[split] += 0          # the split is listed even where nothing is written
+    rep.tiles[split] += 0  # the split is listed even where nothing is written
     rep.instances[split] += 0
     for p in files:
         try:
@@ -111,8 +131,15 @@ def _tile_split(images: Path, labels: Path, dest: Path, size: int, overlap: int,
                 rep.instances[split] += len(c)
 
 
-def tile_dataset(sources, out: Path, size: int = 320, overlap: int = 64, min_kept: float = 0.5,
-                 keep_empty: float = 1.0, seed: int = 0) -> TileReport:
+def tile_dataset(
+    sources,
+    out: Path,
+    size: int = 320,
+    overlap: int = 64,
+    min_kept: float = 0.5,
+    keep_empty: float = 1.0,
+    seed: int = 0,
+) -> TileReport:
     """Write `out` (which must not exist) from datasets given as (folder, scale) pairs. With one
     source its test split is copied whole (evaluate it at imgsz = scale x its width); with
     several, which may want different input sizes, each is evaluated on its own folder."""
@@ -144,7 +171,7 @@ def tile_dataset(sources, out: Path, size: int = 320, overlap: int = 64, min_kep
         for split in ("train", "val", "test"):
             (tmp / "images" / split).mkdir(parents=True)
             (tmp / "labels" / split).mkdir(parents=True)
-        for (src, scale), f in zip(sources, folders):
+        for (_, scale), f in zip(sources, folders):
             for split in TILED_SPLITS:
                 if split in f:
                     _tile_split(*f[split], tmp, size, overlap, min_kept, scale, keep_empty, rng, split, rep)
@@ -161,12 +188,26 @@ def tile_dataset(sources, out: Path, size: int = 320, overlap: int = 64, min_kep
             doc["test"] = "images/test"
         (tmp / "data.yaml").write_text(
             f"# {size} px tiles (overlap {overlap}) of the train and val splits of {described} (frames scaled by "
-            f"the factor first), by `clasp detect tile`" + ("; test whole" if "test" in doc else "") + "\n"
-            + yaml.safe_dump({**doc, "names": names}, sort_keys=False))
-        (tmp / "tile_report.json").write_text(json.dumps(
-            {"sources": [{"folder": str(src), "scale": scale} for src, scale in sources], "size": size,
-             "overlap": overlap, "min_kept": min_kept, "keep_empty": keep_empty, "seed": seed, **rep.__dict__},
-            indent=2) + "\n")
+            f"the factor first), by `clasp detect tile`"
+            + ("; test whole" if "test" in doc else "")
+            + "\n"
+            + yaml.safe_dump({**doc, "names": names}, sort_keys=False)
+        )
+        (tmp / "tile_report.json").write_text(
+            json.dumps(
+                {
+                    "sources": [{"folder": str(src), "scale": scale} for src, scale in sources],
+                    "size": size,
+                    "overlap": overlap,
+                    "min_kept": min_kept,
+                    "keep_empty": keep_empty,
+                    "seed": seed,
+                    **rep.__dict__,
+                },
+                indent=2,
+            )
+            + "\n"
+        )
         tmp.rename(out)
     except BaseException:
         shutil.rmtree(tmp, ignore_errors=True)

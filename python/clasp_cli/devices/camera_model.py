@@ -15,7 +15,7 @@ from .ports import Intrinsics
 class DepthModel:
     min_m: float
     max_m: float
-    noise_a: float            # sigma(z) = noise_a z + noise_b z^2
+    noise_a: float  # sigma(z) = noise_a z + noise_b z^2
     noise_b_per_m: float
     edge_jump_m: float
     edge_hole_probability: float
@@ -43,8 +43,12 @@ def load_camera_model(model: str, folder: Path | None = None) -> CameraModel:
     intr = Intrinsics(w, h, *(number(path, "top level", doc, k, low=0) for k in ("fx", "fy", "cx", "cy")))
     if abs(intr.fx - intr.fy) > 1e-6 * intr.fx or abs(intr.cx - (w - 1) / 2) > 0.5 or abs(intr.cy - (h - 1) / 2) > 0.5:
         # The renderer is a centred pinhole with square pixels (fovy only).
-        raise fail(path, "top level", "the simulator needs fx = fy and the principal point at the image centre "
-                                      "((width - 1) / 2, (height - 1) / 2: OpenCV's pixel convention)")
+        raise fail(
+            path,
+            "top level",
+            "the simulator needs fx = fy and the principal point at the image centre "
+            "((width - 1) / 2, (height - 1) / 2: OpenCV's pixel convention)",
+        )
     d = mapping(path, "top level", doc, "depth")
     keys = ("min_m", "max_m", "noise_a", "noise_b_per_m", "edge_jump_m", "edge_hole_probability")
     unknown_keys(path, "depth", d, keys)

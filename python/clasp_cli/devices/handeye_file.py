@@ -10,9 +10,9 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from .. import transforms as tf
 from ..config import fail, read_yaml_mapping, text, unknown_keys, vector
 from ..paths import project_root
-from .. import transforms as tf
 
 CAMERAS = ("eye-in-hand", "eye-to-hand")
 FRAME_NAME = {"eye-in-hand": "T_flange_cam", "eye-to-hand": "T_base_cam"}
@@ -26,7 +26,9 @@ def save_result(result, path: Path, source: str) -> None:
     """Write a solve's HandEyeResult (atomically)."""
     X = result.X
     name = FRAME_NAME[result.camera]
-    target = "the flange (the robot file's tool frame {T})" if result.camera == "eye-in-hand" else "the arm's base frame"
+    target = (
+        "the flange (the robot file's tool frame {T})" if result.camera == "eye-in-hand" else "the arm's base frame"
+    )
     doc = {
         "camera": result.camera,
         "frame": name,
@@ -36,26 +38,42 @@ def save_result(result, path: Path, source: str) -> None:
         "quaternion_xyzw": [round(float(v), 9) for v in tf.quaternion_xyzw(X[:3, :3])],
         "method": result.method,
         "poses_used": result.poses_used,
-        "uncertainty": {"rotation_deg_1sigma": round(result.rot_sigma_deg, 5),
-                        "translation_mm_1sigma": round(result.trans_sigma_mm, 4),
-                        "working_distance_m": round(result.working_distance_m, 4),
-                        "position_mm_1sigma_at_working_distance": round(result.position_error_mm, 4)},
+        "uncertainty": {
+            "rotation_deg_1sigma": round(result.rot_sigma_deg, 5),
+            "translation_mm_1sigma": round(result.trans_sigma_mm, 4),
+            "working_distance_m": round(result.working_distance_m, 4),
+            "position_mm_1sigma_at_working_distance": round(result.position_error_mm, 4),
+        },
         "reprojection_rms_px": round(result.methods[result.method]["reprojection_rms_px"], 4),
         "source": source,
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
     }
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(".tmp")
-    tmp.write_text(f"# Hand-eye calibration ({result.camera}): written by `clasp calib handeye solve`\n"
-                   + yaml.safe_dump(doc, sort_keys=False))
+    tmp.write_text(
+        f"# Hand-eye calibration ({result.camera}): written by `clasp calib handeye solve`\n"
+        + yaml.safe_dump(doc, sort_keys=False)
+    )
     tmp.replace(path)
 
 
 def load_result(path: Path, camera: str) -> np.ndarray:
     """The saved transform (T_flange_cam or T_base_cam)."""
     doc = read_yaml_mapping(path, "hand-eye calibration")
-    keys = ("camera", "frame", "meaning", "units", "translation_m", "quaternion_xyzw", "method", "poses_used",
-            "uncertainty", "reprojection_rms_px", "source", "created")
+    keys = (
+        "camera",
+        "frame",
+        "meaning",
+        "units",
+        "translation_m",
+        "quaternion_xyzw",
+        "method",
+        "poses_used",
+        "uncertainty",
+        "reprojection_rms_px",
+        "source",
+        "created",
+    )
     unknown_keys(path, "top level", doc, keys)
     if text(path, "top level", doc, "camera", CAMERAS) != camera:
         raise fail(path, "camera", f"is a calibration of the {doc['camera']} camera, not the {camera} one")

@@ -13,8 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
 from ..config import Spread
+from ..errors import InputError
 
 TRIAL_COLUMNS = ("time_s", "fx_n", "fy_n", "fz_n", "tx_nm", "ty_nm", "tz_nm", "offset_ma", "diameter_mm", "repetition")
 MOVING_AVERAGE_S = 0.05
@@ -56,8 +56,13 @@ def fit_curve(offsets_ma: np.ndarray, forces_n: np.ndarray) -> dict:
         if best is None or err < best[0] - 1e-12:
             best = (err, float(slope), sat, float(levels[k - 1]))
     _, slope, sat, knee = best
-    return {"slope_n_per_ma": slope, "saturation_n": max(sat, float(means.max()) if knee == levels[-1] else sat),
-            "knee_ma": knee, "offsets_ma": levels.tolist(), "mean_n": means.tolist()}
+    return {
+        "slope_n_per_ma": slope,
+        "saturation_n": max(sat, float(means.max()) if knee == levels[-1] else sat),
+        "knee_ma": knee,
+        "offsets_ma": levels.tolist(),
+        "mean_n": means.tolist(),
+    }
 
 
 def repeatability(offsets_ma, forces_n) -> dict:
@@ -76,8 +81,13 @@ def selective_window(mature: Spread = MATURE, immature: Spread = IMMATURE) -> di
     lo, hi = mature.mean + mature.sd, immature.mean - immature.sd
     # the force with the widest margin to both, counted in each band's standard deviations
     best = (mature.mean * immature.sd + immature.mean * mature.sd) / (mature.sd + immature.sd)
-    return {"window_n": hi - lo, "window_low_n": lo, "window_high_n": hi, "target_force_n": best,
-            "margin_sd": (best - mature.mean) / mature.sd}
+    return {
+        "window_n": hi - lo,
+        "window_low_n": lo,
+        "window_high_n": hi,
+        "target_force_n": best,
+        "margin_sd": (best - mature.mean) / mature.sd,
+    }
 
 
 def recommended_offset(curve: dict, target_force_n: float) -> float | None:
@@ -112,10 +122,13 @@ def read_trials(folder: Path) -> list[dict]:
                     if len(values) != len(TRIAL_COLUMNS) or not all(math.isfinite(v) for v in values):
                         raise ValueError
                 except ValueError:
-                    raise InputError(f"{path}:{line_no}: expected {len(TRIAL_COLUMNS)} finite numbers, got {row!r}") from None
+                    raise InputError(
+                        f"{path}:{line_no}: expected {len(TRIAL_COLUMNS)} finite numbers, got {row!r}"
+                    ) from None
                 key = (values[7], values[8], int(values[9]))
-                trial = trials.setdefault(key, {"offset_ma": key[0], "diameter_mm": key[1], "repetition": key[2],
-                                                "t": [], "fz": []})
+                trial = trials.setdefault(
+                    key, {"offset_ma": key[0], "diameter_mm": key[1], "repetition": key[2], "t": [], "fz": []}
+                )
                 trial["t"].append(values[0])
                 trial["fz"].append(values[3])
     return list(trials.values())
@@ -135,8 +148,13 @@ def analyse(trials: list[dict], mature: Spread = MATURE, immature: Spread = IMMA
         curve = fit_curve(o, f)
         rep = repeatability(o, f)
         cv_all.append(rep)
-        out["diameters"][f"{d:g}"] = {**curve, **rep, "forces_n": f.tolist(), "trial_offsets_ma": o.tolist(),
-                                      "recommended_offset_ma": recommended_offset(curve, window["target_force_n"])}
+        out["diameters"][f"{d:g}"] = {
+            **curve,
+            **rep,
+            "forces_n": f.tolist(),
+            "trial_offsets_ma": o.tolist(),
+            "recommended_offset_ma": recommended_offset(curve, window["target_force_n"]),
+        }
     out["cv_mean"] = float(np.mean([c["cv_mean"] for c in cv_all])) if cv_all else 0.0
     out["cv_max"] = float(np.max([c["cv_max"] for c in cv_all])) if cv_all else 0.0
     out["slope_n_per_ma"] = {d: v["slope_n_per_ma"] for d, v in out["diameters"].items()}
@@ -166,11 +184,16 @@ def detachment_stats(path: Path) -> dict:
     out = {}
     for k, v in forces.items():
         x = np.array(v)
-        out[k] = {"n": int(x.size), "mean_n": float(x.mean()) if x.size else None,
-                  "sd_n": float(x.std(ddof=1)) if x.size > 1 else None}
+        out[k] = {
+            "n": int(x.size),
+            "mean_n": float(x.mean()) if x.size else None,
+            "sd_n": float(x.std(ddof=1)) if x.size > 1 else None,
+        }
     if all(out[k]["n"] > 1 for k in out):
-        w = selective_window(Spread(out["mature"]["mean_n"], out["mature"]["sd_n"]),
-                             Spread(out["immature"]["mean_n"], out["immature"]["sd_n"]))
+        w = selective_window(
+            Spread(out["mature"]["mean_n"], out["mature"]["sd_n"]),
+            Spread(out["immature"]["mean_n"], out["immature"]["sd_n"]),
+        )
         out.update(w)
         out["ratio"] = out["immature"]["mean_n"] / out["mature"]["mean_n"]
     return out

@@ -19,6 +19,7 @@ from ..errors import ConfigError
 class SweepSetpoints:
     """A `clasp force sweep` summary's recommended offsets by sphere diameter, kept in the
     file's units (the interpolation is the same in any)."""
+
     diameters_mm: tuple[float, ...]
     offsets_ma: tuple[float, ...]
     source: Path
@@ -34,7 +35,7 @@ class SweepSetpoints:
         if len(d) < 2 or w <= d[-1]:
             return float(np.interp(w, d, off)) * 1e-3
         k, c = np.polyfit(np.log(d), np.log(off), 1)
-        return float(np.exp(c) * w ** k) * 1e-3
+        return float(np.exp(c) * w**k) * 1e-3
 
 
 def read_sweep_setpoints(path: Path) -> SweepSetpoints:
@@ -51,16 +52,22 @@ def read_sweep_setpoints(path: Path) -> SweepSetpoints:
         raise ConfigError(f"{path}: a force sweep summary needs a 'recommended_offset_ma' mapping (diameter mm -> mA)")
     pairs = []
     for d, v in rec.items():
-        if v is None:   # the sweep found no offset in the window at this diameter
+        if v is None:  # the sweep found no offset in the window at this diameter
             continue
         try:
             d_mm = float(d)
         except ValueError:
             raise ConfigError(f"{path}: recommended_offset_ma: '{d}' is not a diameter in mm") from None
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and 0 < v < 1000) \
-                or not (math.isfinite(d_mm) and 1 <= d_mm <= 200):
-            raise ConfigError(f"{path}: recommended_offset_ma: {d!r}: {v!r} is not an offset in (0, 1000) mA "
-                              "at a diameter in [1, 200] mm")
+        if (
+            isinstance(v, bool)
+            or not isinstance(v, (int, float))
+            or not (math.isfinite(v) and 0 < v < 1000)
+            or not (math.isfinite(d_mm) and 1 <= d_mm <= 200)
+        ):
+            raise ConfigError(
+                f"{path}: recommended_offset_ma: {d!r}: {v!r} is not an offset in (0, 1000) mA "
+                "at a diameter in [1, 200] mm"
+            )
         pairs.append((d_mm, float(v)))
     if not pairs:
         raise ConfigError(f"{path}: the force sweep recommends no offset for any diameter")
@@ -75,11 +82,12 @@ class GripWidth:
     for immature berries. The estimate, less perception's known bias (it tends to miss the
     outermost berries), is therefore weighed against a survey of the row by their precisions,
     as a Gaussian posterior mean."""
+
     survey_m: Spread
     estimate_sd_m: float
-    estimate_bias_m: float = 0.0   # mean (estimate - true width): negative where perception reads narrow
+    estimate_bias_m: float = 0.0  # mean (estimate - true width): negative where perception reads narrow
 
     def for_estimate(self, estimate_m: float) -> float:
-        w_survey, w_estimate = 1 / self.survey_m.sd ** 2, 1 / self.estimate_sd_m ** 2
+        w_survey, w_estimate = 1 / self.survey_m.sd**2, 1 / self.estimate_sd_m**2
         unbiased_m = estimate_m - self.estimate_bias_m
         return (w_survey * self.survey_m.mean + w_estimate * unbiased_m) / (w_survey + w_estimate)

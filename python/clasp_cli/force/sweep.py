@@ -13,15 +13,22 @@ import numpy as np
 from ..devices.ports import ForceRig
 from .analysis import TRIAL_COLUMNS, trial_force
 
-CLOSE_S, ROLL_S = 0.6, 1.5   # grip, then roll (the simulated trial is shorter than the 25-45 s real ones)
+CLOSE_S, ROLL_S = 0.6, 1.5  # grip, then roll (the simulated trial is shorter than the 25-45 s real ones)
 FT_RATE_HZ = 100
 
 
 GRAVITY = (0.0, 0.0, -9.81)
 
 
-def sweep(rig: ForceRig, diameters_mm, offsets_ma, reps: int, seed: int, out: Path,
-          progress: Callable[[int, int], None] | None = None) -> list[dict]:
+def sweep(
+    rig: ForceRig,
+    diameters_mm,
+    offsets_ma,
+    reps: int,
+    seed: int,
+    out: Path,
+    progress: Callable[[int, int], None] | None = None,
+) -> list[dict]:
     """Every trial, also written to out/trials.csv in the documented layout; the rig is asked
     to place each diameter's sphere before its trials."""
     trials = []
@@ -48,8 +55,20 @@ def write_trials(path: Path, trials: list[dict]) -> None:
         w.writerow(TRIAL_COLUMNS)
         for tr in trials:
             for ti, f in zip(tr["t"], tr["fz"]):
-                w.writerow([f"{ti:.4f}", "0", "0", f"{f:.5f}", "0", "0", "0", f"{tr['offset_ma']:g}",
-                            f"{tr['diameter_mm']:g}", tr["repetition"]])
+                w.writerow(
+                    [
+                        f"{ti:.4f}",
+                        "0",
+                        "0",
+                        f"{f:.5f}",
+                        "0",
+                        "0",
+                        "0",
+                        f"{tr['offset_ma']:g}",
+                        f"{tr['diameter_mm']:g}",
+                        tr["repetition"],
+                    ]
+                )
 
 
 def pose_gravity(pitch_deg: float, roll_deg: float) -> tuple:
@@ -61,8 +80,8 @@ def pose_gravity(pitch_deg: float, roll_deg: float) -> tuple:
     return tuple((Ry @ Rx).T @ g)
 
 
-POSE_PITCH_DEG = (-60, -40, -20, 0, 20)   # the wrist pitch range (robot file: -60..20 deg)
-POSE_ROLL_DEG = (-30, -15, 0, 15, 30)     # the wrist roll range (-30..30 deg)
+POSE_PITCH_DEG = (-60, -40, -20, 0, 20)  # the wrist pitch range (robot file: -60..20 deg)
+POSE_ROLL_DEG = (-30, -15, 0, 15, 30)  # the wrist roll range (-30..30 deg)
 
 
 def pose_grid(rig: ForceRig, d_m: float, offset_a: float, seed: int) -> dict:
@@ -73,6 +92,12 @@ def pose_grid(rig: ForceRig, d_m: float, offset_a: float, seed: int) -> dict:
         for j, r in enumerate(POSE_ROLL_DEG):
             tr = rig.trial(d_m, offset_a, seed * 7919 + i * 31 + j, pose_gravity(p, r))
             force[i, j] = trial_force(tr["t"], tr["fz"])
-    return {"pitch_deg": list(POSE_PITCH_DEG), "roll_deg": list(POSE_ROLL_DEG), "force_n": force.tolist(),
-            "diameter_mm": d_m * 1000, "offset_ma": offset_a * 1000, "variation_n": float(force.max() - force.min()),
-            "variation_frac": float((force.max() - force.min()) / force.mean())}
+    return {
+        "pitch_deg": list(POSE_PITCH_DEG),
+        "roll_deg": list(POSE_ROLL_DEG),
+        "force_n": force.tolist(),
+        "diameter_mm": d_m * 1000,
+        "offset_ma": offset_a * 1000,
+        "variation_n": float(force.max() - force.min()),
+        "variation_frac": float((force.max() - force.min()) / force.mean()),
+    }

@@ -9,8 +9,8 @@ from ..planning.motion import Trajectory, staged_move, straight_move
 from ..robot import Robot
 
 SETTLE_S = 0.3
-LATE_FACTOR, LATE_S = 1.5, 2.0   # how long after its plan a move may still arrive
-ARRIVAL_TOL_RAD, ARRIVAL_TOL_M = 0.01, 0.002   # joint error at which a move counts as arrived
+LATE_FACTOR, LATE_S = 1.5, 2.0  # how long after its plan a move may still arrive
+ARRIVAL_TOL_RAD, ARRIVAL_TOL_M = 0.01, 0.002  # joint error at which a move counts as arrived
 
 
 class ArmMover:
@@ -19,8 +19,9 @@ class ArmMover:
         acts = robot.model.actuators
         self.vmax = np.array([a.max_speed for a in acts])
         self.amax = np.array([a.max_accel for a in acts])
-        self.arrival_tol = np.array([ARRIVAL_TOL_M if j.type == "prismatic" else ARRIVAL_TOL_RAD
-                                     for j in robot.model.joints])
+        self.arrival_tol = np.array(
+            [ARRIVAL_TOL_M if j.type == "prismatic" else ARRIVAL_TOL_RAD for j in robot.model.joints]
+        )
 
     def follow(self, dev, traj: Trajectory) -> bool:
         """Run a trajectory to its end; True when the arm arrived at its last sample."""

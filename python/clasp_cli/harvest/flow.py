@@ -25,26 +25,35 @@ from ..site import Site
 from .arm_moves import ArmMover
 from .grip import grip_params
 from .gripper_cycle import GripCycle
-from .scanning import (SIDE_LOOK_YAW_DEG, GlobalScan, LocalLook, global_scan, local_look, mature_in_view, side_looks,
-                       wrist_search)
+from .scanning import (
+    SIDE_LOOK_YAW_DEG,
+    GlobalScan,
+    LocalLook,
+    global_scan,
+    local_look,
+    mature_in_view,
+    side_looks,
+    wrist_search,
+)
 from .summary import is_presented
 
-APPROACH_STANDOFF_M = 0.08    # approach pose this far back along z_T from the harvest pose
-APPROACH_TOL_M = 0.01         # TCP this far from the planned harvest position: the approach was blocked
+APPROACH_STANDOFF_M = 0.08  # approach pose this far back along z_T from the harvest pose
+APPROACH_TOL_M = 0.01  # TCP this far from the planned harvest position: the approach was blocked
 GRIPPER_LIMIT_S = 90.0
-MAX_RECENTRES = 2             # x_T shifts after a grip that only one finger found the cluster in
-POSITION_WINDOW = 25          # the finger positions of the last half second of a cycle
+MAX_RECENTRES = 2  # x_T shifts after a grip that only one finger found the cluster in
+POSITION_WINDOW = 25  # the finger positions of the last half second of a cycle
 
 
 @dataclass
 class ClusterOutcome:
     """A served cluster's record (one row of session.db's clusters). The flow writes what it
     did; a scorer writes the truth's fields (truth_cluster, errors, berry counts)."""
+
     stop: int
     k: int
     candidate: list
     truth_cluster: int | None
-    outcome: str = "skipped"         # grasped | failed | skipped
+    outcome: str = "skipped"  # grasped | failed | skipped
     reason: str = ""
     centroid_err_mm: float | None = None
     axis_err_deg: float | None = None
@@ -69,6 +78,7 @@ class ClusterOutcome:
 @dataclass
 class Grip:
     """One gripper cycle on the served cluster, from closing until the fingers are open again."""
+
     ctl: GripperController
     cycle: GripCycle
     t0: float
@@ -79,19 +89,20 @@ class Grip:
 @dataclass
 class ClusterWork:
     """What the handlers found and did for one served cluster."""
+
     stop: int
     k: int
     region: np.ndarray
     q_scan: np.ndarray
     out: ClusterOutcome
-    t_perception: float = 0.0        # when the local look began
+    t_perception: float = 0.0  # when the local look began
     look: LocalLook | None = None
-    shape: object | None = None      # perception.geometry.ClusterShape
+    shape: object | None = None  # perception.geometry.ClusterShape
     views: int = 0
     plan: GraspPlan | None = None
-    refused: str | None = None       # the estimated axis, where the plan took the hanging one instead
+    refused: str | None = None  # the estimated axis, where the plan took the hanging one instead
     attempt: int = 0
-    shift_m: float | None = None     # the x_T shift the next re-centring moves by
+    shift_m: float | None = None  # the x_T shift the next re-centring moves by
     previous_shift_m: float | None = None
     grip: Grip | None = None
 
@@ -102,7 +113,7 @@ class StopWork:
     t_start: float
     scan: GlobalScan | None = None
     regions: list = field(default_factory=list)
-    scans: list = field(default_factory=list)      # planning.scan's feasible scan poses
+    scans: list = field(default_factory=list)  # planning.scan's feasible scan poses
     rejected: list = field(default_factory=list)
     next_k: int = 0
     served: int = 0
@@ -111,9 +122,9 @@ class StopWork:
 @dataclass
 class HarvestSettings:
     stops: int = 8
-    clusters: int | None = None       # stop once this many clusters were presented
+    clusters: int | None = None  # stop once this many clusters were presented
     standoff_m: float = APPROACH_STANDOFF_M
-    side_looks_deg: tuple[float, ...] = SIDE_LOOK_YAW_DEG   # () for the scan pose's look alone
+    side_looks_deg: tuple[float, ...] = SIDE_LOOK_YAW_DEG  # () for the scan pose's look alone
 
 
 class Listener:
@@ -134,8 +145,16 @@ class HarvestFlow:
     """Stop after stop, cluster after cluster, until the machine is done; a fault or an
     interrupt leads to the safe stop (bands stopped, fingers relaxed, arm held)."""
 
-    def __init__(self, robot: Robot, site: Site, backend: Stops, detectors: CameraDetectors,
-                 settings: HarvestSettings, listeners: list[Listener], table=TABLE):
+    def __init__(
+        self,
+        robot: Robot,
+        site: Site,
+        backend: Stops,
+        detectors: CameraDetectors,
+        settings: HarvestSettings,
+        listeners: list[Listener],
+        table=TABLE,
+    ):
         self.robot, self.site, self.backend, self.detectors = robot, site, backend, detectors
         self.settings, self.listeners = settings, listeners
         self.machine = HarvestMachine(table)
@@ -144,17 +163,26 @@ class HarvestFlow:
         self.dev: StopDevices | None = None
         self.stop_work: StopWork | None = None
         self.work: ClusterWork | None = None
-        self.k: int | None = None            # the cluster the records file transitions under
+        self.k: int | None = None  # the cluster the records file transitions under
         self.clusters: list[ClusterOutcome] = []
         self.sim_seconds = 0.0
         self.stops_done = 0
         self.interrupted: str | None = None
         self.handlers = {
-            Phase.GLOBAL_SCAN: self.global_scan, Phase.SELECT: self.select, Phase.NEXT_CLUSTER: self.next_cluster,
-            Phase.MOVE_TO_SCAN: self.move_to_scan, Phase.LOCAL_SCAN: self.local_scan,
-            Phase.WRIST_SEARCH: self.wrist_search, Phase.ESTIMATE: self.estimate, Phase.PLAN_GRASP: self.plan_grasp,
-            Phase.APPROACH: self.approach, Phase.GRASP: self.grasp, Phase.RECENTRE: self.recentre,
-            Phase.HARVEST: self.harvest, Phase.INSPECT: self.inspect, Phase.RETREAT: self.retreat,
+            Phase.GLOBAL_SCAN: self.global_scan,
+            Phase.SELECT: self.select,
+            Phase.NEXT_CLUSTER: self.next_cluster,
+            Phase.MOVE_TO_SCAN: self.move_to_scan,
+            Phase.LOCAL_SCAN: self.local_scan,
+            Phase.WRIST_SEARCH: self.wrist_search,
+            Phase.ESTIMATE: self.estimate,
+            Phase.PLAN_GRASP: self.plan_grasp,
+            Phase.APPROACH: self.approach,
+            Phase.GRASP: self.grasp,
+            Phase.RECENTRE: self.recentre,
+            Phase.HARVEST: self.harvest,
+            Phase.INSPECT: self.inspect,
+            Phase.RETREAT: self.retreat,
         }
 
     def _notify(self, event: str, *args) -> None:
@@ -295,8 +323,9 @@ class HarvestFlow:
 
     def wrist_search(self):
         w, dev = self.work, self.dev
-        shape, look = wrist_search(self.robot, self._move, lambda: dev.arm.state().q, dev.eye_camera,
-                                   self.detectors.eye_in_hand, w.region)
+        shape, look = wrist_search(
+            self.robot, self._move, lambda: dev.arm.state().q, dev.eye_camera, self.detectors.eye_in_hand, w.region
+        )
         if shape is None:
             w.out.perception_s += dev.clock.now() - w.t_perception
             w.out.reason = "not seen by the eye-in-hand camera"
@@ -306,17 +335,25 @@ class HarvestFlow:
 
     def estimate(self):
         w, dev = self.work, self.dev
-        w.shape, w.views = side_looks(self.robot, lambda q: self._move(q, straight=True), lambda: dev.arm.state().q,
-                                      dev.eye_camera, self.detectors.eye_in_hand, w.look, w.shape,
-                                      self.settings.side_looks_deg)
+        w.shape, w.views = side_looks(
+            self.robot,
+            lambda q: self._move(q, straight=True),
+            lambda: dev.arm.state().q,
+            dev.eye_camera,
+            self.detectors.eye_in_hand,
+            w.look,
+            w.shape,
+            self.settings.side_looks_deg,
+        )
         w.out.perception_s += dev.clock.now() - w.t_perception
         w.out.length_mm, w.out.width_mm = w.shape.length_m * 1000, w.shape.width_m * 1000
         return Outcome.ESTIMATED, f"L {w.out.length_mm:.0f} mm, W {w.out.width_mm:.0f} mm from {1 + w.views} view(s)"
 
     def plan_grasp(self):
         w, s = self.work, self.work.shape
-        w.plan, w.refused = plan_grasp_or_hanging(self.robot, s.centroid, s.axis, s.length_m, s.width_m,
-                                                  self.dev.arm.state().q, self.settings.standoff_m)
+        w.plan, w.refused = plan_grasp_or_hanging(
+            self.robot, s.centroid, s.axis, s.length_m, s.width_m, self.dev.arm.state().q, self.settings.standoff_m
+        )
         if w.plan.admissibility is not None:
             w.out.beta_deg = float(np.degrees(w.plan.admissibility.beta_rad))
             w.out.gamma_deg = float(np.degrees(w.plan.admissibility.gamma_rad))
@@ -341,8 +378,9 @@ class HarvestFlow:
         """Close until both fingers hold the cluster (the cycle pauses there for the harvest),
         or the cycle ends without: re-centre where one finger alone met it."""
         w, dev = self.work, self.dev
-        ctl = GripperController(grip_params(self.robot, self.site, w.shape.width_m, self.site.sweep,
-                                            self.site.grip_width))
+        ctl = GripperController(
+            grip_params(self.robot, self.site, w.shape.width_m, self.site.sweep, self.site.grip_width)
+        )
         count = dev.vision_count or (lambda: mature_in_view(dev.eye_camera, self.detectors.eye_in_hand))
 
         def on_tick(s, cmd):
@@ -357,8 +395,12 @@ class HarvestFlow:
         w.shift_m = None
         if w.attempt < MAX_RECENTRES and ctl.termination == "empty":
             # the contacted finger dithers about where it met the cluster
-            w.shift_m = recentring_shift(ctl.contact, np.median(np.array(w.grip.positions), axis=0),
-                                         self.robot.model.gripper.opening_m, w.shape.width_m)
+            w.shift_m = recentring_shift(
+                ctl.contact,
+                np.median(np.array(w.grip.positions), axis=0),
+                self.robot.model.gripper.opening_m,
+                w.shape.width_m,
+            )
         if w.shift_m is None:
             return Outcome.NO_CONTACT, w.out.reason
         return Outcome.OFF_CENTRE, f"finger {int(np.argmax(ctl.contact))} alone met the cluster"
@@ -389,7 +431,7 @@ class HarvestFlow:
             dev.clock.sleep_until(dev.clock.now() + 1.0 / params.rate_hz)
         w.out.gripping_s += dev.clock.now() - grip.t0
         w.attempt += 1
-        w.grip = grip   # listeners read the cycle that just ended
+        w.grip = grip  # listeners read the cycle that just ended
         self._notify("grip_ended", w, dev.clock.now())
         w.grip = None
 
@@ -397,7 +439,10 @@ class HarvestFlow:
         """What the grip took: the record's count (the simulator's net; on the robot, none yet)."""
         self._release()
         o = self.work.out
-        return Outcome.INSPECTED, f"mature {o.mature_harvested}/{o.mature_total}, immature detached {o.immature_detached}"
+        return (
+            Outcome.INSPECTED,
+            f"mature {o.mature_harvested}/{o.mature_total}, immature detached {o.immature_detached}",
+        )
 
     def recentre(self):
         """Fingers open, the TCP moved along x_T by the shift the grip pointed to."""
@@ -405,7 +450,7 @@ class HarvestFlow:
         w, dev = self.work, self.dev
         shift = w.shift_m
         if w.previous_shift_m is not None and shift * w.previous_shift_m < 0:
-            shift = -w.previous_shift_m / 2   # overshot: the cluster's centre lies between the last two TCPs
+            shift = -w.previous_shift_m / 2  # overshot: the cluster's centre lies between the last two TCPs
         t0 = dev.clock.now()
         q = dev.arm.state().q
         T = self.robot.fk(q)

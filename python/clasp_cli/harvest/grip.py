@@ -11,8 +11,13 @@ from ..robot import Robot
 from ..site import Site
 
 
-def grip_params(robot: Robot, site: Site, width_m: float | None = None, sweep: SweepSetpoints | None = None,
-                prior: GripWidth | None = None) -> GripperParams:
+def grip_params(
+    robot: Robot,
+    site: Site,
+    width_m: float | None = None,
+    sweep: SweepSetpoints | None = None,
+    prior: GripWidth | None = None,
+) -> GripperParams:
     """The site's controller table on this robot's fingers, in SI, with the harvest goal
     current (the grip) that `sweep` recommends at the cluster's width; a width that is only an
     estimate is first weighed against the row's survey (`prior`). Without a sweep or a width,

@@ -13,15 +13,22 @@ Tick = Callable[[GripperState, GripperCommand], None]
 
 
 class GripCycle:
-    def __init__(self, gripper, clock, ctl: GripperController, vision_count: Callable[[], int], limit_s: float,
-                 on_tick: Tick = lambda s, c: None):
+    def __init__(
+        self,
+        gripper,
+        clock,
+        ctl: GripperController,
+        vision_count: Callable[[], int],
+        limit_s: float,
+        on_tick: Tick = lambda s, c: None,
+    ):
         self.gripper, self.clock, self.ctl = gripper, clock, ctl
         self.vision_count, self.on_tick = vision_count, on_tick
         self.dt = 1.0 / ctl.p.rate_hz
         self.t0 = clock.now()
         self.limit_s = limit_s
         self.want_vision = False
-        self.next_tick: float | None = None   # where a paused cycle sleeps to before its next tick
+        self.next_tick: float | None = None  # where a paused cycle sleeps to before its next tick
 
     @property
     def ended(self) -> bool:
@@ -38,8 +45,11 @@ class GripCycle:
         while not self.ended and self.clock.now() - self.t0 < self.limit_s:
             s = self.gripper.state()
             count = self.vision_count() if self.want_vision else None
-            cmd = ctl.tick(GripperSample(s.t, s.finger_current, s.finger_position, servo_error=bool(s.faults),
-                                         vision_mature_count=count))
+            cmd = ctl.tick(
+                GripperSample(
+                    s.t, s.finger_current, s.finger_position, servo_error=bool(s.faults), vision_mature_count=count
+                )
+            )
             self.want_vision = cmd.want_vision
             self.gripper.set_fingers(cmd.finger_position_m, cmd.finger_current_a)
             self.gripper.set_bands(cmd.band_velocity_m_s)
@@ -53,7 +63,13 @@ class GripCycle:
         return False
 
 
-def run_cycle(gripper, clock, ctl: GripperController, vision_count: Callable[[], int], limit_s: float,
-              on_tick: Tick = lambda s, c: None) -> None:
+def run_cycle(
+    gripper,
+    clock,
+    ctl: GripperController,
+    vision_count: Callable[[], int],
+    limit_s: float,
+    on_tick: Tick = lambda s, c: None,
+) -> None:
     """The whole cycle at once."""
     GripCycle(gripper, clock, ctl, vision_count, limit_s, on_tick).run()

@@ -14,16 +14,19 @@ from .flow import ClusterWork, HarvestFlow, Listener
 from .records import SessionRecords
 from .summary import is_presented
 
-TRUTH_MATCH_M = 0.08          # a candidate region within this of a true cluster presents that cluster
-SAMPLES_PER_WRITE = 50        # gripper samples go to the records (and the display) a second at a time
+TRUTH_MATCH_M = 0.08  # a candidate region within this of a true cluster presents that cluster
+SAMPLES_PER_WRITE = 50  # gripper samples go to the records (and the display) a second at a time
 
 
 def nearest_truth(truth, p: np.ndarray, exclude=()):
     """The simulator's cluster a point presents (within TRUTH_MATCH_M), for scoring only."""
     if truth is None:
         return None
-    best = min((c for c in truth.clusters if c.id not in exclude),
-               key=lambda c: float(np.linalg.norm(c.centroid - p)), default=None)
+    best = min(
+        (c for c in truth.clusters if c.id not in exclude),
+        key=lambda c: float(np.linalg.norm(c.centroid - p)),
+        default=None,
+    )
     return best if best is not None and np.linalg.norm(best.centroid - p) <= TRUTH_MATCH_M else None
 
 
@@ -73,24 +76,40 @@ class Recorder(Listener):
 
     def transition(self, flow: HarvestFlow, step: Step) -> None:
         sw = flow.stop_work
-        self.records.transition(step.t, sw.stop if sw else 0, flow.k, step.source.value, step.target.value,
-                                step.outcome.value, step.cause)
+        self.records.transition(
+            step.t, sw.stop if sw else 0, flow.k, step.source.value, step.target.value, step.outcome.value, step.cause
+        )
         if step.source == Phase.GLOBAL_SCAN and step.outcome is Outcome.NO_CANDIDATES:
             self.records.stop(sw.stop, sw.t_start, step.t, len(sw.scan.detections), 0, 0, [])
-        elif step.source == Phase.SELECT:      # planned; the stop's end is written when it is done with
+        elif step.source == Phase.SELECT:  # planned; the stop's end is written when it is done with
             self._stop_row(sw, None)
         elif step.outcome is Outcome.NONE_LEFT:
             self._stop_row(sw, step.t)
 
     def _stop_row(self, sw, t_end: float | None) -> None:
-        self.records.stop(sw.stop, sw.t_start, t_end, len(sw.scan.detections), len(sw.regions), len(sw.scans),
-                          [{"candidate": r.candidate, "reason": r.reason} for r in sw.rejected])
+        self.records.stop(
+            sw.stop,
+            sw.t_start,
+            t_end,
+            len(sw.scan.detections),
+            len(sw.regions),
+            len(sw.scans),
+            [{"candidate": r.candidate, "reason": r.reason} for r in sw.rejected],
+        )
 
     def gripper_tick(self, flow, work, s, cmd) -> None:
         ctl = work.grip.ctl
         tr = ctl.trace
-        self.samples.append((s.t, ctl.state.value, *(s.finger_current * 1000), *(np.asarray(tr.threshold[-1]) * 1000),
-                             *np.asarray(tr.alpha[-1], float), float(np.max(cmd.band_velocity_m_s))))
+        self.samples.append(
+            (
+                s.t,
+                ctl.state.value,
+                *(s.finger_current * 1000),
+                *(np.asarray(tr.threshold[-1]) * 1000),
+                *np.asarray(tr.alpha[-1], float),
+                float(np.max(cmd.band_velocity_m_s)),
+            )
+        )
         if len(self.samples) == SAMPLES_PER_WRITE:
             self.records.gripper_samples(work.stop, work.k, self.samples)
             self.samples = []
@@ -99,9 +118,18 @@ class Recorder(Listener):
         self.records.gripper_samples(work.stop, work.k, self.samples)
         self.samples = []
         grip = work.grip
-        self.records.attempt(work.stop, work.k, grip.t0, t_end, grip.ctl.termination, grip.contact,
-                             [{"t": tr.t, "from": tr.source.value, "to": tr.target.value, "cause": tr.cause}
-                              for tr in grip.ctl.transitions])
+        self.records.attempt(
+            work.stop,
+            work.k,
+            grip.t0,
+            t_end,
+            grip.ctl.termination,
+            grip.contact,
+            [
+                {"t": tr.t, "from": tr.source.value, "to": tr.target.value, "cause": tr.cause}
+                for tr in grip.ctl.transitions
+            ],
+        )
 
     def cluster_ended(self, flow, work: ClusterWork) -> None:
         self.records.cluster(work.stop, work.k, work.out.row())
@@ -110,6 +138,7 @@ class Recorder(Listener):
 @dataclass
 class Live:
     """What the live display shows."""
+
     stop: int = 0
     cluster: int = 0
     clusters_at_stop: int = 0

@@ -25,13 +25,22 @@ class HarvestResult:
 
 
 class HarvestRun:
-    def __init__(self, robot: Robot, site: Site, backend: Stops, detectors: CameraDetectors, records: SessionRecords,
-                 settings: HarvestSettings, on_update: Callable[[Live], None] = lambda live: None):
+    def __init__(
+        self,
+        robot: Robot,
+        site: Site,
+        backend: Stops,
+        detectors: CameraDetectors,
+        records: SessionRecords,
+        settings: HarvestSettings,
+        on_update: Callable[[Live], None] = lambda live: None,
+    ):
         self.live = Live()
         self.display = LiveDisplay(self.live, on_update)
         # the scorer first: the records and the display show what it found
-        self.flow = HarvestFlow(robot, site, backend, detectors, settings,
-                                [TruthScorer(), Recorder(records), self.display])
+        self.flow = HarvestFlow(
+            robot, site, backend, detectors, settings, [TruthScorer(), Recorder(records), self.display]
+        )
 
     @property
     def on_update(self) -> Callable[[Live], None]:

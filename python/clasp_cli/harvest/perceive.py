@@ -30,11 +30,11 @@ class ScanResult:
     truth_cluster: int | None
     seen: bool
     centroid_err_mm: float | None = None
-    depth_err_mm: float | None = None    # signed, along the horizontal from the base: + beyond the cluster
+    depth_err_mm: float | None = None  # signed, along the horizontal from the base: + beyond the cluster
     axis_err_deg: float | None = None
-    width_err_mm: float | None = None    # signed: + wider than the cluster
+    width_err_mm: float | None = None  # signed: + wider than the cluster
     planned: bool = False
-    as_hanging: bool = False             # planned for a hanging axis, the estimate's refused
+    as_hanging: bool = False  # planned for a hanging axis, the estimate's refused
     reasons: tuple = ()
     ply: str | None = None
 
@@ -45,7 +45,7 @@ class PerceiveResult:
     visible_global: int = 0
     recall: list[float] = field(default_factory=list)
     rejected_scans: Counter = field(default_factory=Counter)
-    figure_inputs: list = field(default_factory=list)   # (frame, detections, cloud, shape, truth) per seen scan
+    figure_inputs: list = field(default_factory=list)  # (frame, detections, cloud, shape, truth) per seen scan
 
 
 def _quantile(v, q):
@@ -76,17 +76,22 @@ class PerceptionScorer(Listener):
     def _recall(self, flow, scan) -> None:
         visible = self.truth.visible(scan.frame)
         # the global stage looks where the gripper can reach (harvest.scanning.global_scan)
-        truth_visible = [c.centroid for c in self.truth.clusters
-                         if visible.get(c.id) and any(self.truth.berries[b].mature for b in c.berries)
-                         and flow.reach.contains(c.centroid)[0]]
+        truth_visible = [
+            c.centroid
+            for c in self.truth.clusters
+            if visible.get(c.id)
+            and any(self.truth.berries[b].mature for b in c.berries)
+            and flow.reach.contains(c.centroid)[0]
+        ]
         self.res.visible_global += len(truth_visible)
         if truth_visible:
             self.res.recall.append((candidate_recall(scan.candidates, truth_visible), len(truth_visible)))
 
     def cluster_started(self, flow, work: ClusterWork) -> None:
         matched = nearest_truth(self.truth, work.region)
-        self.scan = ScanResult(work.stop, work.k, [float(v) for v in work.region],
-                               matched.id if matched else None, False)
+        self.scan = ScanResult(
+            work.stop, work.k, [float(v) for v in work.region], matched.id if matched else None, False
+        )
 
     def _errors(self, work: ClusterWork) -> None:
         r, shape = self.scan, work.shape
@@ -115,12 +120,26 @@ class PerceptionScorer(Listener):
         self.on_stop(stop.stop)
 
 
-def perceive(robot: Robot, backend: Stops, detectors: CameraDetectors, stops: int, out: Path,
-             on_stop: Callable[[int], None] = lambda k: None, side_looks_deg=SIDE_LOOK_YAW_DEG) -> PerceiveResult:
+def perceive(
+    robot: Robot,
+    backend: Stops,
+    detectors: CameraDetectors,
+    stops: int,
+    out: Path,
+    on_stop: Callable[[int], None] = lambda k: None,
+    side_looks_deg=SIDE_LOOK_YAW_DEG,
+) -> PerceiveResult:
     """The harvest's phases up to each cluster's grasp plan, on `stops` stops, scored."""
     scorer = PerceptionScorer(out, on_stop)
-    HarvestFlow(robot, None, backend, detectors, HarvestSettings(stops=stops, side_looks_deg=side_looks_deg), [scorer],
-                PERCEPTION_TABLE).run()
+    HarvestFlow(
+        robot,
+        None,
+        backend,
+        detectors,
+        HarvestSettings(stops=stops, side_looks_deg=side_looks_deg),
+        [scorer],
+        PERCEPTION_TABLE,
+    ).run()
     return scorer.res
 
 

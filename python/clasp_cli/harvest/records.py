@@ -31,9 +31,27 @@ CREATE TABLE IF NOT EXISTS gripper_samples (session INTEGER, stop INTEGER, k INT
     closure_r REAL, band_m_s REAL);
 CREATE TABLE IF NOT EXISTS images (session INTEGER, stop INTEGER, k INTEGER, t REAL, camera TEXT, path TEXT);
 """
-CLUSTER_FIELDS = ("candidate", "truth_cluster", "outcome", "reason", "centroid_err_mm", "axis_err_deg", "length_mm",
-                  "width_mm", "beta_deg", "gamma_deg", "mature_total", "mature_harvested", "immature_total",
-                  "immature_detached", "t_start", "t_end", "perception_s", "motion_s", "gripping_s")
+CLUSTER_FIELDS = (
+    "candidate",
+    "truth_cluster",
+    "outcome",
+    "reason",
+    "centroid_err_mm",
+    "axis_err_deg",
+    "length_mm",
+    "width_mm",
+    "beta_deg",
+    "gamma_deg",
+    "mature_total",
+    "mature_harvested",
+    "immature_total",
+    "immature_detached",
+    "t_start",
+    "t_end",
+    "perception_s",
+    "motion_s",
+    "gripping_s",
+)
 
 
 class SessionRecords:
@@ -50,42 +68,66 @@ class SessionRecords:
         self.db.close()
 
     def begin(self, name: str, site: str, backend: str, seed: int, args: dict, wall: float) -> None:
-        cur = self.db.execute("INSERT INTO sessions (name, site, backend, seed, args, started_wall) VALUES (?,?,?,?,?,?)",
-                              (name, site, backend, seed, json.dumps(args), wall))
+        cur = self.db.execute(
+            "INSERT INTO sessions (name, site, backend, seed, args, started_wall) VALUES (?,?,?,?,?,?)",
+            (name, site, backend, seed, json.dumps(args), wall),
+        )
         self.session = cur.lastrowid
         self.db.commit()
 
     def end(self, wall: float, sim_seconds: float, summary: dict) -> None:
-        self.db.execute("UPDATE sessions SET ended_wall=?, sim_seconds=?, summary=? WHERE id=?",
-                        (wall, sim_seconds, json.dumps(summary), self.session))
+        self.db.execute(
+            "UPDATE sessions SET ended_wall=?, sim_seconds=?, summary=? WHERE id=?",
+            (wall, sim_seconds, json.dumps(summary), self.session),
+        )
         self.db.commit()
 
-    def stop(self, stop: int, t_start: float, t_end: float | None, detections: int, candidates: int, feasible: int,
-             rejected: list) -> None:
-        self.db.execute("INSERT OR REPLACE INTO stops VALUES (?,?,?,?,?,?,?,?)",
-                        (self.session, stop, t_start, t_end, detections, candidates, feasible, json.dumps(rejected)))
+    def stop(
+        self,
+        stop: int,
+        t_start: float,
+        t_end: float | None,
+        detections: int,
+        candidates: int,
+        feasible: int,
+        rejected: list,
+    ) -> None:
+        self.db.execute(
+            "INSERT OR REPLACE INTO stops VALUES (?,?,?,?,?,?,?,?)",
+            (self.session, stop, t_start, t_end, detections, candidates, feasible, json.dumps(rejected)),
+        )
         self.db.commit()
 
     def cluster(self, stop: int, k: int, row: dict) -> None:
         values = [json.dumps(row[f]) if f == "candidate" else row.get(f) for f in CLUSTER_FIELDS]
-        self.db.execute(f"INSERT OR REPLACE INTO clusters VALUES (?,?,?,{','.join('?' * len(CLUSTER_FIELDS))})",
-                        (self.session, stop, k, *values))
+        self.db.execute(
+            f"INSERT OR REPLACE INTO clusters VALUES (?,?,?,{','.join('?' * len(CLUSTER_FIELDS))})",
+            (self.session, stop, k, *values),
+        )
         self.db.commit()
 
-    def attempt(self, stop: int, k: int, t_start: float, t_end: float, termination: str, grasped: bool,
-                transitions: list) -> None:
-        self.db.execute("INSERT INTO attempts VALUES (?,?,?,?,?,?,?,?)",
-                        (self.session, stop, k, t_start, t_end, termination, int(grasped), json.dumps(transitions)))
+    def attempt(
+        self, stop: int, k: int, t_start: float, t_end: float, termination: str, grasped: bool, transitions: list
+    ) -> None:
+        self.db.execute(
+            "INSERT INTO attempts VALUES (?,?,?,?,?,?,?,?)",
+            (self.session, stop, k, t_start, t_end, termination, int(grasped), json.dumps(transitions)),
+        )
         self.db.commit()
 
-    def transition(self, t: float, stop: int, k: int | None, source: str, target: str, outcome: str, cause: str) -> None:
-        self.db.execute("INSERT INTO transitions VALUES (?,?,?,?,?,?,?,?)",
-                        (self.session, t, stop, k, source, target, outcome, cause))
+    def transition(
+        self, t: float, stop: int, k: int | None, source: str, target: str, outcome: str, cause: str
+    ) -> None:
+        self.db.execute(
+            "INSERT INTO transitions VALUES (?,?,?,?,?,?,?,?)",
+            (self.session, t, stop, k, source, target, outcome, cause),
+        )
         self.db.commit()
 
     def gripper_samples(self, stop: int, k: int, rows: list[tuple]) -> None:
-        self.db.executemany("INSERT INTO gripper_samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
-                            [(self.session, stop, k, *r) for r in rows])
+        self.db.executemany(
+            "INSERT INTO gripper_samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?)", [(self.session, stop, k, *r) for r in rows]
+        )
         self.db.commit()
 
     def image(self, stop: int, k: int | None, t: float, camera: str, path: str) -> None:
@@ -113,9 +155,14 @@ def read_session(path: Path) -> dict:
     def rows(table: str, order: str) -> list[dict]:
         return [dict(r) for r in db.execute(f"SELECT * FROM {table} WHERE session=? ORDER BY {order}", (sid,))]
 
-    out = {"session": dict(s), "stops": rows("stops", "stop"), "clusters": rows("clusters", "stop, k"),
-           "attempts": rows("attempts", "t_start"), "transitions": rows("transitions", "rowid"),
-           "gripper_samples": rows("gripper_samples", "rowid")}
+    out = {
+        "session": dict(s),
+        "stops": rows("stops", "stop"),
+        "clusters": rows("clusters", "stop, k"),
+        "attempts": rows("attempts", "t_start"),
+        "transitions": rows("transitions", "rowid"),
+        "gripper_samples": rows("gripper_samples", "rowid"),
+    }
     db.close()
     for c in out["clusters"]:
         c["candidate"] = json.loads(c["candidate"]) if c["candidate"] else None

@@ -18,8 +18,8 @@ from ..planning.reach import HarvestReach
 from ..planning.scan import RELAXED_M
 from ..robot.targets import natural_roll, scan_target
 
-LOCAL_FRAMES = 3          # frames per look at most: "several consecutive frames" (SPEC 5.1 step 3)
-MATCH_REGION_M = 0.10     # a tracked cluster this close to the candidate region is the one scanned
+LOCAL_FRAMES = 3  # frames per look at most: "several consecutive frames" (SPEC 5.1 step 3)
+MATCH_REGION_M = 0.10  # a tracked cluster this close to the candidate region is the one scanned
 # The wrist search (SPEC 5.1 step 3): (pitch, yaw) offsets from the scan approach, up to 40 deg.
 WRIST_SEARCH_DEG = ((20, 0), (-20, 0), (0, 20), (0, -20), (40, 0), (-40, 0), (0, 40), (0, -40))
 # Side looks (beyond SPEC 5.1): one look sees the near third of a cluster (a median 5 of 16
@@ -36,7 +36,7 @@ class GlobalScan:
     frame: CameraFrame
     detections: list
     candidates: list[Candidate]
-    window: tuple[int, int, int, int] | None    # the part of the frame detected in (None: all, or none in reach)
+    window: tuple[int, int, int, int] | None  # the part of the frame detected in (None: all, or none in reach)
 
 
 def global_scan(camera: Camera, detector, reach: HarvestReach | None = None) -> GlobalScan:
@@ -60,9 +60,9 @@ def mature_in_view(camera: Camera, detector) -> int:
 class LocalLook:
     frames: list[CameraFrame]
     detections: list[list]
-    clusters: list[list[LocalCluster]]   # per frame
+    clusters: list[list[LocalCluster]]  # per frame
     tracker: ClusterTracker
-    offset_deg: tuple[float, float] = (0.0, 0.0)   # (pitch, yaw) of the wrist from the scan approach
+    offset_deg: tuple[float, float] = (0.0, 0.0)  # (pitch, yaw) of the wrist from the scan approach
 
     def track_near(self, p_region: np.ndarray) -> Track | None:
         track = self.tracker.nearest(p_region)
@@ -75,8 +75,9 @@ class LocalLook:
         return track.estimate() if track is not None else None
 
 
-def local_look(camera: Camera, detector, p_region: np.ndarray | None = None, frames: int = LOCAL_FRAMES,
-               offset_deg=(0.0, 0.0)) -> LocalLook:
+def local_look(
+    camera: Camera, detector, p_region: np.ndarray | None = None, frames: int = LOCAL_FRAMES, offset_deg=(0.0, 0.0)
+) -> LocalLook:
     """Eye-in-hand frames through the detector into tracked clusters (base frame): `frames`
     of them, or, given `p_region`, until a cluster near it is seen (at most `frames`)."""
     look = LocalLook([], [], [], ClusterTracker(), tuple(offset_deg))
@@ -99,8 +100,14 @@ def look_again(look: LocalLook, camera: Camera, detector, frames: int = 1) -> No
         look.tracker.update(found)
 
 
-def wrist_search(robot, move_to: Callable[[np.ndarray], object], q_now: Callable[[], np.ndarray], camera: Camera,
-                 detector, p_region: np.ndarray) -> tuple[ClusterShape | None, LocalLook | None]:
+def wrist_search(
+    robot,
+    move_to: Callable[[np.ndarray], object],
+    q_now: Callable[[], np.ndarray],
+    camera: Camera,
+    detector,
+    p_region: np.ndarray,
+) -> tuple[ClusterShape | None, LocalLook | None]:
     """SPEC 5.1 step 3: step the wrist through pitch and yaw offsets from the scan approach, up
     to 40 deg, looking again at each, until a cluster near the region is in view."""
     roll = natural_roll(robot)
@@ -117,8 +124,16 @@ def wrist_search(robot, move_to: Callable[[np.ndarray], object], q_now: Callable
     return None, None
 
 
-def side_looks(robot, move_to: Callable[[np.ndarray], object], q_now: Callable[[], np.ndarray], camera: Camera,
-               detector, look: LocalLook, shape: ClusterShape, yaws_deg=SIDE_LOOK_YAW_DEG) -> tuple[ClusterShape, int]:
+def side_looks(
+    robot,
+    move_to: Callable[[np.ndarray], object],
+    q_now: Callable[[], np.ndarray],
+    camera: Camera,
+    detector,
+    look: LocalLook,
+    shape: ClusterShape,
+    yaws_deg=SIDE_LOOK_YAW_DEG,
+) -> tuple[ClusterShape, int]:
     """Look at the cluster estimated as `shape` again from yaw offsets about it (beside the
     look's own), into the look's tracks; the fused estimate and how many side looks were
     taken (a pose the arm cannot take within RELAXED_M is left out). The camera orbits the

@@ -21,7 +21,9 @@ def is_presented(truth_cluster: int | None, has_truth: bool) -> bool:
     return truth_cluster is not None or not has_truth
 
 
-def summarise(clusters: list[dict], sim_seconds: float, wall_seconds: float, stops: int, has_truth: bool = True) -> dict:
+def summarise(
+    clusters: list[dict], sim_seconds: float, wall_seconds: float, stops: int, has_truth: bool = True
+) -> dict:
     presented = [c for c in clusters if is_presented(c["truth_cluster"], has_truth)]
     attempted = [c for c in presented if c["outcome"] in ("grasped", "failed")]
     grasped = [c for c in presented if c["outcome"] == "grasped"]

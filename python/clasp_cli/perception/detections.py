@@ -12,10 +12,10 @@ CLASSES = ("immature", "mature")
 
 @dataclass(frozen=True)
 class Detection:
-    box: tuple[int, int, int, int]   # x0, y0, x1, y1 (pixels, inclusive)
-    cls: int                         # 0 immature, 1 mature
+    box: tuple[int, int, int, int]  # x0, y0, x1, y1 (pixels, inclusive)
+    cls: int  # 0 immature, 1 mature
     score: float
-    berry: int = -1                  # the simulator's berry id (ground truth, for evaluation only); -1 unknown
+    berry: int = -1  # the simulator's berry id (ground truth, for evaluation only); -1 unknown
 
 
 class Detector(Protocol):
@@ -27,5 +27,6 @@ class Detector(Protocol):
 class CameraDetectors:
     """The detector each camera's frames go through: one object may serve both, or each camera
     its own input size (berries are a few pixels wide in the global view, tens up close)."""
+
     global_camera: Detector
     eye_in_hand: Detector

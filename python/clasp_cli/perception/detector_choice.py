@@ -24,5 +24,6 @@ def camera_detectors(name: str, site: Site, seed: int) -> CameraDetectors:
     if not s.weights.is_file():
         raise InputError(f"{s.weights}: no such detector weights (models/README.md says how to make them)")
     from .yolo_detector import YoloDetector
+
     eye = YoloDetector(s.weights, s.imgsz["eye_in_hand"], s.conf["eye_in_hand"])
     return CameraDetectors(YoloDetector(s.weights, s.imgsz["global"], s.conf["global"], model=eye.model), eye)

@@ -59,10 +59,10 @@ def knn_inliers(points: np.ndarray, k: int = 8, spread: float = 3.0) -> np.ndarr
 
 @dataclass(frozen=True)
 class ClusterShape:
-    centroid: np.ndarray   # (3,)
-    axis: np.ndarray       # (3,) unit, the leading principal direction (sign: see cluster_shape)
-    length_m: float        # extent along the axis
-    width_m: float         # largest extent across it
+    centroid: np.ndarray  # (3,)
+    axis: np.ndarray  # (3,) unit, the leading principal direction (sign: see cluster_shape)
+    length_m: float  # extent along the axis
+    width_m: float  # largest extent across it
     points: int
 
 
@@ -79,7 +79,7 @@ def cluster_shape(points: np.ndarray, down=(0.0, 0.0, -1.0), hanging_prior: floa
         raise InputError(f"a cluster needs at least 3 finite points, got {len(p)}")
     c = p.mean(axis=0)
     scatter = (p - c).T @ (p - c)
-    w, v = np.linalg.eigh(scatter)          # ascending: v[:, 2] leads
+    w, v = np.linalg.eigh(scatter)  # ascending: v[:, 2] leads
     if hanging_prior > 0:
         d = np.asarray(down, float) / np.linalg.norm(down)
         w, v = np.linalg.eigh(scatter + hanging_prior * w[1] * np.outer(d, d))
@@ -90,8 +90,9 @@ def cluster_shape(points: np.ndarray, down=(0.0, 0.0, -1.0), hanging_prior: floa
     return ClusterShape(c, axis, float(np.ptp(along)), float(width), len(p))
 
 
-def stem_line(points: np.ndarray, ring_radius_m: float, axis0: np.ndarray, point0: np.ndarray
-              ) -> tuple[np.ndarray, np.ndarray]:
+def stem_line(
+    points: np.ndarray, ring_radius_m: float, axis0: np.ndarray, point0: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """The stem a cluster's berries hang around: the line (unit axis, a point on it) whose
     distance to every berry centre is nearest `ring_radius_m`, by least squares from the
     guess (axis0, point0). A one-sided view (the near half of the rings) fixes such a line
@@ -101,7 +102,7 @@ def stem_line(points: np.ndarray, ring_radius_m: float, axis0: np.ndarray, point
     the guess is what chooses among them."""
     p = np.asarray(points, float)
     s0 = np.asarray(axis0, float) / np.linalg.norm(axis0)
-    u, v = np.linalg.svd(s0[None, :])[2][1:]      # the plane across axis0
+    u, v = np.linalg.svd(s0[None, :])[2][1:]  # the plane across axis0
 
     def line(x):
         s = s0 + x[0] * u + x[1] * v

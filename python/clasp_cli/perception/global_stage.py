@@ -13,17 +13,18 @@ from ..devices.ports import CameraFrame
 from .geometry import backproject, project, towards_centres
 
 BERRY_RADIUS_M = 0.0075  # surface to centre (SPEC 4's berries: 12-18 mm)
-REGION_RADIUS_M = 0.06   # berries this close belong to one region (configurable)
+REGION_RADIUS_M = 0.06  # berries this close belong to one region (configurable)
 
 
 @dataclass(frozen=True)
 class Candidate:
-    p_base: np.ndarray          # (3,) region centre
-    members: tuple[int, ...]    # indices of the detections it gathers
+    p_base: np.ndarray  # (3,) region centre
+    members: tuple[int, ...]  # indices of the detections it gathers
 
 
-def reach_window(frame: CameraFrame, in_reach: Callable[[np.ndarray], np.ndarray], margin_m: float = REGION_RADIUS_M
-                 ) -> tuple[int, int, int, int] | None:
+def reach_window(
+    frame: CameraFrame, in_reach: Callable[[np.ndarray], np.ndarray], margin_m: float = REGION_RADIUS_M
+) -> tuple[int, int, int, int] | None:
     """The part of a frame worth detecting in: the box (x0, y0, x1, y1, inclusive) round the
     pixels whose depth puts them where `in_reach` says the gripper can reach, grown by
     `margin_m` at their nearest depth (a region centred in reach gathers berries that far
@@ -33,7 +34,7 @@ def reach_window(frame: CameraFrame, in_reach: Callable[[np.ndarray], np.ndarray
     ok = in_reach(p_cam @ frame.T_base_cam[:3, :3].T + frame.T_base_cam[:3, 3])
     if not ok.any():
         return None
-    uv = np.rint(project(p_cam[ok], intr)).astype(int)     # the pixels again
+    uv = np.rint(project(p_cam[ok], intr)).astype(int)  # the pixels again
     grow = int(np.ceil(margin_m * max(intr.fx, intr.fy) / float(p_cam[ok, 2].min())))
     h, w = frame.depth_m.shape
     (u0, v0), (u1, v1) = uv.min(axis=0), uv.max(axis=0)
@@ -49,12 +50,12 @@ def detection_points(frame: CameraFrame, boxes, berry_radius_m: float = BERRY_RA
     pts, used = [], []
     for k, (x0, y0, x1, y1) in enumerate(boxes):
         qx, qy = (x1 - x0) // 4, (y1 - y0) // 4
-        patch = frame.depth_m[y0 + qy:y1 - qy + 1, x0 + qx:x1 - qx + 1]
+        patch = frame.depth_m[y0 + qy : y1 - qy + 1, x0 + qx : x1 - qx + 1]
         z = patch[np.isfinite(patch)]
         if z.size == 0:
             continue  # no depth there (an edge hole, out of range): the box gives no point
         depth = float(np.median(z))
-        u, v = (x0 + x1) / 2, (y0 + y1) / 2   # the box centre (inclusive pixel bounds)
+        u, v = (x0 + x1) / 2, (y0 + y1) / 2  # the box centre (inclusive pixel bounds)
         p_cam = np.array([(u - intr.cx) * depth / intr.fx, (v - intr.cy) * depth / intr.fy, depth])
         p_cam = towards_centres(p_cam[None], berry_radius_m)[0]
         pts.append(frame.T_base_cam[:3, :3] @ p_cam + frame.T_base_cam[:3, 3])

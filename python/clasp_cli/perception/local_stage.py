@@ -12,7 +12,7 @@ from ..devices.ports import CameraFrame
 from .geometry import ClusterShape, cluster_shape, knn_inliers, stem_line, towards_centres
 from .global_stage import candidate_regions
 
-CLUSTER_GAP_M = 0.03   # berry centres closer than this (about two diameters) belong to one cluster
+CLUSTER_GAP_M = 0.03  # berry centres closer than this (about two diameters) belong to one cluster
 # Berries hang on short pedicels around the stem, their centres on rings about 0.55 diameters
 # from it; the boxes' diameters come out 12.5% small (occluded edges: median over 72 clusters
 # of seeds 1-4, shipped detector), so the rings' radius is 0.63 box diameters.
@@ -33,11 +33,11 @@ HANGING_PRIOR = 2.0
 
 @dataclass(frozen=True)
 class LocalCluster:
-    shape: ClusterShape            # in the base frame
-    detections: tuple[int, ...]    # the detections it was made of
-    centres: np.ndarray            # (N, 3) the berry centres it was made of, base frame
-    camera: np.ndarray             # (3,) where the camera was, base frame
-    diameter_m: float              # the berries' mean diameter, from their boxes
+    shape: ClusterShape  # in the base frame
+    detections: tuple[int, ...]  # the detections it was made of
+    centres: np.ndarray  # (N, 3) the berry centres it was made of, base frame
+    camera: np.ndarray  # (3,) where the camera was, base frame
+    diameter_m: float  # the berries' mean diameter, from their boxes
 
 
 def berry_centres(frame: CameraFrame, boxes) -> tuple[np.ndarray, list[int], list[float]]:
@@ -48,7 +48,7 @@ def berry_centres(frame: CameraFrame, boxes) -> tuple[np.ndarray, list[int], lis
     centres, used, diameters = [], [], []
     for k, (x0, y0, x1, y1) in enumerate(boxes):
         qx, qy = (x1 - x0) // 4, (y1 - y0) // 4
-        vs, us = np.mgrid[y0 + qy:y1 - qy + 1, x0 + qx:x1 - qx + 1]
+        vs, us = np.mgrid[y0 + qy : y1 - qy + 1, x0 + qx : x1 - qx + 1]
         z = frame.depth_m[vs, us]
         ok = np.isfinite(z)
         if not ok.any():
@@ -75,7 +75,7 @@ def shape_from_views(centres: np.ndarray, cameras: np.ndarray, diameter_m: float
         # error from 11.3 to 6.1 deg (p90 29 to 22); on seeds 5-6 (35), 12.9 to 7.1.
         radius = RING_RADIUS_DIAMETERS * diameter_m
         axis, on_stem = stem_line(centres, radius, shape.axis, shape.centroid + radius * ray)
-        axis = axis if axis[2] <= 0 else -axis    # pointing down, as cluster_shape's
+        axis = axis if axis[2] <= 0 else -axis  # pointing down, as cluster_shape's
     else:
         axis, on_stem = shape.axis, shape.centroid + NEAR_SIDE_FACTOR * diameter_m * ray
     # Along the stem the centre is the middle of the seen extent, not the seen berries' mean:
@@ -104,7 +104,9 @@ def fused_shape(seen: list[LocalCluster]) -> ClusterShape:
     return shape_from_views(centres, cameras, diameter)
 
 
-def local_clusters(frame: CameraFrame, detections, gap_m: float = CLUSTER_GAP_M, min_berries: int = 3) -> list[LocalCluster]:
+def local_clusters(
+    frame: CameraFrame, detections, gap_m: float = CLUSTER_GAP_M, min_berries: int = 3
+) -> list[LocalCluster]:
     """Clusters seen in one eye-in-hand frame, in the base frame."""
     centres, used, diameters = berry_centres(frame, [d.box for d in detections])
     if len(centres) == 0:
@@ -119,6 +121,9 @@ def local_clusters(frame: CameraFrame, detections, gap_m: float = CLUSTER_GAP_M,
             continue
         d_mean = float(np.mean([diameters[m] for m in group.members]))
         shape = shape_from_views(pts[keep], np.broadcast_to(t, pts[keep].shape), d_mean)
-        out.append(LocalCluster(shape, tuple(used[m] for m, kept in zip(group.members, keep) if kept), pts[keep],
-                                t.copy(), d_mean))
+        out.append(
+            LocalCluster(
+                shape, tuple(used[m] for m, kept in zip(group.members, keep) if kept), pts[keep], t.copy(), d_mean
+            )
+        )
     return out

@@ -15,10 +15,10 @@ from .detections import Detection
 
 @dataclass(frozen=True)
 class OracleRates:
-    miss_mature: float = 0.20        # SPEC 4: 20% of mature go to background
-    miss_immature: float = 0.25      # 25% of immature
-    confuse_mature: float = 0.03     # 3% of mature predicted immature
-    confuse_immature: float = 0.03   # 3% of immature predicted mature
+    miss_mature: float = 0.20  # SPEC 4: 20% of mature go to background
+    miss_immature: float = 0.25  # 25% of immature
+    confuse_mature: float = 0.03  # 3% of mature predicted immature
+    confuse_immature: float = 0.03  # 3% of immature predicted mature
 
     def __post_init__(self):
         for name in ("miss_mature", "miss_immature", "confuse_mature", "confuse_immature"):
@@ -41,11 +41,16 @@ class OracleDetector:
             raise InputError("the oracle detector needs a simulator frame (segmentation labels)")
         out = []
         for lab in frame.extra["labels"]:
-            if window is not None and not (window[0] <= (lab.box[0] + lab.box[2]) / 2 <= window[2]
-                                           and window[1] <= (lab.box[1] + lab.box[3]) / 2 <= window[3]):
+            if window is not None and not (
+                window[0] <= (lab.box[0] + lab.box[2]) / 2 <= window[2]
+                and window[1] <= (lab.box[1] + lab.box[3]) / 2 <= window[3]
+            ):
                 continue
-            miss, confuse = ((self.rates.miss_mature, self.rates.confuse_mature) if lab.mature
-                             else (self.rates.miss_immature, self.rates.confuse_immature))
+            miss, confuse = (
+                (self.rates.miss_mature, self.rates.confuse_mature)
+                if lab.mature
+                else (self.rates.miss_immature, self.rates.confuse_immature)
+            )
             draw = self.rng.random()
             if draw < miss:
                 continue

@@ -12,7 +12,7 @@ import numpy as np
 from .geometry import ClusterShape
 from .local_stage import LocalCluster, fused_shape
 
-GATE_M = 0.04   # a detection farther than this from every track starts a new one
+GATE_M = 0.04  # a detection farther than this from every track starts a new one
 
 
 @dataclass
@@ -38,8 +38,13 @@ class ClusterTracker:
 
     def update(self, clusters: list[LocalCluster]) -> None:
         """Greedy nearest-first association of this frame's clusters to the tracks."""
-        pairs = sorted(((float(np.linalg.norm(c.shape.centroid - t.centroid)), i, j)
-                        for i, c in enumerate(clusters) for j, t in enumerate(self.tracks)))
+        pairs = sorted(
+            (
+                (float(np.linalg.norm(c.shape.centroid - t.centroid)), i, j)
+                for i, c in enumerate(clusters)
+                for j, t in enumerate(self.tracks)
+            )
+        )
         used_c, used_t = set(), set()
         for d, i, j in pairs:
             if d > self.gate_m or i in used_c or j in used_t:

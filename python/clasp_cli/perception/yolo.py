@@ -19,13 +19,17 @@ def ultralytics():
     try:
         import ultralytics as ul
     except ImportError:
-        raise InputError("the detector needs ultralytics and torch: pip install torch==2.14.1 torchvision==0.29.1 "
-                         "ultralytics==8.4.190") from None
+        raise InputError(
+            "the detector needs ultralytics and torch: pip install torch==2.14.1 torchvision==0.29.1 "
+            "ultralytics==8.4.190"
+        ) from None
     import sys
+
     from ultralytics import settings
     from ultralytics.utils import LOGGER
-    settings.update({k: False for k, v in settings.items() if isinstance(v, bool)})   # sync, mlflow, comet, ...
-    for handler in LOGGER.handlers:   # its logs and progress bars to stderr: stdout is for --json
+
+    settings.update({k: False for k, v in settings.items() if isinstance(v, bool)})  # sync, mlflow, comet, ...
+    for handler in LOGGER.handlers:  # its logs and progress bars to stderr: stdout is for --json
         if getattr(handler, "stream", None) is sys.stdout:
             handler.setStream(sys.stderr)
     return ul
@@ -36,8 +40,10 @@ def load_model(model: str):
     ul = ultralytics()
     path = Path(model)
     if path.suffix == ".pt" and not path.is_file():
-        raise InputError(f"{model}: no such weights file. COCO-pretrained weights cannot be downloaded here: place "
-                         f"yolo26n.pt (Ultralytics' release) at {path.resolve()}, or train from yolo26n.yaml")
+        raise InputError(
+            f"{model}: no such weights file. COCO-pretrained weights cannot be downloaded here: place "
+            f"yolo26n.pt (Ultralytics' release) at {path.resolve()}, or train from yolo26n.yaml"
+        )
     if path.suffix not in (".pt", ".yaml", ".yml", ".onnx"):
         raise InputError(f"{model}: a model is a .yaml definition, a .pt or an .onnx file")
     if path.suffix == ".onnx" and not path.is_file():
@@ -51,6 +57,7 @@ def ready_model(model: str, imgsz: int, device: str = "cpu"):
     Mesa's (MuJoCo's offscreen GL) is already loaded; imported first, both live. It also keeps
     the one-off set-up time out of the first real frame's latency."""
     import numpy as np
+
     yolo = load_model(model)
     yolo.predict(np.zeros((imgsz, imgsz, 3), np.uint8), imgsz=imgsz, device=device, verbose=False)
     return yolo

@@ -22,7 +22,7 @@ class YoloDetector:
     def __init__(self, weights: Path, imgsz: int, conf: float = 0.25, device: str = "cpu", model=None):
         self.weights, self.imgsz, self.conf, self.device = Path(weights), imgsz, conf, device
         if model is None:
-            with contextlib.redirect_stdout(sys.stderr):   # Ultralytics prints; stdout is for --json
+            with contextlib.redirect_stdout(sys.stderr):  # Ultralytics prints; stdout is for --json
                 model = ready_model(str(self.weights), imgsz, device)
         self.model = model
 
@@ -33,20 +33,25 @@ class YoloDetector:
         tifton global frame at 3840 took 6.1 s, an 800 x 575 crop of it 1.0 s."""
         h, w = frame.rgb.shape[:2]
         x0, y0, x1, y1 = window if window is not None else (0, 0, w - 1, h - 1)
-        crop = frame.rgb[y0:y1 + 1, x0:x1 + 1]
+        crop = frame.rgb[y0 : y1 + 1, x0 : x1 + 1]
         imgsz = self.imgsz
         if window is not None:
             imgsz = max(32, int(np.ceil(self.imgsz * max(crop.shape[:2]) / max(h, w) / 32)) * 32)
-        bgr = np.ascontiguousarray(crop[..., ::-1])     # Ultralytics takes arrays as OpenCV's BGR
+        bgr = np.ascontiguousarray(crop[..., ::-1])  # Ultralytics takes arrays as OpenCV's BGR
         with contextlib.redirect_stdout(sys.stderr):
             res = self.model.predict(bgr, imgsz=imgsz, conf=self.conf, device=self.device, verbose=False)[0]
         out = []
-        for (bx0, by0, bx1, by1), c, s in zip(res.boxes.xyxy.cpu().numpy(), res.boxes.cls.cpu().numpy().astype(int),
-                                             res.boxes.conf.cpu().numpy()):
+        for (bx0, by0, bx1, by1), c, s in zip(
+            res.boxes.xyxy.cpu().numpy(), res.boxes.cls.cpu().numpy().astype(int), res.boxes.conf.cpu().numpy()
+        ):
             # edges to inclusive pixel indices of the whole frame, as the labels and the depth
             # projection use them
-            box = (x0 + max(0, int(np.floor(bx0))), y0 + max(0, int(np.floor(by0))),
-                   x0 + min(crop.shape[1] - 1, int(np.ceil(bx1)) - 1), y0 + min(crop.shape[0] - 1, int(np.ceil(by1)) - 1))
+            box = (
+                x0 + max(0, int(np.floor(bx0))),
+                y0 + max(0, int(np.floor(by0))),
+                x0 + min(crop.shape[1] - 1, int(np.ceil(bx1)) - 1),
+                y0 + min(crop.shape[0] - 1, int(np.ceil(by1)) - 1),
+            )
             if box[2] >= box[0] and box[3] >= box[1]:
                 out.append(Detection(box, int(c), float(s)))
         return out

@@ -76,17 +76,22 @@ class Admissibility:
     gamma_rad: float
 
 
-def admissible(length_m: float, width_m: float, beta_rad: float, gamma_rad: float, opening_m: float,
-               contact_length_m: float) -> Admissibility:
+def admissible(
+    length_m: float, width_m: float, beta_rad: float, gamma_rad: float, opening_m: float, contact_length_m: float
+) -> Admissibility:
     reasons = []
     if length_m * np.sin(beta_rad) + width_m > opening_m + 1e-12:
-        reasons.append(f"does not fit the opening: L sin(beta) + W = "
-                       f"{(length_m * np.sin(beta_rad) + width_m) * 1000:.1f} mm > g = {opening_m * 1000:.0f} mm")
+        reasons.append(
+            f"does not fit the opening: L sin(beta) + W = "
+            f"{(length_m * np.sin(beta_rad) + width_m) * 1000:.1f} mm > g = {opening_m * 1000:.0f} mm"
+        )
     if beta_rad > BETA_TOLERANCE_RAD:
         reasons.append(f"out of the neutral plane: beta = {np.degrees(beta_rad):.1f} deg")
     if length_m * np.sin(gamma_rad) + width_m > contact_length_m + 1e-12:
-        reasons.append(f"leaves the rolling region: L sin(gamma) + W = "
-                       f"{(length_m * np.sin(gamma_rad) + width_m) * 1000:.1f} mm > c = {contact_length_m * 1000:.0f} mm")
+        reasons.append(
+            f"leaves the rolling region: L sin(gamma) + W = "
+            f"{(length_m * np.sin(gamma_rad) + width_m) * 1000:.1f} mm > c = {contact_length_m * 1000:.0f} mm"
+        )
     return Admissibility(not reasons, tuple(reasons), float(beta_rad), float(gamma_rad))
 
 
@@ -94,9 +99,9 @@ def admissible(length_m: float, width_m: float, beta_rad: float, gamma_rad: floa
 class GraspPlan:
     ok: bool
     reasons: tuple[str, ...]
-    q_harvest: np.ndarray | None       # the harvest pose: the TCP at the cluster centroid
-    q_approach: np.ndarray | None      # `standoff_m` back along z_T from it
-    T_harvest: np.ndarray              # the tool pose asked for
+    q_harvest: np.ndarray | None  # the harvest pose: the TCP at the cluster centroid
+    q_approach: np.ndarray | None  # `standoff_m` back along z_T from it
+    T_harvest: np.ndarray  # the tool pose asked for
     admissibility: Admissibility | None  # of the tool orientation the arm actually reaches
 
     @property
@@ -120,8 +125,7 @@ def grasp_target(s, centroid, origin=None, swing_rad: float = 0.0) -> np.ndarray
 
 def _rotate_about(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
     """Rodrigues' rotation of v about a unit axis."""
-    return (v * np.cos(angle) + np.cross(axis, v) * np.sin(angle)
-            + axis * np.dot(axis, v) * (1 - np.cos(angle)))
+    return v * np.cos(angle) + np.cross(axis, v) * np.sin(angle) + axis * np.dot(axis, v) * (1 - np.cos(angle))
 
 
 # Approach directions tried, by how far they turn about s from the boom's line: the first
@@ -130,8 +134,7 @@ def _rotate_about(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
 APPROACH_SWINGS_DEG = (0.0, 10.0, -10.0, 20.0, -20.0, 30.0, -30.0)
 
 
-def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.ndarray,
-               standoff_m: float) -> GraspPlan:
+def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.ndarray, standoff_m: float) -> GraspPlan:
     """Harvest and approach configurations for a cluster by task-mode IK (SPEC 2.1), judged by
     SPEC 5.2 on the orientation reached. Cluster axes are unoriented: y_T along s or -s,
     whichever the arm reaches with the smaller misalignment; z_T from the boom's line to the
@@ -162,8 +165,9 @@ def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.n
             break
     (reached, _, _), T, harvest, adm = best
     if not reached:
-        return GraspPlan(False, (f"harvest pose out of reach ({harvest.position_error_m * 1000:.0f} mm off)",),
-                         None, None, T, adm)
+        return GraspPlan(
+            False, (f"harvest pose out of reach ({harvest.position_error_m * 1000:.0f} mm off)",), None, None, T, adm
+        )
     if not adm.ok:
         return GraspPlan(False, adm.reasons, None, None, T, adm)
     # The approach pose keeps the harvest orientation: back along the z_T actually reached.
@@ -171,16 +175,18 @@ def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.n
     T_approach[:3, 3] -= standoff_m * T_approach[:3, 2]
     approach = robot.ik(T_approach, q0=harvest.q, mode="task")
     if approach.position_error_m > eps_p:
-        return GraspPlan(False, (f"approach pose out of reach ({approach.position_error_m * 1000:.0f} mm off)",),
-                         None, None, T, adm)
+        return GraspPlan(
+            False, (f"approach pose out of reach ({approach.position_error_m * 1000:.0f} mm off)",), None, None, T, adm
+        )
     return GraspPlan(True, (), np.array(harvest.q), np.array(approach.q), T, adm)
 
 
-HANGING = np.array([0.0, 0.0, -1.0])   # a cluster's axis hanging straight down (base frame, z up)
+HANGING = np.array([0.0, 0.0, -1.0])  # a cluster's axis hanging straight down (base frame, z up)
 
 
-def plan_grasp_or_hanging(robot, centroid, s, length_m: float, width_m: float, q_from: np.ndarray,
-                          standoff_m: float) -> tuple[GraspPlan, str | None]:
+def plan_grasp_or_hanging(
+    robot, centroid, s, length_m: float, width_m: float, q_from: np.ndarray, standoff_m: float
+) -> tuple[GraspPlan, str | None]:
     """plan_grasp for the estimated axis; where SPEC 5.2 refuses that axis (but the pose is
     reachable), for the cluster hanging straight down instead, with the refusal returned.
     One look's axis is least sure where it lies far from hanging, and clusters hang within

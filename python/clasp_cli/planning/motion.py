@@ -20,8 +20,8 @@ EXTENSION, SHOULDER, WRIST = (2,), (0, 1), (3, 4, 5)
 
 @dataclass(frozen=True)
 class Trajectory:
-    times: np.ndarray      # (N,) s from the start
-    path: np.ndarray       # (N, 6)
+    times: np.ndarray  # (N,) s from the start
+    path: np.ndarray  # (N, 6)
 
     @property
     def duration(self) -> float:
@@ -33,7 +33,7 @@ def trapezoid_time(distance: float, v_max: float, a_max: float) -> float:
     d = abs(distance)
     if d < 1e-12:
         return 0.0
-    if d <= v_max ** 2 / a_max:                   # never reaches v_max: triangular
+    if d <= v_max**2 / a_max:  # never reaches v_max: triangular
         return 2.0 * np.sqrt(d / a_max)
     return d / v_max + v_max / a_max
 
@@ -43,11 +43,13 @@ def trapezoid_fraction(t: np.ndarray, duration: float, shape: float) -> np.ndarr
     `shape` (<= 0.5) of the duration each."""
     t = np.clip(np.asarray(t, float) / duration, 0.0, 1.0)
     ta = max(min(shape, 0.5), 1e-9)
-    peak = 1.0 / (1.0 - ta)                       # normalised top speed
+    peak = 1.0 / (1.0 - ta)  # normalised top speed
     acc = peak / ta
-    s = np.where(t < ta, 0.5 * acc * t ** 2,
-                 np.where(t <= 1 - ta, 0.5 * acc * ta ** 2 + peak * (t - ta),
-                          1.0 - 0.5 * acc * (1.0 - t) ** 2))
+    s = np.where(
+        t < ta,
+        0.5 * acc * t**2,
+        np.where(t <= 1 - ta, 0.5 * acc * ta**2 + peak * (t - ta), 1.0 - 0.5 * acc * (1.0 - t) ** 2),
+    )
     return np.clip(s, 0.0, 1.0)
 
 
@@ -62,7 +64,7 @@ def segment(q_from: np.ndarray, q_to: np.ndarray, v_max: np.ndarray, a_max: np.n
         return Trajectory(np.zeros(1), np.asarray(q_from, float)[None])
     # the slowest joint's acceleration share sets the common shape
     d, v, a = abs(delta[k]), v_max[k], a_max[k]
-    shape = 0.5 if d <= v ** 2 / a else (v / a) / duration
+    shape = 0.5 if d <= v**2 / a else (v / a) / duration
     n = max(2, int(np.ceil(duration * SAMPLE_HZ)) + 1)
     t = np.linspace(0.0, duration, n)
     s = trapezoid_fraction(t, duration, shape)
@@ -74,7 +76,7 @@ def concatenate(parts: list[Trajectory]) -> Trajectory:
     for p in parts:
         if p.duration <= 0 and path:
             continue
-        skip = 1 if path else 0                   # the joint sample is shared with the previous part
+        skip = 1 if path else 0  # the joint sample is shared with the previous part
         times.append(p.times[skip:] + t0)
         path.append(p.path[skip:])
         t0 += p.duration

@@ -11,7 +11,7 @@ from ..robot import Robot
 from ..robot.targets import natural_roll, scan_target
 from .scan import RELAXED_M, plan_scans
 
-GRID_M = 0.05   # 4 s to map; at 2.5 cm (four times that) the tifton global window moved 25 px at most
+GRID_M = 0.05  # 4 s to map; at 2.5 cm (four times that) the tifton global window moved 25 px at most
 
 
 class HarvestReach:
@@ -31,7 +31,7 @@ class HarvestReach:
         lower, upper = robot.limits
         self.azimuth = (float(lower[0]), float(upper[0]))
         reached = np.zeros((len(self.Z), len(self.R)), bool)
-        for j, r in enumerate(self.R[1:], start=1):     # R = 0: no horizontal approach
+        for j, r in enumerate(self.R[1:], start=1):  # R = 0: no horizontal approach
             for i, z in enumerate(self.Z):
                 p = np.array([r, 0.0, z])
                 # the harvest pose's single task-mode solve first: it rules out most cells for

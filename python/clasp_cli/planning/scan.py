@@ -10,7 +10,7 @@ import numpy as np
 from ..robot import Robot
 from ..robot.targets import SCAN_STANDOFF_M, natural_roll, scan_target
 
-STRICT_M, RELAXED_M = 0.005, 0.015     # SPEC 2.2: within 5 mm, relaxed to 15 mm if nothing meets 5 mm
+STRICT_M, RELAXED_M = 0.005, 0.015  # SPEC 2.2: within 5 mm, relaxed to 15 mm if nothing meets 5 mm
 # Moving the shoulder (azimuth, elevation: steppers) costs more than the wrist: joint-space
 # distance weights for ordering.
 MOTION_WEIGHTS = np.array([3.0, 3.0, 1.0, 0.5, 0.5, 0.5])
@@ -25,7 +25,7 @@ class ScanPose:
     candidate: int
     q: np.ndarray
     position_error_m: float
-    approach_error_rad: float   # angle between the tool's z_T and the required approach
+    approach_error_rad: float  # angle between the tool's z_T and the required approach
 
 
 @dataclass(frozen=True)
@@ -34,8 +34,9 @@ class Rejection:
     reason: str
 
 
-def plan_scans(robot: Robot, regions: list[np.ndarray], q_current: np.ndarray,
-               standoff_m: float = SCAN_STANDOFF_M) -> tuple[list[ScanPose], list[Rejection], float]:
+def plan_scans(
+    robot: Robot, regions: list[np.ndarray], q_current: np.ndarray, standoff_m: float = SCAN_STANDOFF_M
+) -> tuple[list[ScanPose], list[Rejection], float]:
     """Feasible scan poses in visiting order, the rejected regions with reasons, and the
     position tolerance that applied (5 mm, or 15 mm when no region met 5 mm). Beyond SPEC
     2.2, a region the TCP itself cannot reach (within 15 mm, approaching horizontally) is
@@ -54,7 +55,9 @@ def plan_scans(robot: Robot, regions: list[np.ndarray], q_current: np.ndarray,
             target = scan_target(p, standoff_m, roll)
             res = robot.ik(target, q0=q_current, mode="pose")  # exact, or its best attempt in the limits
             z = robot.fk(res.q)[:3, 2]
-            attempts.append((res.position_error_m > RELAXED_M, float(np.arccos(np.clip(np.dot(z, target[:3, 2]), -1, 1))), res))
+            attempts.append(
+                (res.position_error_m > RELAXED_M, float(np.arccos(np.clip(np.dot(z, target[:3, 2]), -1, 1))), res)
+            )
         _, err, res = min(attempts, key=lambda a: (a[0], a[1]))  # in reach first, then the closest approach
         solved.append((k, res, err))
     meets = [res.position_error_m <= STRICT_M and err <= approach_tol for _, res, err in solved]
@@ -70,8 +73,9 @@ def plan_scans(robot: Robot, regions: list[np.ndarray], q_current: np.ndarray,
             harvest = robot.ik(scan_target(regions[k], 0.0, rolls[0]), q0=res.q, mode="task")
             if harvest.position_error_m > RELAXED_M:
                 # Scannable, but the gripper could not get there: not worth the visit.
-                rejected.append(Rejection(k, f"region beyond the harvest reach "
-                                             f"({harvest.position_error_m * 1000:.0f} mm off)"))
+                rejected.append(
+                    Rejection(k, f"region beyond the harvest reach ({harvest.position_error_m * 1000:.0f} mm off)")
+                )
             else:
                 feasible.append(ScanPose(k, np.array(res.q), res.position_error_m, err))
     return order_greedy(feasible, q_current), rejected, tolerance

@@ -19,11 +19,21 @@ def pr_figure(path: Path, ev: dict) -> None:
     recall, precision = np.asarray(ev["pr_curves"]["recall"]), np.asarray(ev["pr_curves"]["precision"])
     for k, prec in enumerate(precision):
         name = CLASSES[k] if len(precision) == len(CLASSES) else f"class {k}"
-        ax.plot(recall, prec, lw=1.2, label=f"{name}: AP50 {ev['classes'][name]['map50']:.3f}" if name in ev["classes"] else name)
+        ax.plot(
+            recall,
+            prec,
+            lw=1.2,
+            label=f"{name}: AP50 {ev['classes'][name]['map50']:.3f}" if name in ev["classes"] else name,
+        )
     if len(precision):
         ax.plot(recall, precision.mean(axis=0), "k", lw=2.2, label=f"all: mAP50 {ev['classes']['all']['map50']:.3f}")
-    ax.set(xlabel="recall", ylabel="precision", xlim=(0, 1), ylim=(0, 1.02),
-           title=f"precision-recall at IoU 0.5 ({ev['split']}, {ev['imgsz']} px)")
+    ax.set(
+        xlabel="recall",
+        ylabel="precision",
+        xlim=(0, 1),
+        ylim=(0, 1.02),
+        title=f"precision-recall at IoU 0.5 ({ev['split']}, {ev['imgsz']} px)",
+    )
     ax.legend(loc="lower left")
     ax.grid(alpha=0.3)
     fig.savefig(path, dpi=110)

@@ -23,23 +23,35 @@ def disc_raster(pixels: int = DISC_PIXELS) -> tuple[np.ndarray, np.ndarray]:
     """Pixel centres of the unit disc's bounding square, and which lie inside the disc."""
     c = (np.arange(pixels) + 0.5) / pixels * 2 - 1
     X, Y = np.meshgrid(c, c)
-    return np.column_stack([X.ravel(), Y.ravel()]), (X ** 2 + Y ** 2 <= 1).ravel()
+    return np.column_stack([X.ravel(), Y.ravel()]), (X**2 + Y**2 <= 1).ravel()
 
 
 def draw_map(ax, m: DexterityMap, marks, title: str, vmax: float | None = None):
     R, Z = m.R_m * 1000, m.Z_m * 1000
     g = m.settings.grid_m * 1000
     rho = np.ma.masked_invalid(m.rho)
-    image = ax.pcolormesh(np.r_[R - g / 2, R[-1] + g / 2], np.r_[Z - g / 2, Z[-1] + g / 2], rho,
-                          cmap="viridis", vmin=0.0, vmax=vmax if vmax else max(0.05, float(np.nanmax(m.rho))),
-                          shading="flat")
+    image = ax.pcolormesh(
+        np.r_[R - g / 2, R[-1] + g / 2],
+        np.r_[Z - g / 2, Z[-1] + g / 2],
+        rho,
+        cmap="viridis",
+        vmin=0.0,
+        vmax=vmax if vmax else max(0.05, float(np.nanmax(m.rho))),
+        shading="flat",
+    )
     ax.plot(m.pivot_m[0] * 1000, m.pivot_m[2] * 1000, "k+", ms=10)
-    ax.annotate("elevation pivot", (m.pivot_m[0] * 1000, m.pivot_m[2] * 1000), xytext=(8, -12),
-                textcoords="offset points", fontsize=8)
+    ax.annotate(
+        "elevation pivot",
+        (m.pivot_m[0] * 1000, m.pivot_m[2] * 1000),
+        xytext=(8, -12),
+        textcoords="offset points",
+        fontsize=8,
+    )
     for label, (r, z) in zip(MARK_LABELS, marks):
         ax.plot(r * 1000, z * 1000, "o", mfc="none", mec="red", ms=9, mew=1.5)
-        ax.annotate(label, (r * 1000, z * 1000), xytext=(6, 6), textcoords="offset points", color="red",
-                    fontweight="bold")
+        ax.annotate(
+            label, (r * 1000, z * 1000), xytext=(6, 6), textcoords="offset points", color="red", fontweight="bold"
+        )
     if m.reachable.any():  # crop to the reachable region
         RR, ZZ = np.meshgrid(R, Z)
         ax.set_xlim(0, RR[m.reachable].max() + 2 * g)
@@ -51,21 +63,31 @@ def draw_map(ax, m: DexterityMap, marks, title: str, vmax: float | None = None):
     return image
 
 
-def draw_disc(ax, achievable_raster: np.ndarray, inside: np.ndarray, label: str, rho: float, pos_mm,
-              landmarks: dict | None = None) -> None:
+def draw_disc(
+    ax, achievable_raster: np.ndarray, inside: np.ndarray, label: str, rho: float, pos_mm, landmarks: dict | None = None
+) -> None:
     """landmarks: name -> (x, y) on the disc of reference directions (the vertical, the radial)."""
     n = int(round(np.sqrt(inside.size)))
     img = np.full(inside.size, np.nan)
     img[inside] = achievable_raster.astype(float)
-    ax.imshow(img.reshape(n, n), origin="lower", extent=(-1, 1, -1, 1), cmap=ListedColormap(["#dddddd", "#2e9e44"]),
-              vmin=0, vmax=1, interpolation="nearest")
+    ax.imshow(
+        img.reshape(n, n),
+        origin="lower",
+        extent=(-1, 1, -1, 1),
+        cmap=ListedColormap(["#dddddd", "#2e9e44"]),
+        vmin=0,
+        vmax=1,
+        interpolation="nearest",
+    )
     ax.add_patch(Circle((0, 0), 1.0, fill=False, lw=1.0, color="k"))
     ax.plot(0, 0, "k+", ms=6)
     for name, (x, y) in (landmarks or {}).items():
         ax.plot(x, y, "k.", ms=5)
         ax.annotate(name, (x, y), xytext=(3, 3), textcoords="offset points", fontsize=7)
     shaded = float(achievable_raster.mean())
-    ax.set_title(f"{label}: R={pos_mm[0]:.0f}, Z={pos_mm[1]:.0f} mm\nrho={rho:.3f} (shaded share {shaded:.3f})", fontsize=9)
+    ax.set_title(
+        f"{label}: R={pos_mm[0]:.0f}, Z={pos_mm[1]:.0f} mm\nrho={rho:.3f} (shaded share {shaded:.3f})", fontsize=9
+    )
     ax.set_xlim(-1.05, 1.05)
     ax.set_ylim(-1.05, 1.05)
     ax.set_aspect("equal")
@@ -86,9 +108,16 @@ def dexterity_figure(path: Path, maps: list[tuple[str, DexterityMap]], marks, di
         image = draw_map(ax, m, marks, f"{tag} {title}", vmax=vmax)
     fig.colorbar(image, ax=fig.axes, location="left", shrink=0.7, label="orientation dexterity rho")
     for i, ((raster, inside, rho, landmarks), (r, z)) in enumerate(zip(discs, marks)):
-        draw_disc(fig.add_subplot(grid[i, n_maps]), raster, inside, MARK_LABELS[i], rho, (r * 1000, z * 1000), landmarks)
-    fig.suptitle("(b) S(P): achievable cluster axes, Lambert equal-area about the neutral gripper axis "
-                 "(centre: along it, rim: perpendicular)", fontsize=9, x=0.99, ha="right")
+        draw_disc(
+            fig.add_subplot(grid[i, n_maps]), raster, inside, MARK_LABELS[i], rho, (r * 1000, z * 1000), landmarks
+        )
+    fig.suptitle(
+        "(b) S(P): achievable cluster axes, Lambert equal-area about the neutral gripper axis "
+        "(centre: along it, rim: perpendicular)",
+        fontsize=9,
+        x=0.99,
+        ha="right",
+    )
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=130)
     plt.close(fig)

@@ -14,8 +14,15 @@ import numpy as np  # noqa: E402
 
 from ..control.gripper import Trace  # noqa: E402
 
-STATE_COLOURS = {"calibrate": "#eeeeee", "close": "#dbe9f6", "confirm": "#fde9c9", "harvest": "#d9f0d3",
-                 "vision": "#f3d9f0", "done": "#ffffff", "fault": "#f8c9c9"}
+STATE_COLOURS = {
+    "calibrate": "#eeeeee",
+    "close": "#dbe9f6",
+    "confirm": "#fde9c9",
+    "harvest": "#d9f0d3",
+    "vision": "#f3d9f0",
+    "done": "#ffffff",
+    "fault": "#f8c9c9",
+}
 
 
 def write_log(path: Path, trace: Trace) -> None:
@@ -24,8 +31,18 @@ def write_log(path: Path, trace: Trace) -> None:
         w.writerow(["t_s", "state", "current0_ma", "current1_ma", "threshold0_ma", "threshold1_ma", "alpha0", "alpha1"])
         for t, st, cur, th, a in zip(trace.t, trace.state, trace.current, trace.threshold, trace.alpha):
             th = np.where(np.isfinite(th), th * 1000, np.nan)
-            w.writerow([f"{t:.3f}", st, f"{cur[0] * 1000:.2f}", f"{cur[1] * 1000:.2f}", f"{th[0]:.2f}", f"{th[1]:.2f}",
-                        f"{a[0]:.3f}", f"{a[1]:.3f}"])
+            w.writerow(
+                [
+                    f"{t:.3f}",
+                    st,
+                    f"{cur[0] * 1000:.2f}",
+                    f"{cur[1] * 1000:.2f}",
+                    f"{th[0]:.2f}",
+                    f"{th[1]:.2f}",
+                    f"{a[0]:.3f}",
+                    f"{a[1]:.3f}",
+                ]
+            )
 
 
 def trace_figure(path: Path, trace: Trace, title: str) -> None:
@@ -48,7 +65,9 @@ def trace_figure(path: Path, trace: Trace, title: str) -> None:
         ax2.set_ylabel("closure alpha")
         if ax_i == 0:
             lines = ax.get_lines() + ax2.get_lines()
-            handles = lines + [plt.Rectangle((0, 0), 1, 1, color=c) for s, c in STATE_COLOURS.items() if s in trace.state]
+            handles = lines + [
+                plt.Rectangle((0, 0), 1, 1, color=c) for s, c in STATE_COLOURS.items() if s in trace.state
+            ]
             labels = [ln.get_label() for ln in lines] + [s for s in STATE_COLOURS if s in trace.state]
             ax.legend(handles, labels, fontsize=7, ncol=4, loc="upper left")
     axes[-1].set_xlabel("time [s]")

@@ -12,8 +12,15 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 OUTCOME_COLOURS = {"grasped": "#2e7d32", "failed": "#c62828", "skipped": "#9e9e9e"}
-GRIPPER_COLOURS = {"calibrate": "#bdbdbd", "close": "#90caf9", "confirm": "#1e88e5", "harvest": "#43a047",
-                   "vision": "#fdd835", "done": "#6d4c41", "fault": "#e53935"}
+GRIPPER_COLOURS = {
+    "calibrate": "#bdbdbd",
+    "close": "#90caf9",
+    "confirm": "#1e88e5",
+    "harvest": "#43a047",
+    "vision": "#fdd835",
+    "done": "#6d4c41",
+    "fault": "#e53935",
+}
 
 
 def _stop_offsets(stops: list[dict]) -> dict[int, float]:
@@ -35,23 +42,41 @@ def timeline_figure(path: Path, session: dict) -> None:
         ax.text(t0 + 1, 2, f"stop {s['stop']}", va="center", fontsize=7)
     for c in clusters:
         t0 = off.get(c["stop"], 0.0)
-        ax.barh(1, c["t_end"] - c["t_start"], left=t0 + c["t_start"], height=0.6,
-                color=OUTCOME_COLOURS.get(c["outcome"], "#000"), edgecolor="white")
+        ax.barh(
+            1,
+            c["t_end"] - c["t_start"],
+            left=t0 + c["t_start"],
+            height=0.6,
+            color=OUTCOME_COLOURS.get(c["outcome"], "#000"),
+            edgecolor="white",
+        )
     if samples:
         st = np.array([off.get(r["stop"], 0.0) + r["t"] for r in samples])
         states = [r["state"] for r in samples]
         start = 0
         for i in range(1, len(states) + 1):
             if i == len(states) or states[i] != states[start] or st[i] - st[i - 1] > 0.1:
-                ax.barh(0, st[i - 1] - st[start] + 0.02, left=st[start], height=0.6,
-                        color=GRIPPER_COLOURS.get(states[start], "#000"))
+                ax.barh(
+                    0,
+                    st[i - 1] - st[start] + 0.02,
+                    left=st[start],
+                    height=0.6,
+                    color=GRIPPER_COLOURS.get(states[start], "#000"),
+                )
                 start = i
     ax.set_yticks([0, 1, 2], ["gripper", "clusters", "stops"])
     ax.set_xlabel("session time (s, simulated time on the simulator)")
     handles = [plt.Rectangle((0, 0), 1, 1, color=c) for c in OUTCOME_COLOURS.values()]
     handles += [plt.Rectangle((0, 0), 1, 1, color=c) for c in GRIPPER_COLOURS.values()]
-    ax.legend(handles, [*OUTCOME_COLOURS, *GRIPPER_COLOURS], ncol=10, fontsize=7, loc="upper center",
-              bbox_to_anchor=(0.5, -0.25), frameon=False)
+    ax.legend(
+        handles,
+        [*OUTCOME_COLOURS, *GRIPPER_COLOURS],
+        ncol=10,
+        fontsize=7,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.25),
+        frameon=False,
+    )
     ax.set_title("harvest timeline: stops, clusters (by outcome), gripper cycles (by controller state)")
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -60,19 +85,27 @@ def timeline_figure(path: Path, session: dict) -> None:
 
 def outcome_figure(path: Path, summary: dict, clusters: list[dict]) -> None:
     fig, (a, b) = plt.subplots(1, 2, figsize=(11, 4))
-    reasons = {**{f"skipped: {k}": v for k, v in summary["clusters_skipped"].items()},
-               **{f"failed: {k}": v for k, v in summary["clusters_failed"].items()}}
+    reasons = {
+        **{f"skipped: {k}": v for k, v in summary["clusters_skipped"].items()},
+        **{f"failed: {k}": v for k, v in summary["clusters_failed"].items()},
+    }
     labels = ["grasped", *reasons]
     values = [summary["clusters_grasped"], *reasons.values()]
-    colours = [OUTCOME_COLOURS["grasped"]] + [OUTCOME_COLOURS["skipped" if k.startswith("skipped") else "failed"]
-                                              for k in reasons]
+    colours = [OUTCOME_COLOURS["grasped"]] + [
+        OUTCOME_COLOURS["skipped" if k.startswith("skipped") else "failed"] for k in reasons
+    ]
     a.barh(labels, values, color=colours)
     a.invert_yaxis()
     a.set_xlabel("presented clusters")
-    a.set_title(f"success {summary['success_rate'] * 100:.0f}% of {summary['clusters_presented']} "
-                f"(field trial {summary['field_trial']['success_rate'] * 100:.0f}%)", fontsize=10)
+    a.set_title(
+        f"success {summary['success_rate'] * 100:.0f}% of {summary['clusters_presented']} "
+        f"(field trial {summary['field_trial']['success_rate'] * 100:.0f}%)",
+        fontsize=10,
+    )
     served = [c for c in clusters if c["truth_cluster"] is not None]
-    parts = np.array([[c["perception_s"], c["motion_s"], c["gripping_s"]] for c in served]) if served else np.zeros((0, 3))
+    parts = (
+        np.array([[c["perception_s"], c["motion_s"], c["gripping_s"]] for c in served]) if served else np.zeros((0, 3))
+    )
     x = np.arange(len(parts))
     bottom = np.zeros(len(parts))
     for j, (name, colour) in enumerate(zip(("perception", "motion", "gripping"), ("#7e57c2", "#29b6f6", "#66bb6a"))):

@@ -13,7 +13,7 @@ import numpy as np  # noqa: E402
 
 from ..perception.geometry import project  # noqa: E402
 
-CLASS_COLOURS = ("#7cb342", "#1565c0")   # immature, mature
+CLASS_COLOURS = ("#7cb342", "#1565c0")  # immature, mature
 
 
 def scan_figure(path: Path, frame, detections, shape, truth) -> None:
@@ -31,8 +31,9 @@ def scan_figure(path: Path, frame, detections, shape, truth) -> None:
         if np.all(cam[:, 2] > 0):
             uv = project(cam, frame.intrinsics)
             ax.plot(uv[:, 0], uv[:, 1], color=colour, lw=2)
-    ax.set_title("eye-in-hand scan: boxes (blue mature, green immature); axis estimated (red) and true (white)",
-                 fontsize=9)
+    ax.set_title(
+        "eye-in-hand scan: boxes (blue mature, green immature); axis estimated (red) and true (white)", fontsize=9
+    )
     ax.axis("off")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -45,7 +46,10 @@ def cloud_figure(path: Path, cloud, shape, truth) -> None:
     mm = 1000.0
     if len(cloud):
         ax.scatter(*(cloud * mm).T, s=30, color="#1565c0", label="berry centres")
-    for c, s, colour, name in ((shape.centroid, shape.axis, "red", "estimated"), (truth.centroid, truth.axis, "black", "true")):
+    for c, s, colour, name in (
+        (shape.centroid, shape.axis, "red", "estimated"),
+        (truth.centroid, truth.axis, "black", "true"),
+    ):
         ends = np.array([c - 0.5 * shape.length_m * s, c + 0.5 * shape.length_m * s]) * mm
         ax.plot(*ends.T, color=colour, lw=2, label=f"{name} axis")
         ax.scatter(*(c * mm), color=colour, marker="x", s=60)

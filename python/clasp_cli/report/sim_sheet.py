@@ -19,8 +19,11 @@ BOX_COLOURS = {True: "#ffcc00", False: "#00e5ff"}  # mature, immature
 def draw_boxes(ax, frame: CameraFrame) -> None:
     for lab in frame.extra["labels"]:
         x0, y0, x1, y1 = lab.box
-        ax.add_patch(Rectangle((x0 - 0.5, y0 - 0.5), x1 - x0 + 1, y1 - y0 + 1, fill=False, lw=0.8,
-                               edgecolor=BOX_COLOURS[lab.mature]))
+        ax.add_patch(
+            Rectangle(
+                (x0 - 0.5, y0 - 0.5), x1 - x0 + 1, y1 - y0 + 1, fill=False, lw=0.8, edgecolor=BOX_COLOURS[lab.mature]
+            )
+        )
 
 
 def camera_preview(path: Path, frame: CameraFrame, title: str) -> None:

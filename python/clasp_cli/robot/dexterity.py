@@ -38,7 +38,9 @@ class DexteritySettings:
         if not (10 <= self.directions <= 1_000_000):
             raise InputError(f"directions must be between 10 and 1000000, got {self.directions}")
         if not (math.radians(0.05) <= self.wrist_step_rad <= math.radians(20)):
-            raise InputError(f"the wrist step must be between 0.05 and 20 deg, got {math.degrees(self.wrist_step_rad):g}")
+            raise InputError(
+                f"the wrist step must be between 0.05 and 20 deg, got {math.degrees(self.wrist_step_rad):g}"
+            )
 
     def native(self) -> "_native.DexterityOptions":
         o = _native.DexterityOptions()
@@ -49,13 +51,13 @@ class DexteritySettings:
 
 @dataclass
 class DexterityMap:
-    R_m: np.ndarray          # (nR,) cell centres
-    Z_m: np.ndarray          # (nZ,)
-    reachable: np.ndarray    # (nZ, nR) bool
-    rho: np.ndarray          # (nZ, nR), NaN where unreachable
+    R_m: np.ndarray  # (nR,) cell centres
+    Z_m: np.ndarray  # (nZ,)
+    reachable: np.ndarray  # (nZ, nR) bool
+    rho: np.ndarray  # (nZ, nR), NaN where unreachable
     settings: DexteritySettings
     azimuth_range_rad: float
-    pivot_m: np.ndarray      # elevation pivot (frame-1 origin), base frame
+    pivot_m: np.ndarray  # elevation pivot (frame-1 origin), base frame
 
     def cell_volume_m3(self) -> np.ndarray:
         """Volume each cell sweeps about the base axis over the azimuth range, (nZ, nR)."""
@@ -75,7 +77,9 @@ def reach(robot: Robot, settings: DexteritySettings) -> dict:
     return _native.reach_range(robot.chain, settings.native())
 
 
-def compute_map(robot: Robot, settings: DexteritySettings, progress: Callable[[int, int], None] | None = None) -> DexterityMap:
+def compute_map(
+    robot: Robot, settings: DexteritySettings, progress: Callable[[int, int], None] | None = None
+) -> DexterityMap:
     """The dexterity map of the cross-section. progress(done, total) is called between chunks."""
     g = settings.grid_m
     pivot = elevation_pivot(robot)
@@ -103,8 +107,7 @@ def compute_map(robot: Robot, settings: DexteritySettings, progress: Callable[[i
         done += len(chunk)
         if progress:
             progress(done, len(candidates))
-    return DexterityMap(R, Z, reachable.reshape(RR.shape), rho.reshape(RR.shape), settings,
-                        float(hi[0] - lo[0]), pivot)
+    return DexterityMap(R, Z, reachable.reshape(RR.shape), rho.reshape(RR.shape), settings, float(hi[0] - lo[0]), pivot)
 
 
 def weighted_quantile(values: np.ndarray, weights: np.ndarray, q: float) -> float:
@@ -122,13 +125,24 @@ def convergence_uncertainty_pp(robot: Robot, m: DexterityMap, cells: int = 48) -
     if idx.size == 0:
         return {"rms_pp": 0.0, "max_pp": 0.0, "cells": 0}
     pick = idx[np.linspace(0, idx.size - 1, min(cells, idx.size)).round().astype(int)]
-    fine = DexteritySettings(m.settings.grid_m, 4 * m.settings.directions, m.settings.wrist_step_rad / 2, m.settings.threads)
-    _, rho_fine = _native.dexterity_cells(robot.chain, np.column_stack([RR.ravel()[pick], ZZ.ravel()[pick]]),
-                                          _native.fibonacci_hemisphere(fine.directions), fine.native())
+    fine = DexteritySettings(
+        m.settings.grid_m, 4 * m.settings.directions, m.settings.wrist_step_rad / 2, m.settings.threads
+    )
+    _, rho_fine = _native.dexterity_cells(
+        robot.chain,
+        np.column_stack([RR.ravel()[pick], ZZ.ravel()[pick]]),
+        _native.fibonacci_hemisphere(fine.directions),
+        fine.native(),
+    )
     diff = (m.rho.ravel()[pick] - rho_fine) * 100
-    return {"rms_pp": float(np.sqrt(np.mean(diff ** 2))), "max_pp": float(np.max(np.abs(diff))),
-            "mean_pp": float(np.mean(diff)), "cells": int(pick.size),
-            "fine_directions": fine.directions, "fine_wrist_step_deg": math.degrees(fine.wrist_step_rad)}
+    return {
+        "rms_pp": float(np.sqrt(np.mean(diff**2))),
+        "max_pp": float(np.max(np.abs(diff))),
+        "mean_pp": float(np.mean(diff)),
+        "cells": int(pick.size),
+        "fine_directions": fine.directions,
+        "fine_wrist_step_deg": math.degrees(fine.wrist_step_rad),
+    }
 
 
 def summarise(robot: Robot, m: DexterityMap, inner_mm: float = 1000.0, low_z_mm: float = 400.0) -> dict:
@@ -152,17 +166,21 @@ def summarise(robot: Robot, m: DexterityMap, inner_mm: float = 1000.0, low_z_mm:
         "cells_reachable": int(m.reachable.sum()),
     }
     if rho.size:
-        out.update({
-            "rho_median": weighted_quantile(rho, w, 0.5),
-            "rho_q1": weighted_quantile(rho, w, 0.25),
-            "rho_q3": weighted_quantile(rho, w, 0.75),
-            "rho_mean": float(np.average(rho, weights=w)),
-            "frac_rho_gt_20": float(w[rho > 0.2].sum() / w.sum()),
-            "region_inner_mean": region_mean(dist <= inner_mm / 1000),
-            "region_low_mean": region_mean(z < low_z_mm / 1000),
-        })
-    out["regions"] = {"inner": f"reach_min to {inner_mm:g} mm from the elevation pivot",
-                      "low": f"Z below {low_z_mm:g} mm"}
+        out.update(
+            {
+                "rho_median": weighted_quantile(rho, w, 0.5),
+                "rho_q1": weighted_quantile(rho, w, 0.25),
+                "rho_q3": weighted_quantile(rho, w, 0.75),
+                "rho_mean": float(np.average(rho, weights=w)),
+                "frac_rho_gt_20": float(w[rho > 0.2].sum() / w.sum()),
+                "region_inner_mean": region_mean(dist <= inner_mm / 1000),
+                "region_low_mean": region_mean(z < low_z_mm / 1000),
+            }
+        )
+    out["regions"] = {
+        "inner": f"reach_min to {inner_mm:g} mm from the elevation pivot",
+        "low": f"Z below {low_z_mm:g} mm",
+    }
     return out
 
 
@@ -211,7 +229,8 @@ def lambert_disc(directions: np.ndarray, centre: np.ndarray) -> np.ndarray:
     d = directions / np.linalg.norm(directions, axis=1, keepdims=True)
     d = np.where((d @ c)[:, None] < 0, -d, d)  # s ~ -s: take the representative facing c
     helper = np.array([0.0, 0.0, 1.0]) if abs(c[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    e1 = np.cross(helper, c); e1 /= np.linalg.norm(e1)
+    e1 = np.cross(helper, c)
+    e1 /= np.linalg.norm(e1)
     e2 = np.cross(c, e1)
     r = np.linalg.norm(d - c, axis=1) / math.sqrt(2.0)  # the chord is 2 sin(theta / 2); rim at sqrt(2)
     phi = np.arctan2(d @ e2, d @ e1)
@@ -222,10 +241,11 @@ def lambert_disc_inverse(xy: np.ndarray, centre: np.ndarray) -> np.ndarray:
     """Directions of points of the unit disc (the inverse of lambert_disc)."""
     c = centre / np.linalg.norm(centre)
     helper = np.array([0.0, 0.0, 1.0]) if abs(c[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    e1 = np.cross(helper, c); e1 /= np.linalg.norm(e1)
+    e1 = np.cross(helper, c)
+    e1 /= np.linalg.norm(e1)
     e2 = np.cross(c, e1)
     r = np.clip(np.hypot(xy[:, 0], xy[:, 1]) * math.sqrt(2.0), 0.0, math.sqrt(2.0))
-    cos_t = 1.0 - r ** 2 / 2.0
-    sin_t = np.sqrt(np.clip(1.0 - cos_t ** 2, 0.0, 1.0))
+    cos_t = 1.0 - r**2 / 2.0
+    sin_t = np.sqrt(np.clip(1.0 - cos_t**2, 0.0, 1.0))
     phi = np.arctan2(xy[:, 1], xy[:, 0])
-    return (cos_t[:, None] * c + sin_t[:, None] * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2))
+    return cos_t[:, None] * c + sin_t[:, None] * (np.cos(phi)[:, None] * e1 + np.sin(phi)[:, None] * e2)

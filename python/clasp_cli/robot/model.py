@@ -69,9 +69,9 @@ class GripperSpec:
     finger_model: str
     band_model: str
     band_gearing: float
-    mount_roll: float        # rad, the gripper turned about z_T on the last joint's flange
+    mount_roll: float  # rad, the gripper turned about z_T on the last joint's flange
     finger_m_per_rad: float  # band-surface travel per radian of the finger servo
-    band_m_per_rad: float    # band-surface travel per radian of the band servo (gearing x roller)
+    band_m_per_rad: float  # band-surface travel per radian of the band servo (gearing x roller)
 
     @property
     def finger_stroke_m(self) -> float:
@@ -174,17 +174,31 @@ def _actuators(path: Path, section, joints: tuple[JointSpec, ...]) -> tuple[Actu
         speed_key, accel_key = f"max_speed_{unit}_s", f"max_accel_{unit}_s2"
         unknown_keys(path, where, a, ("kind", "model", speed_key, accel_key))
         to_si = math.radians if j.type == "revolute" else (lambda mm: mm / 1000.0)
-        out.append(ActuatorSpec(text(path, where, a, "kind", ACTUATOR_KINDS), text(path, where, a, "model"),
-                                to_si(number(path, where, a, speed_key, low=1e-6)),
-                                to_si(number(path, where, a, accel_key, low=1e-6))))
+        out.append(
+            ActuatorSpec(
+                text(path, where, a, "kind", ACTUATOR_KINDS),
+                text(path, where, a, "model"),
+                to_si(number(path, where, a, speed_key, low=1e-6)),
+                to_si(number(path, where, a, accel_key, low=1e-6)),
+            )
+        )
     return tuple(out)
 
 
 def _gripper(path: Path, g) -> GripperSpec:
     if not isinstance(g, dict):
         raise fail(path, "gripper", "must be a mapping")
-    keys = ("opening_mm", "band_contact_length_mm", "finger_height_mm", "finger_model", "band_model", "band_gearing",
-            "mount_roll_deg", "finger_mm_per_rad", "band_roller_radius_mm")
+    keys = (
+        "opening_mm",
+        "band_contact_length_mm",
+        "finger_height_mm",
+        "finger_model",
+        "band_model",
+        "band_gearing",
+        "mount_roll_deg",
+        "finger_mm_per_rad",
+        "band_roller_radius_mm",
+    )
     unknown_keys(path, "gripper", g, keys)
     return GripperSpec(
         opening_m=number(path, "gripper", g, "opening_mm", low=1) / 1000,
@@ -196,7 +210,8 @@ def _gripper(path: Path, g) -> GripperSpec:
         mount_roll=math.radians(number(path, "gripper", g, "mount_roll_deg")) if "mount_roll_deg" in g else 0.0,
         finger_m_per_rad=number(path, "gripper", g, "finger_mm_per_rad", low=1e-6) / 1000,
         band_m_per_rad=number(path, "gripper", g, "band_gearing", low=1e-6)
-        * number(path, "gripper", g, "band_roller_radius_mm", low=1e-6) / 1000,
+        * number(path, "gripper", g, "band_roller_radius_mm", low=1e-6)
+        / 1000,
     )
 
 
@@ -206,7 +221,7 @@ class BusServo:
     id: int
     model: str
     mode: int
-    scale: float             # joint unit (m or rad) per radian of the servo
+    scale: float  # joint unit (m or rad) per radian of the servo
 
 
 @dataclass(frozen=True)
@@ -225,7 +240,7 @@ GRIPPER_SERVOS = ("finger_left", "finger_right", "band_left", "band_right")
 class StepperJoint:
     name: str
     axis: int
-    steps_per_rev: int       # of the joint: pulses per motor turn x gearbox x belt
+    steps_per_rev: int  # of the joint: pulses per motor turn x gearbox x belt
 
 
 @dataclass(frozen=True)
@@ -255,10 +270,14 @@ def _entries(path: Path, section: str, doc, key: str, fields: tuple[str, ...], n
 
 def _steppers(path: Path, st, joints: tuple[JointSpec, ...]) -> StepperSpec:
     out = []
-    for name, where, e in _entries(path, "steppers", st, "joints", ("axis", "pulses_per_motor_rev", "gearbox", "belt"),
-                                   [j.name for j in joints]):
-        steps = (number(path, where, e, "pulses_per_motor_rev", low=1) * number(path, where, e, "gearbox", low=1e-6)
-                 * number(path, where, e, "belt", low=1e-6))
+    for name, where, e in _entries(
+        path, "steppers", st, "joints", ("axis", "pulses_per_motor_rev", "gearbox", "belt"), [j.name for j in joints]
+    ):
+        steps = (
+            number(path, where, e, "pulses_per_motor_rev", low=1)
+            * number(path, where, e, "gearbox", low=1e-6)
+            * number(path, where, e, "belt", low=1e-6)
+        )
         out.append(StepperJoint(name, int(number(path, where, e, "axis", low=0, high=1)), int(round(steps))))
     if len({j.axis for j in out}) != len(out):
         raise fail(path, "steppers", "two joints on one axis")
@@ -267,10 +286,12 @@ def _steppers(path: Path, st, joints: tuple[JointSpec, ...]) -> StepperSpec:
 
 def _bus(path: Path, b, joints: tuple[JointSpec, ...], gripper: GripperSpec) -> BusSpec:
     from ..devices.hw.dynamixel_tables import MODELS
+
     known = {j.name: j for j in joints}
     out, ids = [], set()
-    for name, where, e in _entries(path, "bus", b, "servos", ("id", "model", "mode", "mm_per_rad"),
-                                   [*known, *GRIPPER_SERVOS]):
+    for name, where, e in _entries(
+        path, "bus", b, "servos", ("id", "model", "mode", "mm_per_rad"), [*known, *GRIPPER_SERVOS]
+    ):
         dxl_id = int(number(path, where, e, "id", low=0, high=252))
         if dxl_id in ids:
             raise fail(path, where, f"id {dxl_id} is used twice")
@@ -302,7 +323,9 @@ def _mount_gripper(path: Path, joints: tuple[JointSpec, ...], roll: float) -> tu
         return joints
     last = joints[-1]
     if last.type != "revolute" or abs(last.a) > 1e-12 or abs(last.alpha) > 1e-12:
-        raise fail(path, "gripper.mount_roll_deg", "needs a last joint that is revolute with a_mm = 0 and alpha_deg = 0")
+        raise fail(
+            path, "gripper.mount_roll_deg", "needs a last joint that is revolute with a_mm = 0 and alpha_deg = 0"
+        )
     return (*joints[:-1], replace(last, theta=last.theta + roll))
 
 
@@ -323,7 +346,13 @@ def read_robot_model(path: Path) -> RobotModel:
         if key not in doc:
             raise fail(path, "top level", f"missing key '{key}'")
     gripper = _gripper(path, doc["gripper"])
-    return RobotModel(name=str(doc.get("name", path.stem)), joints=_mount_gripper(path, joints, gripper.mount_roll),
-                      ik=_ik(path, doc["ik"], joints), actuators=_actuators(path, doc["actuators"], joints),
-                      gripper=gripper, bus=_bus(path, doc["bus"], joints, gripper),
-                      steppers=_steppers(path, doc["steppers"], joints), source=path)
+    return RobotModel(
+        name=str(doc.get("name", path.stem)),
+        joints=_mount_gripper(path, joints, gripper.mount_roll),
+        ik=_ik(path, doc["ik"], joints),
+        actuators=_actuators(path, doc["actuators"], joints),
+        gripper=gripper,
+        bus=_bus(path, doc["bus"], joints, gripper),
+        steppers=_steppers(path, doc["steppers"], joints),
+        source=path,
+    )

@@ -68,8 +68,13 @@ class Robot:
         """u(q): the unit vector in which the TCP moves as the extension joint extends."""
         return _native.travel_axis(self.chain, self._q(q))
 
-    def ik_options(self, mode: str = "pose", position_tolerance_m: float | None = None,
-                   orientation_tolerance_rad: float | None = None, max_iterations: int | None = None):
+    def ik_options(
+        self,
+        mode: str = "pose",
+        position_tolerance_m: float | None = None,
+        orientation_tolerance_rad: float | None = None,
+        max_iterations: int | None = None,
+    ):
         """Solver options for a mode; tolerances default to exact (pose) or to eps_p, eps_R (task)."""
         if mode not in ("pose", "task"):
             raise InputError(f"IK mode must be 'pose' or 'task', got {mode!r}")
@@ -104,7 +109,9 @@ class Robot:
         if T.ndim != 3 or T.shape[1:] != (4, 4):
             raise InputError(f"targets must be (N, 4, 4), got shape {T.shape}")
         try:
-            Q, ok, _, _ = _native.ik_batch(self.chain, T, None if q0 is None else np.asarray(q0, float), options, threads)
+            Q, ok, _, _ = _native.ik_batch(
+                self.chain, T, None if q0 is None else np.asarray(q0, float), options, threads
+            )
         except ValueError as exc:
             raise InputError(str(exc)) from None
         return Q, ok
@@ -119,6 +126,8 @@ def load_robot(path: str | Path | None = None) -> Robot:
     if path is None:
         path = default_robot_file()
         if not path.is_file():
-            raise ConfigError(f"{path}: robot file not found (run from the project folder, set CLASP_ROOT "
-                              "to it, or pass --robot FILE)")
+            raise ConfigError(
+                f"{path}: robot file not found (run from the project folder, set CLASP_ROOT "
+                "to it, or pass --robot FILE)"
+            )
     return Robot(read_robot_model(Path(path)))

@@ -49,8 +49,9 @@ def natural_roll(robot) -> float:
     return math.atan2(float(x_T @ x0[:, 1]), float(x_T @ x0[:, 0]))
 
 
-def scan_target(p_region, standoff_m: float = SCAN_STANDOFF_M, roll_rad: float = 0.0,
-                yaw_rad: float = 0.0, pitch_rad: float = 0.0) -> np.ndarray:
+def scan_target(
+    p_region, standoff_m: float = SCAN_STANDOFF_M, roll_rad: float = 0.0, yaw_rad: float = 0.0, pitch_rad: float = 0.0
+) -> np.ndarray:
     """SPEC 2.2's scan pose: the tool `standoff_m` from the region along the horizontal from
     the base, facing it; yaw (about the vertical) and pitch (downwards) offsets turn the
     approach from there, as the wrist search of SPEC 5.1 does."""

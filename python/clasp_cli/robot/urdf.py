@@ -20,12 +20,14 @@ def row_fixed_transform(j: JointSpec) -> np.ndarray:
     """The fixed part of a DH row: Rz(theta offset) Tz(d offset) Tx(a) Rx(alpha)."""
     ct, st = math.cos(j.theta), math.sin(j.theta)
     ca, sa = math.cos(j.alpha), math.sin(j.alpha)
-    return np.array([
-        [ct, -st * ca, st * sa, j.a * ct],
-        [st, ct * ca, -ct * sa, j.a * st],
-        [0.0, sa, ca, j.d],
-        [0.0, 0.0, 0.0, 1.0],
-    ])
+    return np.array(
+        [
+            [ct, -st * ca, st * sa, j.a * ct],
+            [st, ct * ca, -ct * sa, j.a * st],
+            [0.0, sa, ca, j.d],
+            [0.0, 0.0, 0.0, 1.0],
+        ]
+    )
 
 
 def rpy_from_matrix(R: np.ndarray) -> tuple[float, float, float]:

@@ -13,8 +13,7 @@ from .gripper_physics import CURRENT_NOISE_A, GripperBench, holding_current, unl
 from .render import CameraRenderer, cluster_visibility
 from .world import SimWorld
 
-
-FRAME_PERIOD_S = 1 / 15   # both cameras at 15 fps with depth at full resolution
+FRAME_PERIOD_S = 1 / 15  # both cameras at 15 fps with depth at full resolution
 
 
 class SimClock:
@@ -80,7 +79,7 @@ class SimGripper:
 
     def state(self) -> GripperState:
         w, bench = self.world, self.world.gripper_bench
-        if bench is None:   # open: the servos hold the fingers' weight (the bench does once closing)
+        if bench is None:  # open: the servos hold the fingers' weight (the bench does once closing)
             gravity_tool = w.tool_pose()[:3, :3].T @ w.model.opt.gravity
             current = self.unloaded_a + holding_current(gravity_tool) + w.rng.normal(0, CURRENT_NOISE_A, 2)
             return GripperState(w.time, w.data.qpos[w.finger_qpos].copy(), current, np.zeros(2))
@@ -120,8 +119,9 @@ class BenchGripper:
 
     def state(self) -> GripperState:
         b = self.bench
-        return GripperState(float(b.data.time), b.finger_position(), b.finger_current(),
-                            np.full(2, b.band_speed if b.bands_on else 0.0))
+        return GripperState(
+            float(b.data.time), b.finger_position(), b.finger_current(), np.full(2, b.band_speed if b.bands_on else 0.0)
+        )
 
     def set_fingers(self, position_m: np.ndarray, current_limit_a: np.ndarray) -> None:
         self.bench.set_fingers(position_m, current_limit_a)
@@ -153,8 +153,15 @@ class SimCamera:
     pose perception would work with: from `T_mount` (the site's hand-eye calibration: T_tool_cam
     on the arm, T_base_cam on the platform) and the arm's joints where given, else the true one."""
 
-    def __init__(self, world: SimWorld, which: str, seed: int = 0, scale: float = 1.0,
-                 T_mount: np.ndarray | None = None, labels: bool = True):
+    def __init__(
+        self,
+        world: SimWorld,
+        which: str,
+        seed: int = 0,
+        scale: float = 1.0,
+        T_mount: np.ndarray | None = None,
+        labels: bool = True,
+    ):
         if which not in ("global", "eye_in_hand"):
             raise InputError(f"no camera '{which}' in the simulator (global, eye_in_hand)")
         self.name = which
@@ -162,7 +169,7 @@ class SimCamera:
         self.renderer = CameraRenderer(world, which, model, scale)
         self.rng = np.random.default_rng([world.seed, world.stop, seed, 0 if which == "global" else 1])
         self.T_mount = T_mount
-        self.labels = labels     # frames carry the simulator's berry labels (CameraRenderer.grab)
+        self.labels = labels  # frames carry the simulator's berry labels (CameraRenderer.grab)
 
     def intrinsics(self) -> Intrinsics:
         return self.renderer.intrinsics()

@@ -22,10 +22,10 @@ PLATE_THICKNESS_M = 0.004
 
 @dataclass(frozen=True)
 class BoardPlacement:
-    image: np.ndarray            # the printed board, grey uint8, its white margin included
+    image: np.ndarray  # the printed board, grey uint8, its white margin included
     extent_m: tuple[float, float, float, float]  # x0, y0, x1, y1: the image's edges in the board frame
-    parent: str                  # "world" (the stand) or "tool" (on the gripper)
-    T_parent_board: np.ndarray   # (4, 4) board frame in the base frame or in the tool frame
+    parent: str  # "world" (the stand) or "tool" (on the gripper)
+    T_parent_board: np.ndarray  # (4, 4) board frame in the base frame or in the tool frame
 
 
 def texture_png(placement: BoardPlacement) -> bytes:
@@ -40,10 +40,24 @@ def add_board(root: ET.Element, placement: BoardPlacement) -> None:
     x0, y0, x1, y1 = placement.extent_m
     t = PLATE_THICKNESS_M
     # the front face at z = 0 faces -z (a viewer facing the board); the plate extends behind it
-    verts = np.array([(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0), (x0, y0, t), (x1, y0, t), (x1, y1, t), (x0, y1, t)])
+    verts = np.array(
+        [(x0, y0, 0), (x1, y0, 0), (x1, y1, 0), (x0, y1, 0), (x0, y0, t), (x1, y0, t), (x1, y1, t), (x0, y1, t)]
+    )
     texcoord = np.column_stack([(verts[:, 0] - x0) / (x1 - x0), (verts[:, 1] - y0) / (y1 - y0)])
-    faces = [(0, 2, 1), (0, 3, 2), (4, 5, 6), (4, 6, 7), (0, 1, 5), (0, 5, 4), (1, 2, 6), (1, 6, 5), (2, 3, 7),
-             (2, 7, 6), (3, 0, 4), (3, 4, 7)]
+    faces = [
+        (0, 2, 1),
+        (0, 3, 2),
+        (4, 5, 6),
+        (4, 6, 7),
+        (0, 1, 5),
+        (0, 5, 4),
+        (1, 2, 6),
+        (1, 6, 5),
+        (2, 3, 7),
+        (2, 7, 6),
+        (3, 0, 4),
+        (3, 4, 7),
+    ]
     asset = root.find("asset")
     ET.SubElement(asset, "texture", name="charuco", type="2d", file=TEXTURE_FILE)
     ET.SubElement(asset, "material", name="charuco", texture="charuco", emission="0.5", specular="0.05")
@@ -54,9 +68,26 @@ def add_board(root: ET.Element, placement: BoardPlacement) -> None:
         parent = next(body for body in root.iter("body") if body.get("name") == "tool")
     T = placement.T_parent_board
     body = ET.SubElement(parent, "body", name="charuco_board", pos=fmt(T[:3, 3]), quat=fmt(quat_wxyz(T[:3, :3])))
-    ET.SubElement(body, "geom", name="charuco_board", type="mesh", mesh="charuco", material="charuco", mass="0.05",
-                  contype="0", conaffinity="0")
+    ET.SubElement(
+        body,
+        "geom",
+        name="charuco_board",
+        type="mesh",
+        mesh="charuco",
+        material="charuco",
+        mass="0.05",
+        contype="0",
+        conaffinity="0",
+    )
     if placement.parent == "world":  # the stand's post, down to the ground behind the plate
-        ET.SubElement(body, "geom", name="charuco_stand", type="cylinder", size="0.012",
-                      fromto=fmt([(x0 + x1) / 2, y1, t, (x0 + x1) / 2, y1 + 1.2, t]),
-                      rgba="0.3 0.3 0.32 1", contype="0", conaffinity="0")
+        ET.SubElement(
+            body,
+            "geom",
+            name="charuco_stand",
+            type="cylinder",
+            size="0.012",
+            fromto=fmt([(x0 + x1) / 2, y1, t, (x0 + x1) / 2, y1 + 1.2, t]),
+            rgba="0.3 0.3 0.32 1",
+            contype="0",
+            conaffinity="0",
+        )

@@ -20,16 +20,16 @@ from PIL import Image
 
 from ..errors import InputError
 from ..robot import Robot
-from .adapters import SimCamera
-from .mjcf import CV_TO_MJ, quat_wxyz
 from ..site import Site
 from ..transforms import look_at
+from .adapters import SimCamera
+from .mjcf import CV_TO_MJ, quat_wxyz
 from .snapshot import scan_configuration
 from .world import SimWorld
 
 CLASSES = ("immature", "mature")
 SPLITS = ("train", "val", "test")
-VIEWS_PER_STOP = 4          # one global view and three eye-in-hand views share each world
+VIEWS_PER_STOP = 4  # one global view and three eye-in-hand views share each world
 CAMERAS = ("global", "eye_in_hand")
 MAX_STOPS_FACTOR = 10
 ATTEMPTS_PER_CLUSTER = 3
@@ -69,8 +69,13 @@ def _views(robot: Robot, world: SimWorld, rng: np.random.Generator, cameras=CAME
         for _ in range(ATTEMPTS_PER_CLUSTER):
             if made == wanted:
                 return
-            q = scan_configuration(robot, c.centroid, standoff_m=float(rng.uniform(0.08, 0.40)),
-                                   yaw_rad=math.radians(rng.uniform(-40, 40)), pitch_rad=math.radians(rng.uniform(-25, 25)))
+            q = scan_configuration(
+                robot,
+                c.centroid,
+                standoff_m=float(rng.uniform(0.08, 0.40)),
+                yaw_rad=math.radians(rng.uniform(-40, 40)),
+                pitch_rad=math.radians(rng.uniform(-25, 25)),
+            )
             if q is not None:
                 made += 1
                 yield "eye_in_hand", q
@@ -87,9 +92,17 @@ def _jitter_global(world: SimWorld, site: Site, rng: np.random.Generator) -> Non
     mujoco.mj_forward(world.model, world.data)
 
 
-def write_dataset(robot: Robot, site: Site, images: int, seed: int, out: Path, imgsz: int,
-                  split=(0.7, 0.2, 0.1), progress: Callable[[int, int], None] | None = None,
-                  cameras=CAMERAS) -> dict:
+def write_dataset(
+    robot: Robot,
+    site: Site,
+    images: int,
+    seed: int,
+    out: Path,
+    imgsz: int,
+    split=(0.7, 0.2, 0.1),
+    progress: Callable[[int, int], None] | None = None,
+    cameras=CAMERAS,
+) -> dict:
     """Render `images` labelled images from `cameras` into `out` (which must not exist yet)."""
     out = Path(out)
     cameras = tuple(cameras)
@@ -149,10 +162,18 @@ def write_dataset(robot: Robot, site: Site, images: int, seed: int, out: Path, i
             f"# rendered by `clasp sim dataset --site {site.name} --images {images} --seed {seed} --imgsz {imgsz}"
             f" --cameras {','.join(cameras)}`\n"
             f"path: {out.resolve()}\ntrain: images/train\nval: images/val\ntest: images/test\n"
-            f"names:\n  0: immature\n  1: mature\n")
-        summary = {"site": site.name, "seed": seed, "images": made, "imgsz": imgsz, "cameras": list(cameras),
-                   "classes": list(CLASSES),
-                   "splits": counts, "out": str(out)}
+            f"names:\n  0: immature\n  1: mature\n"
+        )
+        summary = {
+            "site": site.name,
+            "seed": seed,
+            "images": made,
+            "imgsz": imgsz,
+            "cameras": list(cameras),
+            "classes": list(CLASSES),
+            "splits": counts,
+            "out": str(out),
+        }
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         tmp.rename(out)
     except BaseException:

@@ -19,10 +19,10 @@ LEAF_SHELL_M = 0.15
 class Berry:
     id: int
     cluster: int
-    p: np.ndarray            # centre
+    p: np.ndarray  # centre
     diameter_m: float
     mature: bool
-    semi_mature: bool        # drawn between green and blue; labelled immature (SPEC 4)
+    semi_mature: bool  # drawn between green and blue; labelled immature (SPEC 4)
     detach_force_n: float
 
 
@@ -30,19 +30,19 @@ class Berry:
 class Cluster:
     id: int
     cultivar: str
-    top: np.ndarray          # where the stem (peduncle) leaves the branch
-    axis: np.ndarray         # unit cluster axis s, pointing from the top down the cluster
+    top: np.ndarray  # where the stem (peduncle) leaves the branch
+    axis: np.ndarray  # unit cluster axis s, pointing from the top down the cluster
     berries: list[int]
     centroid: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    length_m: float = 0.0    # extent of the berries along the axis
-    width_m: float = 0.0     # largest extent across it
+    length_m: float = 0.0  # extent of the berries along the axis
+    width_m: float = 0.0  # largest extent across it
     visible: dict = field(default_factory=dict)  # camera name -> bool, filled by the renderer
 
 
 @dataclass
 class Leaf:
     p: np.ndarray
-    R: np.ndarray            # (3, 3): columns leaf length, width, normal
+    R: np.ndarray  # (3, 3): columns leaf length, width, normal
     length_m: float
     width_m: float
 
@@ -70,20 +70,36 @@ class Field:
     def ground_truth(self) -> dict:
         """JSON-ready truth of the stop."""
         return {
-            "site": self.site, "seed": self.seed, "stop": self.stop, "hour": self.hour,
-            "clusters": [{
-                "id": c.id, "cultivar": c.cultivar, "centroid_m": c.centroid.tolist(), "axis": c.axis.tolist(),
-                "length_m": c.length_m, "width_m": c.width_m,
-                "n_mature": sum(self.berries[b].mature for b in c.berries),
-                "n_immature": sum(not self.berries[b].mature for b in c.berries),
-                "visible_global": bool(c.visible.get("global", False)),
-                "visible": dict(c.visible),
-            } for c in self.clusters],
-            "berries": [{
-                "id": b.id, "cluster": b.cluster, "p_m": b.p.tolist(), "diameter_m": b.diameter_m,
-                "maturity": "mature" if b.mature else ("semi-mature" if b.semi_mature else "immature"),
-                "detach_force_n": b.detach_force_n,
-            } for b in self.berries],
+            "site": self.site,
+            "seed": self.seed,
+            "stop": self.stop,
+            "hour": self.hour,
+            "clusters": [
+                {
+                    "id": c.id,
+                    "cultivar": c.cultivar,
+                    "centroid_m": c.centroid.tolist(),
+                    "axis": c.axis.tolist(),
+                    "length_m": c.length_m,
+                    "width_m": c.width_m,
+                    "n_mature": sum(self.berries[b].mature for b in c.berries),
+                    "n_immature": sum(not self.berries[b].mature for b in c.berries),
+                    "visible_global": bool(c.visible.get("global", False)),
+                    "visible": dict(c.visible),
+                }
+                for c in self.clusters
+            ],
+            "berries": [
+                {
+                    "id": b.id,
+                    "cluster": b.cluster,
+                    "p_m": b.p.tolist(),
+                    "diameter_m": b.diameter_m,
+                    "maturity": "mature" if b.mature else ("semi-mature" if b.semi_mature else "immature"),
+                    "detach_force_n": b.detach_force_n,
+                }
+                for b in self.berries
+            ],
         }
 
 
@@ -148,8 +164,9 @@ def generate_field(site: Site, seed: int, stop: int = 0) -> Field:
 
     canes = []
     for _ in range(int(rng.integers(c.canes_min, c.canes_max + 1))):
-        base = np.array([rng.uniform(c.front_x_m + 0.1 * c.depth_m, c.front_x_m + 0.9 * c.depth_m),
-                         rng.uniform(y_lo, y_hi), ground])
+        base = np.array(
+            [rng.uniform(c.front_x_m + 0.1 * c.depth_m, c.front_x_m + 0.9 * c.depth_m), rng.uniform(y_lo, y_hi), ground]
+        )
         top = base + np.array([rng.normal(0, 0.1), rng.normal(0, 0.1), c.cluster_z_m[1] + 0.35 - ground])
         canes.append(Cane(base, top, c.cane_radius_m * rng.uniform(0.7, 1.2)))
 
@@ -159,9 +176,12 @@ def generate_field(site: Site, seed: int, stop: int = 0) -> Field:
         cv = site.cultivars[int(rng.choice(len(site.cultivars), p=weights / weights.sum()))]
         tilt = abs(_draw(rng, site.canopy.cluster_tilt_rad))
         heading = rng.uniform(0, 2 * math.pi)
-        axis = _unit(np.array([math.sin(tilt) * math.cos(heading), math.sin(tilt) * math.sin(heading), -math.cos(tilt)]))
-        top = np.array([rng.uniform(c.front_x_m, c.front_x_m + c.depth_m), rng.uniform(y_lo, y_hi),
-                        rng.uniform(*c.cluster_z_m)])
+        axis = _unit(
+            np.array([math.sin(tilt) * math.cos(heading), math.sin(tilt) * math.sin(heading), -math.cos(tilt)])
+        )
+        top = np.array(
+            [rng.uniform(c.front_x_m, c.front_x_m + c.depth_m), rng.uniform(y_lo, y_hi), rng.uniform(*c.cluster_z_m)]
+        )
         n = int(rng.integers(cv.berries_min, cv.berries_max + 1))
         offsets, diams = _cluster_berries(rng, n, cv.berry_diameter_m.mean, cv.berry_diameter_m.sd, axis)
         p_mature = min(1.0, max(0.0, _draw(rng, cv.mature_fraction)))
@@ -194,13 +214,19 @@ def generate_field(site: Site, seed: int, stop: int = 0) -> Field:
     volume = c.width_m * c.depth_m * (c.cluster_z_m[1] + 0.25 - (c.cluster_z_m[0] - 0.15))
     for _ in range(int(rng.poisson(c.leaf_density_per_m3 * volume))):
         depth = min(c.depth_m + 0.05, rng.exponential(LEAF_SHELL_M))
-        p = np.array([c.front_x_m - 0.05 + depth, rng.uniform(y_lo - 0.1, y_hi + 0.1),
-                      rng.uniform(c.cluster_z_m[0] - 0.15, c.cluster_z_m[1] + 0.25)])
+        p = np.array(
+            [
+                c.front_x_m - 0.05 + depth,
+                rng.uniform(y_lo - 0.1, y_hi + 0.1),
+                rng.uniform(c.cluster_z_m[0] - 0.15, c.cluster_z_m[1] + 0.25),
+            ]
+        )
         normal = _unit(rng.normal(size=3))
         length_dir = _unit(_cross(normal, _unit(rng.normal(size=3))))
         L = _draw(rng, c.leaf_length_m, low=0.01)
-        leaves.append(Leaf(p, np.column_stack([length_dir, _cross(normal, length_dir), normal]), L,
-                           L * c.leaf_width_ratio))
+        leaves.append(
+            Leaf(p, np.column_stack([length_dir, _cross(normal, length_dir), normal]), L, L * c.leaf_width_ratio)
+        )
 
     return Field(site.name, seed, stop, _sun_hour(rng, site), berries, clusters, leaves, canes, twigs, ground)
 

@@ -11,8 +11,16 @@ from ..robot.model import RobotModel
 from .gripper_physics import GripperBench
 
 
-def bench_trial(robot: RobotModel, d_m: float, offset_a: float, seed: int, gravity_world, close_s: float,
-                roll_s: float, rate_hz: float) -> dict:
+def bench_trial(
+    robot: RobotModel,
+    d_m: float,
+    offset_a: float,
+    seed: int,
+    gravity_world,
+    close_s: float,
+    roll_s: float,
+    rate_hz: float,
+) -> dict:
     bench = GripperBench(robot, seed, sphere_d_m=d_m, gravity_world=gravity_world)
     bench.set_fingers(np.full(2, robot.gripper.finger_stroke_m), bench.mu_true + offset_a)
     bench.step(close_s)

@@ -51,19 +51,19 @@ from ..robot.model import FINGER_SIDES_X, RobotModel
 from .field import Berry, Cluster
 from .mjcf import FINGER_MASS_KG, fmt, gripper_bodies, quat_wxyz
 
-K_F_N_PER_A = 100.0          # 0.1 N/mA
+K_F_N_PER_A = 100.0  # 0.1 N/mA
 MU_EFF_23 = 0.9
 MU_EFF_EXP = 1.37
 F_SAT_23_N = 2.34
 F_SAT_EXP = 0.66
 TRACTION_CV = 0.03
 UNLOADED_A = 0.025
-UNLOADED_SPREAD_A = 0.003    # the two fingers differ
+UNLOADED_SPREAD_A = 0.003  # the two fingers differ
 CURRENT_NOISE_A = 0.0015
-FT_NOISE_N = 0.005           # Nano17 resolution scale
-ROLL_OFF_S = 0.7             # at BAND_SPEED_M_S
+FT_NOISE_N = 0.005  # Nano17 resolution scale
+ROLL_OFF_S = 0.7  # at BAND_SPEED_M_S
 CLUSTER_SWAY_N_PER_M = 50.0
-CLUSTER_SWAY_DAMPING = 0.2   # of critical: a pushed cluster settles within a swing or two
+CLUSTER_SWAY_DAMPING = 0.2  # of critical: a pushed cluster settles within a swing or two
 BERRY_MASS_KG = 0.002
 BAND_SPEED_M_S = 0.06
 TIMESTEP = 0.002
@@ -104,18 +104,19 @@ class BenchBerry:
     weld: int
     attached: bool = True
     detached_at: float | None = None
-    taut_s: float = 0.0          # how long a pull above its detachment force has acted
-    roll_off_s: float = 0.0      # how long it takes to roll this berry off (drawn per berry)
+    taut_s: float = 0.0  # how long a pull above its detachment force has acted
+    roll_off_s: float = 0.0  # how long it takes to roll this berry off (drawn per berry)
 
 
 @dataclass(frozen=True)
 class GraspContents:
     """What lies between the fingers: berries at tool-frame positions, the tops their clusters
     hang from, and the width that sets the bands' traction (the cluster's)."""
+
     berries: list[Berry]
-    p_tool: np.ndarray           # (N, 3)
+    p_tool: np.ndarray  # (N, 3)
     width_m: float
-    tops_tool: dict[int, np.ndarray] = field(default_factory=dict)   # cluster id -> its top
+    tops_tool: dict[int, np.ndarray] = field(default_factory=dict)  # cluster id -> its top
 
 
 def hand_aligned(cluster: Cluster, berries: list[Berry]) -> GraspContents:
@@ -125,11 +126,17 @@ def hand_aligned(cluster: Cluster, berries: list[Berry]) -> GraspContents:
     v, c = np.cross(s, target), float(np.dot(s, target))
     K = np.array([[0, -v[2], v[1]], [v[2], 0, -v[0]], [-v[1], v[0], 0]])
     R_align = np.eye(3) + K + K @ K / (1 + c) if c > -0.999 else np.diag([1.0, -1.0, -1.0])
-    return GraspContents(berries, np.array([R_align @ (b.p - cluster.centroid) for b in berries]), cluster.width_m,
-                         {cluster.id: R_align @ (cluster.top - cluster.centroid)})
+    return GraspContents(
+        berries,
+        np.array([R_align @ (b.p - cluster.centroid) for b in berries]),
+        cluster.width_m,
+        {cluster.id: R_align @ (cluster.top - cluster.centroid)},
+    )
 
 
-def in_the_jaws(robot: RobotModel, T_base_tool: np.ndarray, berries: list[Berry], clusters: list[Cluster]) -> GraspContents:
+def in_the_jaws(
+    robot: RobotModel, T_base_tool: np.ndarray, berries: list[Berry], clusters: list[Cluster]
+) -> GraspContents:
     """The berries of a field whose spheres reach into the gripper's open jaws at this tool
     pose (true positions: the grasp as it really is, errors included)."""
     g = robot.gripper
@@ -138,8 +145,11 @@ def in_the_jaws(robot: RobotModel, T_base_tool: np.ndarray, berries: list[Berry]
     for b in berries:
         p = R.T @ (b.p - t)
         r = b.diameter_m / 2
-        if abs(p[0]) < g.opening_m / 2 and abs(p[1]) < g.band_contact_length_m / 2 + r \
-                and abs(p[2]) < g.finger_height_m / 2 + r:
+        if (
+            abs(p[0]) < g.opening_m / 2
+            and abs(p[1]) < g.band_contact_length_m / 2 + r
+            and abs(p[2]) < g.finger_height_m / 2 + r
+        ):
             # A berry the open band would overlap was pushed inwards by it on the way in: the
             # approach, not a squeeze, put it there.
             half = g.opening_m / 2 - r - 0.0005
@@ -149,8 +159,9 @@ def in_the_jaws(robot: RobotModel, T_base_tool: np.ndarray, berries: list[Berry]
     for b in inside:
         counts[b.cluster] = counts.get(b.cluster, 0) + 1
     width = clusters[max(counts, key=counts.get)].width_m if counts else 0.0
-    return GraspContents(inside, np.array(p_tool).reshape(-1, 3), width,
-                         {k: R.T @ (clusters[k].top - t) for k in counts})
+    return GraspContents(
+        inside, np.array(p_tool).reshape(-1, 3), width, {k: R.T @ (clusters[k].top - t) for k in counts}
+    )
 
 
 @dataclass
@@ -163,8 +174,15 @@ class GripperBench:
     """The gripper fixed in space with a sphere (on the force sensor) or a cluster between the
     fingers. `gravity_tool` rotates gravity instead of the gripper (wrist pitch/roll grid)."""
 
-    def __init__(self, robot: RobotModel, seed: int, sphere_d_m: float | None = None,
-                 grasp: "GraspContents | None" = None, gravity_world=(0, 0, -9.81), unloaded_a=None):
+    def __init__(
+        self,
+        robot: RobotModel,
+        seed: int,
+        sphere_d_m: float | None = None,
+        grasp: "GraspContents | None" = None,
+        gravity_world=(0, 0, -9.81),
+        unloaded_a=None,
+    ):
         self.robot, self.rng = robot, np.random.default_rng([seed, 0x6B1])
         root = ET.Element("mujoco", model="gripper-bench")
         ET.SubElement(root, "compiler", angle="radian", autolimits="true")
@@ -176,13 +194,31 @@ class GripperBench:
         stroke = robot.gripper.finger_stroke_m
         for side in ("left", "right"):
             # stiff, as a Dynamixel in current-based position mode: the current limit bounds the force
-            ET.SubElement(act, "position", name=f"finger_{side}", joint=f"finger_{side}", kp="3000", kv="30",
-                          ctrlrange=fmt([0, stroke]), forcelimited="true", forcerange="-1 1")
+            ET.SubElement(
+                act,
+                "position",
+                name=f"finger_{side}",
+                joint=f"finger_{side}",
+                kp="3000",
+                kv="30",
+                ctrlrange=fmt([0, stroke]),
+                forcelimited="true",
+                forcerange="-1 1",
+            )
         self.width_m = sphere_d_m
         self.berries: list[BenchBerry] = []
         if sphere_d_m is not None:
-            ET.SubElement(world, "geom", name="sphere", type="sphere", size=f"{sphere_d_m / 2}", rgba="0.8 0.8 0.8 1",
-                          contype="1", conaffinity="1", friction="1 0.01 0.001")
+            ET.SubElement(
+                world,
+                "geom",
+                name="sphere",
+                type="sphere",
+                size=f"{sphere_d_m / 2}",
+                rgba="0.8 0.8 0.8 1",
+                contype="1",
+                conaffinity="1",
+                friction="1 0.01 0.001",
+            )
         if grasp is not None:
             self._add_berries(root, world, grasp)
         self.model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
@@ -193,10 +229,14 @@ class GripperBench:
         self.band_geom = np.array([m.geom(f"band_{s}").id for s in ("left", "right")])
         self.sphere_geom = m.geom("sphere").id if sphere_d_m is not None else -1
         for bb in self.berries:
-            bb.body, bb.geom, bb.weld = m.body(f"b{bb.berry.id}").id, m.geom(f"b{bb.berry.id}").id, m.equality(f"w{bb.berry.id}").id
+            bb.body, bb.geom, bb.weld = (
+                m.body(f"b{bb.berry.id}").id,
+                m.geom(f"b{bb.berry.id}").id,
+                m.equality(f"w{bb.berry.id}").id,
+            )
             bb.roll_off_s = float(self.rng.exponential(ROLL_OFF_S))
         self.mu_true = unloaded_current(self.rng) if unloaded_a is None else np.asarray(unloaded_a, float)
-        self.grip = 1.0 + self.rng.normal(0, TRACTION_CV)       # this grasp's band traction
+        self.grip = 1.0 + self.rng.normal(0, TRACTION_CV)  # this grasp's band traction
         self.goal_current = self.mu_true.copy()
         self.bands_on = False
         self.band_speed = BAND_SPEED_M_S
@@ -212,21 +252,35 @@ class GripperBench:
             mine = np.array([p for b, p in zip(grasp.berries, grasp.p_tool) if b.cluster == cid]).reshape(-1, 3)
             arm = float(np.linalg.norm(mine.mean(axis=0) - top)) if len(mine) else 0.0
             # a push F at the centroid turns the cluster by F * arm / k: k = sway * arm^2 moves it F / sway
-            stiffness = CLUSTER_SWAY_N_PER_M * arm ** 2
-            inertia = BERRY_MASS_KG * len(mine) * arm ** 2
+            stiffness = CLUSTER_SWAY_N_PER_M * arm**2
+            inertia = BERRY_MASS_KG * len(mine) * arm**2
             damping = CLUSTER_SWAY_DAMPING * 2 * np.sqrt(stiffness * inertia)
             body = ET.SubElement(world, "body", name=f"c{cid}", pos=fmt(R_WORLD_TOOL @ top), gravcomp="1")
             ET.SubElement(body, "joint", type="ball", stiffness=f"{stiffness:.6g}", damping=f"{damping:.6g}")
             # the berries' inertia about the top, on the body itself: through the soft welds
             # alone, the spring would swing a near-massless body unstably fast
-            ET.SubElement(body, "inertial", pos="0 0 0", mass=f"{BERRY_MASS_KG * max(len(mine), 1)}",
-                          diaginertia=fmt([max(inertia, 1e-8)] * 3))
+            ET.SubElement(
+                body,
+                "inertial",
+                pos="0 0 0",
+                mass=f"{BERRY_MASS_KG * max(len(mine), 1)}",
+                diaginertia=fmt([max(inertia, 1e-8)] * 3),
+            )
         for b, p_tool in zip(grasp.berries, grasp.p_tool):
             body = ET.SubElement(world, "body", name=f"b{b.id}", pos=fmt(R_WORLD_TOOL @ p_tool), gravcomp="1")
             ET.SubElement(body, "freejoint")
-            ET.SubElement(body, "geom", name=f"b{b.id}", type="sphere", size=f"{b.diameter_m / 2:.5g}",
-                          mass=f"{BERRY_MASS_KG}", rgba="0.2 0.24 0.42 1" if b.mature else "0.47 0.66 0.3 1",
-                          contype="1", conaffinity="1", friction="0.8 0.01 0.001")
+            ET.SubElement(
+                body,
+                "geom",
+                name=f"b{b.id}",
+                type="sphere",
+                size=f"{b.diameter_m / 2:.5g}",
+                mass=f"{BERRY_MASS_KG}",
+                rgba="0.2 0.24 0.42 1" if b.mature else "0.47 0.66 0.3 1",
+                contype="1",
+                conaffinity="1",
+                friction="0.8 0.01 0.001",
+            )
             hung = {"body2": f"c{b.cluster}"} if b.cluster in grasp.tops_tool else {}
             ET.SubElement(eq, "weld", name=f"w{b.id}", body1=f"b{b.id}", solref="0.004 1", **hung)
             self.berries.append(BenchBerry(b, -1, -1, -1))
@@ -265,7 +319,7 @@ class GripperBench:
         out = []
         f6 = np.zeros(6)
         closing_axis = R_WORLD_TOOL[:, 0]
-        pairs = self.data.contact.geom   # (ncon, 2); most contacts are berry on berry
+        pairs = self.data.contact.geom  # (ncon, 2); most contacts are berry on berry
         for side in (0, 1):
             hit = pairs == self.band_geom[side]
             for i in np.flatnonzero(hit.any(axis=1)):
@@ -284,7 +338,7 @@ class GripperBench:
                 normal = np.zeros(2)
                 touched: dict[int, set] = {0: set(), 1: set()}
                 for side, geom, n in self._contacts():
-                    if n > 0:   # on the band's face (see _contacts)
+                    if n > 0:  # on the band's face (see _contacts)
                         normal[side] += n
                         touched[side].add(geom)
                 pulls = [traction(normal[k], self.width_m, self.grip) for k in (0, 1)]
@@ -300,7 +354,7 @@ class GripperBench:
                             bb.attached = False
                             bb.detached_at = float(self.data.time)
                             self.data.eq_active[bb.weld] = 0
-                            self.model.body_gravcomp[bb.body] = 0.0   # it falls
+                            self.model.body_gravcomp[bb.body] = 0.0  # it falls
                     for bb in mine:
                         if not bb.attached:  # the band carries it off towards the net
                             self.data.xfrc_applied[bb.body, :3] += down_band * min(pulls[side], 0.05)
@@ -317,6 +371,9 @@ class GripperBench:
         """The berries the bands took off, by maturity, and how many of each were held."""
         gone = [bb for bb in self.berries if not bb.attached]
         mature = sum(bb.berry.mature for bb in gone)
-        return {"mature_detached": mature, "mature_total": sum(bb.berry.mature for bb in self.berries),
-                "immature_detached": len(gone) - mature,
-                "immature_total": sum(not bb.berry.mature for bb in self.berries)}
+        return {
+            "mature_detached": mature,
+            "mature_total": sum(bb.berry.mature for bb in self.berries),
+            "immature_detached": len(gone) - mature,
+            "immature_total": sum(not bb.berry.mature for bb in self.berries),
+        }

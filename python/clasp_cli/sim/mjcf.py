@@ -17,8 +17,8 @@ import numpy as np
 from ..devices.camera_model import CameraModel
 from ..robot.model import FINGER_SIDES_X, RobotModel
 from ..robot.urdf import row_fixed_transform
-from .field import Field
 from ..site import Site
+from .field import Field
 
 CV_TO_MJ = np.diag([1.0, -1.0, -1.0])
 LINK_MASS_KG = (6.0, 3.5, 2.0, 0.45, 0.35, 0.9)  # plausible masses, joint order
@@ -30,9 +30,9 @@ ARM_COLLISION = {"contype": "1", "conaffinity": "0"}
 BUSH_COLLISION = {"contype": "0", "conaffinity": "1"}
 NO_COLLISION = {"contype": "0", "conaffinity": "0"}
 
-MATURE_RGBA = np.array([0.20, 0.24, 0.42, 1.0])     # blue with bloom
-IMMATURE_RGBA = np.array([0.47, 0.66, 0.30, 1.0])   # green
-SEMI_RGBA = np.array([0.62, 0.30, 0.42, 1.0])       # reddish purple
+MATURE_RGBA = np.array([0.20, 0.24, 0.42, 1.0])  # blue with bloom
+IMMATURE_RGBA = np.array([0.47, 0.66, 0.30, 1.0])  # green
+SEMI_RGBA = np.array([0.62, 0.30, 0.42, 1.0])  # reddish purple
 
 
 def fmt(v) -> str:
@@ -60,35 +60,80 @@ def quat_wxyz(R: np.ndarray) -> np.ndarray:
 
 
 def camera_element(parent: ET.Element, name: str, T_parent_cam_cv: np.ndarray, cam: CameraModel) -> None:
-    ET.SubElement(parent, "camera", name=name, pos=fmt(T_parent_cam_cv[:3, 3]),
-                  quat=fmt(quat_wxyz(T_parent_cam_cv[:3, :3] @ CV_TO_MJ)), fovy=f"{cam.vertical_fov_deg:.6g}")
+    ET.SubElement(
+        parent,
+        "camera",
+        name=name,
+        pos=fmt(T_parent_cam_cv[:3, 3]),
+        quat=fmt(quat_wxyz(T_parent_cam_cv[:3, :3] @ CV_TO_MJ)),
+        fovy=f"{cam.vertical_fov_deg:.6g}",
+    )
 
 
 # The fingers' travel reaches a little behind "open" (0): open is where the servo holds the
 # finger, not an end stop that would carry its weight for it (and hide that from its current).
 FINGER_OPEN_SLACK_M = 0.003
-FINGER_MASS_KG = 0.12        # a finger with its band and the band's XC330
+FINGER_MASS_KG = 0.12  # a finger with its band and the band's XC330
 
 
 def gripper_bodies(tool: ET.Element, robot: RobotModel, finger_gravcomp: bool = True) -> None:
     g = robot.gripper
     half_open, c, h = g.opening_m / 2, g.band_contact_length_m, g.finger_height_m
-    ET.SubElement(tool, "geom", name="palm", type="box", pos=fmt([0, 0, -h / 2 - 0.015]),
-                  size=fmt([half_open + FINGER_THICKNESS_M, c / 2, 0.012]), rgba="0.2 0.2 0.22 1", mass="0.3",
-                  **ARM_COLLISION)
+    ET.SubElement(
+        tool,
+        "geom",
+        name="palm",
+        type="box",
+        pos=fmt([0, 0, -h / 2 - 0.015]),
+        size=fmt([half_open + FINGER_THICKNESS_M, c / 2, 0.012]),
+        rgba="0.2 0.2 0.22 1",
+        mass="0.3",
+        **ARM_COLLISION,
+    )
     # The fingers close along x_T. Their four-bar linkages move the band surfaces on a nearly
     # straight path over this stroke, modelled as slides; the band surfaces face each other.
     for side, sign in zip(("left", "right"), FINGER_SIDES_X):
-        finger = ET.SubElement(tool, "body", name=f"finger_{side}", pos=fmt([sign * half_open, 0, 0]),
-                               gravcomp="1" if finger_gravcomp else "0")
-        ET.SubElement(finger, "joint", name=f"finger_{side}", type="slide", axis=fmt([-sign, 0, 0]),
-                      range=fmt([-FINGER_OPEN_SLACK_M, g.finger_stroke_m]), damping="2", armature="0.01")
-        ET.SubElement(finger, "geom", name=f"band_{side}", type="box",
-                      pos=fmt([sign * FINGER_THICKNESS_M / 2, 0, 0]), size=fmt([FINGER_THICKNESS_M / 2, c / 2, h / 2]),
-                      rgba="0.15 0.15 0.15 1", mass=f"{FINGER_MASS_KG}", friction="1.2 0.02 0.001", **ARM_COLLISION)
+        finger = ET.SubElement(
+            tool,
+            "body",
+            name=f"finger_{side}",
+            pos=fmt([sign * half_open, 0, 0]),
+            gravcomp="1" if finger_gravcomp else "0",
+        )
+        ET.SubElement(
+            finger,
+            "joint",
+            name=f"finger_{side}",
+            type="slide",
+            axis=fmt([-sign, 0, 0]),
+            range=fmt([-FINGER_OPEN_SLACK_M, g.finger_stroke_m]),
+            damping="2",
+            armature="0.01",
+        )
+        ET.SubElement(
+            finger,
+            "geom",
+            name=f"band_{side}",
+            type="box",
+            pos=fmt([sign * FINGER_THICKNESS_M / 2, 0, 0]),
+            size=fmt([FINGER_THICKNESS_M / 2, c / 2, h / 2]),
+            rgba="0.15 0.15 0.15 1",
+            mass=f"{FINGER_MASS_KG}",
+            friction="1.2 0.02 0.001",
+            **ARM_COLLISION,
+        )
     # The catch net beyond the band end (-y_T), open towards the bands.
-    ET.SubElement(tool, "geom", name="net", type="box", pos=fmt([0, -(c / 2 + 0.045), -0.01]),
-                  size=fmt([half_open, 0.04, 0.03]), rgba="0.9 0.9 0.9 0.35", mass="0.05", **NO_COLLISION)
+    ET.SubElement(
+        tool,
+        "geom",
+        name="net",
+        type="box",
+        pos=fmt([0, -(c / 2 + 0.045), -0.01]),
+        size=fmt([half_open, 0.04, 0.03]),
+        rgba="0.9 0.9 0.9 0.35",
+        mass="0.05",
+        **NO_COLLISION,
+    )
 
 
 def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndarray, CameraModel] | None) -> None:
@@ -96,25 +141,66 @@ def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndar
     body, origin = parent, np.eye(4)
     for i, j in enumerate(robot.joints):
         # gravcomp: the servos and the self-locking worm hold their position against gravity
-        body = ET.SubElement(body, "body", name=f"{j.name}_link", pos=fmt(origin[:3, 3]), quat=fmt(quat_wxyz(origin[:3, :3])),
-                             gravcomp="1")
+        body = ET.SubElement(
+            body,
+            "body",
+            name=f"{j.name}_link",
+            pos=fmt(origin[:3, 3]),
+            quat=fmt(quat_wxyz(origin[:3, :3])),
+            gravcomp="1",
+        )
         jtype = "hinge" if j.type == "revolute" else "slide"
-        ET.SubElement(body, "joint", name=j.name, type=jtype, axis=fmt([0, 0, j.sign]), range=fmt([j.lower, j.upper]),
-                      damping="5" if i < 2 else "1", armature="0.05")
+        ET.SubElement(
+            body,
+            "joint",
+            name=j.name,
+            type=jtype,
+            axis=fmt([0, 0, j.sign]),
+            range=fmt([j.lower, j.upper]),
+            damping="5" if i < 2 else "1",
+            armature="0.05",
+        )
         nxt = row_fixed_transform(j)
         r = ARM_RADIUS_M[i]
         if j.type == "prismatic":  # the sliding beam, out to the next joint
-            ET.SubElement(body, "geom", name=f"{j.name}_beam", type="capsule", fromto=fmt([0, 0, 0.25, *nxt[:3, 3]]),
-                          size=f"{r}", rgba="0.75 0.75 0.78 1", mass=f"{LINK_MASS_KG[i]}", **ARM_COLLISION)
+            ET.SubElement(
+                body,
+                "geom",
+                name=f"{j.name}_beam",
+                type="capsule",
+                fromto=fmt([0, 0, 0.25, *nxt[:3, 3]]),
+                size=f"{r}",
+                rgba="0.75 0.75 0.78 1",
+                mass=f"{LINK_MASS_KG[i]}",
+                **ARM_COLLISION,
+            )
         elif np.linalg.norm(nxt[:3, 3]) > 1e-6:
-            ET.SubElement(body, "geom", name=f"{j.name}_geom", type="capsule", fromto=fmt([0, 0, 0, *nxt[:3, 3]]),
-                          size=f"{r}", rgba="0.55 0.57 0.6 1", mass=f"{LINK_MASS_KG[i]}", **ARM_COLLISION)
+            ET.SubElement(
+                body,
+                "geom",
+                name=f"{j.name}_geom",
+                type="capsule",
+                fromto=fmt([0, 0, 0, *nxt[:3, 3]]),
+                size=f"{r}",
+                rgba="0.55 0.57 0.6 1",
+                mass=f"{LINK_MASS_KG[i]}",
+                **ARM_COLLISION,
+            )
         else:
-            ET.SubElement(body, "geom", name=f"{j.name}_geom", type="sphere", size=f"{r}", rgba="0.55 0.57 0.6 1",
-                          mass=f"{LINK_MASS_KG[i]}", **ARM_COLLISION)
+            ET.SubElement(
+                body,
+                "geom",
+                name=f"{j.name}_geom",
+                type="sphere",
+                size=f"{r}",
+                rgba="0.55 0.57 0.6 1",
+                mass=f"{LINK_MASS_KG[i]}",
+                **ARM_COLLISION,
+            )
         origin = nxt
-    tool = ET.SubElement(body, "body", name="tool", pos=fmt(origin[:3, 3]), quat=fmt(quat_wxyz(origin[:3, :3])),
-                         gravcomp="1")
+    tool = ET.SubElement(
+        body, "body", name="tool", pos=fmt(origin[:3, 3]), quat=fmt(quat_wxyz(origin[:3, :3])), gravcomp="1"
+    )
     ET.SubElement(tool, "site", name="tcp", size="0.004", rgba="1 0 0 1")
     gripper_bodies(tool, robot)
     if eye_in_hand:
@@ -128,11 +214,19 @@ def actuators(root: ET.Element, robot: RobotModel) -> None:
     act = ET.SubElement(root, "actuator")
     for j in robot.joints:
         kp = 4000 if j.type == "prismatic" else 2500
-        ET.SubElement(act, "position", name=j.name, joint=j.name, kp=f"{kp}", kv=f"{kp / 25:g}",
-                      ctrlrange=fmt([j.lower, j.upper]))
+        ET.SubElement(
+            act, "position", name=j.name, joint=j.name, kp=f"{kp}", kv=f"{kp / 25:g}", ctrlrange=fmt([j.lower, j.upper])
+        )
     for side in ("left", "right"):
-        ET.SubElement(act, "position", name=f"finger_{side}", joint=f"finger_{side}", kp="300", kv="6",
-                      ctrlrange=fmt([0, robot.gripper.finger_stroke_m]))
+        ET.SubElement(
+            act,
+            "position",
+            name=f"finger_{side}",
+            joint=f"finger_{side}",
+            kp="300",
+            kv="6",
+            ctrlrange=fmt([0, robot.gripper.finger_stroke_m]),
+        )
 
 
 def _root(name: str) -> ET.Element:
@@ -159,15 +253,23 @@ def sun(site: Site, hour: float) -> tuple[np.ndarray, float]:
     in the morning, high at solar noon, low in the west in the evening; weaker when low. The
     row runs along y with the robot facing +x, taken as facing west."""
     span = max(1e-6, (site.light.hours[1] - site.light.hours[0]) / 2 + 1.0)
-    phase = (hour - site.light.solar_noon) / span            # -1 morning .. +1 evening
-    elevation = site.light.max_sun_elevation_rad * max(0.15, 1 - phase ** 2)
-    azimuth = math.pi / 2 * phase                             # from behind the row (+x) towards the sides
-    to_sun = np.array([math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation)])
+    phase = (hour - site.light.solar_noon) / span  # -1 morning .. +1 evening
+    elevation = site.light.max_sun_elevation_rad * max(0.15, 1 - phase**2)
+    azimuth = math.pi / 2 * phase  # from behind the row (+x) towards the sides
+    to_sun = np.array(
+        [math.cos(elevation) * math.cos(azimuth), math.cos(elevation) * math.sin(azimuth), math.sin(elevation)]
+    )
     return -to_sun, 0.35 + 0.65 * math.sin(elevation)
 
 
-def scene_mjcf(robot: RobotModel, site: Site, f: Field, global_cam: CameraModel, eye_cam: CameraModel,
-               extras: Callable[[ET.Element], None] | None = None) -> str:
+def scene_mjcf(
+    robot: RobotModel,
+    site: Site,
+    f: Field,
+    global_cam: CameraModel,
+    eye_cam: CameraModel,
+    extras: Callable[[ET.Element], None] | None = None,
+) -> str:
     """The scene of one stop; `extras` adds to it (a calibration board) before it is written."""
     root = _root(f"{site.name}-stop{f.stop}")
     width = max(global_cam.intrinsics.width, eye_cam.intrinsics.width)
@@ -178,42 +280,116 @@ def scene_mjcf(robot: RobotModel, site: Site, f: Field, global_cam: CameraModel,
     ET.SubElement(visual, "headlight", ambient="0.35 0.35 0.35", diffuse="0.25 0.25 0.25", specular="0 0 0")
     ET.SubElement(visual, "map", znear="0.01", zfar="50")
     asset = ET.SubElement(root, "asset")
-    ET.SubElement(asset, "texture", name="sky", type="skybox", builtin="gradient", rgb1="0.55 0.7 0.92",
-                  rgb2="0.92 0.94 0.98", width="256", height="256")
-    ET.SubElement(asset, "texture", name="soil", type="2d", builtin="checker", rgb1="0.42 0.34 0.24",
-                  rgb2="0.36 0.4 0.22", width="256", height="256")
+    ET.SubElement(
+        asset,
+        "texture",
+        name="sky",
+        type="skybox",
+        builtin="gradient",
+        rgb1="0.55 0.7 0.92",
+        rgb2="0.92 0.94 0.98",
+        width="256",
+        height="256",
+    )
+    ET.SubElement(
+        asset,
+        "texture",
+        name="soil",
+        type="2d",
+        builtin="checker",
+        rgb1="0.42 0.34 0.24",
+        rgb2="0.36 0.4 0.22",
+        width="256",
+        height="256",
+    )
     ET.SubElement(asset, "material", name="soil", texture="soil", texrepeat="40 40")
     world = ET.SubElement(root, "worldbody")
     direction, strength = sun(site, f.hour)
-    ET.SubElement(world, "light", name="sun", directional="true", castshadow="false", pos="0 0 5", dir=fmt(direction),
-                  diffuse=fmt(strength * np.array([0.8, 0.77, 0.7])), specular="0.1 0.1 0.1")
-    ET.SubElement(world, "geom", name="ground", type="plane", pos=fmt([0, 0, f.ground_z_m]), size="15 15 0.1",
-                  material="soil", **BUSH_COLLISION)
-    ET.SubElement(world, "geom", name="platform", type="box", pos=fmt([-0.2, 0, -site.platform_height_m / 2]),
-                  size=fmt([0.45, 0.35, site.platform_height_m / 2]), rgba="0.15 0.15 0.15 1",
-                  **NO_COLLISION)  # the arm's base stands on it
+    ET.SubElement(
+        world,
+        "light",
+        name="sun",
+        directional="true",
+        castshadow="false",
+        pos="0 0 5",
+        dir=fmt(direction),
+        diffuse=fmt(strength * np.array([0.8, 0.77, 0.7])),
+        specular="0.1 0.1 0.1",
+    )
+    ET.SubElement(
+        world,
+        "geom",
+        name="ground",
+        type="plane",
+        pos=fmt([0, 0, f.ground_z_m]),
+        size="15 15 0.1",
+        material="soil",
+        **BUSH_COLLISION,
+    )
+    ET.SubElement(
+        world,
+        "geom",
+        name="platform",
+        type="box",
+        pos=fmt([-0.2, 0, -site.platform_height_m / 2]),
+        size=fmt([0.45, 0.35, site.platform_height_m / 2]),
+        rgba="0.15 0.15 0.15 1",
+        **NO_COLLISION,
+    )  # the arm's base stands on it
     camera_element(world, "global", site.global_camera.T, global_cam)
     arm_bodies(world, robot, (site.eye_in_hand_camera.T, eye_cam))
     rng = np.random.default_rng([f.seed, f.stop, 7])
     # Canes bend aside when the arm pushes in (as a real bush's do): they hide, they do not block.
     for k, c in enumerate(f.canes):
-        ET.SubElement(world, "geom", name=f"cane{k}", type="capsule", fromto=fmt([*c.p0, *c.p1]), size=f"{c.radius_m:.5g}",
-                      rgba="0.36 0.27 0.18 1", **NO_COLLISION)
+        ET.SubElement(
+            world,
+            "geom",
+            name=f"cane{k}",
+            type="capsule",
+            fromto=fmt([*c.p0, *c.p1]),
+            size=f"{c.radius_m:.5g}",
+            rgba="0.36 0.27 0.18 1",
+            **NO_COLLISION,
+        )
     for k, c in enumerate(f.twigs):
-        ET.SubElement(world, "geom", name=f"twig{k}", type="capsule", fromto=fmt([*c.p0, *c.p1]), size=f"{c.radius_m:.5g}",
-                      rgba="0.42 0.36 0.2 1", **NO_COLLISION)
+        ET.SubElement(
+            world,
+            "geom",
+            name=f"twig{k}",
+            type="capsule",
+            fromto=fmt([*c.p0, *c.p1]),
+            size=f"{c.radius_m:.5g}",
+            rgba="0.42 0.36 0.2 1",
+            **NO_COLLISION,
+        )
     for b in f.berries:
         base = MATURE_RGBA if b.mature else (SEMI_RGBA if b.semi_mature else IMMATURE_RGBA)
         rgba = np.clip(base + np.r_[rng.normal(0, 0.03, 3), 0], 0, 1)
         # Berries do not block the arm: a cluster gives way on its stem, which the gripper
         # bench models when the fingers close (sim/gripper_physics.py).
-        ET.SubElement(world, "geom", name=f"berry{b.id}", type="sphere", pos=fmt(b.p), size=f"{b.diameter_m / 2:.5g}",
-                      rgba=fmt(rgba), **NO_COLLISION)
+        ET.SubElement(
+            world,
+            "geom",
+            name=f"berry{b.id}",
+            type="sphere",
+            pos=fmt(b.p),
+            size=f"{b.diameter_m / 2:.5g}",
+            rgba=fmt(rgba),
+            **NO_COLLISION,
+        )
     for k, leaf in enumerate(f.leaves):
         shade = rng.uniform(0.8, 1.15)
-        ET.SubElement(world, "geom", name=f"leaf{k}", type="ellipsoid", pos=fmt(leaf.p), quat=fmt(quat_wxyz(leaf.R)),
-                      size=fmt([leaf.length_m / 2, leaf.width_m / 2, 0.0006]),
-                      rgba=fmt(np.clip(np.array([0.2, 0.42, 0.14]) * shade, 0, 1)) + " 1", **NO_COLLISION)
+        ET.SubElement(
+            world,
+            "geom",
+            name=f"leaf{k}",
+            type="ellipsoid",
+            pos=fmt(leaf.p),
+            quat=fmt(quat_wxyz(leaf.R)),
+            size=fmt([leaf.length_m / 2, leaf.width_m / 2, 0.0006]),
+            rgba=fmt(np.clip(np.array([0.2, 0.42, 0.14]) * shade, 0, 1)) + " 1",
+            **NO_COLLISION,
+        )
     if extras is not None:
         extras(root)
     actuators(root, robot)

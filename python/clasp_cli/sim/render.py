@@ -13,7 +13,7 @@ from ..devices.ports import CameraFrame, Intrinsics
 from .field import Field
 from .world import SimWorld
 
-MIN_VISIBLE_FRACTION = 0.2      # a berry less visible than this is not labelled (issue 4)
+MIN_VISIBLE_FRACTION = 0.2  # a berry less visible than this is not labelled (issue 4)
 CLUSTER_VISIBLE_FRACTION = 0.3  # a cluster counts as seen when this share of its berries is labelled
 
 
@@ -22,7 +22,7 @@ class BerryLabel:
     berry: int
     cluster: int
     mature: bool
-    box: tuple[int, int, int, int]   # x0, y0, x1, y1 (pixels, inclusive)
+    box: tuple[int, int, int, int]  # x0, y0, x1, y1 (pixels, inclusive)
     visible_px: int
     visible_fraction: float
 
@@ -51,8 +51,9 @@ class CameraRenderer:
         # OpenGL's image centre lies between pixels: at (W - 1) / 2 in OpenCV's convention, where
         # pixel k's centre is at k (board corners rendered here land within 0.02 px of it).
         k = self.model.intrinsics
-        return Intrinsics(self.width, self.height, k.fx * self.scale, k.fy * self.scale,
-                          (self.width - 1) / 2, (self.height - 1) / 2)
+        return Intrinsics(
+            self.width, self.height, k.fx * self.scale, k.fy * self.scale, (self.width - 1) / 2, (self.height - 1) / 2
+        )
 
     def _render(self, mode: str) -> np.ndarray:
         r = self.renderer
@@ -85,15 +86,23 @@ class CameraRenderer:
 
     def labels(self) -> list[BerryLabel]:
         """The berry labels alone (one segmentation render)."""
-        frame = CameraFrame(self.world.time, np.zeros((0, 0, 3), np.uint8), np.zeros((0, 0), np.float32),
-                            self.intrinsics(), self.world.camera_pose(self.name), extra={"berry_map": self.berry_map()})
+        frame = CameraFrame(
+            self.world.time,
+            np.zeros((0, 0, 3), np.uint8),
+            np.zeros((0, 0), np.float32),
+            self.intrinsics(),
+            self.world.camera_pose(self.name),
+            extra={"berry_map": self.berry_map()},
+        )
         return berry_labels(self.world, frame)
 
     def grab(self, rng: np.random.Generator, with_depth: bool = True, with_labels: bool = True) -> CameraFrame:
         """A frame; with its berry map and labels (one more render) unless `with_labels` is
         off: the learned detector and the harvest need neither, only the oracle and scoring."""
         rgb = self._render("rgb")
-        depth = self.noisy_depth(self._render("depth"), rng) if with_depth else np.full(rgb.shape[:2], np.nan, np.float32)
+        depth = (
+            self.noisy_depth(self._render("depth"), rng) if with_depth else np.full(rgb.shape[:2], np.nan, np.float32)
+        )
         T = self.world.camera_pose(self.name)
         frame = CameraFrame(self.world.time, rgb, depth, self.intrinsics(), T)
         if with_labels:
@@ -120,7 +129,7 @@ def expected_pixels(u, v, r_px, width, height) -> int:
     if x1 < x0 or y1 < y0:
         return 0
     xs, ys = np.meshgrid(np.arange(x0, x1 + 1), np.arange(y0, y1 + 1))
-    return int(np.count_nonzero((xs - u) ** 2 + (ys - v) ** 2 <= r_px ** 2))
+    return int(np.count_nonzero((xs - u) ** 2 + (ys - v) ** 2 <= r_px**2))
 
 
 def berry_labels(world: SimWorld, frame: CameraFrame) -> list[BerryLabel]:
@@ -141,8 +150,16 @@ def berry_labels(world: SimWorld, frame: CameraFrame) -> list[BerryLabel]:
         if fraction < MIN_VISIBLE_FRACTION:
             continue
         ys, xs = np.nonzero(berry_map == bid)
-        labels.append(BerryLabel(int(bid), b.cluster, b.mature, (int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())),
-                                 int(n), float(min(fraction, 1.0))))
+        labels.append(
+            BerryLabel(
+                int(bid),
+                b.cluster,
+                b.mature,
+                (int(xs.min()), int(ys.min()), int(xs.max()), int(ys.max())),
+                int(n),
+                float(min(fraction, 1.0)),
+            )
+        )
     return labels
 
 

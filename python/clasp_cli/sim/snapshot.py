@@ -8,16 +8,22 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..devices.ports import CameraFrame
-from ..robot import Robot
 from ..planning.scan import RELAXED_M
+from ..robot import Robot
 from ..robot.targets import SCAN_STANDOFF_M, natural_roll, scan_target
+from ..site import Site
 from .adapters import SimCamera
 from .render import cluster_visibility
-from ..site import Site
 from .world import SimWorld
 
-def scan_configuration(robot: Robot, p_cluster: np.ndarray, standoff_m: float = SCAN_STANDOFF_M,
-                       yaw_rad: float = 0.0, pitch_rad: float = 0.0):
+
+def scan_configuration(
+    robot: Robot,
+    p_cluster: np.ndarray,
+    standoff_m: float = SCAN_STANDOFF_M,
+    yaw_rad: float = 0.0,
+    pitch_rad: float = 0.0,
+):
     """A configuration at SPEC 2.2's scan pose before a cluster (with yaw/pitch offsets), as
     the harvest takes one (pose mode at the arm's natural roll, within 15 mm and eps_R); None
     where the arm cannot take it."""
@@ -31,15 +37,22 @@ class Snapshot:
     world: SimWorld
     frames: dict[str, CameraFrame]
     visible: dict[str, dict[int, bool]]
-    eye_in_hand_target: int | None    # the cluster the eye-in-hand view was taken of
+    eye_in_hand_target: int | None  # the cluster the eye-in-hand view was taken of
 
     def ground_truth(self) -> dict:
         truth = self.world.field.ground_truth()
-        truth["visible_global_fraction"] = float(np.mean([c["visible_global"] for c in truth["clusters"]])) \
-            if truth["clusters"] else 0.0
+        truth["visible_global_fraction"] = (
+            float(np.mean([c["visible_global"] for c in truth["clusters"]])) if truth["clusters"] else 0.0
+        )
         truth["eye_in_hand_target"] = self.eye_in_hand_target
-        truth["cameras"] = {name: {"T_base_cam": f.T_base_cam.tolist(), "intrinsics": vars(f.intrinsics),
-                                   "labels": len(f.extra["labels"])} for name, f in self.frames.items()}
+        truth["cameras"] = {
+            name: {
+                "T_base_cam": f.T_base_cam.tolist(),
+                "intrinsics": vars(f.intrinsics),
+                "labels": len(f.extra["labels"]),
+            }
+            for name, f in self.frames.items()
+        }
         return truth
 
 
@@ -55,8 +68,9 @@ def _look(world: SimWorld, which: str, seed: int, scale: float, frames: dict, vi
         c.visible[which] = visible[which][c.id]
 
 
-def take_snapshot(robot: Robot, site: Site, seed: int, stop: int = 0, scale: float = 1.0,
-                  eye_cluster: int | None = None) -> Snapshot:
+def take_snapshot(
+    robot: Robot, site: Site, seed: int, stop: int = 0, scale: float = 1.0, eye_cluster: int | None = None
+) -> Snapshot:
     """Render the stop from the global camera (arm stowed upright, q = 0) and from the
     eye-in-hand camera at a scan pose before one cluster (the nearest the global camera
     sees, unless `eye_cluster` is given)."""
@@ -64,8 +78,9 @@ def take_snapshot(robot: Robot, site: Site, seed: int, stop: int = 0, scale: flo
     frames, visible = {}, {}
     _look(world, "global", 0, scale, frames, visible)
     order = sorted(world.field.clusters, key=lambda c: np.linalg.norm(c.centroid[:2]))
-    candidates = [c for c in order if eye_cluster is None and visible["global"][c.id]] + \
-                 [c for c in order if eye_cluster is None or c.id == eye_cluster]
+    candidates = [c for c in order if eye_cluster is None and visible["global"][c.id]] + [
+        c for c in order if eye_cluster is None or c.id == eye_cluster
+    ]
     target = None
     for c in candidates:
         q = scan_configuration(robot, c.centroid)

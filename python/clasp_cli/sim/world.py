@@ -5,16 +5,15 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import numpy as np
-
 import mujoco
+import numpy as np
 
 from ..devices.camera_model import load_camera_model
 from ..robot import Robot
+from ..site import Site
 from .field import Field, generate_field
 from .gripper_physics import R_WORLD_TOOL, GripperBench, in_the_jaws
 from .mjcf import scene_mjcf
-from ..site import Site
 
 CONTROL_HZ = 50.0
 
@@ -22,6 +21,7 @@ CONTROL_HZ = 50.0
 @dataclass(frozen=True)
 class GraspRecord:
     """One closing of the gripper in the field: which berries it held, which it detached."""
+
     t_end: float
     berries: tuple[int, ...]
     detached: tuple[int, ...]
@@ -66,15 +66,24 @@ class ProfileFollower:
 
 
 class SimWorld:
-    def __init__(self, robot: Robot, site: Site, seed: int, stop: int = 0, field: Field | None = None,
-                 q0: np.ndarray | None = None, board=None):
+    def __init__(
+        self,
+        robot: Robot,
+        site: Site,
+        seed: int,
+        stop: int = 0,
+        field: Field | None = None,
+        q0: np.ndarray | None = None,
+        board=None,
+    ):
         self.robot, self.site, self.seed, self.stop = robot, site, seed, stop
         self.field = field or generate_field(site, seed, stop)
         self.global_model = load_camera_model(site.global_camera.model)
         self.eye_model = load_camera_model(site.eye_in_hand_camera.model)
         extras, assets = None, {}
-        if board is not None:   # a calibration board (sim/calib_board.py)
+        if board is not None:  # a calibration board (sim/calib_board.py)
             from .calib_board import TEXTURE_FILE, add_board, texture_png
+
             extras, assets = (lambda root: add_board(root, board)), {TEXTURE_FILE: texture_png(board)}
         self.xml = scene_mjcf(robot.model, site, self.field, self.global_model, self.eye_model, extras)
         self.model = mujoco.MjModel.from_xml_string(self.xml, assets)
@@ -84,7 +93,9 @@ class SimWorld:
         self.dof_adr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in names])
         self.arm_act = np.array([self.model.actuator(n).id for n in names])
         self.finger_act = np.array([self.model.actuator(f"finger_{s}").id for s in ("left", "right")])
-        self.finger_qpos = np.array([self.model.jnt_qposadr[self.model.joint(f"finger_{s}").id] for s in ("left", "right")])
+        self.finger_qpos = np.array(
+            [self.model.jnt_qposadr[self.model.joint(f"finger_{s}").id] for s in ("left", "right")]
+        )
         lo, hi = robot.limits
         q_start = np.clip(np.zeros(6) if q0 is None else q0, lo, hi)
         self.data.qpos[self.qpos_adr] = q_start
@@ -99,7 +110,7 @@ class SimWorld:
         self.berry_of_geom[self.geom_of_berry] = np.arange(len(self.field.berries))
         self.rng = np.random.default_rng([seed, stop, 0x5E75])
         self.gripper_bench: GripperBench | None = None
-        self.picked: set[int] = set()          # berries detached and in the net
+        self.picked: set[int] = set()  # berries detached and in the net
         self.grasps: list[GraspRecord] = []
 
     # -- time -------------------------------------------------------------------------------
@@ -181,8 +192,9 @@ class SimWorld:
         left = [b for b in self.field.berries if b.id not in self.picked]
         contents = in_the_jaws(self.robot.model, T, left, self.field.clusters)
         gravity = R_WORLD_TOOL @ T[:3, :3].T @ self.model.opt.gravity
-        self.gripper_bench = GripperBench(self.robot.model, seed, grasp=contents, gravity_world=gravity,
-                                          unloaded_a=unloaded_a)
+        self.gripper_bench = GripperBench(
+            self.robot.model, seed, grasp=contents, gravity_world=gravity, unloaded_a=unloaded_a
+        )
 
     def end_grasp(self) -> None:
         bench, self.gripper_bench = self.gripper_bench, None

@@ -15,7 +15,7 @@ from .dynamixel_arm import DynamixelJoints
 from .stepper_link import StepperJoints
 
 STREAM_HZ = 50.0
-ARRIVED = 2e-3      # rad or m: a joint this close to its goal has arrived
+ARRIVED = 2e-3  # rad or m: a joint this close to its goal has arrived
 
 
 class HardwareArm:
@@ -77,7 +77,7 @@ class HardwareArm:
                         time.sleep(delay)
                 if not self._cancel.is_set():
                     self._send(path[-1])
-            except DeviceError as exc:   # the controllers already made themselves safe
+            except DeviceError as exc:  # the controllers already made themselves safe
                 self.fault = str(exc)
 
         self._thread = threading.Thread(target=stream, daemon=True)

@@ -16,8 +16,16 @@ from pathlib import Path
 import dynamixel_sdk as sdk
 
 from ...errors import DeviceError
-from .dynamixel_tables import (FEEDBACK_ADDRESS, FEEDBACK_SIZE, ITEMS, MODEL_BY_NUMBER, TICKS_PER_REV,
-                               VELOCITY_UNIT_RPM, Model, hardware_errors)
+from .dynamixel_tables import (
+    FEEDBACK_ADDRESS,
+    FEEDBACK_SIZE,
+    ITEMS,
+    MODEL_BY_NUMBER,
+    TICKS_PER_REV,
+    VELOCITY_UNIT_RPM,
+    Model,
+    hardware_errors,
+)
 
 RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
 RAD_S_PER_UNIT = VELOCITY_UNIT_RPM * 2 * math.pi / 60
@@ -31,15 +39,15 @@ class ServoSpec:
     id: int
     model: Model
     mode: int
-    scale: float = 1.0          # joint unit (rad or m) per radian of the horn
+    scale: float = 1.0  # joint unit (rad or m) per radian of the horn
     zero_tick: int = TICKS_PER_REV // 2
 
 
 @dataclass(frozen=True)
 class Feedback:
-    position: float             # joint unit
-    velocity: float             # joint unit per s
-    current_a: float | None     # signed, positive driving the joint positive; None without current sensing (XC430, 2XC430)
+    position: float  # joint unit
+    velocity: float  # joint unit per s
+    current_a: float | None  # signed, positive driving the joint positive; None without current sensing (XC430, 2XC430)
 
 
 def set_low_latency(port_name: str) -> str:
@@ -73,6 +81,7 @@ def _transaction(method):
     def locked(self, *args, **kwargs):
         with self.lock:
             return method(self, *args, **kwargs)
+
     return locked
 
 
@@ -83,7 +92,7 @@ class DynamixelBus:
         self.port = WaitingPort(port)
         self.ph = sdk.PacketHandler(2.0)
         self.latency_note = ""
-        self.lock = threading.RLock()   # one transaction at a time (the arm streams from a thread)
+        self.lock = threading.RLock()  # one transaction at a time (the arm streams from a thread)
 
     # -- connection ---------------------------------------------------------------------------
     def open(self) -> None:
@@ -111,7 +120,7 @@ class DynamixelBus:
         self.open()
         problems = []
         for s in self.servos.values():
-            for _ in range(2):   # as in feedback: one lost status packet is a retry
+            for _ in range(2):  # as in feedback: one lost status packet is a retry
                 number, result, error = self.ph.ping(self.port, s.id)
                 if result == sdk.COMM_SUCCESS:
                     break
@@ -119,8 +128,10 @@ class DynamixelBus:
                 problems.append(f"{s.name} (id {s.id}, {s.model.name}): no answer")
             elif number != s.model.number:
                 got = MODEL_BY_NUMBER.get(number)
-                problems.append(f"{s.name} (id {s.id}): expected {s.model.name}, found "
-                                f"{got.name if got else f'model number {number}'}")
+                problems.append(
+                    f"{s.name} (id {s.id}): expected {s.model.name}, found "
+                    f"{got.name if got else f'model number {number}'}"
+                )
         if problems:
             self.port.closePort()
             raise DeviceError(f"{self.port_name}: " + "; ".join(problems))
@@ -155,8 +166,10 @@ class DynamixelBus:
         status, result, _ = self.ph.read1ByteTxRx(self.port, s.id, ITEMS["hardware_error_status"].address)
         self.safe_stop()
         detail = ", ".join(hardware_errors(status)) if result == sdk.COMM_SUCCESS else "status unreadable"
-        raise DeviceError(f"{s.name} (id {s.id}) hardware error: {detail or f'status {status}'}; torque is off, "
-                          "reboot the servo once the cause is cleared")
+        raise DeviceError(
+            f"{s.name} (id {s.id}) hardware error: {detail or f'status {status}'}; torque is off, "
+            "reboot the servo once the cause is cleared"
+        )
 
     @_transaction
     def _write(self, s: ServoSpec, item: str, value: int) -> None:
@@ -191,7 +204,7 @@ class DynamixelBus:
         """One sync read of current (or load), velocity and position; the status packets'
         error bytes are checked, so an alert is seen at once."""
         servos = [self.servos[n] for n in names]
-        for attempt in (1, 2):   # one lost status packet is a retry; two in a row, a fault
+        for attempt in (1, 2):  # one lost status packet is a retry; two in a row, a fault
             replies = self._sync_read(servos)
             if all(r[1] == sdk.COMM_SUCCESS for r in replies.values()) or attempt == 2:
                 break
@@ -203,8 +216,11 @@ class DynamixelBus:
             current = int.from_bytes(raw[0:2], "little", signed=True)
             velocity = int.from_bytes(raw[2:6], "little", signed=True)
             position = int.from_bytes(raw[6:10], "little", signed=True)
-            out[s.name] = Feedback((position - s.zero_tick) * RAD_PER_TICK * s.scale, velocity * RAD_S_PER_UNIT * s.scale,
-                                   current * 0.001 * math.copysign(1.0, s.scale) if s.model.has_current else None)
+            out[s.name] = Feedback(
+                (position - s.zero_tick) * RAD_PER_TICK * s.scale,
+                velocity * RAD_S_PER_UNIT * s.scale,
+                current * 0.001 * math.copysign(1.0, s.scale) if s.model.has_current else None,
+            )
         return out
 
     def _sync_read(self, servos: list[ServoSpec]) -> dict:
@@ -218,7 +234,7 @@ class DynamixelBus:
             replies[s.name] = self.ph.readRx(self.port, s.id, FEEDBACK_SIZE)
             if replies[s.name][1] != sdk.COMM_SUCCESS:
                 # the rest of this read is lost with it; drain the line before a retry
-                for rest in servos[len(replies):]:
+                for rest in servos[len(replies) :]:
                     replies[rest.name] = ([], sdk.COMM_RX_TIMEOUT, 0)
                 self.port.clearPort()
                 break

@@ -12,7 +12,7 @@ import numpy as np
 from .dynamixel import DynamixelBus
 from .dynamixel_tables import VELOCITY_UNIT_RPM
 
-ACCEL_UNIT_REV_MIN2 = 214.577     # Profile Acceleration: rev/min^2 per unit
+ACCEL_UNIT_REV_MIN2 = 214.577  # Profile Acceleration: rev/min^2 per unit
 
 
 class DynamixelJoints:

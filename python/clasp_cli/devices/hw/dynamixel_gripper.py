@@ -23,12 +23,18 @@ class DynamixelGripper:
 
     def state(self) -> GripperState:
         fb = self.bus.feedback([*FINGERS, *BANDS])
-        return GripperState(self.clock.now(), np.array([fb[f].position for f in FINGERS]),
-                            np.array([fb[f].current_a for f in FINGERS]), np.array([fb[b].velocity for b in BANDS]))
+        return GripperState(
+            self.clock.now(),
+            np.array([fb[f].position for f in FINGERS]),
+            np.array([fb[f].current_a for f in FINGERS]),
+            np.array([fb[b].velocity for b in BANDS]),
+        )
 
     def set_fingers(self, position_m: np.ndarray, current_limit_a: np.ndarray) -> None:
         pos = np.clip(np.asarray(position_m, float), 0.0, None)
-        self.bus.write_goals("goal_current", {f: max(0, int(round(c * 1000))) for f, c in zip(FINGERS, current_limit_a)})
+        self.bus.write_goals(
+            "goal_current", {f: max(0, int(round(c * 1000))) for f, c in zip(FINGERS, current_limit_a)}
+        )
         self.bus.write_goals("goal_position", {f: self.bus.ticks(f, p) for f, p in zip(FINGERS, pos)})
 
     def set_bands(self, velocity_m_s: np.ndarray) -> None:

@@ -45,7 +45,7 @@ ITEMS = {
     "profile_velocity": Item(112, 4),
     "goal_position": Item(116, 4, signed=True),
     "moving": Item(122, 1, writable=False),
-    "present_current": Item(126, 2, writable=False, signed=True),   # Present Load on XC430 / 2XC430
+    "present_current": Item(126, 2, writable=False, signed=True),  # Present Load on XC430 / 2XC430
     "present_velocity": Item(128, 4, writable=False, signed=True),
     "present_position": Item(132, 4, writable=False, signed=True),
     "present_input_voltage": Item(144, 2, writable=False),
@@ -58,13 +58,18 @@ FEEDBACK_ADDRESS, FEEDBACK_SIZE = 126, 10
 MODE_CURRENT, MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_CURRENT_POSITION, MODE_PWM = 0, 1, 3, 4, 5, 16
 TICKS_PER_REV = 4096
 VELOCITY_UNIT_RPM = 0.229
-CURRENT_UNIT_A = 0.001          # XC330: 1 mA per unit
-LOAD_UNIT = 0.001               # XC430: 0.1 % of the maximum per unit
+CURRENT_UNIT_A = 0.001  # XC330: 1 mA per unit
+LOAD_UNIT = 0.001  # XC430: 0.1 % of the maximum per unit
 
 # Hardware Error Status bits
 HW_INPUT_VOLTAGE, HW_OVERHEATING, HW_ENCODER, HW_ELECTRICAL_SHOCK, HW_OVERLOAD = 0, 2, 3, 4, 5
-HW_ERROR_NAMES = {HW_INPUT_VOLTAGE: "input voltage", HW_OVERHEATING: "overheating", HW_ENCODER: "motor encoder",
-                  HW_ELECTRICAL_SHOCK: "electrical shock", HW_OVERLOAD: "overload"}
+HW_ERROR_NAMES = {
+    HW_INPUT_VOLTAGE: "input voltage",
+    HW_OVERHEATING: "overheating",
+    HW_ENCODER: "motor encoder",
+    HW_ELECTRICAL_SHOCK: "electrical shock",
+    HW_OVERLOAD: "overload",
+}
 
 
 @dataclass(frozen=True)
@@ -78,12 +83,19 @@ class Model:
         return self.has_current or item not in ("current_limit", "goal_current")
 
 
-MODELS = {m.name: m for m in (
-    Model("XC330-M288", 1240, (MODE_CURRENT, MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_CURRENT_POSITION,
-                               MODE_PWM), True),
-    Model("XC430-W150", 1070, (MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_PWM), False),
-    Model("2XC430-W250", 1160, (MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_PWM), False),
-)}
+MODELS = {
+    m.name: m
+    for m in (
+        Model(
+            "XC330-M288",
+            1240,
+            (MODE_CURRENT, MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_CURRENT_POSITION, MODE_PWM),
+            True,
+        ),
+        Model("XC430-W150", 1070, (MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_PWM), False),
+        Model("2XC430-W250", 1160, (MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_PWM), False),
+    )
+}
 MODEL_BY_NUMBER = {m.number: m for m in MODELS.values()}
 
 

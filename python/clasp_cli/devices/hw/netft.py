@@ -17,8 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..ports import ForceSample
 from ...errors import DeviceError
+from ..ports import ForceSample
 
 RDT_PORT = 49152
 RDT_HEADER = 0x1234
@@ -64,12 +64,12 @@ class NetFT:
         self.sock.settimeout(timeout_s)
         self.streaming = False
         self.last_sequence: int | None = None
-        self.lost = 0                     # datagrams missing from the rdt sequence
-        self.status = 0                   # the last record's status word (0: healthy)
+        self.lost = 0  # datagrams missing from the rdt sequence
+        self.status = 0  # the last record's status word (0: healthy)
         self.records = 0
 
     def start(self) -> None:
-        self._drain()   # records of an earlier stream still queued are not this stream's
+        self._drain()  # records of an earlier stream still queued are not this stream's
         self.sock.sendto(request(CMD_START, 0), self.address)
         self.streaming = True
         self.last_sequence = None
@@ -111,7 +111,9 @@ class NetFT:
             data, _ = self.sock.recvfrom(1024)
         except socket.timeout:
             self.stop()
-            raise DeviceError(f"Net F/T at {self.address[0]}:{self.address[1]} sent nothing for {self.timeout_s:g} s") from None
+            raise DeviceError(
+                f"Net F/T at {self.address[0]}:{self.address[1]} sent nothing for {self.timeout_s:g} s"
+            ) from None
         if len(data) != RECORD.size:
             raise DeviceError(f"Net F/T sent a {len(data)}-byte datagram, not a {RECORD.size}-byte RDT record")
         rdt, ft, status, *counts = RECORD.unpack(data)
@@ -130,5 +132,7 @@ class NetFT:
         self.status = status
         if status:
             self.stop()
-            raise DeviceError(f"Net F/T status 0x{status:08X} (see the box's status word description); streaming stopped")
+            raise DeviceError(
+                f"Net F/T status 0x{status:08X} (see the box's status word description); streaming stopped"
+            )
         return ForceSample(float(rdt), counts[:3] / self.cal.counts_per_force, counts[3:] / self.cal.counts_per_torque)

@@ -22,16 +22,25 @@ def _rs():
     try:
         import pyrealsense2 as rs
     except ImportError as exc:
-        raise DeviceError(f"pyrealsense2 cannot be loaded ({exc}); `pip install pyrealsense2` and, on Debian, "
-                          "`apt-get install libusb-1.0-0`") from None
+        raise DeviceError(
+            f"pyrealsense2 cannot be loaded ({exc}); `pip install pyrealsense2` and, on Debian, "
+            "`apt-get install libusb-1.0-0`"
+        ) from None
     return rs
 
 
 class RealSenseCamera:
     name = "eye_in_hand"
 
-    def __init__(self, pose: Callable[[], np.ndarray], recording: str | Path | None = None, serial: str | None = None,
-                 width: int = 1280, height: int = 720, fps: int = 15):
+    def __init__(
+        self,
+        pose: Callable[[], np.ndarray],
+        recording: str | Path | None = None,
+        serial: str | None = None,
+        width: int = 1280,
+        height: int = 720,
+        fps: int = 15,
+    ):
         rs = self.rs = _rs()
         self.pose = pose
         self.pipeline = rs.pipeline()
@@ -51,7 +60,7 @@ class RealSenseCamera:
             raise DeviceError(f"RealSense: {exc}" + ("" if recording else " (is a D435 connected?)")) from None
         device = profile.get_device()
         if recording is not None:
-            device.as_playback().set_real_time(False)   # every recorded frame, as fast as they are asked for
+            device.as_playback().set_real_time(False)  # every recorded frame, as fast as they are asked for
         self.depth_scale = device.first_depth_sensor().get_depth_scale()
         self.align = rs.align(rs.stream.color)
         color = profile.get_stream(rs.stream.color).as_video_stream_profile().get_intrinsics()
@@ -69,9 +78,14 @@ class RealSenseCamera:
         if not depth or not color:
             raise DeviceError("RealSense: a frame set without both depth and colour")
         z = np.asanyarray(depth.get_data()).astype(np.float32) * self.depth_scale
-        z[z <= 0] = np.nan                        # 0 is "no depth" on the wire
-        return CameraFrame(color.get_timestamp() / 1000.0, np.asanyarray(color.get_data()).copy(), z,
-                           self._intrinsics, np.asarray(self.pose(), float))
+        z[z <= 0] = np.nan  # 0 is "no depth" on the wire
+        return CameraFrame(
+            color.get_timestamp() / 1000.0,
+            np.asanyarray(color.get_data()).copy(),
+            z,
+            self._intrinsics,
+            np.asarray(self.pose(), float),
+        )
 
     def close(self) -> None:
         try:
@@ -93,8 +107,9 @@ def record(path: str | Path, frames: list[CameraFrame], fps: int = 15) -> None:
     ri.model, ri.coeffs = rs.distortion.none, [0.0] * 5
     device = rs.software_device()
     sensors, profiles = [], []
-    for uid, (name, kind, fmt, bpp) in enumerate((("Depth", rs.stream.depth, rs.format.z16, 2),
-                                                  ("Color", rs.stream.color, rs.format.rgb8, 3))):
+    for uid, (name, kind, fmt, bpp) in enumerate(
+        (("Depth", rs.stream.depth, rs.format.z16, 2), ("Color", rs.stream.color, rs.format.rgb8, 3))
+    ):
         sensor = device.add_sensor(name)
         if kind == rs.stream.depth:
             sensor.add_read_only_option(rs.option.depth_units, 0.001)
@@ -105,17 +120,19 @@ def record(path: str | Path, frames: list[CameraFrame], fps: int = 15) -> None:
         sensors.append(sensor)
     identity = rs.extrinsics()
     identity.rotation, identity.translation = [1, 0, 0, 0, 1, 0, 0, 0, 1], [0, 0, 0]
-    profiles[0].register_extrinsics_to(profiles[1], identity)   # depth rendered in the colour camera's frame
+    profiles[0].register_extrinsics_to(profiles[1], identity)  # depth rendered in the colour camera's frame
     recorder = rs.recorder(str(path), device)
     queues = [rs.frame_queue(len(frames) + 1) for _ in sensors]
     for sensor, profile, q in zip(sensors, profiles, queues):
         sensor.open(profile)
         sensor.start(q)
-    keep = []                                   # pixel buffers must outlive the frames
+    keep = []  # pixel buffers must outlive the frames
     for k, f in enumerate(frames):
         depth_mm = np.rint(np.nan_to_num(f.depth_m * 1000.0, nan=0.0)).clip(0, 65535).astype(np.uint16)
-        for sensor, profile, pixels, bpp in ((sensors[0], profiles[0], depth_mm, 2),
-                                             (sensors[1], profiles[1], np.ascontiguousarray(f.rgb), 3)):
+        for sensor, profile, pixels, bpp in (
+            (sensors[0], profiles[0], depth_mm, 2),
+            (sensors[1], profiles[1], np.ascontiguousarray(f.rgb), 3),
+        ):
             keep.append(pixels)
             vf = rs.software_video_frame()
             vf.pixels, vf.bpp, vf.stride = pixels, bpp, intr.width * bpp

@@ -49,6 +49,7 @@ class AxisStatus:
 class StepperLink:
     def __init__(self, port: str, baud: int = 115200, timeout_s: float = REPLY_TIMEOUT_S):
         import serial
+
         try:
             self.ser = serial.Serial(port, baud, timeout=0.02)
         except (serial.SerialException, OSError) as exc:
@@ -90,23 +91,23 @@ class StepperLink:
         self.ser.write(frame(" ".join([str(self.seq), command, *map(str, args)])))
         for line in self._lines(time.monotonic() + self.timeout_s):
             if not line.strip():
-                continue   # a bare line end (a pty may turn \n into \r\n)
+                continue  # a bare line end (a pty may turn \n into \r\n)
             try:
                 body = unframe(line)
             except DeviceError:
-                self.garbled += 1          # noise on the line (a half line at connect): not an answer
+                self.garbled += 1  # noise on the line (a half line at connect): not an answer
                 continue
             if body.startswith("EVT "):
                 self.events.append(body[4:])
                 continue
             fields = body.split()
             if fields[0] != str(self.seq):
-                continue   # the answer to an earlier request that timed out
+                continue  # the answer to an earlier request that timed out
             if fields[1] == "ERR":
                 raise DeviceError(f"stepper controller refused {command}: {' '.join(fields[2:])}")
             return fields[2:]
         noise = f" ({self.garbled} garbled lines so far)" if self.garbled else ""
-        try:   # a lost line: make sure nothing goes on moving on a request the host gave up on
+        try:  # a lost line: make sure nothing goes on moving on a request the host gave up on
             self.ser.write(frame(f"{(self.seq + 1) % 65536} STP"))
             self.seq = (self.seq + 1) % 65536
         except OSError:
@@ -117,9 +118,12 @@ class StepperLink:
         f = [int(v) for v in self.request("STA")]
         axes = []
         for a in range(2):
-            pos, vel, enc, flags = f[1 + 4 * a:5 + 4 * a]
-            axes.append(AxisStatus(pos, vel, enc, bool(flags & 1), bool(flags & 2), bool(flags & 4), bool(flags & 8),
-                                   bool(flags & 16)))
+            pos, vel, enc, flags = f[1 + 4 * a : 5 + 4 * a]
+            axes.append(
+                AxisStatus(
+                    pos, vel, enc, bool(flags & 1), bool(flags & 2), bool(flags & 4), bool(flags & 8), bool(flags & 16)
+                )
+            )
         return bool(f[0]), axes
 
 
@@ -127,11 +131,11 @@ class StepperLink:
 class StepperAxis:
     name: str
     axis: int
-    steps_per_rev: int      # steps per revolution of the joint (the encoder sits on the joint)
-    lower: float            # rad
+    steps_per_rev: int  # steps per revolution of the joint (the encoder sits on the joint)
+    lower: float  # rad
     upper: float
-    max_speed: float        # rad/s
-    max_accel: float        # rad/s^2
+    max_speed: float  # rad/s
+    max_accel: float  # rad/s^2
 
     @property
     def steps_per_rad(self) -> float:
@@ -162,7 +166,7 @@ class StepperJoints:
         self._seen = 0
 
     def _faults(self) -> None:
-        new, self._seen = self.link.events[self._seen:], len(self.link.events)
+        new, self._seen = self.link.events[self._seen :], len(self.link.events)
         faults = [e for e in new if e.split()[0] in FAULT_EVENTS]
         if faults:
             raise DeviceError(f"stepper controller stopped the axes: {', '.join(faults)}")
@@ -170,8 +174,15 @@ class StepperJoints:
     def configure(self) -> None:
         for a in self.axes.values():
             k = a.steps_per_rad
-            self.link.request("CFG", a.axis, a.steps_per_rev, max(1, int(a.max_speed * k)), max(1, int(a.max_accel * k)),
-                              int(math.ceil(a.lower * k)), int(math.floor(a.upper * k)))
+            self.link.request(
+                "CFG",
+                a.axis,
+                a.steps_per_rev,
+                max(1, int(a.max_speed * k)),
+                max(1, int(a.max_accel * k)),
+                int(math.ceil(a.lower * k)),
+                int(math.floor(a.upper * k)),
+            )
 
     def command(self, targets: dict[str, float]) -> dict[str, float]:
         sent = {}
@@ -188,9 +199,11 @@ class StepperJoints:
         short of the target or not yet at rest, which a speed read at one instant can miss)."""
         _, st = self.link.status()
         self._faults()
-        return ({n: st[a.axis].steps / a.steps_per_rad for n, a in self.axes.items()},
-                {n: st[a.axis].steps_per_s / a.steps_per_rad for n, a in self.axes.items()},
-                any(st[a.axis].moving for a in self.axes.values()))
+        return (
+            {n: st[a.axis].steps / a.steps_per_rad for n, a in self.axes.items()},
+            {n: st[a.axis].steps_per_s / a.steps_per_rad for n, a in self.axes.items()},
+            any(st[a.axis].moving for a in self.axes.values()),
+        )
 
     def stop(self) -> None:
         self.link.request("STP")

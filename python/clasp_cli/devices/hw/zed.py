@@ -16,8 +16,10 @@ def _sl():
     try:
         import pyzed.sl as sl
     except ImportError:
-        raise DeviceError("the ZED 2 needs the ZED SDK's Python API (pyzed.sl), installed by Stereolabs' ZED SDK "
-                          "installer (with its get_python_api.py); the PyPI package called pyzed is not it") from None
+        raise DeviceError(
+            "the ZED 2 needs the ZED SDK's Python API (pyzed.sl), installed by Stereolabs' ZED SDK "
+            "installer (with its get_python_api.py); the PyPI package called pyzed is not it"
+        ) from None
     return sl
 
 
@@ -41,7 +43,7 @@ class ZedCamera:
         cam = self.zed.get_camera_information().camera_configuration.calibration_parameters.left_cam
         res = self.zed.get_camera_information().camera_configuration.resolution
         self._intrinsics = Intrinsics(res.width, res.height, cam.fx, cam.fy, cam.cx, cam.cy)
-        self.T_base_cam = np.asarray(T_base_cam, float)   # eye-to-hand: fixed, from hand-eye calibration
+        self.T_base_cam = np.asarray(T_base_cam, float)  # eye-to-hand: fixed, from hand-eye calibration
         self.image, self.depth = sl.Mat(), sl.Mat()
 
     def intrinsics(self) -> Intrinsics:
@@ -53,7 +55,7 @@ class ZedCamera:
             raise DeviceError("ZED 2: no frame")
         self.zed.retrieve_image(self.image, sl.VIEW.LEFT)
         self.zed.retrieve_measure(self.depth, sl.MEASURE.DEPTH)
-        rgb = self.image.get_data()[:, :, 2::-1].copy()           # BGRA to RGB
+        rgb = self.image.get_data()[:, :, 2::-1].copy()  # BGRA to RGB
         z = self.depth.get_data().astype(np.float32)
         z[~np.isfinite(z) | (z <= 0)] = np.nan
         t = self.zed.get_timestamp(sl.TIME_REFERENCE.IMAGE).get_milliseconds() / 1000.0

@@ -20,8 +20,17 @@ import time
 import tty
 from typing import Callable
 
-from ...devices.hw.dynamixel_tables import (ITEMS, MODE_CURRENT_POSITION, MODE_EXTENDED, MODE_POSITION,
-                                            MODE_VELOCITY, TABLE_SIZE, TICKS_PER_REV, VELOCITY_UNIT_RPM, Model)
+from ...devices.hw.dynamixel_tables import (
+    ITEMS,
+    MODE_CURRENT_POSITION,
+    MODE_EXTENDED,
+    MODE_POSITION,
+    MODE_VELOCITY,
+    TABLE_SIZE,
+    TICKS_PER_REV,
+    VELOCITY_UNIT_RPM,
+    Model,
+)
 
 HEADER = b"\xff\xff\xfd\x00"
 BROADCAST = 0xFE
@@ -77,7 +86,7 @@ class EmulatedServo:
         self._set("model_number", model.number)
         self._set("firmware_version", firmware)
         self._set("id", dxl_id)
-        self._set("baud_rate", 3)               # 1 Mbps
+        self._set("baud_rate", 3)  # 1 Mbps
         self._set("operating_mode", MODE_POSITION)
         self._set("current_limit", 1750 if model.has_current else 0)
         self._set("velocity_limit", 445)
@@ -94,11 +103,11 @@ class EmulatedServo:
 
     def _set(self, name: str, value: int) -> None:
         it = ITEMS[name]
-        self.memory[it.address:it.address + it.size] = int(value).to_bytes(it.size, "little", signed=it.signed)
+        self.memory[it.address : it.address + it.size] = int(value).to_bytes(it.size, "little", signed=it.signed)
 
     def get(self, name: str) -> int:
         it = ITEMS[name]
-        return int.from_bytes(self.memory[it.address:it.address + it.size], "little", signed=it.signed)
+        return int.from_bytes(self.memory[it.address : it.address + it.size], "little", signed=it.signed)
 
     def set_present(self, name: str, value: int) -> None:
         self._set(name, value)
@@ -111,28 +120,32 @@ class EmulatedServo:
         if length == 0 or address + length > TABLE_SIZE:
             return ERR_ACCESS, b""
         self._set("hardware_error_status", self.hardware_error)
-        return 0, bytes(self.memory[address:address + length])
+        return 0, bytes(self.memory[address : address + length])
 
     def write(self, address: int, data: bytes) -> int:
         """Write a span of the table, item by item; the first offending item refuses it all."""
         if not data or address + len(data) > TABLE_SIZE:
             return ERR_ACCESS
-        touched = [(n, it) for n, it in ITEMS.items() if it.address < address + len(data) and address < it.address + it.size]
+        touched = [
+            (n, it) for n, it in ITEMS.items() if it.address < address + len(data) and address < it.address + it.size
+        ]
         for name, it in touched:
             if not it.writable or not self.model.has(name):
                 return ERR_ACCESS
             if it.eeprom and self.get("torque_enable"):
-                return ERR_ACCESS               # EEPROM is locked while the torque is on
+                return ERR_ACCESS  # EEPROM is locked while the torque is on
             if it.address < address or it.address + it.size > address + len(data):
-                return ERR_DATA_LENGTH          # items are written whole
-            value = int.from_bytes(data[it.address - address:it.address - address + it.size], "little", signed=it.signed)
+                return ERR_DATA_LENGTH  # items are written whole
+            value = int.from_bytes(
+                data[it.address - address : it.address - address + it.size], "little", signed=it.signed
+            )
             if name == "operating_mode" and value not in self.model.modes:
                 return ERR_DATA_RANGE
             if name == "torque_enable" and value not in (0, 1):
                 return ERR_DATA_RANGE
             if name == "goal_current" and abs(value) > self.get("current_limit"):
                 return ERR_DATA_RANGE
-        self.memory[address:address + len(data)] = data
+        self.memory[address : address + len(data)] = data
         return 0
 
     def reboot(self) -> None:
@@ -196,12 +209,14 @@ _frozen_heap = _FrozenHeap()
 class DynamixelChain:
     """The servos behind one pseudo-terminal; `port` is the device path a driver opens."""
 
-    def __init__(self, servos: list[EmulatedServo], plant: Callable[[list[EmulatedServo], float], None] = profile_plant):
+    def __init__(
+        self, servos: list[EmulatedServo], plant: Callable[[list[EmulatedServo], float], None] = profile_plant
+    ):
         self.servos = {s.id: s for s in servos}
         self.plant = plant
-        self.silent = False                 # a chain that stops answering (cable pulled)
+        self.silent = False  # a chain that stops answering (cable pulled)
         self._master, self._slave = os.openpty()
-        tty.setraw(self._slave)             # no echo, no line discipline: a serial line
+        tty.setraw(self._slave)  # no echo, no line discipline: a serial line
         self.port = os.ttyname(self._slave)
         self._buffer = b""
         self._last = time.monotonic()
@@ -209,8 +224,10 @@ class DynamixelChain:
         self._stop = threading.Event()
         _frozen_heap.enter()
         # The physics runs on its own in small steps, so that an answer never waits for a long one.
-        self._threads = [threading.Thread(target=self._serve, daemon=True),
-                         threading.Thread(target=self._run_plant, daemon=True)]
+        self._threads = [
+            threading.Thread(target=self._serve, daemon=True),
+            threading.Thread(target=self._run_plant, daemon=True),
+        ]
         for t in self._threads:
             t.start()
 
@@ -297,8 +314,11 @@ class DynamixelChain:
             targets = sorted(self.servos) if dxl_id == BROADCAST else ([dxl_id] if dxl_id in self.servos else [])
             for i in targets:
                 s = self.servos[i]
-                yield packet(i, INST_STATUS, bytes([s.error_byte()]) + struct.pack("<HB", s.model.number,
-                                                                                     s.get("firmware_version")))
+                yield packet(
+                    i,
+                    INST_STATUS,
+                    bytes([s.error_byte()]) + struct.pack("<HB", s.model.number, s.get("firmware_version")),
+                )
         elif instruction in (INST_SYNC_READ, INST_BULK_READ, INST_SYNC_WRITE, INST_BULK_WRITE):
             yield from self._group(instruction, params)
         elif dxl_id in self.servos:
@@ -341,7 +361,7 @@ class DynamixelChain:
                 step = 1 + length
                 for k in range(0, len(rest) - step + 1, step):
                     if rest[k] in self.servos:
-                        self.servos[rest[k]].write(address, rest[k + 1:k + step])
+                        self.servos[rest[k]].write(address, rest[k + 1 : k + step])
         elif instruction == INST_BULK_READ:
             for k in range(0, len(params) - 4, 5):
                 i, address, length = params[k], *struct.unpack_from("<HH", params, k + 1)
@@ -353,5 +373,5 @@ class DynamixelChain:
             while k + 5 <= len(params):
                 i, address, length = params[k], *struct.unpack_from("<HH", params, k + 1)
                 if i in self.servos:
-                    self.servos[i].write(address, params[k + 5:k + 5 + length])
+                    self.servos[i].write(address, params[k + 5 : k + 5 + length])
                 k += 5 + length

@@ -5,9 +5,9 @@ currents come back as Present Position and Present Current."""
 
 from __future__ import annotations
 
-import numpy as np
-
 from typing import Callable
+
+import numpy as np
 
 from ...devices.hw.dynamixel import RAD_PER_TICK, RAD_S_PER_UNIT
 from ...devices.hw.dynamixel_gripper import BANDS, FINGERS
@@ -38,10 +38,14 @@ class GripperPlant:
                 self.relaxed = True
         else:
             self.relaxed = False
-            goal = np.array([max(0.0, (s.get("goal_position") - ZERO) * RAD_PER_TICK * self.finger_scale) for s in fingers])
+            goal = np.array(
+                [max(0.0, (s.get("goal_position") - ZERO) * RAD_PER_TICK * self.finger_scale) for s in fingers]
+            )
             self.gripper.set_fingers(goal, np.array([s.get("goal_current") * 0.001 for s in fingers]))
-        speed = max(abs(s.get("goal_velocity")) * RAD_S_PER_UNIT * self.band_scale if s.get("torque_enable") else 0.0
-                    for s in bands)
+        speed = max(
+            abs(s.get("goal_velocity")) * RAD_S_PER_UNIT * self.band_scale if s.get("torque_enable") else 0.0
+            for s in bands
+        )
         self.gripper.set_bands(np.full(2, speed))
         self.step(dt)
         st = self.gripper.state()
@@ -56,8 +60,10 @@ def gripper_chain(robot_model, bench: GripperBench) -> DynamixelChain:
     """The four gripper servos with a bench (a cluster or a sphere) between the fingers."""
     entries = {s.name: s for s in robot_model.bus.servos}
     servos = [EmulatedServo(entries[n].id, model(entries[n].model)) for n in (*FINGERS, *BANDS)]
-    return DynamixelChain(servos, GripperPlant(BenchGripper(bench), bench.step, robot_model,
-                                               {n: entries[n].id for n in (*FINGERS, *BANDS)}))
+    return DynamixelChain(
+        servos,
+        GripperPlant(BenchGripper(bench), bench.step, robot_model, {n: entries[n].id for n in (*FINGERS, *BANDS)}),
+    )
 
 
 def robot_chain(robot_model, gripper, step: Callable[[float], None]) -> DynamixelChain:
@@ -71,4 +77,5 @@ def robot_chain(robot_model, gripper, step: Callable[[float], None]) -> Dynamixe
     def both(all_servos, dt):
         profile_plant([s for s in all_servos if s.id not in gripper_ids.values()], dt)
         plant([s for s in all_servos if s.id in gripper_ids.values()], dt)
+
     return DynamixelChain(servos, both)

@@ -19,8 +19,13 @@ COUNTS_PER_FORCE, COUNTS_PER_TORQUE = 1_000_000.0, 1_000_000.0
 
 
 class NetFTBox:
-    def __init__(self, source: Callable[[], np.ndarray], rate_hz: float = 1000.0,
-                 counts_per_force: float = COUNTS_PER_FORCE, counts_per_torque: float = COUNTS_PER_TORQUE):
+    def __init__(
+        self,
+        source: Callable[[], np.ndarray],
+        rate_hz: float = 1000.0,
+        counts_per_force: float = COUNTS_PER_FORCE,
+        counts_per_torque: float = COUNTS_PER_TORQUE,
+    ):
         """`source()` gives the present wrench (Fx Fy Fz Tx Ty Tz, N and N m)."""
         self.source, self.period = source, 1.0 / rate_hz
         self.cpf, self.cpt = counts_per_force, counts_per_torque
@@ -28,12 +33,12 @@ class NetFTBox:
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.01)
         self.host, self.port = self.sock.getsockname()
-        self.drop_every = 0              # drop every n-th record (lost datagrams)
+        self.drop_every = 0  # drop every n-th record (lost datagrams)
         self.silent = False
         self.status = 0
         self.offset = np.zeros(6)
         self._client = None
-        self._remaining = 0              # records left to send; -1 endless
+        self._remaining = 0  # records left to send; -1 endless
         self._rdt = 0
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._serve, daemon=True)
@@ -41,8 +46,10 @@ class NetFTBox:
 
     def netftapi2_xml(self, folder: Path) -> Path:
         path = Path(folder) / "netftapi2.xml"
-        path.write_text(f"<netft><cfgcpf>{self.cpf:g}</cfgcpf><cfgcpt>{self.cpt:g}</cfgcpt>"
-                        "<cfgfu>2</cfgfu><cfgtu>3</cfgtu></netft>\n")
+        path.write_text(
+            f"<netft><cfgcpf>{self.cpf:g}</cfgcpf><cfgcpt>{self.cpt:g}</cfgcpt>"
+            "<cfgfu>2</cfgfu><cfgtu>3</cfgtu></netft>\n"
+        )
         return path
 
     def close(self) -> None:

@@ -18,8 +18,9 @@ def _run(cmd, what: str) -> str:
     try:
         return subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
     except FileNotFoundError as exc:
-        raise DeviceError(f"{what}: {exc.filename} is missing (make installs gcc-avr, arduino-mk, simavr, "
-                          "libsimavr-dev)") from None
+        raise DeviceError(
+            f"{what}: {exc.filename} is missing (make installs gcc-avr, arduino-mk, simavr, libsimavr-dev)"
+        ) from None
     except subprocess.CalledProcessError as exc:
         raise DeviceError(f"{what} failed: {(exc.stderr or exc.stdout).strip().splitlines()[-1:]}") from None
 
@@ -33,7 +34,10 @@ def build(out_dir: Path) -> tuple[Path, Path]:
     source = root / HOST_SOURCE
     if not host.exists() or host.stat().st_mtime < source.stat().st_mtime:
         flags = _run(["pkg-config", "--cflags", "--libs", "simavr", "simavrparts"], "finding simavr").split()
-        _run(["gcc", "-O2", "-Wall", "-o", str(host), str(source), *flags, "-lelf", "-lpthread"], "building the simavr host")
+        _run(
+            ["gcc", "-O2", "-Wall", "-o", str(host), str(source), *flags, "-lelf", "-lpthread"],
+            "building the simavr host",
+        )
     return root / ELF, host
 
 
@@ -43,8 +47,13 @@ class StepperBoard:
 
     def __init__(self, steps_per_rev=(18800, 16000), switch_at=(-30000, -300), build_dir: Path | None = None):
         elf, host = build(build_dir or project_root() / "build" / "simavr")
-        self.proc = subprocess.Popen([str(host), str(elf), *map(str, steps_per_rev), *map(str, switch_at)],
-                                     stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
+        self.proc = subprocess.Popen(
+            [str(host), str(elf), *map(str, steps_per_rev), *map(str, switch_at)],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+        )
         line = self.proc.stdout.readline()
         while line and not line.startswith("PTY"):
             line = self.proc.stdout.readline()
