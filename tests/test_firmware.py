@@ -10,14 +10,14 @@ import numpy as np
 import pytest
 
 from clasp_cli.devices.hw.stepper_link import StepperJoints, StepperLink, frame, stepper_axes
-from clasp_cli.robot import load_robot
 from clasp_cli.errors import DeviceError
+from clasp_cli.robot import load_robot
 from clasp_cli.sim.emulators.stepper_board import StepperBoard, build
 from conftest import ROOT
 
 FW = ROOT / "firmware"
 STEPS_PER_REV = (400 * 47, 400 * 40)  # azimuth 47:1 (belt 1:1) and elevation 40:1, 400 pulses per motor turn
-SWITCH_AT = (-30000, -300)          # steps at which each axis's limit switch closes
+SWITCH_AT = (-30000, -300)  # steps at which each axis's limit switch closes
 
 
 @pytest.fixture(scope="module")
@@ -25,12 +25,25 @@ def built(tmp_path_factory):
     """The core's host tests, the firmware and the simavr host, built as CI builds them."""
     out = tmp_path_factory.mktemp("fw")
     elf, sim = build(out)
-    assert elf.is_file() and elf.with_suffix(".hex").is_file()   # what CI builds for the board
+    assert elf.is_file() and elf.with_suffix(".hex").is_file()  # what CI builds for the board
     core = out / "test_core"
-    subprocess.run(["g++", "-std=c++17", "-Wall", "-Wextra", "-Werror", "-fsanitize=address,undefined",
-                    "-I", str(FW / "arduino" / "clasp_steppers"),
-                    "-o", str(core), str(FW / "arduino" / "tests" / "test_core.cpp"),
-                    str(FW / "arduino" / "clasp_steppers" / "steppers_core.cpp")], check=True)
+    subprocess.run(
+        [
+            "g++",
+            "-std=c++17",
+            "-Wall",
+            "-Wextra",
+            "-Werror",
+            "-fsanitize=address,undefined",
+            "-I",
+            str(FW / "arduino" / "clasp_steppers"),
+            "-o",
+            str(core),
+            str(FW / "arduino" / "tests" / "test_core.cpp"),
+            str(FW / "arduino" / "clasp_steppers" / "steppers_core.cpp"),
+        ],
+        check=True,
+    )
     return core, out
 
 
@@ -50,13 +63,13 @@ def board(built):
         link.ser.close()
 
 
-AXES = stepper_axes(load_robot().model)    # the robot file's gearing, limits and speeds
+AXES = stepper_axes(load_robot().model)  # the robot file's gearing, limits and speeds
 
 
 def wait_still(link, seconds=8.0):
     end = time.monotonic() + seconds
     while time.monotonic() < end:
-        _, axes = link.status()          # the heartbeat, at about 50 Hz
+        _, axes = link.status()  # the heartbeat, at about 50 Hz
         if not any(a.moving for a in axes):
             return axes
         time.sleep(0.02)
@@ -68,23 +81,23 @@ def test_moves_in_joint_units_with_the_encoders_following(board):
     joints = StepperJoints(link, AXES)
     joints.configure()
     joints.command({"azimuth": 0.2, "elevation": 0.1})
-    assert joints.state()[2]                               # the firmware's own flag: short of the target
+    assert joints.state()[2]  # the firmware's own flag: short of the target
     axes = wait_still(link)
     pos, _, moving = joints.state()
     assert not moving
     assert pos["azimuth"] == pytest.approx(0.2, abs=1e-3) and pos["elevation"] == pytest.approx(0.1, abs=1e-3)
     expected = axes[0].steps * 4096 // STEPS_PER_REV[0] % 4096
-    assert abs(axes[0].encoder - expected) <= 2            # the AS5600 through the multiplexer, over I2C
+    assert abs(axes[0].encoder - expected) <= 2  # the AS5600 through the multiplexer, over I2C
     with pytest.raises(DeviceError, match="LIMIT"):
-        link.request("MOV", 0, 10 ** 6)                    # the firmware's own soft limit
+        link.request("MOV", 0, 10**6)  # the firmware's own soft limit
     azimuth = next(a for a in AXES if a.name == "azimuth")
-    assert joints.command({"azimuth": 5.0})["azimuth"] == pytest.approx(azimuth.upper)   # the host clips first
+    assert joints.command({"azimuth": 5.0})["azimuth"] == pytest.approx(azimuth.upper)  # the host clips first
 
 
 def test_malformed_lines_are_answered_and_never_acted_on(board):
     _, link = board
     StepperJoints(link, AXES).configure()
-    link.ser.write(b"17 MOV 0 2000*00\n")                  # wrong checksum
+    link.ser.write(b"17 MOV 0 2000*00\n")  # wrong checksum
     link.ser.write(b"\x00\xff garbage\n")
     link.ser.write(frame("18 MOV 0 4x00"))
     time.sleep(0.2)
@@ -96,11 +109,11 @@ def test_malformed_lines_are_answered_and_never_acted_on(board):
 def test_the_watchdog_stops_both_axes_when_the_host_falls_silent(board):
     _, link = board
     StepperJoints(link, AXES).configure()
-    link.request("MOV", 0, 3000)                           # about 2 s at full speed
-    time.sleep(1.0)                                        # silence
+    link.request("MOV", 0, 3000)  # about 2 s at full speed
+    time.sleep(1.0)  # silence
     joints = StepperJoints(link, AXES)
     with pytest.raises(DeviceError, match="WATCHDOG"):
-        joints.state()                                     # the fault reaches the host as one clear error
+        joints.state()  # the fault reaches the host as one clear error
     axes = wait_still(link)
     assert 0 < axes[0].steps < 3000
 
@@ -118,7 +131,7 @@ def test_emergency_stop_and_stall(board):
     link.request("RST")
     link.request("MOV", 0, -3000)
     time.sleep(0.2)
-    proc.send("jam 0")                                    # the motor turns no more
+    proc.send("jam 0")  # the motor turns no more
     end = time.monotonic() + 3
     while not any(e.startswith("STALL 0") for e in link.events) and time.monotonic() < end:
         link.status()
@@ -127,6 +140,22 @@ def test_emergency_stop_and_stall(board):
     assert link.status()[1][0].stalled
     with pytest.raises(DeviceError, match="STALLED"):
         link.request("MOV", 0, 0)
+
+
+def test_a_torn_encoder_reading_is_not_a_stall(board):
+    """The AS5600 latches neither byte of its angle: read while the shaft turns past a
+    256-count boundary, the two bytes disagree by 256 counts (21 deg). The firmware reads again
+    rather than stopping the arm for a stall that is not there (a false STALL ended emulated
+    harvests now and then)."""
+    proc, link = board
+    StepperJoints(link, AXES).configure()
+    for axis in (0, 1):
+        link.request("MOV", axis, 1500)
+        time.sleep(0.2)
+        proc.send(f"tear {axis}")
+        wait_still(link)
+    assert not any(e.startswith("STALL") for e in link.events), link.events
+    assert not any(a.stalled for a in link.status()[1])
 
 
 def test_homing_finds_the_switch(board):
@@ -140,11 +169,11 @@ def test_homing_finds_the_switch(board):
     _, axes = link.status()
     assert any(e.startswith("HOMED 1") for e in link.events)
     elevation = next(a for a in AXES if a.name == "elevation")
-    assert axes[1].steps == math.ceil(elevation.lower * elevation.steps_per_rad) and axes[1].limit   # the soft min
+    assert axes[1].steps == math.ceil(elevation.lower * elevation.steps_per_rad) and axes[1].limit  # the soft min
 
 
 def test_a_controller_that_does_not_answer_is_one_clear_error():
-    master, slave = os.openpty()                           # a port with nothing behind it
+    master, slave = os.openpty()  # a port with nothing behind it
     try:
         link = StepperLink(os.ttyname(slave), timeout_s=0.1)
         with pytest.raises(DeviceError, match="did not answer STA"):
@@ -167,12 +196,15 @@ def test_the_arm_port_on_both_controllers(board):
     from clasp_cli.planning.motion import staged_move
     from clasp_cli.robot import load_robot
     from clasp_cli.sim.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
+
     _, link = board
     robot = load_robot()
     steppers = StepperJoints(link, AXES)
     steppers.configure()
     with DynamixelChain([EmulatedServo(s.id, model(s.model)) for s in robot.model.bus.servos]) as chain:
-        bus = DynamixelBus(chain.port, robot.model.bus.baud, servo_specs(robot.model, [s.name for s in robot.model.bus.servos]))
+        bus = DynamixelBus(
+            chain.port, robot.model.bus.baud, servo_specs(robot.model, [s.name for s in robot.model.bus.servos])
+        )
         bus.connect()
         dyn = DynamixelJoints(bus, robot.model)
         dyn.configure()

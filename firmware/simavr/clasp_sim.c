@@ -6,6 +6,9 @@
  * Usage: clasp_sim FIRMWARE.elf STEPS_PER_REV_0 STEPS_PER_REV_1 LIMIT_STEPS_0 LIMIT_STEPS_1
  * (an axis's switch closes at or below LIMIT_STEPS). Commands on stdin, one per line:
  *   jam A      the encoder of axis A stops turning (a stalled motor)
+ *   tear A     the next reading of axis A's angle is torn: its high byte from before a 256-count
+ *              boundary, its low byte from after (the AS5600 latches neither, so a turning
+ *              shaft gives such readings now and then)
  *   quit
  * simavr alone runs as fast as it can; this host holds it to wall time (it sleeps whenever the
  * firmware's clock gets ahead, and drops a lag it could not keep up with), so that the
@@ -46,6 +49,7 @@ typedef struct {
   long limit_steps;
   int jammed;
   long jam_at;
+  int tear;              /* the next high byte is read one byte boundary behind */
   int switch_closed;
 } axis_t;
 
@@ -108,7 +112,12 @@ static void twi_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
     uint8_t data = 0;
     if (a7 == MUX_ADDR) data = mux_channels;
     else {
-      uint16_t c = encoder_counts(mux_channels == 1 ? 0 : 1);
+      int a = mux_channels == 1 ? 0 : 1;
+      uint16_t c = encoder_counts(a);
+      if (reg_pointer == 0x0C && axis[a].tear) {
+        c = (uint16_t)((c + 4096 - 256) % 4096);
+        axis[a].tear = 0;
+      }
       data = reg_pointer == 0x0C ? (uint8_t)(c >> 8) : reg_pointer == 0x0D ? (uint8_t)(c & 0xFF) : 0;
       reg_pointer++;
     }
@@ -135,6 +144,8 @@ static void commands(void) {
   if (sscanf(line, "jam %d", &a) == 1 && a >= 0 && a < AXES) {
     axis[a].jammed = 1;
     axis[a].jam_at = axis[a].steps;
+  } else if (sscanf(line, "tear %d", &a) == 1 && a >= 0 && a < AXES) {
+    axis[a].tear = 1;
   } else if (!strncmp(line, "quit", 4)) {
     exit(0);
   }

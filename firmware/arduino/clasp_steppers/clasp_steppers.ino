@@ -11,6 +11,7 @@ const uint8_t DIR_PIN[clasp::AXES] = {23, 25};
 const uint8_t LIMIT_PIN[clasp::AXES] = {18, 19};     // to ground when pressed (pull-ups on)
 const uint8_t MUX_ADDRESS = 0x70, ENCODER_ADDRESS = 0x36, ENCODER_RAW_ANGLE = 0x0C;
 const uint32_t POLL_MS = 10;
+const int16_t ENCODER_AGREE_COUNTS = 8;   // two readings this close agree (the shaft turns < 1 count between them)
 
 clasp::Controller controller;
 
@@ -48,16 +49,29 @@ ISR(TIMER1_COMPA_vect) {
   }
 }
 
-static int16_t read_encoder(uint8_t channel) {
-  Wire.beginTransmission(MUX_ADDRESS);
-  Wire.write((uint8_t)(1 << channel));
-  if (Wire.endTransmission() != 0) return -1;
+static int16_t read_raw_angle() {
   Wire.beginTransmission(ENCODER_ADDRESS);
   Wire.write(ENCODER_RAW_ANGLE);
   if (Wire.endTransmission(false) != 0) return -1;
   if (Wire.requestFrom(ENCODER_ADDRESS, (uint8_t)2) != 2) return -1;
   int16_t high = Wire.read() & 0x0F;
   return (high << 8) | Wire.read();
+}
+
+// The AS5600 latches neither byte of RAW ANGLE: read while the shaft turns past a 256-count
+// boundary, the high byte comes from one side of it and the low byte from the other, 256
+// counts (21 deg) off, which the stall check would take for a stall. Two readings that agree
+// are kept; otherwise a third is (a torn reading is rare, two in a row rarer still).
+static int16_t read_encoder(uint8_t channel) {
+  Wire.beginTransmission(MUX_ADDRESS);
+  Wire.write((uint8_t)(1 << channel));
+  if (Wire.endTransmission() != 0) return -1;
+  int16_t first = read_raw_angle(), second = read_raw_angle();
+  if (first < 0 || second < 0) return -1;
+  int16_t d = (int16_t)(second - first);
+  if (d > clasp::ENCODER_COUNTS / 2) d -= clasp::ENCODER_COUNTS;
+  if (d < -clasp::ENCODER_COUNTS / 2) d += clasp::ENCODER_COUNTS;
+  return (d <= ENCODER_AGREE_COUNTS && d >= -ENCODER_AGREE_COUNTS) ? second : read_raw_angle();
 }
 
 void setup() {
