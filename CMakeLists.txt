@@ -31,9 +31,11 @@ target_include_directories(clasp_core PUBLIC cpp/include)
 target_include_directories(clasp_core SYSTEM PUBLIC $<TARGET_PROPERTY:Ceres::ceres,INTERFACE_INCLUDE_DIRECTORIES>)
 target_link_libraries(clasp_core PUBLIC Eigen3::Eigen)
 set_target_properties(clasp_core PROPERTIES POSITION_INDEPENDENT_CODE ON)
-target_compile_options(clasp_core PRIVATE -Wall -Wextra)
+# Warnings are errors in our own code (Eigen and Ceres come in as system headers).
+target_compile_options(clasp_core PRIVATE -Wall -Wextra -Werror)
 
 find_package(Threads REQUIRED)
 pybind11_add_module(_native cpp/python/bindings.cpp)
 target_link_libraries(_native PRIVATE clasp_core Threads::Threads)
+target_compile_options(_native PRIVATE -Wall -Wextra -Werror)
 install(TARGETS _native DESTINATION clasp_cli)

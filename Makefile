@@ -11,7 +11,7 @@ DEB_PACKAGES := build-essential cmake pkg-config libeigen3-dev libceres-dev pyth
                 gcc-avr avr-libc arduino-mk arduino-core-avr simavr libsimavr-dev libelf-dev
 SOURCES     := $(shell find cpp python -type f -not -name '*.pyc' 2>/dev/null) CMakeLists.txt pyproject.toml
 
-.PHONY: setup run test lint bench debian-packages
+.PHONY: setup run test lint stubs bench debian-packages
 
 setup: $(STAMP)
 
@@ -37,6 +37,10 @@ $(STAMP): $(SOURCES) | debian-packages $(VENV)/bin/python
 # The main job: the autonomous harvest on the simulated Tifton site.
 run: setup
 	$(VENV)/bin/clasp harvest --site tifton
+
+# The native module's type stubs, generated from the built module (a test checks they match it).
+stubs: setup
+	$(VENV)/bin/pybind11-stubgen clasp_cli._native -o python
 
 # The linter and the formatter's check first: a tree that does not pass them is not tested.
 lint: setup

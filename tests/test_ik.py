@@ -210,3 +210,66 @@ def test_residual_jacobian_matches_finite_differences(robot, random_q):
                 - _native.task_residual(robot.chain, T, q - dq, options)[0]
             ) / (2 * h)
             assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-5), (i, J[:, i], fd)
+
+
+def test_bounded_parameter_jacobian_matches_finite_differences(robot, random_q):
+    # Pose mode solves over x with q = centre + half * sin(x): the chain rule's cos factor,
+    # checked against central differences of the residual in x.
+    options = robot.ik_options("pose")
+    lo, hi = robot.limits
+    centre, half = (lo + hi) / 2, (hi - lo) / 2
+    for q, T in zip(random_q(10, seed=21), [robot.fk(q) for q in random_q(10, seed=22)]):
+        x = np.arcsin(np.clip((q - centre) / half, -0.98, 0.98))
+        r, J = _native.pose_residual_bounded(robot.chain, T, x, options)
+        assert np.linalg.norm(r) > 0  # a general target: the residual is not trivially zero
+        h = 1e-6
+        for i in range(6):
+            dx = np.zeros(6)
+            dx[i] = h
+            fd = (
+                _native.pose_residual_bounded(robot.chain, T, x + dx, options)[0]
+                - _native.pose_residual_bounded(robot.chain, T, x - dx, options)[0]
+            ) / (2 * h)
+            assert np.allclose(J[:, i], fd, rtol=1e-5, atol=1e-4), (i, J[:, i], fd)
+
+
+@pytest.mark.parametrize("mode", ["pose", "task"])
+def test_absurd_targets_fail_with_a_reason_and_finite_joints(robot, mode):
+    T = np.eye(4)
+    T[:3, 3] = [1e160, 0, 0]
+    runs = [robot.ik(T, mode=mode) for _ in range(2)]
+    for res in runs:
+        assert not res.success and res.reason == "out of reach"
+        assert np.all(np.isfinite(res.q)) and np.isfinite(res.position_error_m)
+        lo, hi = robot.limits
+        assert np.all(res.q >= lo) and np.all(res.q <= hi)
+    assert np.array_equal(runs[0].q, runs[1].q)  # nothing uninitialised: the same answer twice
+
+
+def test_ik_json_is_valid_json_for_an_absurd_target():
+    import json
+
+    from click.testing import CliRunner
+
+    from clasp_cli.cli.main import cli
+
+    def no_constants(name):
+        raise AssertionError(f"{name} is not JSON")
+
+    res = CliRunner().invoke(cli, ["ik", "1e160", "0", "0", "--approach", "1", "0", "0", "--json"])
+    assert res.exit_code == 1
+    out = json.loads(res.stdout, parse_constant=no_constants)
+    assert out["success"] is False and out["reason"] == "out of reach" and out["cost"] is None
+
+
+@pytest.mark.parametrize("call", ["task_objective", "task_residual", "task_starts", "ik"])
+def test_a_3x3_array_is_refused_where_a_pose_is_expected(robot, call):
+    fn = getattr(_native, call)
+    args = {
+        "task_objective": (np.eye(3), np.zeros(6)),
+        "task_residual": (np.eye(3), np.zeros(6)),
+        "task_starts": (np.eye(3), None),
+        "ik": (np.eye(3), None),
+    }[call]
+    with pytest.raises(ValueError, match=r"\(4, 4\)"):
+        fn(robot.chain, *args)

@@ -10,6 +10,7 @@
 #include "clasp/chain.hpp"
 #include "clasp/dexterity.hpp"
 #include "clasp/ik.hpp"
+#include "clasp/ik_residuals.hpp"
 #include "clasp/kinematics.hpp"
 #include "clasp/shoulder.hpp"
 
@@ -28,12 +29,20 @@ Vec6 as_q(const Array& a, const char* what = "q") {
   return Eigen::Map<const Vec6>(a.data());
 }
 
-Pose as_pose(const double* m) {
+Pose pose_at(const double* m) {
   const Eigen::Map<const RowMat4> T(m);
   if (!T.allFinite() || (T.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).cwiseAbs().maxCoeff() > 1e-9) {
     throw py::value_error("a transform must be finite with last row [0, 0, 0, 1]");
   }
   return Pose{T.topLeftCorner<3, 3>(), T.topRightCorner<3, 1>()};
+}
+
+// A (4, 4) array as a transform; any other shape is refused before its buffer is read.
+Pose as_pose(const Array& a, const char* what = "T") {
+  if (a.ndim() != 2 || a.shape(0) != 4 || a.shape(1) != 4) {
+    throw py::value_error(std::string(what) + " must be a (4, 4) transform");
+  }
+  return pose_at(a.data());
 }
 
 void write_pose(const Pose& P, double* out) {
@@ -173,15 +182,14 @@ PYBIND11_MODULE(_native, m) {
 
   m.def("ik",
         [](const Chain& c, const Array& T, py::object q0, const IkOptions& o) {
-          if (T.ndim() != 2 || T.shape(0) != 4 || T.shape(1) != 4) throw py::value_error("T must be (4, 4)");
-          const Pose target = as_pose(T.data());
+          const Pose target = as_pose(T);
           Vec6 start;
           const bool warm = !q0.is_none();
           if (warm) start = as_q(q0.cast<Array>(), "q0");
           py::gil_scoped_release release;
           return solve_ik(c, target, warm ? &start : nullptr, o);
         },
-        py::arg("chain"), py::arg("T"), py::arg("q0") = py::none(), py::arg("options") = IkOptions());
+        py::arg("chain"), py::arg("T"), py::arg("q0") = py::none(), py::arg_v("options", IkOptions(), "IkOptions()"));
 
   m.def("ik_batch",
         [](const Chain& c, const Array& Ts, py::object q0, const IkOptions& o, int threads) {
@@ -189,7 +197,7 @@ PYBIND11_MODULE(_native, m) {
           const py::ssize_t n = Ts.shape(0);
           std::vector<Pose> targets;
           targets.reserve(n);
-          for (py::ssize_t i = 0; i < n; ++i) targets.push_back(as_pose(Ts.data() + 16 * i));
+          for (py::ssize_t i = 0; i < n; ++i) targets.push_back(pose_at(Ts.data() + 16 * i));
           std::vector<Vec6> starts;
           bool per_target = false;
           if (!q0.is_none()) {
@@ -222,7 +230,7 @@ PYBIND11_MODULE(_native, m) {
           }
           return py::make_tuple(Q, ok, pos_err, ori_err);
         },
-        py::arg("chain"), py::arg("T"), py::arg("q0") = py::none(), py::arg("options") = IkOptions(),
+        py::arg("chain"), py::arg("T"), py::arg("q0") = py::none(), py::arg_v("options", IkOptions(), "IkOptions()"),
         py::arg("threads") = 0,
         "Solve many targets with the GIL released: (Q (N, 6), success (N,), position_error_m, orientation_error_rad).");
 
@@ -231,7 +239,7 @@ PYBIND11_MODULE(_native, m) {
           Vec6 start;
           const bool warm = !q0.is_none();
           if (warm) start = as_q(q0.cast<Array>(), "q0");
-          const std::vector<Vec6> s = task_starts(c, as_pose(T.data()), warm ? &start : nullptr);
+          const std::vector<Vec6> s = task_starts(c, as_pose(T), warm ? &start : nullptr);
           Array out({static_cast<py::ssize_t>(s.size()), static_cast<py::ssize_t>(kDof)});
           for (std::size_t k = 0; k < s.size(); ++k) Eigen::Map<Vec6>(out.mutable_data() + kDof * k) = s[k];
           return out;
@@ -272,7 +280,7 @@ PYBIND11_MODULE(_native, m) {
           }
           return py::make_tuple(reachable, rho);
         },
-        py::arg("chain"), py::arg("positions"), py::arg("directions"), py::arg("options") = DexterityOptions(),
+        py::arg("chain"), py::arg("positions"), py::arg("directions"), py::arg_v("options", DexterityOptions(), "DexterityOptions()"),
         "(reachable (K,), rho (K,)) at cross-section positions (R, Z), GIL released, threaded over positions.");
 
   m.def("achievable_directions",
@@ -287,7 +295,7 @@ PYBIND11_MODULE(_native, m) {
           std::copy(mask.begin(), mask.end(), out.mutable_data());
           return out;
         },
-        py::arg("chain"), py::arg("R"), py::arg("Z"), py::arg("directions"), py::arg("options") = DexterityOptions(),
+        py::arg("chain"), py::arg("R"), py::arg("Z"), py::arg("directions"), py::arg_v("options", DexterityOptions(), "DexterityOptions()"),
         "Which cluster-axis directions some configuration reaching (R, 0, Z) aligns y_T with, (N,) bool.");
 
   m.def("reach_range",
@@ -296,22 +304,37 @@ PYBIND11_MODULE(_native, m) {
           return py::dict(py::arg("neutral_min_m") = r.neutral_min, py::arg("neutral_max_m") = r.neutral_max,
                           py::arg("min_m") = r.min, py::arg("max_m") = r.max);
         },
-        py::arg("chain"), py::arg("options") = DexterityOptions(),
+        py::arg("chain"), py::arg_v("options", DexterityOptions(), "DexterityOptions()"),
         "TCP distance from the elevation pivot: neutral wrist, and over all wrist postures.");
 
   m.def("task_residual",
         [](const Chain& c, const Array& T, const Array& q, const IkOptions& o) {
           Array r(10), J({10, kDof});
-          task_residual(c, as_pose(T.data()), as_q(q), o, r.mutable_data(), J.mutable_data());
+          task_residual(c, as_pose(T), as_q(q), o, r.mutable_data(), J.mutable_data());
           return py::make_tuple(r, J);
         },
-        py::arg("chain"), py::arg("T"), py::arg("q"), py::arg("options") = IkOptions(),
+        py::arg("chain"), py::arg("T"), py::arg("q"), py::arg_v("options", IkOptions(), "IkOptions()"),
         "SPEC 2.1's residual r(q) (10,) and its analytic Jacobian (10, 6).");
+
+  m.def("pose_residual_bounded",
+        [](const Chain& c, const Array& T, const Array& x, const IkOptions& o) {
+          const PoseResidual residual{c, as_pose(T), 1.0 / o.position_tolerance, 1.0 / o.orientation_tolerance};
+          const BoundedJoints bounds(c);
+          const SinBounded<PoseResidual> bounded{residual, bounds};
+          Array r(6), J({6, kDof});
+          Eigen::Matrix<double, 6, kDof> J_col;
+          bounded(as_q(x, "x").data(), r.mutable_data(), J_col.data());
+          Eigen::Map<Eigen::Matrix<double, 6, kDof, Eigen::RowMajor>>(J.mutable_data()) = J_col;
+          return py::make_tuple(r, J);
+        },
+        py::arg("chain"), py::arg("T"), py::arg("x"), py::arg_v("options", IkOptions(), "IkOptions()"),
+        "Pose mode's residual (6,) over the sin-bounded parameters x (q = centre + half * sin(x)), as its "
+        "solver sees it, and the analytic Jacobian dr/dx (6, 6).");
 
   m.def("task_objective",
         [](const Chain& c, const Array& T, const Array& q, const IkOptions& o) {
-          return task_objective(c, as_pose(T.data()), as_q(q), o);
+          return task_objective(c, as_pose(T), as_q(q), o);
         },
-        py::arg("chain"), py::arg("T"), py::arg("q"), py::arg("options") = IkOptions(),
+        py::arg("chain"), py::arg("T"), py::arg("q"), py::arg_v("options", IkOptions(), "IkOptions()"),
         "SPEC 2.1's objective ||r(q)||^2 at q for target T.");
 }

@@ -2,12 +2,11 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cmath>
 #include <stdexcept>
-#include <thread>
 
 #include "clasp/kinematics.hpp"
+#include "clasp/parallel.hpp"
 #include "clasp/shoulder.hpp"
 
 namespace clasp {
@@ -222,23 +221,16 @@ std::vector<CellResult> dexterity_cells(const Chain& chain, const std::vector<Ei
                                         const std::vector<Vec3>& directions, const DexterityOptions& options) {
   check_structure(chain);
   std::vector<CellResult> results(positions.size());
-  std::atomic<std::size_t> next{0};
-  auto work = [&]() {
-    PositionGrid grid(chain, options);
-    for (std::size_t c; (c = next.fetch_add(1)) < positions.size();) {
+  parallel_for(positions.size(), options.threads, 1, [&]() {
+    return [&, grid = PositionGrid(chain, options)](std::size_t c) mutable {
       CellResult& r = results[c];
       r.reachable = grid.build(position_at(positions[c]));
-      if (!r.reachable) continue;
+      if (!r.reachable) return;
       std::size_t hits = 0;
       for (const Vec3& s : directions) hits += grid.achievable(s);
       r.rho = static_cast<double>(hits) / directions.size();
-    }
-  };
-  const int n_threads = options.threads > 0 ? options.threads : std::max(1u, std::thread::hardware_concurrency());
-  std::vector<std::thread> pool;
-  for (int t = 1; t < n_threads; ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
+    };
+  });
   return results;
 }
 

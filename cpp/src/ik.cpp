@@ -4,14 +4,13 @@
 
 #include <algorithm>
 #include <array>
-#include <atomic>
 #include <cmath>
 #include <stdexcept>
-#include <thread>
 
 #include "clasp/box_lm.hpp"
 #include "clasp/ik_residuals.hpp"
 #include "clasp/kinematics.hpp"
+#include "clasp/parallel.hpp"
 #include "clasp/shoulder.hpp"
 #include "clasp/so3.hpp"
 
@@ -220,7 +219,7 @@ IkResult solve_pose(const Chain& chain, const Pose& target, const Vec6* q0, cons
     ++starts;
     const double score = std::pow(a.position_error / o.position_tolerance, 2) +
                          std::pow(a.orientation_error / o.orientation_tolerance, 2);
-    if (score < best_score) {
+    if (starts == 1 || score < best_score) {   // the first attempt stands even where no score is finite
       best_score = score;
       best = a;
     }
@@ -335,11 +334,36 @@ std::vector<Vec6> task_starts(const Chain& chain, const Pose& target, const Vec6
   return std::vector<Vec6>(list.q.begin(), list.q.begin() + list.n);
 }
 
+// Beyond this distance from the base no target is within an arm's reach, and the solvers'
+// squared residuals would overflow (a target at 1e160 m gave uninitialised joints).
+constexpr double kFarTarget_m = 1e3;
+
+// A failure at the start configuration: the warm start, else the middle of the limits.
+IkResult unreached(const Chain& chain, const Pose& target, const Vec6* q0, IkStatus status) {
+  IkResult r;
+  r.q = q0 ? Vec6(q0->cwiseMax(chain.lower()).cwiseMin(chain.upper())) : Vec6(0.5 * (chain.lower() + chain.upper()));
+  const Pose T = fk(chain, r.q);
+  r.success = false;
+  r.status = status;
+  r.position_error = (T.p - target.p).stableNorm();
+  r.orientation_error = rotation_log(target.R.transpose() * T.R).norm();
+  r.cost = INFINITY;   // not defined where nothing was solved
+  return r;
+}
+
 IkResult solve_ik(const Chain& chain, const Pose& target, const Vec6* q0, const IkOptions& options) {
   check_target(target);
   if (q0 && !q0->allFinite()) throw std::invalid_argument("the warm start q0 holds NaN or inf");
-  return options.mode == IkMode::Pose ? solve_pose(chain, target, q0, options)
-                                      : solve_task(chain, target, q0, options);
+  if (target.p.stableNorm() > kFarTarget_m) return unreached(chain, target, q0, IkStatus::OutOfReach);
+  IkResult r = options.mode == IkMode::Pose ? solve_pose(chain, target, q0, options)
+                                            : solve_task(chain, target, q0, options);
+  if (!r.q.allFinite() || !std::isfinite(r.position_error) || !std::isfinite(r.orientation_error)) {
+    IkResult failed = unreached(chain, target, q0, IkStatus::NotConverged);   // no start's arithmetic held
+    failed.iterations = r.iterations;
+    failed.starts = r.starts;
+    return failed;
+  }
+  return r;
 }
 
 std::vector<IkResult> solve_ik_batch(const Chain& chain, const std::vector<Pose>& targets, const Vec6* q0,
@@ -351,22 +375,12 @@ std::vector<IkResult> solve_ik_batch(const Chain& chain, const std::vector<Pose>
     }
   }
   std::vector<IkResult> results(targets.size());
-  const int n_threads = threads > 0 ? threads : std::max(1u, std::thread::hardware_concurrency());
-  std::atomic<std::size_t> next{0};
-  auto work = [&]() {
-    constexpr std::size_t kChunk = 16;
-    for (std::size_t begin; (begin = next.fetch_add(kChunk)) < targets.size();) {
-      const std::size_t end = std::min(begin + kChunk, targets.size());
-      for (std::size_t i = begin; i < end; ++i) {
-        const Vec6* start = q0 ? (q0_per_target ? q0 + i : q0) : nullptr;
-        results[i] = solve_ik(chain, targets[i], start, options);
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int t = 1; t < n_threads; ++t) pool.emplace_back(work);
-  work();
-  for (auto& t : pool) t.join();
+  parallel_for(targets.size(), threads, 16, [&]() {
+    return [&](std::size_t i) {
+      const Vec6* start = q0 ? (q0_per_target ? q0 + i : q0) : nullptr;
+      results[i] = solve_ik(chain, targets[i], start, options);
+    };
+  });
   return results;
 }
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 
 from rich.console import Console
@@ -11,6 +12,18 @@ stdout = Console()
 stderr = Console(stderr=True)
 
 
+def finite_or_null(obj):
+    """`obj` with every NaN and infinity as None: JSON has no word for them (a number that
+    is not defined, as an IK cost where nothing was solved, is null)."""
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_or_null(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [finite_or_null(v) for v in obj]
+    return obj
+
+
 def emit_json(obj) -> None:
-    """Exactly one JSON object on stdout, nothing else."""
-    sys.stdout.write(json.dumps(obj, indent=2, sort_keys=False) + "\n")
+    """Exactly one JSON object on stdout, nothing else; always valid JSON."""
+    sys.stdout.write(json.dumps(finite_or_null(obj), indent=2, sort_keys=False, allow_nan=False) + "\n")
