@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from clasp_cli.robot import load_robot
+from clasp_cli.site import load_site
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -47,6 +48,17 @@ def si_to_deg_mm(q):
     return [math.degrees(v) if i != 2 else v * 1000.0 for i, v in enumerate(q)]
 
 
+def assert_figure(path, min_px=(200, 150)):
+    """A figure a command wrote is a real picture: a PNG of at least `min_px` (width, height)
+    that is not one flat colour."""
+    from PIL import Image
+
+    with Image.open(path) as im:
+        assert im.format == "PNG" and im.size[0] >= min_px[0] and im.size[1] >= min_px[1], (path, im.size)
+        pixels = np.asarray(im.convert("L"), float)
+    assert pixels.std() > 1.0, f"{path} is blank"
+
+
 @pytest.fixture(scope="session")
 def robot():
     return load_robot(ROOT / "calib" / "robot.yaml")
@@ -59,6 +71,30 @@ def random_q(robot):
         return lo + (hi - lo) * np.random.default_rng(seed).random((n, 6))
 
     return draw
+
+
+@pytest.fixture(scope="module")
+def tifton():
+    return load_site("tifton")
+
+
+# The simulator is imported where it is used, after torch below (see there).
+@pytest.fixture(scope="module")
+def world(robot, tifton):
+    from clasp_cli.sim.world import SimWorld
+
+    return SimWorld(robot, tifton, seed=5)
+
+
+@pytest.fixture(scope="module")
+def global_frame(world):
+    from clasp_cli.sim.adapters import SimCamera
+
+    cam = SimCamera(world, "global")
+    try:
+        return cam.grab()
+    finally:
+        cam.close()
 
 
 # The detector's first prediction imports triton, whose LLVM segfaults the process when Mesa's

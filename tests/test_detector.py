@@ -11,6 +11,7 @@ from PIL import Image, ImageDraw
 from clasp_cli.cli import main
 from clasp_cli.data.evaluation import confusion, per_true_column, table
 from clasp_cli.errors import InputError
+from conftest import assert_figure
 
 
 def test_the_published_all_row_follows_from_the_class_rows():
@@ -124,7 +125,8 @@ def test_one_epoch_of_training_then_the_eval_table(tiny_dataset, tmp_path, capsy
         assert 0 <= row["map50_95"] <= row["map50"] <= 1
     assert out["classes"]["all"]["instances"] == 16 and out["classes"]["all"]["images"] == 4
     assert np.asarray(out["confusion_counts"]).sum(axis=0)[:2].sum() == 16  # every truth counted once
-    assert (tmp_path / "eval" / "pr.png").is_file() and (tmp_path / "eval" / "confusion.png").is_file()
+    assert_figure(tmp_path / "eval" / "pr.png")
+    assert_figure(tmp_path / "eval" / "confusion.png")
     main(
         [
             "detect",

@@ -22,7 +22,7 @@ from clasp_cli.robot.dexterity import (
     summarise,
     weighted_quantile,
 )
-from conftest import ROOT, spec_frames
+from conftest import ROOT, assert_figure, spec_frames
 
 GOOD = yaml.safe_load((ROOT / "calib" / "robot.yaml").read_text())
 PIVOT_MM = np.array([0.0, 0.0, 232.78])  # SPEC 1.1: d1, on the base axis
@@ -190,7 +190,8 @@ def test_dexterity_command_writes_map_summary_and_figure(tmp_path):
         assert npz["reachable"].sum() == summary["cells_reachable"]
     assert json.loads((out / "summary.json").read_text())["volume_m3"] == summary["volume_m3"]
     assert (out / "dexterity.png").stat().st_size > 10_000
-    assert (out / "args.json").exists()
+    args = json.loads((out / "args.json").read_text())  # the arguments, saved before the work
+    assert args["grid_mm"] == 100 and args["directions"] == 400
 
 
 def test_dexterity_compare_and_at(tmp_path):
@@ -218,7 +219,8 @@ def test_dexterity_compare_and_at(tmp_path):
     )
     out = json.loads(result.stdout)
     assert out["compare"]["reach_max_mm"] > out["reach_max_mm"] + 150
-    assert (tmp_path / "cmp" / "map_compare.npz").exists()
+    with np.load(tmp_path / "cmp" / "map_compare.npz") as npz:  # the second robot's map: it reaches further
+        assert npz["R_m"][npz["reachable"]].max() * 1000 > out["reach_max_mm"]
     result = CliRunner().invoke(
         cli,
         ["dexterity", "at", "900", "900", "--directions", "1000", "--out", str(tmp_path / "at"), "--json"],
@@ -226,7 +228,7 @@ def test_dexterity_compare_and_at(tmp_path):
     )
     at = json.loads(result.stdout)
     assert at["reachable"] and 0.2 < at["rho"] < 0.5 and at["rho_uncertainty_pp"] < 2
-    assert (tmp_path / "at" / "disc.png").exists()
+    assert_figure(tmp_path / "at" / "disc.png")
     far = json.loads(
         CliRunner()
         .invoke(cli, ["dexterity", "at", "3000", "0", "--directions", "100", "--out", str(tmp_path / "far"), "--json"])

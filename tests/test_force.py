@@ -11,6 +11,7 @@ from clasp_cli.errors import InputError
 from clasp_cli.force.analysis import (
     IMMATURE,
     MATURE,
+    TRIAL_COLUMNS,
     analyse,
     detachment_stats,
     fit_curve,
@@ -20,6 +21,7 @@ from clasp_cli.force.analysis import (
     selective_window,
     trial_force,
 )
+from conftest import assert_figure
 
 
 def test_trial_force_is_half_the_peak_of_a_50_ms_average():
@@ -95,7 +97,9 @@ def test_simulated_sweep_reproduces_spec_6_and_reanalyses_from_its_csv(tmp_path)
     assert s["saturation_n"]["23"] == pytest.approx(2.34, rel=0.1)
     assert s["saturation_n"]["35"] == pytest.approx(3.09, rel=0.1)
     assert s["cv_mean"] < 0.05
-    assert (out / "force.png").exists() and (out / "trials.csv").exists()
+    assert_figure(out / "force.png")
+    header = (out / "trials.csv").read_text().splitlines()[0].split(",")
+    assert header == list(TRIAL_COLUMNS)
     again = CliRunner().invoke(
         cli, ["force", "analyze", str(out), "--out", str(tmp_path / "re"), "--json"], catch_exceptions=False
     )
@@ -135,7 +139,7 @@ def test_selective_setpoint_from_a_sweep_spares_immature_berries(tmp_path):
     )
     s = json.loads(result.stdout)
     rows = (tmp_path / "sel" / "clusters.csv").read_text().splitlines()
-    assert len(rows) == 1 + s["clusters"] and (tmp_path / "sel" / "selectivity.png").exists()
+    assert len(rows) == 1 + s["clusters"] and assert_figure(tmp_path / "sel" / "selectivity.png") is None
     assert s["mature_total"] > 80 and s["immature_total"] > 100  # enough berries for the shares to mean something
     assert s["mature_detached"] / s["mature_total"] >= 0.90
     assert s["immature_detached"] / s["immature_total"] <= 0.05
@@ -168,4 +172,4 @@ def test_hands_on_commands_and_pose_grid(tmp_path):
         catch_exceptions=False,
     )
     grid = json.loads(result.stdout)["pose_grid"]
-    assert np.array(grid["force_n"]).shape == (5, 5) and (tmp_path / "pg" / "pose_grid.png").exists()
+    assert np.array(grid["force_n"]).shape == (5, 5) and assert_figure(tmp_path / "pg" / "pose_grid.png") is None

@@ -21,7 +21,7 @@ from clasp_cli.harvest.loop import HarvestRun, HarvestSettings
 from clasp_cli.harvest.records import SessionRecords, read_session
 from clasp_cli.perception.detector_choice import camera_detectors
 from clasp_cli.site import load_site
-from conftest import ROOT
+from conftest import ROOT, assert_figure
 
 KEYS = (
     "clusters_presented",
@@ -77,7 +77,8 @@ def test_report_re_renders_the_same_figures(session):
     again = json.loads(res.stdout)
     for k in ("clusters_presented", "clusters_grasped", "mature_harvested", "immature_detached"):
         assert again[k] == summary[k]
-    assert (out / "timeline.png").exists()
+    assert_figure(out / "timeline.png")
+    assert_figure(out / "outcomes.png")
 
 
 def test_report_on_something_else_is_one_clear_error(tmp_path):

@@ -1,7 +1,6 @@
-"""The simulator: sites, determinism, labels against camera geometry, visibility, depth
-noise, arm motion within limits, the MJCF export, the ports, and the commands."""
+"""The simulator: determinism, labels against camera geometry, visibility, depth noise, arm
+motion within limits, the MJCF export, the ports, and the commands."""
 
-import copy
 import json
 
 import mujoco
@@ -11,97 +10,20 @@ import yaml
 from click.testing import CliRunner
 
 from clasp_cli.cli.main import cli
-from clasp_cli.config import Spread
 from clasp_cli.devices import Arm, Camera, Clock, Gripper
-from clasp_cli.errors import ConfigError, InputError
-from clasp_cli.force.setpoint import GripWidth
+from clasp_cli.errors import InputError
 from clasp_cli.sim.adapters import SimArm, SimCamera, SimClock, SimGripper
 from clasp_cli.sim.field import generate_field
 from clasp_cli.sim.mjcf import robot_mjcf
 from clasp_cli.sim.render import CameraRenderer, cluster_visibility, project
 from clasp_cli.sim.world import SimWorld
 from clasp_cli.site import load_site
-from conftest import ROOT
-
-TIFTON = yaml.safe_load((ROOT / "calib" / "sites" / "tifton.yaml").read_text())
-
-
-@pytest.fixture(scope="module")
-def tifton():
-    return load_site("tifton")
+from conftest import assert_figure
 
 
 @pytest.fixture(scope="module")
 def lab():
     return load_site("lab")
-
-
-@pytest.fixture(scope="module")
-def world(robot, tifton):
-    return SimWorld(robot, tifton, seed=5)
-
-
-@pytest.fixture(scope="module")
-def global_frame(world):
-    cam = SimCamera(world, "global")
-    try:
-        return cam.grab()
-    finally:
-        cam.close()
-
-
-@pytest.mark.parametrize(
-    "change, expected",
-    [
-        (lambda d: d["canopy"].pop("depth_m"), ["canopy", "missing key 'depth_m'"]),
-        (
-            lambda d: d["canopy"].__setitem__("leaf_densty_per_m3", 5),
-            ["canopy", "unknown key 'leaf_densty_per_m3'", "leaf_density_per_m3"],
-        ),
-        (lambda d: d["cultivars"][1].__setitem__("share", 0.9), ["cultivars", "add up to"]),
-        (
-            lambda d: d["cultivars"][0]["berries_per_cluster"].__setitem__("min", 40),
-            ["cultivars[0].berries_per_cluster", "'min' (40) is greater"],
-        ),
-        (lambda d: d["light"].__setitem__("hours", [20, 7]), ["light", "hours"]),
-        (
-            lambda d: d["cameras"]["global"].__setitem__("xyz_m", [1, 2]),
-            ["cameras.global", "'xyz_m' must be a list of 3"],
-        ),
-        (lambda d: d.__setitem__("kind", "orchard"), ["'kind' must be one of"]),
-        (lambda d: d["grip_width_mm"].__setitem__("estimate_sd", 0), ["grip_width_mm", "must be above 0"]),
-        (
-            lambda d: d["grip_width_mm"].__setitem__("estimate_bias", "-1.7"),
-            ["grip_width_mm", "'estimate_bias' must be a finite number"],
-        ),
-    ],
-)
-def test_malformed_site_files_name_file_key_and_reason(tmp_path, change, expected):
-    doc = copy.deepcopy(TIFTON)
-    change(doc)
-    path = tmp_path / "bad.yaml"
-    path.write_text(yaml.safe_dump(doc))
-    with pytest.raises(ConfigError) as err:
-        load_site(path)
-    assert str(path) in str(err.value)
-    for part in expected:
-        assert part in str(err.value)
-
-
-def test_grip_width_weighs_the_estimate_against_the_survey_by_precision(tifton):
-    g = tifton.grip_width
-    # equally precise: halfway; an estimate four times as uncertain: 1/17 of the way to it
-    half = GripWidth(Spread(0.032, 0.002), 0.002)
-    assert half.for_estimate(0.020) == pytest.approx(0.026)
-    far = GripWidth(Spread(0.032, 0.002), 0.008)
-    assert far.for_estimate(0.015) == pytest.approx(0.032 - 0.017 / 17)
-    # a perception that reads 2 mm narrow on average: its 20 mm is a 22 mm cluster, halfway to 32
-    narrow = GripWidth(Spread(0.032, 0.002), 0.002, -0.002)
-    assert narrow.for_estimate(0.020) == pytest.approx(0.027)
-    # tifton's: its survey is more precise than one scan, so a 17 mm estimate (a few berries
-    # seen) is read between the two, nearer the row's 32 mm
-    assert g.survey_m.sd < g.estimate_sd_m
-    assert (0.017 + g.survey_m.mean) / 2 < g.for_estimate(0.017) < g.survey_m.mean
 
 
 def test_same_seed_same_field_and_images(robot, tifton, world, global_frame):
@@ -279,7 +201,8 @@ def test_sim_field_command_json(tmp_path):
         assert key in out["clusters"][0]
     truth = json.loads((tmp_path / "f" / "truth.json").read_text())
     assert len(truth["berries"]) == out["berries"]
-    assert (tmp_path / "f" / "global.png").exists() and (tmp_path / "f" / "eye_in_hand.png").exists()
+    assert_figure(tmp_path / "f" / "global.png", (640, 360))  # the cameras' previews
+    assert_figure(tmp_path / "f" / "eye_in_hand.png", (320, 180))
 
 
 def test_sim_dataset_is_yolo_and_atomic(tmp_path):
@@ -319,80 +242,3 @@ def test_sim_dataset_is_yolo_and_atomic(tmp_path):
     assert not list(tmp_path.glob(".ds.partial-*"))
     again = CliRunner().invoke(cli, args)
     assert again.exit_code != 0 and "already exists" in str(again.exception)
-
-
-def test_oracle_detector_misses_and_confuses_at_its_rates(global_frame):
-    from clasp_cli.perception.oracle import OracleDetector, OracleRates
-
-    labels = global_frame.extra["labels"]
-    truth = {lab.berry: lab.mature for lab in labels}
-    kept = confused = 0
-    trials = 40
-    det = OracleDetector(
-        OracleRates(miss_mature=0.2, miss_immature=0.2, confuse_mature=0.1, confuse_immature=0.1), seed=3
-    )
-    for _ in range(trials):
-        found = det.detect(global_frame)
-        kept += len(found)
-        confused += sum(d.cls != int(truth[d.berry]) for d in found)
-    n = trials * len(labels)
-    assert kept / n == pytest.approx(0.8, abs=0.03)
-    assert confused / n == pytest.approx(0.1, abs=0.02)
-    perfect = OracleDetector(OracleRates(0, 0, 0, 0)).detect(global_frame)
-    assert [d.box for d in perfect] == [lab.box for lab in labels]
-    with pytest.raises(InputError):
-        OracleRates(miss_mature=0.9, confuse_mature=0.2)
-
-
-def test_global_stage_finds_the_clusters_the_global_camera_sees(world, global_frame):
-    from clasp_cli.perception.global_stage import candidate_recall, detection_points, global_candidates
-    from clasp_cli.perception.oracle import OracleDetector, OracleRates
-
-    dets = OracleDetector(OracleRates(0, 0, 0, 0)).detect(global_frame)
-    pts, used = detection_points(global_frame, [d.box for d in dets])
-    truth = np.array([world.field.berries[dets[k].berry].p for k in used])
-    err = np.linalg.norm(pts - truth, axis=1)
-    assert np.median(err) < 0.03  # at ~1.4 m from the ZED 2: SPEC 7 reports ~25 mm RMSE at 1.5 m
-    # Candidates are regions of mature berries (SPEC 5.1): the reference is every cluster seen
-    # by the global camera that shows a labelled mature berry.
-    cands = global_candidates(global_frame, OracleDetector(seed=1).detect(global_frame))
-    seen = cluster_visibility(world.field, global_frame.extra["labels"])
-    with_mature = {lab.cluster for lab in global_frame.extra["labels"] if lab.mature}
-    reference = [c.centroid for c in world.field.clusters if seen[c.id] and c.id in with_mature]
-    assert len(reference) >= 2
-    assert candidate_recall(cands, reference) >= 0.7
-
-
-def test_local_stage_estimates_the_scanned_cluster(robot, tifton):
-    """One eye-in-hand view at the scan pose: a cluster estimate near the scanned cluster's
-    true centroid (issue 6's targets, 5 mm and 10 deg, are not met yet: see the issue note)."""
-    import collections
-
-    from clasp_cli.perception.local_stage import berry_centres, local_clusters
-    from clasp_cli.perception.oracle import OracleDetector, OracleRates
-    from clasp_cli.sim.snapshot import take_snapshot
-
-    for stop in range(6):  # the first stop whose scanned cluster shows 4 berries through the leaves
-        snap = take_snapshot(robot, tifton, seed=77, stop=stop)
-        frame = snap.frames["eye_in_hand"]
-        if sum(lab.cluster == snap.eye_in_hand_target for lab in frame.extra["labels"]) >= 4:
-            break
-    else:
-        pytest.fail("no scan view shows 4 berries of its cluster")
-    dets = OracleDetector(OracleRates(0, 0, 0, 0)).detect(frame)
-    centres, used, _ = berry_centres(frame, [d.box for d in dets])
-    base = centres @ frame.T_base_cam[:3, :3].T + frame.T_base_cam[:3, 3]
-    truth_p = np.array([snap.world.field.berries[dets[k].berry].p for k in used])
-    assert np.median(np.linalg.norm(base - truth_p, axis=1)) < 0.008  # ~0.3 m from the D435
-    found = local_clusters(frame, dets)
-    best = None
-    for lc in found:
-        cid = collections.Counter(snap.world.field.berries[dets[k].berry].cluster for k in lc.detections).most_common(
-            1
-        )[0][0]
-        if cid == snap.eye_in_hand_target:
-            best = lc
-    assert best is not None
-    truth = snap.world.field.clusters[snap.eye_in_hand_target]
-    assert np.linalg.norm(best.shape.centroid - truth.centroid) < 0.04
-    assert np.isclose(np.linalg.norm(best.shape.axis), 1.0)

@@ -48,18 +48,5 @@ cameras:
 
 force_sweep: calib/force/sim_sweep.json   # grip setpoint by cluster width (calib/force/README.md)
 
-gripper_controller:            # SPEC 5.4's table; currents in mA
-  closure_step: 0.01
-  approach_margin_ma: 15
-  baseline_lambda: 0.97
-  harvest_offset_ma: 35
-  rate_hz: 50
-  window_samples: 12
-  contact_confirm_s: 0.3
-  release_margin_ma: 8
-  release_hold_s: 0.8
-  vision_period_s: 5
-  vision_frames: 8
-  vision_mature_threshold: 1
-  current_offset_ma: 10        # harvest goal current above unloaded: the grip (`clasp force sweep` recommends it per cluster width)
-  approach_current_offset_ma: 30  # goal current while closing: above approach_margin_ma so that contact shows
+gripper_controller: {}         # the controller's table (docs/gripper.md) as its defaults in control/gripper.py;
+                               # list here only what this site changes (currents in mA, e.g. harvest_offset_ma: 30)

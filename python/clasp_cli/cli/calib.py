@@ -7,7 +7,6 @@ from pathlib import Path
 
 import click
 import yaml
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from ..backends import backend_class
@@ -25,7 +24,7 @@ from .options import (
     site_option,
     stepper_port_option,
 )
-from .output import emit_json, stderr, stdout
+from .output import counted_progress, emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
 CAMERA_CHOICE = click.Choice(["eye-in-hand", "eye-to-hand"])
@@ -55,14 +54,7 @@ def _setup(robot_file, site, rig_file, camera, robot=None):
 
 
 def _progress(label: str):
-    return Progress(
-        TextColumn(label),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(),
-        console=stderr,
-        transient=True,
-    )
+    return counted_progress(label, "views", transient=True)
 
 
 def _capture(

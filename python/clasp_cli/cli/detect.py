@@ -1,5 +1,5 @@
 """`clasp detect import|augment|train|eval`: the detector's dataset from field images, its
-training and its evaluation (SPEC 4)."""
+training and its evaluation (docs/perception.md)."""
 
 from __future__ import annotations
 
@@ -16,7 +16,7 @@ from .sim import parse_split
 
 @click.group("detect")
 def detect_group():
-    """The berry detector: data, training, evaluation (SPEC 4)."""
+    """The berry detector: data, training, evaluation (docs/perception.md)."""
 
 
 @detect_group.command("import")
@@ -64,7 +64,7 @@ def import_command(src, out, split, seed, strict, force, as_json):
 @click.option("--seed", type=int, default=0, show_default=True)
 @json_option
 def augment_command(folder, copies, seed, as_json):
-    """SPEC 4's offline augmentation on the train split (exposure, gain, salt-and-pepper noise).
+    """The published offline augmentation on the train split (exposure, gain, salt-and-pepper noise).
 
     Writes FOLDER/images/train/*_augK.jpg with their labels.
     Example: clasp detect augment datasets/field
@@ -154,7 +154,7 @@ def tile_command(folders, out, size, overlap, min_kept, scale, keep_empty, seed,
 @click.option("--name", default="train", show_default=True, help="Run name under runs/detect/.")
 @click.option("--set", "overrides", multiple=True, metavar="KEY=VALUE", help="Any Ultralytics train argument.")
 def train_command(data, model, imgsz, epochs, device, name, overrides):
-    """Train YOLO26n with SPEC 4's recipe (AdamW, cosine lr 1e-3 to 1e-5, patience 50, ...).
+    """Train YOLO26n with the published recipe (docs/perception.md) (AdamW, cosine lr 1e-3 to 1e-5, patience 50, ...).
 
     Writes runs/detect/<name>/ (weights/best.pt, results.csv, args.yaml); progress on the terminal.
     Example: clasp detect train --data datasets/field/data.yaml --device 0 --set batch=16

@@ -1,4 +1,4 @@
-"""`clasp dexterity`: workspace and orientation dexterity maps (SPEC 3)."""
+"""`clasp dexterity`: workspace and orientation dexterity maps (docs/robot.md)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,6 @@ import time
 
 import click
 import numpy as np
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from ..errors import InputError
@@ -26,7 +25,7 @@ from ..robot.dexterity import (
 )
 from .kinematics import NUMBERS_MAY_BE_NEGATIVE
 from .options import robot_option, run_outputs
-from .output import emit_json, stderr, stdout
+from .output import counted_progress, emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
 SUMMARY_ROWS = [
@@ -69,16 +68,7 @@ def parse_marks(marks) -> list[tuple[float, float]]:
 def run_map(robot, settings, label: str, quiet: bool):
     """The map with a progress bar on stderr, its summary and its sampling uncertainty."""
     t0 = time.perf_counter()
-    with Progress(
-        TextColumn(f"[bold]{label}"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total} cells"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=stderr,
-        disable=quiet,
-        transient=False,
-    ) as bar:
+    with counted_progress(label, "cells", disable=quiet) as bar:
         task = bar.add_task("map", total=None)
         m = compute_map(robot, settings, progress=lambda done, total: bar.update(task, completed=done, total=total))
     seconds = time.perf_counter() - t0
@@ -102,7 +92,7 @@ def rho_at(robot, settings, r_m, z_m) -> float:
 
 
 def print_summaries(columns: list[tuple[str, dict]]) -> None:
-    table = Table(title="orientation dexterity (SPEC 3)")
+    table = Table(title="orientation dexterity")
     table.add_column("quantity")
     for name, _ in columns:
         table.add_column(name, justify="right")

@@ -1,11 +1,10 @@
-"""`clasp force sweep|analyze|detach` (SPEC 6)."""
+"""`clasp force sweep|analyze|detach` (docs/gripper.md)."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import click
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from ..errors import InputError
@@ -21,7 +20,7 @@ from .options import (
     run_outputs,
     seed_option,
 )
-from .output import emit_json, stderr, stdout
+from .output import counted_progress, emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
 
@@ -66,7 +65,7 @@ def report(analysis: dict, folder: Path, as_json: bool) -> None:
 
 @click.group("force")
 def force_group():
-    """Gripper force characterisation (SPEC 6)."""
+    """Gripper force characterisation (docs/gripper.md)."""
 
 
 @force_group.command("sweep")
@@ -77,7 +76,9 @@ def force_group():
 @click.option("--offsets", default="5:50:5", show_default=True, help="Current offsets, mA (start:stop:step or a list).")
 @click.option("--reps", type=int, default=3, show_default=True)
 @seed_option
-@click.option("--pose-grid", is_flag=True, help="Also the wrist pitch x roll grid at 30 mm and 30 mA (SPEC 6).")
+@click.option(
+    "--pose-grid", is_flag=True, help="Also the wrist pitch x roll grid at 30 mm and 30 mA (docs/gripper.md)."
+)
 @robot_option
 @run_outputs
 @click.pass_context
@@ -109,13 +110,7 @@ def sweep_command(ctx, backend, port, netft, diameters, offsets, reps, seed, pos
         raise InputError("--pose-grid turns gravity on the simulated bench; on hardware, pose the wrist by hand")
     with rigs.open_force_rig() as rig:
         folder = new_run_dir("force", out, name or "sweep", ctx.params)
-        with Progress(
-            TextColumn("[bold]trials"),
-            BarColumn(),
-            TextColumn("{task.completed}/{task.total}"),
-            TimeElapsedColumn(),
-            console=stderr,
-        ) as bar:
+        with counted_progress("trials") as bar:
             task = bar.add_task("trials", total=len(ds) * len(offs) * reps)
             trials = sweep(
                 rig, ds, offs, reps, seed, folder, progress=lambda done, total: bar.update(task, completed=done)

@@ -17,13 +17,13 @@ from .options import (
     seed_option,
     site_option,
 )
-from .output import emit_json, stderr, stdout
+from .output import counted_progress, emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
 
 @click.group("gripper")
 def gripper_group():
-    """Gripper tests (SPEC 5.4)."""
+    """Gripper tests (the controller: docs/gripper.md)."""
 
 
 @gripper_group.command("test")
@@ -141,8 +141,6 @@ def selectivity_command(ctx, site, seeds, sweep_file, robot_file, out, name, as_
     """
     import csv
 
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
-
     from ..force.setpoint import read_sweep_setpoints
     from ..harvest.gripper_test import SELECTIVITY_TARGETS, SURVEY_COLUMNS, selectivity_survey
     from ..harvest.summary import FIELD_TRIAL
@@ -155,13 +153,7 @@ def selectivity_command(ctx, site, seeds, sweep_file, robot_file, out, name, as_
         raise InputError(f"{the_site.source} names no force_sweep; give --sweep (a `clasp force sweep` summary.json)")
     sweep_path = sweep.source
     folder = new_run_dir("gripper", out, name or "selectivity", ctx.params)
-    with Progress(
-        TextColumn("[bold]clusters"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total}"),
-        TimeElapsedColumn(),
-        console=stderr,
-    ) as bar:
+    with counted_progress("clusters") as bar:
         task = bar.add_task("clusters", total=None)
         survey = selectivity_survey(
             robot,

@@ -1,4 +1,4 @@
-"""`clasp harvest`: the autonomous harvest loop (SPEC 5, 7), and `clasp harvest report DIR`."""
+"""`clasp harvest`: the autonomous harvest loop (docs/harvest.md), and `clasp harvest report DIR`."""
 
 from __future__ import annotations
 
@@ -10,10 +10,10 @@ from rich.live import Live as RichLive
 from rich.table import Table
 
 from ..errors import InputError
-from ..perception.detector_choice import DETECTORS
 from ..robot import load_robot
 from .options import (
     backend_option,
+    detector_option,
     dynamixel_port_option,
     json_option,
     open_backend,
@@ -77,7 +77,7 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
     t = Table(title="harvest")
     t.add_column("quantity")
     t.add_column("value", justify="right")
-    t.add_column("field trial (SPEC 7)", justify="right")
+    t.add_column("field trial", justify="right")
     ft = summary["field_trial"]
     t.add_row(
         "clusters presented / attempted / grasped",
@@ -112,13 +112,7 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @seed_option
 @click.option("--stops", type=click.IntRange(1), default=8, show_default=True, help="Most stops to visit.")
 @click.option("--clusters", type=click.IntRange(1), default=None, help="Stop once this many clusters were presented.")
-@click.option(
-    "--detector",
-    type=click.Choice(DETECTORS),
-    default="yolo",
-    show_default=True,
-    help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.",
-)
+@detector_option
 @stepper_port_option
 @dynamixel_port_option
 @robot_option

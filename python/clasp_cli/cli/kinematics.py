@@ -86,7 +86,7 @@ def fk_command(q, si, as_json, robot_file):
     type=click.Choice(["pose", "task"]),
     default="pose",
     show_default=True,
-    help="pose: reach the pose exactly; task: SPEC 2.1's weighted least squares.",
+    help="pose: reach the pose exactly; task: the published weighted least squares (docs/robot.md).",
 )
 @click.option("--si", is_flag=True, help="Position in m and roll in rad (joints printed in rad and m).")
 @json_option

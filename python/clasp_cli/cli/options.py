@@ -6,6 +6,7 @@ from __future__ import annotations
 import click
 
 from ..backends import NAMES as BACKEND_NAMES
+from ..perception.detector_choice import DETECTORS
 
 
 def options(*decorators):
@@ -64,6 +65,14 @@ stepper_port_option = click.option(
 )
 netft_option = click.option("--netft", default=None, help="Host name or address of the Net F/T box (hw).")
 
+detector_option = click.option(
+    "--detector",
+    type=click.Choice(list(DETECTORS)),
+    default="yolo",
+    show_default=True,
+    help="yolo: the site's learned detector (models/); oracle: the simulator's labels at the published "
+    "detector's miss rates (docs/perception.md).",
+)
 side_looks_option = click.option(
     "--side-looks/--no-side-looks",
     default=True,

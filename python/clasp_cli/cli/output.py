@@ -7,6 +7,7 @@ import math
 import sys
 
 from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
 stdout = Console()
 stderr = Console(stderr=True)
@@ -27,3 +28,17 @@ def finite_or_null(obj):
 def emit_json(obj) -> None:
     """Exactly one JSON object on stdout, nothing else; always valid JSON."""
     sys.stdout.write(json.dumps(finite_or_null(obj), indent=2, sort_keys=False, allow_nan=False) + "\n")
+
+
+def counted_progress(label: str, unit: str = "", transient: bool = False, disable: bool = False) -> Progress:
+    """The bar long work shows on stderr: what, how far (done/total), time spent and left."""
+    return Progress(
+        TextColumn(f"[bold]{label}"),
+        BarColumn(),
+        TextColumn("{task.completed}/{task.total}" + (f" {unit}" if unit else "")),
+        TimeElapsedColumn(),
+        TimeRemainingColumn(),
+        console=stderr,
+        transient=transient,
+        disable=disable,
+    )

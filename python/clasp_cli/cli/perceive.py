@@ -7,10 +7,11 @@ from rich.progress import Progress
 from rich.table import Table
 
 from ..errors import InputError
-from ..perception.detector_choice import DETECTORS, camera_detectors
+from ..perception.detector_choice import camera_detectors
 from ..robot import load_robot
 from .options import (
     backend_option,
+    detector_option,
     open_backend,
     robot_option,
     run_outputs,
@@ -28,13 +29,7 @@ from .runs import new_run_dir, write_json
 @backend_option(["sim"], help="Scoring needs the simulator's ground truth.")
 @seed_option
 @click.option("--stops", type=click.IntRange(1), default=3, show_default=True)
-@click.option(
-    "--detector",
-    type=click.Choice(DETECTORS),
-    default="yolo",
-    show_default=True,
-    help="yolo: the site's learned detector (models/); oracle: the simulator's labels at SPEC 4's miss rates.",
-)
+@detector_option
 @robot_option
 @side_looks_option
 @run_outputs

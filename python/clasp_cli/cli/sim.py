@@ -5,12 +5,11 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
-from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 from rich.table import Table
 
 from ..robot import load_robot
 from .options import json_option, name_option, out_option, robot_option, run_outputs, seed_option, site_option
-from .output import emit_json, stderr, stdout
+from .output import counted_progress, emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
 
 stop_option = click.option("--stop", type=int, default=0, show_default=True, help="Stop number at the site.")
@@ -149,14 +148,7 @@ def dataset(site, seed, robot_file, images, out, imgsz, split, cameras, as_json)
     from ..site import load_site
 
     site_obj = load_site(site)
-    with Progress(
-        TextColumn("[bold]rendering"),
-        BarColumn(),
-        TextColumn("{task.completed}/{task.total} images"),
-        TimeElapsedColumn(),
-        TimeRemainingColumn(),
-        console=stderr,
-    ) as bar:
+    with counted_progress("rendering", "images") as bar:
         task = bar.add_task("images", total=images)
         summary = write_dataset(
             load_robot(robot_file),

@@ -52,7 +52,6 @@ class Outcome(str, Enum):
     NOTHING_SEEN = "nothing seen"
     EXHAUSTED = "exhausted"
     ESTIMATED = "estimated"
-    NO_ESTIMATE = "no estimate"
     PLANNED = "planned"
     REJECTED = "rejected"
     AT_HARVEST_POSE = "at harvest pose"
@@ -86,7 +85,6 @@ TABLE: dict[tuple[Phase, Outcome], Phase] = {
     (Ph.WRIST_SEARCH, Out.SEEN): Ph.ESTIMATE,
     (Ph.WRIST_SEARCH, Out.EXHAUSTED): Ph.NEXT_CLUSTER,
     (Ph.ESTIMATE, Out.ESTIMATED): Ph.PLAN_GRASP,
-    (Ph.ESTIMATE, Out.NO_ESTIMATE): Ph.NEXT_CLUSTER,
     (Ph.PLAN_GRASP, Out.PLANNED): Ph.APPROACH,
     (Ph.PLAN_GRASP, Out.REJECTED): Ph.NEXT_CLUSTER,
     (Ph.APPROACH, Out.AT_HARVEST_POSE): Ph.GRASP,

@@ -19,7 +19,7 @@ from ..site import Site
 from .grip import grip_params
 from .gripper_cycle import run_cycle
 
-# selectivity on hand-aligned clusters at the sweep's setpoints (issue 7's bar for the simulator)
+# selectivity on hand-aligned clusters at the sweep's setpoints: the bar the simulated gripper was calibrated to
 SELECTIVITY_TARGETS = {"mature_detached_frac": 0.90, "immature_detached_frac": 0.05}
 # what one cluster of a selectivity survey keeps of its gripper test
 SURVEY_COLUMNS = (

@@ -1,2 +1,3 @@
-"""Perception: depth projection, cluster geometry (KNN filter and PCA); the detector wrapper
-and tracking come with issues 5 and 6."""
+"""Perception: the detectors (learned and oracle), the global stage's candidate regions, the
+local stage's clusters from depth, their geometry (stem line, PCA with the hanging prior) and
+tracking across frames."""

@@ -1,2 +1,2 @@
-"""Planning: grasp orientation (SPEC 5.2) now; scan poses, motion sequencing and velocity
-profiles with issues 6 and 10."""
+"""Planning: where the arm can harvest (reach), scan poses, grasp orientation and plans, and
+the staged and straight joint trajectories."""

@@ -13,7 +13,7 @@ from ..devices.ports import CameraFrame, Intrinsics
 from .field import Field
 from .world import SimWorld
 
-MIN_VISIBLE_FRACTION = 0.2  # a berry less visible than this is not labelled (issue 4)
+MIN_VISIBLE_FRACTION = 0.2  # a berry less visible than this is not labelled (SPEC 4)
 CLUSTER_VISIBLE_FRACTION = 0.3  # a cluster counts as seen when this share of its berries is labelled
 
 

@@ -17,6 +17,7 @@ import dynamixel_sdk as sdk
 
 from ...errors import DeviceError
 from .dynamixel_tables import (
+    CURRENT_UNIT_A,
     FEEDBACK_ADDRESS,
     FEEDBACK_SIZE,
     ITEMS,
@@ -219,7 +220,7 @@ class DynamixelBus:
             out[s.name] = Feedback(
                 (position - s.zero_tick) * RAD_PER_TICK * s.scale,
                 velocity * RAD_S_PER_UNIT * s.scale,
-                current * 0.001 * math.copysign(1.0, s.scale) if s.model.has_current else None,
+                current * CURRENT_UNIT_A * math.copysign(1.0, s.scale) if s.model.has_current else None,
             )
         return out
 

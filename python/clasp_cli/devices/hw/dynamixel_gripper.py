@@ -7,7 +7,7 @@ import numpy as np
 
 from ..ports import GripperState
 from .dynamixel import DynamixelBus, ServoSpec
-from .dynamixel_tables import model
+from .dynamixel_tables import CURRENT_UNIT_A, model
 
 FINGERS, BANDS = ("finger_left", "finger_right"), ("band_left", "band_right")
 
@@ -33,7 +33,7 @@ class DynamixelGripper:
     def set_fingers(self, position_m: np.ndarray, current_limit_a: np.ndarray) -> None:
         pos = np.clip(np.asarray(position_m, float), 0.0, None)
         self.bus.write_goals(
-            "goal_current", {f: max(0, int(round(c * 1000))) for f, c in zip(FINGERS, current_limit_a)}
+            "goal_current", {f: max(0, int(round(c / CURRENT_UNIT_A))) for f, c in zip(FINGERS, current_limit_a)}
         )
         self.bus.write_goals("goal_position", {f: self.bus.ticks(f, p) for f, p in zip(FINGERS, pos)})
 

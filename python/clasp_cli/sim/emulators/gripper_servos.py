@@ -11,7 +11,7 @@ import numpy as np
 
 from ...devices.hw.dynamixel import RAD_PER_TICK, RAD_S_PER_UNIT
 from ...devices.hw.dynamixel_gripper import BANDS, FINGERS
-from ...devices.hw.dynamixel_tables import TICKS_PER_REV, model
+from ...devices.hw.dynamixel_tables import CURRENT_UNIT_A, TICKS_PER_REV, model
 from ..adapters import BenchGripper
 from ..gripper_physics import GripperBench
 from .dynamixel_chain import DynamixelChain, EmulatedServo, profile_plant
@@ -41,7 +41,7 @@ class GripperPlant:
             goal = np.array(
                 [max(0.0, (s.get("goal_position") - ZERO) * RAD_PER_TICK * self.finger_scale) for s in fingers]
             )
-            self.gripper.set_fingers(goal, np.array([s.get("goal_current") * 0.001 for s in fingers]))
+            self.gripper.set_fingers(goal, np.array([s.get("goal_current") * CURRENT_UNIT_A for s in fingers]))
         speed = max(
             abs(s.get("goal_velocity")) * RAD_S_PER_UNIT * self.band_scale if s.get("torque_enable") else 0.0
             for s in bands
@@ -51,7 +51,7 @@ class GripperPlant:
         st = self.gripper.state()
         for s, x, a in zip(fingers, st.finger_position, st.finger_current):
             s.set_present("present_position", int(round(x / self.finger_scale / RAD_PER_TICK)) + ZERO)
-            s.set_present("present_current", int(round(a * 1000)))
+            s.set_present("present_current", int(round(a / CURRENT_UNIT_A)))
         for s, v in zip(bands, st.band_velocity):
             s.set_present("present_velocity", int(round(v / self.band_scale / RAD_S_PER_UNIT)))
 
