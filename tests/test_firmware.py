@@ -106,6 +106,34 @@ def test_malformed_lines_are_answered_and_never_acted_on(board):
     assert not any(a.moving for a in link.status()[1])
 
 
+def test_a_line_too_long_or_holding_a_nul_is_refused_whole(board):
+    """Through the sketch's UART: 136 bytes whose first 95 are a valid MOV used to be cut there
+    and acted on; a NUL inside a line made its head a line; a third axis was 'ERR COMMAND'."""
+    _, link = board
+    StepperJoints(link, AXES).configure()
+    head = frame("21 MOV 0 500" + " " * 80).rstrip(b"\n")
+    assert len(head) == 95
+    link.ser.write(head + b"x" * 41 + b"\n")
+    link.ser.write(frame("22 STP").rstrip(b"\n") + b"\x00garbage\n")
+    link.ser.write(frame("23 MOV 2 100"))
+    time.sleep(0.3)
+    replies = list(link._lines(time.monotonic() + 0.3))
+    assert any("ERR TOOLONG" in r for r in replies), replies
+    assert any("ERR FORMAT" in r for r in replies) and not any(r.startswith("22 OK") for r in replies)
+    assert any(r.startswith("23 ERR ARGS") for r in replies)
+    axes = link.status()[1]
+    assert not any(a.moving for a in axes) and axes[0].steps == 0
+
+
+def test_the_host_refuses_what_the_firmware_cannot_represent(board):
+    import dataclasses
+
+    _, link = board
+    wild = [dataclasses.replace(a, max_accel=a.max_accel * 1e6) if a.name == "azimuth" else a for a in AXES]
+    with pytest.raises(DeviceError, match="azimuth.*acceleration"):
+        StepperJoints(link, wild).configure()
+
+
 def test_the_watchdog_stops_both_axes_when_the_host_falls_silent(board):
     _, link = board
     StepperJoints(link, AXES).configure()

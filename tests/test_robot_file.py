@@ -53,6 +53,10 @@ def broken(change):
             lambda d: d["actuators"]["extension"].__setitem__("max_speed_deg_s", 5),
             ["actuators.extension", "unknown key 'max_speed_deg_s'"],
         ),
+        (  # the stepper firmware's arithmetic overflowed on it and its watchdog stop hunted
+            lambda d: d["actuators"]["azimuth"].__setitem__("max_accel_deg_s2", 1.0e8),
+            ["actuators.azimuth", "'max_accel_deg_s2' = 1e+08 is outside"],
+        ),
         (
             lambda d: d["actuators"]["azimuth"].__setitem__("kind", "hydraulic"),
             ["actuators.azimuth", "'kind' must be one of"],

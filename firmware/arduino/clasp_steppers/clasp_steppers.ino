@@ -102,23 +102,13 @@ void setup() {
 }
 
 void loop() {
-  static char line[clasp::LINE_MAX];
-  static uint8_t n = 0;
   static uint32_t last_poll = 0;
   while (Serial.available()) {
     char c = (char)Serial.read();
-    if (c == '\n') {
-      line[n] = 0;
-      noInterrupts();
-      controller.line(line, millis(), out);
-      interrupts();
-      out.flush();
-      n = 0;
-    } else if (n < clasp::LINE_MAX - 1) {
-      line[n++] = c;
-    } else {
-      n = clasp::LINE_MAX - 1;                   // too long: the parser will refuse it whole
-    }
+    noInterrupts();                              // a line's effect on the axes is one step for the tick
+    controller.feed(c, millis(), out);
+    interrupts();
+    if (c == '\n') out.flush();
   }
   uint32_t now = millis();
   if (now - last_poll >= POLL_MS) {

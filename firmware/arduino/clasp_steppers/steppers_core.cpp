@@ -57,6 +57,23 @@ static bool parse_long(char*& p, long& value) {
   return true;
 }
 
+void Controller::feed(char c, uint32_t now_ms, Output& out) {
+  if (c == '\n') {
+    if (rx_too_long) reply(out, 0, "ERR TOOLONG");
+    else if (rx_nul) reply(out, 0, "ERR FORMAT");
+    else {
+      rx[rx_n] = 0;
+      line(rx, now_ms, out);
+    }
+    rx_n = 0;
+    rx_too_long = rx_nul = false;
+    return;
+  }
+  if (c == 0) rx_nul = true;
+  if (rx_n < LINE_MAX - 1) rx[rx_n++] = c;
+  else rx_too_long = true;
+}
+
 void Controller::line(const char* text, uint32_t now_ms, Output& out) {
   char buf[LINE_MAX];
   uint8_t n = (uint8_t)strnlen(text, LINE_MAX);
@@ -88,6 +105,8 @@ void Controller::line(const char* text, uint32_t now_ms, Output& out) {
   while (*p == ' ') ++p;
   if (*p) { reply(out, (uint16_t)seq, "ERR ARGS"); return; }
   bool axis_ok = count >= 1 && args[0] >= 0 && args[0] < AXES;
+  bool axis_command = !strcmp(cmd, "CFG") || !strcmp(cmd, "MOV") || !strcmp(cmd, "HOM");
+  if (axis_command && count >= 1 && !axis_ok) { reply(out, (uint16_t)seq, "ERR ARGS"); return; }
 
   if (!strcmp(cmd, "STA") && count == 0) {
     char body[LINE_MAX];
@@ -101,7 +120,8 @@ void Controller::line(const char* text, uint32_t now_ms, Output& out) {
     reply(out, (uint16_t)seq, body);
   } else if (!strcmp(cmd, "CFG") && count == 6 && axis_ok) {
     Axis& x = axis[args[0]];
-    if (args[1] <= 0 || args[2] <= 0 || args[2] > TICK_HZ || args[3] <= 0 || args[4] > args[5]) {
+    if (args[1] <= 0 || args[1] > CFG_MAX_STEPS_PER_REV || args[2] <= 0 || args[2] > TICK_HZ || args[3] <= 0 ||
+        args[3] > CFG_MAX_ACCEL || args[4] > args[5] || args[4] < -CFG_MAX_POSITION || args[5] > CFG_MAX_POSITION) {
       reply(out, (uint16_t)seq, "ERR ARGS");
       return;
     }
@@ -167,7 +187,8 @@ uint8_t Controller::tick() {
     bool towards = e != 0 && ((e > 0) == (x.v > 0) || x.v == 0);
     int32_t left = e > 0 ? e : -e, speed = x.v > 0 ? x.v : -x.v;
     // Decelerate once the stopping distance v^2 / 2a reaches the distance left (no square root).
-    if (towards && (left > 1000000L || speed * speed < 2 * x.amax * left)) {
+    // 64-bit: 2 a d overflows 32 bits for long moves at a high acceleration
+    if (towards && (int64_t)speed * speed < (int64_t)2 * x.amax * left) {
       int32_t target_v = e > 0 ? vmax : -vmax;
       if (x.v < target_v) x.v = x.v + dv < target_v ? x.v + dv : target_v;
       else x.v = x.v - dv > target_v ? x.v - dv : target_v;
@@ -183,7 +204,11 @@ uint8_t Controller::tick() {
       x.dir = positive;
       bits = (uint8_t)((bits & ~(1 << (2 * a + 1))) | (1 << (2 * a)) | (positive ? 1 << (2 * a + 1) : 0));
     }
-    if (x.pos == x.target && (x.v <= dv + 1 && x.v >= -dv - 1)) {
+    // Arrived: at the target with a speed one tick sheds, or one shed within a step (v^2 < 2a;
+    // at a high acceleration the ticks' quantised speeds overshoot and hunt about the target
+    // otherwise, as a watchdog stop at 1e6 steps/s^2 did between 1000 and 1002).
+    int32_t speed_now = x.v > 0 ? x.v : -x.v;
+    if (x.pos == x.target && (speed_now <= dv + 1 || (int64_t)speed_now * speed_now < (int64_t)2 * x.amax)) {
       x.v = 0;
       x.frac = 0;
     }

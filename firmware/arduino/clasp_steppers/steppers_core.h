@@ -44,6 +44,10 @@ class Controller {
   uint32_t last_host_ms = 0;
   bool watchdog_tripped = false;
 
+  // One byte from the host's serial line. At '\n' the line is executed; a line longer than
+  // LINE_MAX - 1 bytes is dropped whole (ERR TOOLONG) and one holding a NUL is refused (ERR
+  // FORMAT): neither is cut down to something that would parse.
+  void feed(char c, uint32_t now_ms, Output& out);
   // A line from the host (without its newline): parse, check, act, reply on `out`.
   void line(const char* text, uint32_t now_ms, Output& out);
   // One motion tick: returns, per axis, bit 2a = step now, bit 2a+1 = direction (1 positive).
@@ -53,11 +57,20 @@ class Controller {
   bool moving(uint8_t a) const { return axis[a].pos != axis[a].target || axis[a].v != 0; }
 
  private:
+  char rx[LINE_MAX];
+  uint8_t rx_n = 0;
+  bool rx_too_long = false, rx_nul = false;
   void stop_all(bool immediate);
   void reply(Output& out, uint16_t seq, const char* body);
   void event(Output& out, const char* name, int axis_index);
   int16_t expected_counts(const Axis& a) const;
 };
+
+// What CFG accepts: beyond these the motion arithmetic (32-bit on the AVR) could overflow, and
+// no stepper of this arm comes near them (1e6 steps/s^2 is 19,000 deg/s^2 at the azimuth).
+const int32_t CFG_MAX_ACCEL = 1000000L;          // steps/s^2
+const int32_t CFG_MAX_STEPS_PER_REV = 10000000L;
+const int32_t CFG_MAX_POSITION = 100000000L;     // |soft limit|, steps
 
 // XOR of the bytes, as two hex digits after '*'.
 uint8_t checksum(const char* text, uint8_t length);

@@ -177,6 +177,48 @@ int main() {
     }
     CHECK(!moved);
   }
+  {  // a line is taken whole or not at all, byte by byte as the UART gives it
+    Controller c;
+    auto feed = [&](const std::string& bytes) { for (char ch : bytes) c.feed(ch, now, out); };
+    feed(framed("1 CFG 0 8000 1000 4000 -5000 5000") + "\n");
+    CHECK(out.last().find("1 OK") == 0);
+    // 136 bytes whose first 95 are a valid MOV: the sketch used to cut it there and move
+    std::string head = framed(("21 MOV 0 500" + std::string(80, ' ')).c_str());
+    CHECK(head.size() == 95);
+    feed(head + std::string(136 - head.size(), 'x') + "\n");
+    CHECK(out.last().find("ERR TOOLONG") != std::string::npos && c.axis[0].target == 0);
+    feed(head + "\n");                              // the same 95 bytes alone are a line
+    CHECK(out.last().find("21 OK") == 0 && c.axis[0].target == 500);
+    feed(framed("22 STP") + std::string(1, '\0') + "garbage\n");   // a NUL inside: not a line
+    CHECK(out.last().find("ERR FORMAT") != std::string::npos && c.axis[0].target == 500);
+    feed(framed("23 MOV 2 100") + "\n");
+    CHECK(out.last().find("23 ERR ARGS") == 0);
+    feed(framed("24 MOV -1 100") + "\n");
+    CHECK(out.last().find("24 ERR ARGS") == 0);
+    feed(framed("25 HOM 7") + "\n");
+    CHECK(out.last().find("25 ERR ARGS") == 0);
+    feed(framed("26 MOV 0 100") + "\n");           // and the next good line is served
+    CHECK(out.last().find("26 OK") == 0 && c.axis[0].target == 100);
+  }
+  {  // CFG refuses what its arithmetic cannot hold; the extremes it accepts stop on the watchdog
+    Controller c;
+    c.line(framed("1 CFG 0 8000 1000 2147483647 -5000 5000").c_str(), now, out);
+    CHECK(out.last().find("1 ERR ARGS") == 0 && !c.axis[0].configured);
+    c.line(framed("2 CFG 0 8000 1000 4000 -200000000 5000").c_str(), now, out);
+    CHECK(out.last().find("2 ERR ARGS") == 0);
+    c.line(framed("3 CFG 0 20000000 1000 4000 -5000 5000").c_str(), now, out);
+    CHECK(out.last().find("3 ERR ARGS") == 0);
+    // the widest accepted: the fastest speed, the highest acceleration, the longest travel
+    c.line(framed("4 CFG 0 8000 2000 1000000 -100000000 100000000").c_str(), now, out);
+    CHECK(out.last().find("4 OK") == 0);
+    c.line(framed("5 MOV 0 90000000").c_str(), now, out);
+    run(c, TICK_HZ / 2, out, now);                 // cruising at full speed, far from the target
+    CHECK(c.axis[0].v == 2000);
+    run(c, TICK_HZ, out, now);                     // the host falls silent: the watchdog stops it
+    int32_t at = c.axis[0].pos;
+    run(c, TICK_HZ, out, now);
+    CHECK(c.watchdog_tripped && !c.moving(0) && c.axis[0].v == 0 && c.axis[0].pos == at);
+  }
   printf("%d passed, %d failed\n", passed, failed);
   return failed ? 1 : 0;
 }

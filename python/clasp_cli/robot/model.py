@@ -158,6 +158,10 @@ def _ik(path: Path, section, joints: tuple[JointSpec, ...]) -> IKScales:
 
 
 ACTUATOR_KINDS = ("stepper", "dynamixel")
+# Physically sensible bounds for an actuator of this arm: its fastest joint, an XC430 without
+# load, turns at about 640 deg/s; no joint here accelerates near 20,000 deg/s^2 (or mm/s^2).
+MAX_SPEED = {"deg": 720.0, "mm": 2000.0}
+MAX_ACCEL = {"deg": 20000.0, "mm": 20000.0}
 
 
 def _actuators(path: Path, section, joints: tuple[JointSpec, ...]) -> tuple[ActuatorSpec, ...]:
@@ -178,8 +182,8 @@ def _actuators(path: Path, section, joints: tuple[JointSpec, ...]) -> tuple[Actu
             ActuatorSpec(
                 text(path, where, a, "kind", ACTUATOR_KINDS),
                 text(path, where, a, "model"),
-                to_si(number(path, where, a, speed_key, low=1e-6)),
-                to_si(number(path, where, a, accel_key, low=1e-6)),
+                to_si(number(path, where, a, speed_key, low=1e-6, high=MAX_SPEED[unit])),
+                to_si(number(path, where, a, accel_key, low=1e-6, high=MAX_ACCEL[unit])),
             )
         )
     return tuple(out)

@@ -127,6 +127,14 @@ class StepperLink:
         return bool(f[0]), axes
 
 
+# The firmware's CFG bounds (steppers_core.h): beyond them its 32-bit motion arithmetic could
+# overflow. Speed: the motion tick's rate, one step a tick at most.
+CFG_MAX_SPEED = 2000
+CFG_MAX_ACCEL = 1_000_000
+CFG_MAX_STEPS_PER_REV = 10_000_000
+CFG_MAX_POSITION = 100_000_000
+
+
 @dataclass(frozen=True)
 class StepperAxis:
     name: str
@@ -172,17 +180,24 @@ class StepperJoints:
             raise DeviceError(f"stepper controller stopped the axes: {', '.join(faults)}")
 
     def configure(self) -> None:
+        """Each axis's gearing, profile and soft limits, in steps; what the firmware's arithmetic
+        could not hold (its CFG bounds) is refused here, before anything is sent."""
         for a in self.axes.values():
             k = a.steps_per_rad
-            self.link.request(
-                "CFG",
-                a.axis,
-                a.steps_per_rev,
-                max(1, int(a.max_speed * k)),
-                max(1, int(a.max_accel * k)),
-                int(math.ceil(a.lower * k)),
-                int(math.floor(a.upper * k)),
-            )
+            values = {
+                "steps per revolution": (a.steps_per_rev, CFG_MAX_STEPS_PER_REV),
+                "speed": (max(1, int(a.max_speed * k)), CFG_MAX_SPEED),
+                "acceleration": (max(1, int(a.max_accel * k)), CFG_MAX_ACCEL),
+                "lower limit": (int(math.ceil(a.lower * k)), CFG_MAX_POSITION),
+                "upper limit": (int(math.floor(a.upper * k)), CFG_MAX_POSITION),
+            }
+            for what, (v, most) in values.items():
+                if abs(v) > most:
+                    raise DeviceError(
+                        f"{a.name}: {what} of {v:,} steps is beyond the stepper firmware's {most:,} "
+                        "(the robot file's actuator or gearing)"
+                    )
+            self.link.request("CFG", a.axis, *(v for v, _ in values.values()))
 
     def command(self, targets: dict[str, float]) -> dict[str, float]:
         sent = {}
