@@ -306,3 +306,28 @@ def test_hands_on_commands_through_the_driver():
     assert 20 <= min(mu) <= 30  # the XC330s' friction current, through the wire
     assert min(closed["finger_position_mm"]) > 20 and min(closed["finger_current_ma"]) > max(mu) + 10
     assert CliRunner().invoke(cli, ["gripper", "open", "--backend", "hw"]).exit_code != 0  # no port: one clear error
+
+
+def test_devices_check_reports_dead_devices_and_exits_1(tmp_path):
+    """A port that does not exist, a Net F/T that does not answer: every device on them is
+    reported not ok and the command exits 1 (it printed "ok": true and exited 0)."""
+    import json
+
+    from click.testing import CliRunner
+
+    from clasp_cli.cli.main import cli
+
+    dead = str(tmp_path / "does-not-exist")
+    res = CliRunner().invoke(
+        cli, ["devices", "check", "--backend", "hw", "--port", dead, "--netft", "127.0.0.1:9", "--json"]
+    )
+    assert res.exit_code == 1, res.output
+    report = json.loads(res.stdout)
+    assert report["ok"] is False
+    by_kind = {}
+    for d in report["devices"]:
+        by_kind.setdefault(d["kind"], []).append(d)
+    assert len(by_kind["dynamixel"]) == 8 and not any(d["ok"] for d in by_kind["dynamixel"])
+    assert not by_kind["netft"][0]["ok"] and by_kind["netft"][0]["id"] == "127.0.0.1:9"
+    bad = CliRunner().invoke(cli, ["devices", "check", "--backend", "hw", "--port", dead, "--netft", "host:port"])
+    assert bad.exit_code != 0 and "HOST:PORT" in str(bad.exception or bad.output)

@@ -87,53 +87,58 @@ def test_report_on_something_else_is_one_clear_error(tmp_path):
     assert res.exit_code != 0
 
 
-def test_the_database_survives_a_kill(tmp_path):
-    out = tmp_path / "killed"
+def harvest_until_recording(out, transitions=6):
+    """A harvest in its own process, once it has recorded `transitions` transitions."""
     env = {**os.environ, "CLASP_ROOT": str(ROOT)}
+    args = ["harvest", "--seed", "2", "--stops", "3", "--detector", "oracle", "--out", str(out), "--json"]
     proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-c",
-            "from clasp_cli.cli.main import main; main()",
-            "harvest",
-            "--seed",
-            "2",
-            "--stops",
-            "3",
-            "--detector",
-            "oracle",
-            "--out",
-            str(out),
-            "--json",
-        ],
+        [sys.executable, "-c", "from clasp_cli.cli.main import main; main()", *args],
         env=env,
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
     db = out / "session.db"
     deadline = time.time() + 120
-    try:
-        while time.time() < deadline:
-            time.sleep(1.0)
-            if db.exists():
-                try:
-                    n = sqlite3.connect(db).execute("SELECT COUNT(*) FROM transitions").fetchone()[0]
-                except sqlite3.DatabaseError:
-                    continue
-                if n >= 6:
-                    break
-        assert proc.poll() is None, "the session ended before it could be killed"
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    while time.time() < deadline and proc.poll() is None:
+        time.sleep(0.5)
+        if db.exists():
+            try:
+                n = sqlite3.connect(db).execute("SELECT COUNT(*) FROM transitions").fetchone()[0]
+            except sqlite3.DatabaseError:
+                continue
+            if n >= transitions:
+                return proc
+    proc.kill()
+    raise AssertionError("the session ended, or never recorded, before it could be signalled")
+
+
+def test_the_database_survives_a_kill(tmp_path):
+    out = tmp_path / "killed"
+    proc = harvest_until_recording(out)
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
     data = read_session(out)
     assert data["session"]["ended_wall"] is None  # it never ended ...
     assert len(data["transitions"]) >= 6  # ... and what it recorded is there
     steps = data["transitions"]
     for a, b in zip(steps, steps[1:]):
         assert a["target"] == b["source"]
+
+
+@pytest.mark.parametrize("signum, code, why", [(signal.SIGTERM, 143, "SIGTERM"), (signal.SIGINT, 130, "Ctrl-C")])
+def test_sigterm_and_sigint_end_in_the_safe_stop_and_say_so(tmp_path, signum, code, why):
+    """timeout, systemd and container runtimes send SIGTERM: the harvest used to die at once,
+    with no safe stop and the session never ended in its records."""
+    out = tmp_path / "stopped"
+    proc = harvest_until_recording(out)
+    proc.send_signal(signum)
+    assert proc.wait(timeout=60) == code
+    data = read_session(out)
+    assert data["session"]["ended_wall"] is not None
+    last = data["transitions"][-2:]
+    assert [t["target"] for t in last] == ["safe_stop", "done"]
+    assert last[0]["outcome"] == "interrupt" and why in last[0]["cause"]
+    assert json.loads(data["session"]["summary"])["interrupted"] == last[0]["cause"]
 
 
 class InterruptingArm:

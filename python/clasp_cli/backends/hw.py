@@ -159,7 +159,16 @@ class HardwareBackend(Backend):
 
     @contextmanager
     def netft(self) -> Iterator[tuple[str, int, str] | None]:
+        """--netft HOST or HOST:PORT (the RDT port; the calibration comes from the box's web page)."""
         from ..devices.hw.netft import RDT_PORT
 
-        host = self.options.netft
-        yield None if not host else (host, RDT_PORT, f"http://{host}/netftapi2.xml")
+        given = self.options.netft
+        if not given:
+            yield None
+            return
+        host, sep, port = given.rpartition(":")
+        if not sep:
+            host, port = given, str(RDT_PORT)
+        if not host or not port.isdigit() or not 0 < int(port) < 65536:
+            raise InputError(f"--netft takes HOST or HOST:PORT, got {given!r}")
+        yield host, int(port), f"http://{host}/netftapi2.xml"

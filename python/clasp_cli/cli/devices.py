@@ -90,8 +90,12 @@ def _check_netft(devices: Backend) -> dict:
                     "ok": True,
                     "detail": f"streaming; F = ({f[0]:+.3f}, {f[1]:+.3f}, {f[2]:+.3f}) N, {sensor.lost} of 50 lost",
                 }
-    except DeviceError as exc:
-        return {**entry, "ok": False, "detail": str(exc)}
+    except (DeviceError, OSError) as exc:  # OSError: a host name that does not resolve, a network down
+        return {
+            **entry,
+            "ok": False,
+            "detail": f"{type(exc).__name__}: {exc}" if isinstance(exc, OSError) else str(exc),
+        }
 
 
 def _check_steppers(devices: Backend) -> dict:
@@ -128,9 +132,11 @@ def _check_steppers(devices: Backend) -> dict:
 @device_options
 @netft_option
 @stepper_port_option
-def check_command(backend, port, as_json, robot_file, netft, steppers):
+@click.pass_context
+def check_command(ctx, backend, port, as_json, robot_file, netft, steppers):
     """Each device of the robot file answers with the right model and reports its state.
 
+    Exits 1 when a device does not answer or reports a fault.
     Example: clasp devices check --backend emulated
     """
     from ..devices.hw.dynamixel import DynamixelBus
@@ -150,8 +156,8 @@ def check_command(backend, port, as_json, robot_file, netft, steppers):
             connected = str(exc)
         for s in specs:
             entry = {"name": s.name, "kind": "dynamixel", "model": s.model.name, "id": s.id}
-            if connected is not None:
-                entry.update(ok=f"{s.name} (id {s.id}" not in connected, detail=connected)
+            if connected is not None:  # the bus did not come up: no servo on it can be vouched for
+                entry.update(ok=False, detail=connected)
             else:
                 try:
                     pos = bus.read(s.name, "present_position")
@@ -184,8 +190,14 @@ def check_command(backend, port, as_json, robot_file, netft, steppers):
                 "not_checked": "the cameras (checked by grabbing a frame through their drivers)",
             }
         )
-        return
-    t = Table(title=f"devices on {p} ({bus.latency_note}): {'all answer' if ok else 'PROBLEMS'}")
+    else:
+        _device_table(p, bus.latency_note, ok, devices)
+    if not ok:
+        ctx.exit(1)
+
+
+def _device_table(p: str, latency_note: str, ok: bool, devices: list[dict]) -> None:
+    t = Table(title=f"devices on {p} ({latency_note}): {'all answer' if ok else 'PROBLEMS'}")
     for col in ("name", "kind", "model", "id", "ok", "detail"):
         t.add_column(col)
     for d in devices:

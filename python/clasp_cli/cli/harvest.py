@@ -27,6 +27,7 @@ from .options import (
 )
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
+from .signals import stop_on_signals
 
 
 def _live_table(live) -> Table:
@@ -148,7 +149,10 @@ def harvest_group(
     run = HarvestRun(robot, site_, backend_, det, records, settings)
     stderr.print(f"recording to {folder}/session.db")
     try:
-        with RichLive(_live_table(run.live), console=stderr, refresh_per_second=4, transient=True) as display:
+        with (
+            stop_on_signals() as came,
+            RichLive(_live_table(run.live), console=stderr, refresh_per_second=4, transient=True) as display,
+        ):
             run.on_update = lambda live: display.update(_live_table(live))
             result = run.run()
     finally:
@@ -169,6 +173,8 @@ def harvest_group(
         emit_json({**summary, "out": str(folder)})
     else:
         print_summary(summary, rows)
+    if "signum" in came:
+        ctx.exit(128 + came["signum"])  # 130 for SIGINT, 143 for SIGTERM: the session did not finish
 
 
 @harvest_group.command("report")

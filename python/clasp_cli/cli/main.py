@@ -43,7 +43,10 @@ cli.add_command(detect_group)
 
 def main(argv: list[str] | None = None) -> None:
     try:
-        cli.main(args=argv, standalone_mode=False)
+        # without standalone mode click returns a command's ctx.exit(code) instead of exiting
+        code = cli.main(args=argv, standalone_mode=False)
+        if isinstance(code, int) and code:
+            sys.exit(code)
     except ClaspError as exc:
         click.echo(f"error: {exc}", err=True)
         sys.exit(2)

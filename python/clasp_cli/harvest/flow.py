@@ -219,8 +219,8 @@ class HarvestFlow:
                 if self.machine.state == Phase.NEXT_STOP:
                     more = stop < self.settings.stops and not self._enough()
                     self.go(Outcome.NEXT if more else Outcome.NO_MORE_STOPS)
-        except KeyboardInterrupt:
-            self._safe_stop(Outcome.INTERRUPT, "operator interrupt (Ctrl-C)")
+        except KeyboardInterrupt as exc:  # Ctrl-C, or a signal the command turned into one (SIGTERM)
+            self._safe_stop(Outcome.INTERRUPT, str(exc) or "operator interrupt (Ctrl-C)")
         except ClaspError as exc:
             self._safe_stop(Outcome.FAULT, str(exc))
             raise

@@ -1,0 +1,37 @@
+"""SIGINT and SIGTERM during long work on the robot: both lead to the work's safe stop (the
+harvest catches KeyboardInterrupt), and the exit code says which came (130, 143), as shells,
+`timeout`, systemd and container runtimes expect."""
+
+from __future__ import annotations
+
+import signal
+from contextlib import contextmanager
+
+SIGNALS = (signal.SIGINT, signal.SIGTERM)
+WHY = {signal.SIGINT: "operator interrupt (Ctrl-C)", signal.SIGTERM: "terminated (SIGTERM)"}
+
+
+class Stopped(KeyboardInterrupt):
+    def __init__(self, signum: int):
+        super().__init__(WHY[signum])
+        self.exit_code = 128 + signum
+
+
+@contextmanager
+def stop_on_signals():
+    """Yields a dict that holds `signum` once a signal came. The first signal raises Stopped in
+    the main thread; later ones are ignored, so that the safe stop runs to its end."""
+    came: dict = {}
+
+    def handler(signum, frame):
+        if "signum" in came:
+            return
+        came["signum"] = signum
+        raise Stopped(signum)
+
+    previous = {s: signal.signal(s, handler) for s in SIGNALS}
+    try:
+        yield came
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
