@@ -144,3 +144,28 @@ def test_augment_command_doubles_the_train_split_only(yolo_export, tmp_path, cap
     with pytest.raises(SystemExit):  # one clear line, not a second round of variants
         main(["detect", "augment", str(out)])
     assert "already augmented" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("escape", ["absolute", "parent"])
+def test_a_coco_file_name_outside_the_export_is_rejected_and_reported(tmp_path, escape):
+    """An absolute or ../ file_name pulled any image on the machine into the dataset."""
+    secret = tmp_path / "elsewhere" / "private.jpg"
+    secret.parent.mkdir()
+    _image(secret, 100, 50)
+    folder = tmp_path / "coco" / "train"
+    folder.mkdir(parents=True)
+    _image(folder / "im0.jpg", 100, 50)
+    outside = str(secret) if escape == "absolute" else "../../elsewhere/private.jpg"
+    doc = {
+        "images": [
+            {"id": 0, "file_name": "im0.jpg", "width": 100, "height": 50},
+            {"id": 1, "file_name": outside, "width": 100, "height": 50},
+        ],
+        "categories": [{"id": 2, "name": "Mature"}],
+        "annotations": [{"id": k, "image_id": k, "category_id": 2, "bbox": [10, 5, 20, 10]} for k in (0, 1)],
+    }
+    (folder / "_annotations.coco.json").write_text(json.dumps(doc))
+    rep = import_dataset(tmp_path / "coco", tmp_path / "ds", split=(1.0, 0.0, 0.0), seed=1)
+    assert sum(rep.images.values()) == 1
+    assert any("lies outside the export" in p and "private.jpg" in p for p in rep.problems)
+    assert not list((tmp_path / "ds").rglob("private*"))

@@ -11,7 +11,7 @@ from PIL import Image, ImageDraw
 from clasp_cli.cli import main
 from clasp_cli.data.evaluation import confusion, per_true_column, table
 from clasp_cli.errors import InputError
-from conftest import assert_figure
+from conftest import ROOT, assert_figure
 
 
 def test_the_published_all_row_follows_from_the_class_rows():
@@ -183,3 +183,39 @@ def test_missing_weights_and_unknown_arguments_are_one_clear_line(tiny_dataset, 
 
     with pytest.raises(InputError):
         parse_overrides(("batch",))
+
+
+def test_a_pt_that_would_run_code_is_refused_before_pytorch_loads_it(tmp_path, monkeypatch):
+    """A .pt is a pickle: Ultralytics unpickled `evil.pt` and ran its os.system. Its imports are
+    read first now, and anything a YOLO checkpoint does not hold is refused in one line."""
+    import os
+    import subprocess
+    import sys
+
+    import torch
+
+    from clasp_cli.perception.weights import TRUST_ENV, check_weights
+
+    marker = tmp_path / "ran"
+
+    class Evil:
+        def __reduce__(self):
+            return (os.system, (f"touch {marker}",))
+
+    evil = tmp_path / "evil.pt"
+    torch.save({"model": Evil()}, evil)
+    res = subprocess.run(
+        [sys.executable, "-c", "from clasp_cli.cli.main import main; main()", "detect", "export", "--model", str(evil)],
+        capture_output=True,
+        text=True,
+        env={**os.environ, "CLASP_ROOT": str(ROOT)},
+    )
+    assert res.returncode == 2 and not marker.exists()
+    assert "refused" in res.stderr and "system" in res.stderr and len(res.stderr.strip().splitlines()) == 1
+    check_weights(ROOT / "models" / "berry-yolo26n.pt")  # the shipped checkpoint is what a YOLO one holds
+    garbage = tmp_path / "garbage.pt"
+    garbage.write_bytes(b"\x80\x04not a pickle at all")
+    with pytest.raises(InputError, match="not a PyTorch weights file"):
+        check_weights(garbage)
+    monkeypatch.setenv(TRUST_ENV, str(evil))  # named by the user: loaded as they asked (not here)
+    check_weights(evil)

@@ -256,3 +256,37 @@ def test_the_robot_backend_brings_the_arm_up_on_its_two_ports(robot):
     finally:
         chain.close()
         board.close()
+
+
+def test_two_runs_on_one_out_folder_do_not_mix(tmp_path):
+    """With --out D given to two sessions at once, both exited 0 and D's summary was the last
+    one's: the folder is now locked by the first, and the second gets one clear line."""
+    from clasp_cli.cli.runs import new_run_dir
+    from clasp_cli.errors import InputError
+
+    out = tmp_path / "shared"
+    proc = harvest_until_recording(out, transitions=2)
+    try:
+        with pytest.raises(InputError, match=r"being written by another run \(pid \d+\)"):
+            new_run_dir("harvest", str(out), None, {"name": None})
+    finally:
+        proc.kill()
+        proc.wait()
+    assert new_run_dir("harvest", str(out), None, {"name": None}) == out  # free once that run has ended
+
+
+@pytest.mark.parametrize("name", ["../../x", "/abs", "a/b", ".."])
+def test_a_run_name_is_a_name_not_a_path(tmp_path, name):
+    res = CliRunner().invoke(cli, ["sim", "field", "--name", name, "--json"])
+    assert res.exit_code != 0 and "a run name is a name" in str(res.exception)
+    assert not (ROOT / "runs" / "sim" / name).exists() or name == ".."
+
+
+def test_report_reads_a_folder_whose_path_holds_url_characters(session, tmp_path):
+    import shutil
+
+    odd = tmp_path / "run #1?x"
+    shutil.copytree(session[0], odd)
+    res = CliRunner().invoke(cli, ["harvest", "report", str(odd), "--json"], catch_exceptions=False)
+    assert res.exit_code == 0 and json.loads(res.stdout)["clusters_served"] >= 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run #1?x"]  # no stray file beside it

@@ -171,8 +171,23 @@ def _coco_items(root: Path, report: ImportReport) -> list[Item]:
                 continue
             per_image[im["id"]].append(box)
         for k, im in images.items():
-            items.append(Item(ann_file.parent / im["file_name"], split, per_image[k]))
+            image = _inside(root, ann_file.parent, im.get("file_name"))
+            if image is None:
+                report.problems.append(
+                    f"{ann_file}: image {k}: file_name {im.get('file_name')!r} lies outside the export; left out"
+                )
+                continue
+            items.append(Item(image, split, per_image[k]))
     return items
+
+
+def _inside(root: Path, folder: Path, name) -> Path | None:
+    """`name` (a COCO file_name) as a path within the export, or None: an absolute or `../` one
+    would pull any image on the machine into the dataset."""
+    if not isinstance(name, str) or not name or Path(name).is_absolute():
+        return None
+    path = (folder / name).resolve()
+    return path if path.is_relative_to(root.resolve()) else None
 
 
 def _load_image(path: Path) -> Image.Image:

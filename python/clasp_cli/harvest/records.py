@@ -143,7 +143,8 @@ def read_session(path: Path) -> dict:
     if not path.is_file():
         raise InputError(f"{path}: no session database here")
     try:
-        db = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
+        # as a URI with the path percent-encoded: a '#' or '?' in a folder's name is not SQLite's
+        db = sqlite3.connect(f"{path.resolve().as_uri()}?mode=ro", uri=True)
         db.row_factory = sqlite3.Row
         s = db.execute("SELECT * FROM sessions ORDER BY id DESC LIMIT 1").fetchone()
     except sqlite3.DatabaseError as exc:

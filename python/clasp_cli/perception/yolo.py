@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ..errors import InputError
 from ..paths import project_root
+from .weights import check_weights
 
 
 def ultralytics():
@@ -48,6 +49,8 @@ def load_model(model: str):
         raise InputError(f"{model}: a model is a .yaml definition, a .pt or an .onnx file")
     if path.suffix == ".onnx" and not path.is_file():
         raise InputError(f"{model}: no such ONNX file (clasp detect export writes one)")
+    if path.suffix == ".pt":
+        check_weights(path)  # before PyTorch unpickles it
     return ul.YOLO(model, task="detect")
 
 
