@@ -196,9 +196,12 @@ def test_interrupt_or_fault_mid_move_ends_in_a_safe_stop_with_records(robot, tmp
     assert steps[-2]["outcome"] == expected
 
 
-def test_a_session_on_emulated_devices(tmp_path):
+@pytest.mark.parametrize("seed", [1, 3])
+def test_a_session_on_emulated_devices(tmp_path, seed):
     """The same loop through the real drivers: the stepper firmware in simavr, the Dynamixel
-    chain on a pseudo-terminal (the field's gripper physics behind the fingers), wall time."""
+    chain on a pseudo-terminal (the field's gripper physics behind the fingers), wall time.
+    Run twice, on two fields: a false stall or watchdog (a torn encoder reading did it now and
+    then) would stop a session here."""
     out = tmp_path / "em"
     res = CliRunner().invoke(
         cli,
@@ -207,7 +210,7 @@ def test_a_session_on_emulated_devices(tmp_path):
             "--backend",
             "emulated",
             "--seed",
-            "1",
+            str(seed),
             "--stops",
             "1",
             "--clusters",
