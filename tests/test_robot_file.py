@@ -62,6 +62,10 @@ def broken(change):
             ["actuators.azimuth", "'kind' must be one of"],
         ),
         (lambda d: d["gripper"].__setitem__("opening_mm", -5), ["gripper", "'opening_mm' = -5 is outside"]),
+        (  # an OverflowError traceback before
+            lambda d: d["gripper"].__setitem__("opening_mm", 10**400),
+            ["gripper", "'opening_mm' is an integer of 401 digits"],
+        ),
     ],
 )
 def test_malformed_robot_file_names_file_row_and_field(tmp_path, change, expected):
@@ -125,3 +129,17 @@ def test_bus_and_stepper_sections_are_validated(tmp_path, change, message):
 def test_stepper_gearing_from_the_robot_file(robot):
     steps = {j.name: j.steps_per_rev for j in robot.model.steppers.joints}
     assert steps == {"azimuth": 400 * 47, "elevation": 400 * 40}  # SPEC 1.2: 47:1 (+ belt), 40:1 worm
+
+
+def test_a_robot_file_that_is_not_text_is_one_line_and_exit_2(tmp_path):
+    import subprocess
+    import sys
+
+    path = tmp_path / "robot.yaml"
+    path.write_bytes(b"\xff\xfe\x00binary")
+    res = subprocess.run(
+        [sys.executable, "-c", "from clasp_cli.cli.main import main; main()", "robot", "show", "--robot", str(path)],
+        capture_output=True,
+        text=True,
+    )
+    assert res.returncode == 2 and res.stderr.count("\n") == 1 and "not UTF-8 text" in res.stderr

@@ -105,3 +105,11 @@ def test_grip_width_weighs_the_estimate_against_the_survey_by_precision(tifton):
     # seen) is read between the two, nearer the row's 32 mm
     assert g.survey_m.sd < g.estimate_sd_m
     assert (0.017 + g.survey_m.mean) / 2 < g.for_estimate(0.017) < g.survey_m.mean
+
+
+def test_a_site_file_that_is_not_text_is_one_clear_error(tmp_path):
+    path = tmp_path / "binary.yaml"
+    path.write_bytes(b"name: tifton\n\xff\xfe\x00\x89PNG")
+    with pytest.raises(ConfigError, match="not UTF-8 text") as err:
+        load_site(path)
+    assert str(path) in str(err.value)

@@ -27,9 +27,13 @@ def fail(path: Path, where: str, message: str) -> ConfigError:
 
 def read_yaml_mapping(path: Path, what: str) -> dict:
     try:
-        doc = yaml.safe_load(Path(path).read_text())
+        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
     except FileNotFoundError:
         raise ConfigError(f"{path}: {what} not found") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{path}: the {what} is not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+    except IsADirectoryError:
+        raise ConfigError(f"{path}: a folder, not a {what}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}".splitlines()[0]) from None
     if not isinstance(doc, dict):
@@ -69,6 +73,8 @@ def number(
             return float(default)
         raise fail(path, where, f"missing key '{key}'")
     value = parent[key]
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 1e300:
+        raise fail(path, where, f"'{key}' is an integer of {len(str(abs(value)))} digits, not a usable number")
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise fail(path, where, f"'{key}' must be a finite number, got {value!r}")
     if (low is not None and value < low) or (high is not None and value > high):
