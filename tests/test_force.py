@@ -173,3 +173,40 @@ def test_hands_on_commands_and_pose_grid(tmp_path):
     )
     grid = json.loads(result.stdout)["pose_grid"]
     assert np.array(grid["force_n"]).shape == (5, 5) and assert_figure(tmp_path / "pg" / "pose_grid.png") is None
+
+
+HEADER = ",".join(TRIAL_COLUMNS) + "\n"
+
+
+@pytest.mark.parametrize(
+    "content, expected",
+    [
+        (HEADER.encode(), "a header but no trials"),  # it succeeded with an empty summary
+        (  # a constant time_s: a ZeroDivisionError traceback before
+            (HEADER + "".join(f"0,0,0,{f},0,0,0,{o},23,0\n" for o in (5, 10) for f in (1, 2))).encode(),
+            "time_s must increase",
+        ),
+        (b"\xff\xfe" + HEADER.encode(), "not UTF-8 text"),
+    ],
+)
+def test_degenerate_trial_files_are_one_clear_error(tmp_path, content, expected):
+    (tmp_path / "t.csv").write_bytes(content)
+    with pytest.raises(InputError, match=expected):
+        analyse(read_trials(tmp_path))
+
+
+@pytest.mark.parametrize(
+    "rows",
+    [
+        ["mature,0.5", "mature,0.7"],  # one maturity
+        ["mature,0.5", "mature,0.5", "immature,2.0", "immature,2.4"],  # no spread
+        ["mature,0", "mature,0", "immature,2.0", "immature,2.4"],  # a zero mean
+    ],
+)
+def test_detachment_statistics_on_degenerate_data_say_why_there_is_no_window(tmp_path, rows):
+    det = tmp_path / "det.csv"
+    det.write_text("maturity,force_n\n" + "\n".join(rows) + "\n")
+    stats = detachment_stats(det)
+    assert "window_n" not in stats and "two or more forces of each maturity" in stats["window_note"]
+    res = CliRunner().invoke(cli, ["force", "detach", str(det)])
+    assert res.exit_code == 0 and "two or more forces" in res.output

@@ -152,10 +152,14 @@ def detach_command(csv_file, as_json):
     if as_json:
         emit_json(stats)
         return
+
+    def n(v):
+        return "-" if v is None else f"{v:.2f}"
+
     for k in ("mature", "immature"):
         s = stats[k]
-        stdout.print(
-            f"{k}: n={s['n']}, mean {s['mean_n']:.2f} N, sd {s['sd_n'] if s['sd_n'] is None else round(s['sd_n'], 2)} N"
-        )
+        stdout.print(f"{k}: n={s['n']}, mean {n(s['mean_n'])} N, sd {n(s['sd_n'])} N")
     if "window_n" in stats:
         stdout.print(f"ratio {stats['ratio']:.1f}, selective window {stats['window_n']:.2f} N")
+    else:
+        stdout.print(stats["window_note"])

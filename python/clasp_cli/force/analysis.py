@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import csv
 import math
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -25,11 +26,23 @@ MATURE = Spread(0.66, 0.32)
 IMMATURE = Spread(2.47, 0.66)
 
 
+@contextmanager
+def text_lines(path: Path):
+    """A CSV file's lines; a file that is not UTF-8 text is one InputError naming it."""
+    try:
+        with path.open(newline="", encoding="utf-8") as fh:
+            yield fh
+    except UnicodeDecodeError as exc:
+        raise InputError(f"{path}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+
+
 def trial_force(t: np.ndarray, fz: np.ndarray) -> float:
     """Peak of the 50 ms moving average of Fz, halved: the equivalent single-side force."""
     t, fz = np.asarray(t, float), np.asarray(fz, float)
     if t.size < 2:
         raise InputError("a trial needs at least two samples")
+    if not t[-1] > t[0]:
+        raise InputError(f"a trial's time_s must increase (it runs from {t[0]:g} to {t[-1]:g} s)")
     rate = (t.size - 1) / (t[-1] - t[0])
     n = max(1, int(round(MOVING_AVERAGE_S * rate)))
     avg = np.convolve(fz, np.ones(n) / n, mode="valid")
@@ -109,7 +122,7 @@ def read_trials(folder: Path) -> list[dict]:
     if not files:
         raise InputError(f"{folder}: no trial CSV files")
     for path in files:
-        with path.open(newline="") as fh:
+        with text_lines(path) as fh:
             reader = csv.reader(fh)
             header = next(reader, None)
             if header is None or tuple(h.strip() for h in header) != TRIAL_COLUMNS:
@@ -131,6 +144,8 @@ def read_trials(folder: Path) -> list[dict]:
                 )
                 trial["t"].append(values[0])
                 trial["fz"].append(values[3])
+    if not trials:
+        raise InputError(f"{folder}: the trial CSV files hold a header but no trials")
     return list(trials.values())
 
 
@@ -166,7 +181,7 @@ def analyse(trials: list[dict], mature: Spread = MATURE, immature: Spread = IMMA
 def detachment_stats(path: Path) -> dict:
     """Mean, sd and count per maturity from a clipper CSV (maturity, force_n)."""
     forces: dict[str, list[float]] = {"mature": [], "immature": []}
-    with Path(path).open(newline="") as fh:
+    with text_lines(Path(path)) as fh:
         reader = csv.reader(fh)
         header = next(reader, None)
         if header is None or [h.strip() for h in header] != ["maturity", "force_n"]:
@@ -189,7 +204,10 @@ def detachment_stats(path: Path) -> dict:
             "mean_n": float(x.mean()) if x.size else None,
             "sd_n": float(x.std(ddof=1)) if x.size > 1 else None,
         }
-    if all(out[k]["n"] > 1 for k in out):
+    usable = all(out[k]["n"] > 1 and out[k]["mean_n"] > 0 and out[k]["sd_n"] > 0 for k in out)
+    if not usable:  # one maturity, one value, no spread or a zero mean: no band to take a window between
+        out["window_note"] = "the selective window needs two or more forces of each maturity, above 0 and not all equal"
+    else:
         w = selective_window(
             Spread(out["mature"]["mean_n"], out["mature"]["sd_n"]),
             Spread(out["immature"]["mean_n"], out["immature"]["sd_n"]),
