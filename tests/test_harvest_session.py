@@ -119,6 +119,12 @@ def test_the_database_survives_a_kill(tmp_path):
     proc.wait()
     data = read_session(out)
     assert data["session"]["ended_wall"] is None  # it never ended ...
+    walls = []
+    for _ in range(2):  # its wall time is what it ran, however often and late it is reported
+        res = CliRunner().invoke(cli, ["harvest", "report", str(out), "--json"], catch_exceptions=False)
+        walls.append(json.loads(res.stdout)["wall_seconds"])
+        time.sleep(1.0)
+    assert walls[0] == walls[1] and 0 < walls[0] < 130
     assert len(data["transitions"]) >= 6  # ... and what it recorded is there
     steps = data["transitions"]
     for a, b in zip(steps, steps[1:]):

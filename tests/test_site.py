@@ -113,3 +113,18 @@ def test_a_site_file_that_is_not_text_is_one_clear_error(tmp_path):
     with pytest.raises(ConfigError, match="not UTF-8 text") as err:
         load_site(path)
     assert str(path) in str(err.value)
+
+
+def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
+    """A 'billion laughs' of nested aliases hung the loader (the robot file's name was one)."""
+    import time
+
+    bomb = "a: &a [x, x, x, x, x, x, x, x, x]\n" + "".join(
+        f"{c}: &{c} [{', '.join(['*' + p] * 9)}]\n" for p, c in zip("abcdefgh", "bcdefghi")
+    )
+    path = tmp_path / "bomb.yaml"
+    path.write_text(bomb + "name: *i\n")
+    start = time.monotonic()
+    with pytest.raises(ConfigError, match="YAML aliases"):
+        load_site(path)
+    assert time.monotonic() - start < 1.0

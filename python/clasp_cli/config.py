@@ -25,15 +25,32 @@ def fail(path: Path, where: str, message: str) -> ConfigError:
     return ConfigError(f"{path}: {where}: {message}")
 
 
+class AliasRefused(Exception):
+    pass
+
+
+class NoAliasLoader(yaml.SafeLoader):
+    """YAML without anchors' aliases: a file of nested aliases expands to billions of nodes (and
+    hangs the loader); no file of this toolkit needs one."""
+
+    def compose_node(self, parent, index):
+        if self.check_event(yaml.AliasEvent):
+            mark = self.peek_event().start_mark
+            raise AliasRefused(f"line {mark.line + 1}: YAML aliases (*name) are not accepted in configuration files")
+        return super().compose_node(parent, index)
+
+
 def read_yaml_mapping(path: Path, what: str) -> dict:
     try:
-        doc = yaml.safe_load(Path(path).read_text(encoding="utf-8"))
+        doc = yaml.load(Path(path).read_text(encoding="utf-8"), Loader=NoAliasLoader)
     except FileNotFoundError:
         raise ConfigError(f"{path}: {what} not found") from None
     except UnicodeDecodeError as exc:
         raise ConfigError(f"{path}: the {what} is not UTF-8 text (byte {exc.start}: {exc.reason})") from None
     except IsADirectoryError:
         raise ConfigError(f"{path}: a folder, not a {what}") from None
+    except AliasRefused as exc:
+        raise ConfigError(f"{path}: {exc}") from None
     except yaml.YAMLError as exc:
         raise ConfigError(f"{path}: not valid YAML: {exc}".splitlines()[0]) from None
     if not isinstance(doc, dict):

@@ -104,10 +104,17 @@ def _spread(path, where, parent, key, scale=1.0, low=0.0) -> Spread:
     )
 
 
+# The most of each count a bush section in front of the robot can hold (a denser one is a typo
+# that would hang the field's generation): clusters and canes per stop, berries per cluster.
+MAX_COUNT = {"clusters_per_stop": 200, "canes_per_stop": 100, "berries_per_cluster": 200}
+
+
 def _range(path, where, parent, key) -> tuple[int, int]:
     m = mapping(path, where, parent, key)
     unknown_keys(path, f"{where}.{key}", m, ("min", "max"))
-    lo, hi = int(number(path, f"{where}.{key}", m, "min", low=0)), int(number(path, f"{where}.{key}", m, "max", low=0))
+    most = MAX_COUNT[key]
+    lo = int(number(path, f"{where}.{key}", m, "min", low=0, high=most))
+    hi = int(number(path, f"{where}.{key}", m, "max", low=0, high=most))
     if lo > hi:
         raise fail(path, f"{where}.{key}", f"'min' ({lo}) is greater than 'max' ({hi})")
     return lo, hi

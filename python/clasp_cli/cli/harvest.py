@@ -54,7 +54,8 @@ def write_report(folder: Path) -> dict:
 
     session = read_session(folder)
     s = session["session"]
-    wall = (s["ended_wall"] or time.time()) - s["started_wall"]
+    # a session that never ended (killed) ran until its records were last written, not until now
+    wall = (s["ended_wall"] or s.get("last_wall") or s["started_wall"]) - s["started_wall"]
     sim_seconds = (
         s["sim_seconds"] if s["sim_seconds"] is not None else sum((st["t_end"] or 0) for st in session["stops"])
     )

@@ -8,13 +8,14 @@ from __future__ import annotations
 
 import json
 import sqlite3
+import time
 from pathlib import Path
 
 from ..errors import InputError
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (id INTEGER PRIMARY KEY, name TEXT, site TEXT, backend TEXT, seed INTEGER,
-    args TEXT, started_wall REAL, ended_wall REAL, sim_seconds REAL, summary TEXT);
+    args TEXT, started_wall REAL, ended_wall REAL, sim_seconds REAL, summary TEXT, last_wall REAL);
 CREATE TABLE IF NOT EXISTS stops (session INTEGER, stop INTEGER, t_start REAL, t_end REAL, detections INTEGER,
     candidates INTEGER, feasible INTEGER, rejected TEXT, PRIMARY KEY (session, stop));
 CREATE TABLE IF NOT EXISTS clusters (session INTEGER, stop INTEGER, k INTEGER, candidate TEXT, truth_cluster INTEGER,
@@ -60,8 +61,16 @@ class SessionRecords:
         self.db = sqlite3.connect(self.path)
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.executescript(SCHEMA)
+        if "last_wall" not in {row[1] for row in self.db.execute("PRAGMA table_info(sessions)")}:
+            self.db.execute("ALTER TABLE sessions ADD COLUMN last_wall REAL")  # a database of an earlier version
         self.db.commit()
         self.session: int | None = None
+
+    def _commit(self) -> None:
+        """Commit, with the wall time of this last write: a session killed before its end ran until then."""
+        if self.session is not None:
+            self.db.execute("UPDATE sessions SET last_wall=? WHERE id=?", (time.time(), self.session))
+        self.db.commit()
 
     def close(self) -> None:
         self.db.commit()
@@ -73,14 +82,14 @@ class SessionRecords:
             (name, site, backend, seed, json.dumps(args), wall),
         )
         self.session = cur.lastrowid
-        self.db.commit()
+        self._commit()
 
     def end(self, wall: float, sim_seconds: float, summary: dict) -> None:
         self.db.execute(
             "UPDATE sessions SET ended_wall=?, sim_seconds=?, summary=? WHERE id=?",
             (wall, sim_seconds, json.dumps(summary), self.session),
         )
-        self.db.commit()
+        self._commit()
 
     def stop(
         self,
@@ -96,7 +105,7 @@ class SessionRecords:
             "INSERT OR REPLACE INTO stops VALUES (?,?,?,?,?,?,?,?)",
             (self.session, stop, t_start, t_end, detections, candidates, feasible, json.dumps(rejected)),
         )
-        self.db.commit()
+        self._commit()
 
     def cluster(self, stop: int, k: int, row: dict) -> None:
         values = [json.dumps(row[f]) if f == "candidate" else row.get(f) for f in CLUSTER_FIELDS]
@@ -104,7 +113,7 @@ class SessionRecords:
             f"INSERT OR REPLACE INTO clusters VALUES (?,?,?,{','.join('?' * len(CLUSTER_FIELDS))})",
             (self.session, stop, k, *values),
         )
-        self.db.commit()
+        self._commit()
 
     def attempt(
         self, stop: int, k: int, t_start: float, t_end: float, termination: str, grasped: bool, transitions: list
@@ -113,7 +122,7 @@ class SessionRecords:
             "INSERT INTO attempts VALUES (?,?,?,?,?,?,?,?)",
             (self.session, stop, k, t_start, t_end, termination, int(grasped), json.dumps(transitions)),
         )
-        self.db.commit()
+        self._commit()
 
     def transition(
         self, t: float, stop: int, k: int | None, source: str, target: str, outcome: str, cause: str
@@ -122,17 +131,17 @@ class SessionRecords:
             "INSERT INTO transitions VALUES (?,?,?,?,?,?,?,?)",
             (self.session, t, stop, k, source, target, outcome, cause),
         )
-        self.db.commit()
+        self._commit()
 
     def gripper_samples(self, stop: int, k: int, rows: list[tuple]) -> None:
         self.db.executemany(
             "INSERT INTO gripper_samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?)", [(self.session, stop, k, *r) for r in rows]
         )
-        self.db.commit()
+        self._commit()
 
     def image(self, stop: int, k: int | None, t: float, camera: str, path: str) -> None:
         self.db.execute("INSERT INTO images VALUES (?,?,?,?,?,?)", (self.session, stop, k, t, camera, path))
-        self.db.commit()
+        self._commit()
 
 
 def read_session(path: Path) -> dict:

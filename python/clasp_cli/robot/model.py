@@ -351,7 +351,7 @@ def read_robot_model(path: Path) -> RobotModel:
             raise fail(path, "top level", f"missing key '{key}'")
     gripper = _gripper(path, doc["gripper"])
     return RobotModel(
-        name=str(doc.get("name", path.stem)),
+        name=text(path, "top level", doc, "name") if "name" in doc else path.stem,
         joints=_mount_gripper(path, joints, gripper.mount_roll),
         ik=_ik(path, doc["ik"], joints),
         actuators=_actuators(path, doc["actuators"], joints),
