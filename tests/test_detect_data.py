@@ -169,3 +169,59 @@ def test_a_coco_file_name_outside_the_export_is_rejected_and_reported(tmp_path, 
     assert sum(rep.images.values()) == 1
     assert any("lies outside the export" in p and "private.jpg" in p for p in rep.problems)
     assert not list((tmp_path / "ds").rglob("private*"))
+
+
+def _yolo_export(root, names="[immature, mature]"):
+    (root / "train" / "images").mkdir(parents=True)
+    (root / "train" / "labels").mkdir(parents=True)
+    _image(root / "train" / "images" / "a.jpg", 100, 50)
+    (root / "train" / "labels" / "a.txt").write_text("1 0.5 0.5 0.2 0.2\n")
+    (root / "data.yaml").write_text(f"names: {names}\n")
+
+
+@pytest.mark.parametrize(
+    "damage, expected",
+    [
+        ("crc", "a damaged zip file"),  # a BadZipFile traceback before
+        ("yaml", "not valid YAML"),  # a malformed data.yaml
+        ("names", "'names' keys must be class ids"),  # non-integer names keys
+        ("binary", "not UTF-8 text"),
+    ],
+)
+def test_a_damaged_export_is_one_clear_error(tmp_path, damage, expected):
+    from clasp_cli.errors import ClaspError
+
+    src = tmp_path / "export"
+    _yolo_export(src, names="{a: immature, b: mature}" if damage == "names" else "[immature, mature]")
+    if damage == "yaml":
+        (src / "data.yaml").write_text("names: [immature, mature\n")
+    if damage == "binary":
+        (src / "data.yaml").write_bytes(b"\xff\xfenames")
+    if damage == "crc":
+        zpath = tmp_path / "export.zip"
+        with zipfile.ZipFile(zpath, "w", zipfile.ZIP_STORED) as z:
+            z.writestr("data.yaml", "names: [immature, mature]\n" + "#" * 200)
+        raw = bytearray(zpath.read_bytes())
+        raw[raw.index(b"#" * 50) + 10] ^= 0xFF  # one byte of the member changed
+        zpath.write_bytes(bytes(raw))
+        src = zpath
+    with pytest.raises(ClaspError, match=expected):
+        import_dataset(src, tmp_path / "ds", split=(1.0, 0.0, 0.0))
+
+
+def test_a_coco_image_of_no_size_is_reported_not_divided_by(tmp_path):
+    folder = tmp_path / "coco" / "train"
+    folder.mkdir(parents=True)
+    for k in range(2):
+        _image(folder / f"im{k}.jpg", 100, 50)
+    doc = {
+        "images": [
+            {"id": 0, "file_name": "im0.jpg", "width": 100, "height": 50},
+            {"id": 1, "file_name": "im1.jpg", "width": 0, "height": 50},
+        ],
+        "categories": [{"id": 2, "name": "Mature"}],
+        "annotations": [{"id": k, "image_id": k, "category_id": 2, "bbox": [10, 5, 20, 10]} for k in (0, 1)],
+    }
+    (folder / "_annotations.coco.json").write_text(json.dumps(doc))
+    rep = import_dataset(tmp_path / "coco", tmp_path / "ds", split=(1.0, 0.0, 0.0))
+    assert any("0 x 50 pixels" in p for p in rep.problems) and rep.instances["mature"] == 1

@@ -276,3 +276,24 @@ def test_plan_poses_are_reachable_diverse_and_read_back(robot, setup, tmp_path, 
         assert view.judge(qi)[0]  # the whole board in view, near enough, not too oblique
     with pytest.raises(ConfigError, match="not eye-to-hand"):
         he.read_plan(tmp_path / "plan.yaml", robot, "eye-to-hand")
+
+
+@pytest.mark.parametrize("keep", ["identical", "two"])
+def test_views_that_do_not_determine_the_mount_are_one_clear_error(robot, setup, sim_capture, tmp_path, keep):
+    """Six views of one pose, or of two poses in turn: a ValueError (every closed form
+    discarded) or a LinAlgError (SVD did not converge) traceback before."""
+    import copy
+    import shutil
+
+    import yaml
+
+    from clasp_cli.errors import ClaspError
+
+    _, s = setup
+    folder = tmp_path / "cap"
+    shutil.copytree(sim_capture[0], folder)
+    doc = yaml.safe_load((folder / "poses.yaml").read_text())
+    doc["poses"] = [copy.deepcopy(doc["poses"][0 if keep == "identical" else k % 2]) for k in range(6)]
+    (folder / "poses.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ClaspError, match="do not determine the mount"):
+        solve(read_capture(folder, robot), robot, s.sigma_q, s.working_distance_m, s.T_nominal)

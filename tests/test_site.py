@@ -128,3 +128,14 @@ def test_yaml_aliases_are_refused_before_they_expand(tmp_path):
     with pytest.raises(ConfigError, match="YAML aliases"):
         load_site(path)
     assert time.monotonic() - start < 1.0
+
+
+def test_a_camera_with_no_focal_length_is_refused_at_load(tmp_path):
+    """fx = fy = 0 was a ZeroDivisionError after a run folder had been made."""
+    from clasp_cli.devices.camera_model import load_camera_model
+
+    doc = yaml.safe_load((ROOT / "calib" / "cameras" / "d435.yaml").read_text())
+    doc["fx"] = doc["fy"] = 0
+    (tmp_path / "flat.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ConfigError, match=r"'fx' = 0 is outside"):
+        load_camera_model("flat", tmp_path)

@@ -106,6 +106,18 @@ def solve(
     min_corners: int = MIN_CORNERS,
     max_rms_px: float = MAX_PNP_RMS_PX,
 ) -> HandEyeResult:
+    """The mount from a capture folder; views that do not determine it (identical poses, two
+    poses, turns about one axis only) are one ClaspError saying so, not a numerical traceback."""
+    try:
+        return _solve(capture, robot, sigma_q, working_distance_m, T_nominal, min_corners, max_rms_px)
+    except (ValueError, np.linalg.LinAlgError) as exc:
+        raise ClaspError(
+            f"{capture.folder}: these views do not determine the mount ({exc}); plan poses that turn the camera "
+            "about two or more axes (clasp calib handeye plan)"
+        ) from None
+
+
+def _solve(capture, robot, sigma_q, working_distance_m, T_nominal, min_corners, max_rms_px) -> HandEyeResult:
     checks, kept = detect_views(capture, min_corners, max_rms_px)
     if len(kept) < MIN_VIEWS:
         why = "; ".join(f"{c.image}: {c.rejected}" for c in checks if c.rejected)

@@ -13,6 +13,7 @@ import os
 import shutil
 import tempfile
 import zipfile
+import zlib
 from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -21,6 +22,7 @@ import numpy as np
 import yaml
 from PIL import Image, ImageOps
 
+from ..config import read_yaml_mapping
 from ..errors import InputError
 from ..perception.detections import CLASSES
 
@@ -80,13 +82,16 @@ class ClassMap:
 
 
 def _yolo_items(root: Path, report: ImportReport) -> list[Item]:
-    doc = yaml.safe_load((root / "data.yaml").read_text())
-    names = doc.get("names") if isinstance(doc, dict) else None
+    doc = read_yaml_mapping(root / "data.yaml", "dataset description")
+    names = doc.get("names")
     if isinstance(names, list):
         names = dict(enumerate(names))
     if not isinstance(names, dict):
         raise InputError(f"{root}/data.yaml: no 'names' (a list or mapping of class names)")
-    classes = ClassMap({int(k): str(v) for k, v in names.items()}, report)
+    try:
+        classes = ClassMap({int(k): str(v) for k, v in names.items()}, report)
+    except (TypeError, ValueError):
+        raise InputError(f"{root}/data.yaml: 'names' keys must be class ids (integers), got {list(names)!r}") from None
     for name in sorted({str(n) for n in names.values() if class_key(str(n)) not in (*CLASSES, *MERGED)}):
         report.problems.append(
             f"{root}/data.yaml: class '{name}' is neither immature, semi-mature nor mature; its instances are left out"
@@ -150,6 +155,8 @@ def _coco_items(root: Path, report: ImportReport) -> list[Item]:
             try:
                 im = images[a["image_id"]]
                 w, h = float(im["width"]), float(im["height"])
+                if not (w > 0 and h > 0):
+                    raise ValueError(f"image {im['id']} is {w:g} x {h:g} pixels")
                 seg = a.get("segmentation")
                 if isinstance(seg, list) and seg and isinstance(seg[0], list) and len(seg[0]) >= 6:
                     pts = np.concatenate([np.asarray(s, float) for s in seg])
@@ -231,8 +238,11 @@ def import_dataset(
     with tempfile.TemporaryDirectory(prefix="clasp-import-") as unzip:
         root = src
         if src.is_file() and zipfile.is_zipfile(src):
-            with zipfile.ZipFile(src) as z:
-                z.extractall(unzip)
+            try:
+                with zipfile.ZipFile(src) as z:
+                    z.extractall(unzip)
+            except (zipfile.BadZipFile, zlib.error, EOFError) as exc:  # a bad CRC, a truncated member
+                raise InputError(f"{src}: a damaged zip file ({exc})") from None
             root = Path(unzip)
         elif not src.is_dir():
             raise InputError(f"{src}: neither a folder nor a zip file")

@@ -40,7 +40,8 @@ def load_camera_model(model: str, folder: Path | None = None) -> CameraModel:
     doc = read_yaml_mapping(path, "camera file")
     unknown_keys(path, "top level", doc, ("model", "width", "height", "fx", "fy", "cx", "cy", "depth"))
     w, h = (int(number(path, "top level", doc, k, low=16, high=8192)) for k in ("width", "height"))
-    intr = Intrinsics(w, h, *(number(path, "top level", doc, k, low=0) for k in ("fx", "fy", "cx", "cy")))
+    fx, fy = (number(path, "top level", doc, k, low=1) for k in ("fx", "fy"))  # a focal length of pixels, not 0
+    intr = Intrinsics(w, h, fx, fy, *(number(path, "top level", doc, k, low=0) for k in ("cx", "cy")))
     if abs(intr.fx - intr.fy) > 1e-6 * intr.fx or abs(intr.cx - (w - 1) / 2) > 0.5 or abs(intr.cy - (h - 1) / 2) > 0.5:
         # The renderer is a centred pinhole with square pixels (fovy only).
         raise fail(
