@@ -225,3 +225,20 @@ def test_a_coco_image_of_no_size_is_reported_not_divided_by(tmp_path):
     (folder / "_annotations.coco.json").write_text(json.dumps(doc))
     rep = import_dataset(tmp_path / "coco", tmp_path / "ds", split=(1.0, 0.0, 0.0))
     assert any("0 x 50 pixels" in p for p in rep.problems) and rep.instances["mature"] == 1
+
+
+def test_the_report_counts_what_the_dataset_holds(tmp_path):
+    """An unreadable image's boxes and a label with a negative width were counted as
+    instances (mature 5 where the written labels held 2), and the negative box was flipped."""
+    src = tmp_path / "export"
+    _yolo_export(src)
+    labels = src / "train" / "labels"
+    (labels / "a.txt").write_text("1 0.5 0.5 0.2 0.2\n1 0.3 0.3 0.1 0.1\n1 0.7 0.7 -0.2 0.2\n")
+    (src / "train" / "images" / "broken.jpg").write_bytes(b"\xff\xd8 not a jpeg")
+    (labels / "broken.txt").write_text("1 0.5 0.5 0.2 0.2\n1 0.4 0.4 0.2 0.2\n0 0.5 0.5 0.1 0.1\n")
+    out = tmp_path / "ds"
+    rep = import_dataset(src, out, split=(1.0, 0.0, 0.0))
+    written = [ln for f in (out / "labels").rglob("*.txt") for ln in f.read_text().splitlines()]
+    assert len(written) == 2 and rep.instances == {"mature": 2}
+    assert any("a.txt:3" in p and "must be above 0" in p for p in rep.problems)
+    assert any("broken.jpg: not a readable image" in p for p in rep.problems)

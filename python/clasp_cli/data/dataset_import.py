@@ -42,6 +42,7 @@ class Item:
     image: Path
     split: str | None  # as exported (None: not split there)
     boxes: list[tuple[int, float, float, float, float]]  # class, cx, cy, w, h (normalised)
+    sources: list[str] = field(default_factory=list)  # each box's class as the export named it
 
 
 @dataclass
@@ -61,10 +62,11 @@ def _box(cls: int, xs, ys) -> tuple[int, float, float, float, float] | None:
 
 
 class ClassMap:
-    """Source class ids or names to the detector's, with counts of what was merged."""
+    """Source class ids or names to the detector's (what was merged is counted where the boxes
+    are written: a box of an image left out is no instance)."""
 
-    def __init__(self, names: dict[int, str], report: ImportReport):
-        self.report, self.map = report, {}
+    def __init__(self, names: dict[int, str]):
+        self.map = {}
         for k, name in names.items():
             key = class_key(name)
             target = MERGED.get(key, key)
@@ -72,13 +74,10 @@ class ClassMap:
                 self.map[k] = (CLASSES.index(target), key)
 
     def __call__(self, k: int) -> int | None:
-        if k not in self.map:
-            return None
-        idx, key = self.map[k]
-        if key in MERGED:
-            self.report.merged[key] += 1
-        self.report.instances[CLASSES[idx]] += 1
-        return idx
+        return self.map[k][0] if k in self.map else None
+
+    def source(self, k: int) -> str:
+        return self.map[k][1]
 
 
 def _yolo_items(root: Path, report: ImportReport) -> list[Item]:
@@ -89,7 +88,7 @@ def _yolo_items(root: Path, report: ImportReport) -> list[Item]:
     if not isinstance(names, dict):
         raise InputError(f"{root}/data.yaml: no 'names' (a list or mapping of class names)")
     try:
-        classes = ClassMap({int(k): str(v) for k, v in names.items()}, report)
+        classes = ClassMap({int(k): str(v) for k, v in names.items()})
     except (TypeError, ValueError):
         raise InputError(f"{root}/data.yaml: 'names' keys must be class ids (integers), got {list(names)!r}") from None
     for name in sorted({str(n) for n in names.values() if class_key(str(n)) not in (*CLASSES, *MERGED)}):
@@ -102,9 +101,14 @@ def _yolo_items(root: Path, report: ImportReport) -> list[Item]:
         labels = images.parent / "labels"
         for img in sorted(p for p in images.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES):
             label = labels / (img.stem + ".txt")
-            boxes = []
+            boxes, sources = [], []
             if label.is_file():
-                for n, line in enumerate(label.read_text().splitlines(), 1):
+                try:
+                    lines = label.read_text(encoding="utf-8").splitlines()
+                except UnicodeDecodeError:
+                    report.problems.append(f"{label}: not UTF-8 text; the image's boxes are left out")
+                    lines = []
+                for n, line in enumerate(lines, 1):
                     parts = line.split()
                     if not parts:
                         continue
@@ -112,6 +116,8 @@ def _yolo_items(root: Path, report: ImportReport) -> list[Item]:
                         k, values = int(parts[0]), [float(v) for v in parts[1:]]
                         if len(values) == 4:  # a detection export: cx cy w h
                             cx, cy, w, h = values
+                            if not (w > 0 and h > 0):  # a negative one would be flipped into a box
+                                raise ValueError(f"width {w:g} and height {h:g} must be above 0")
                             xs, ys = [cx - w / 2, cx + w / 2], [cy - h / 2, cy + h / 2]
                         elif len(values) >= 6 and len(values) % 2 == 0:
                             xs, ys = values[0::2], values[1::2]
@@ -132,7 +138,8 @@ def _yolo_items(root: Path, report: ImportReport) -> list[Item]:
                         report.problems.append(f"{label}:{n}: an empty box")
                         continue
                     boxes.append(box)
-            items.append(Item(img, split, boxes))
+                    sources.append(classes.source(k))
+            items.append(Item(img, split, boxes, sources))
     return items
 
 
@@ -147,9 +154,10 @@ def _coco_items(root: Path, report: ImportReport) -> list[Item]:
         except (json.JSONDecodeError, KeyError, TypeError) as exc:
             report.problems.append(f"{ann_file}: not a COCO annotation file ({exc})")
             continue
-        classes = ClassMap(names, report)
+        classes = ClassMap(names)
         split = SPLIT_ALIASES.get(ann_file.parent.name)
         per_image: dict[int, list] = {k: [] for k in images}
+        per_image_sources: dict[int, list] = {k: [] for k in images}
         for n, a in enumerate(annotations):
             where = f"{ann_file}: annotations[{n}]"
             try:
@@ -177,6 +185,7 @@ def _coco_items(root: Path, report: ImportReport) -> list[Item]:
                 report.problems.append(f"{where}: an empty box")
                 continue
             per_image[im["id"]].append(box)
+            per_image_sources[im["id"]].append(classes.source(int(a["category_id"])))
         for k, im in images.items():
             image = _inside(root, ann_file.parent, im.get("file_name"))
             if image is None:
@@ -184,7 +193,7 @@ def _coco_items(root: Path, report: ImportReport) -> list[Item]:
                     f"{ann_file}: image {k}: file_name {im.get('file_name')!r} lies outside the export; left out"
                 )
                 continue
-            items.append(Item(image, split, per_image[k]))
+            items.append(Item(image, split, per_image[k], per_image_sources[k]))
     return items
 
 
@@ -276,6 +285,10 @@ def import_dataset(
                     "".join(f"{c} {cx:.6f} {cy:.6f} {w:.6f} {h:.6f}\n" for c, cx, cy, w, h in it.boxes)
                 )
                 report.images[s] += 1
+                for (c, *_), source in zip(it.boxes, it.sources):  # what the dataset holds, as written
+                    report.instances[CLASSES[c]] += 1
+                    if source in MERGED:
+                        report.merged[source] += 1
             if strict and report.problems:
                 raise InputError(f"{len(report.problems)} problems (--strict): " + "; ".join(report.problems[:5]))
             (staging / "data.yaml").write_text(
