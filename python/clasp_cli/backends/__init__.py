@@ -33,7 +33,7 @@ def backend_class(name: str) -> type[Backend]:
 
 
 def open_backend(name: str, robot, site, options: BackendOptions | None = None) -> Backend:
-    return backend_class(name)(robot, site, options or BackendOptions())
+    return backend_class(name)(robot, site, options)
 
 
 __all__ = [

@@ -48,8 +48,8 @@ class Backend:
     exact_joints = False  # joint readings carry no encoder noise (a calibration capture adds the rig's)
     turns_gravity = False  # the force rig can turn gravity about the gripper (the wrist-pose grid)
 
-    def __init__(self, robot: Robot, site: Site, options: BackendOptions = BackendOptions()):
-        self.robot, self.site, self.options = robot, site, options
+    def __init__(self, robot: Robot, site: Site | None, options: BackendOptions | None = None):
+        self.robot, self.site, self.options = robot, site, options or BackendOptions()
 
     def _lacks(self, what: str) -> InputError:
         return InputError(f"the {self.name} backend has no {what}")

@@ -29,6 +29,10 @@ PLATE_ERROR_M, PLATE_ERROR_RAD = 0.003, math.radians(1)
 class SimulatedField(Backend):
     has_truth = True
 
+    def __init__(self, robot, site, options=None):
+        super().__init__(robot, site, options)
+        self._fields: dict = {}  # (seed) -> the field at stop 0: a selectivity survey grips all its clusters
+
     def _world(self, stop: int, calibration: CalibrationScene | None):
         from ..sim.world import SimWorld
 
@@ -71,13 +75,12 @@ class SimulatedField(Backend):
 
     # -- the gripper on its own ----------------------------------------------------------
     def _field(self, seed: int):
-        """The field at (seed, stop 0), made once: a selectivity survey grips all its clusters."""
+        """The field at (seed, stop 0), made once."""
         from ..sim.field import generate_field
 
-        fields = self.__dict__.setdefault("_fields", {})
-        if seed not in fields:
-            fields[seed] = generate_field(self.site, seed, stop=0)
-        return fields[seed]
+        if seed not in self._fields:
+            self._fields[seed] = generate_field(self.site, seed, stop=0)
+        return self._fields[seed]
 
     def field_clusters(self, seed: int) -> int:
         return len(self._field(seed).clusters)

@@ -418,7 +418,6 @@ class HarvestFlow:
         grip = w.grip
         if grip is None:
             return
-        w.grip = None
         dev.gripper.set_bands(np.zeros(2))
         params = grip.ctl.p
         end = dev.clock.now() + 2.0
@@ -431,8 +430,7 @@ class HarvestFlow:
             dev.clock.sleep_until(dev.clock.now() + 1.0 / params.rate_hz)
         w.out.gripping_s += dev.clock.now() - grip.t0
         w.attempt += 1
-        w.grip = grip  # listeners read the cycle that just ended
-        self._notify("grip_ended", w, dev.clock.now())
+        self._notify("grip_ended", w, dev.clock.now())  # listeners read the cycle that just ended
         w.grip = None
 
     def inspect(self):
