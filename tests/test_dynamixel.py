@@ -8,11 +8,20 @@ import time
 import numpy as np
 import pytest
 
-from clasp_cli.devices.hw.dynamixel import DynamixelBus, ServoSpec
-from clasp_cli.devices.hw.dynamixel_tables import HW_OVERLOAD, ITEMS, MODE_CURRENT_POSITION, MODE_EXTENDED, model
-from clasp_cli.errors import DeviceError
+from clasp_cli.devices.hw.dynamixel import BUS_WATCHDOG_S, HEARTBEAT_S, DynamixelBus, ServoSpec
+from clasp_cli.devices.hw.dynamixel_tables import (
+    BUS_WATCHDOG_UNIT_S,
+    HW_OVERLOAD,
+    ITEMS,
+    MODE_CURRENT_POSITION,
+    MODE_EXTENDED,
+    model,
+)
+from clasp_cli.errors import DeviceError, ServoAlert
 from clasp_cli.sim.emulators.dynamixel_chain import (
     ERR_CRC,
+    ERR_DATA_RANGE,
+    PARSER_RESET_S,
     DynamixelChain,
     EmulatedServo,
     crc16,
@@ -50,7 +59,7 @@ def bus(chain):
     b = DynamixelBus(chain.port, 1_000_000, SERVOS)
     b.connect()
     yield b
-    b.port.closePort()
+    b.close()
 
 
 def test_crc_and_stuffing_follow_protocol_2():
@@ -123,15 +132,93 @@ def test_refusals_are_one_clear_error_and_leave_the_torque_off(bus, chain):
         bus._write(bus.servos["extension"], "operating_mode", 5)  # no current-based mode on an XC430
 
 
-def test_an_alert_reads_the_hardware_error_and_stops_everything(bus, chain):
+def test_an_alert_names_the_servo_and_leaves_the_others_holding(bus, chain):
     bus.torque(True)
-    chain.servos[8].hardware_error = 1 << HW_OVERLOAD
-    with pytest.raises(DeviceError, match=r"finger_right \(id 8\) hardware error: overload"):
+    chain.servos[8].shut_down(HW_OVERLOAD)
+    with pytest.raises(ServoAlert, match=r"finger_right \(id 8\) hardware error: overload") as alert:
         bus.feedback(["finger_left", "finger_right"])
+    assert (alert.value.servo, alert.value.errors) == ("finger_right", ["overload"])
+    assert chain.servos[8].get("torque_enable") == 0  # it shut itself down
+    assert chain.servos[7].get("torque_enable") == chain.servos[3].get("torque_enable") == 1  # the others hold
+    with pytest.raises(DeviceError, match="torque"):
+        bus._write(bus.servos["finger_right"], "torque_enable", 1)  # refused until rebooted
+
+
+def test_recovery_reboots_the_servo_and_restores_its_configuration(bus, chain):
+    """The most common complaint of Dynamixel gripper users: an overload needs a power cycle.
+    The Reboot instruction clears it, and what configuration put in the servo's RAM (lost in
+    the reboot) is written again, without which the servo would come back unprofiled."""
+    bus.configure()
+    bus.write_goals("profile_velocity", {"finger_right": 77})
+    chain.servos[8].shut_down(HW_OVERLOAD)
+    with pytest.raises(ServoAlert):
+        bus.feedback(["finger_right"])
+    bus.recover("finger_right")
+    s = chain.servos[8]
+    assert s.hardware_error == 0 and s.get("torque_enable") == 1
+    assert s.get("operating_mode") == MODE_CURRENT_POSITION
+    assert s.get("profile_velocity") == 77
+    assert s.get("bus_watchdog") == round(BUS_WATCHDOG_S / BUS_WATCHDOG_UNIT_S)
+    bus.feedback(["finger_left", "finger_right"])  # back on the bus
+    chain.servos[8].shut_down(HW_OVERLOAD)
+    chain.servos[8].reboot = lambda: None  # a fault the reboot does not clear (a burnt motor)
+    with pytest.raises(ServoAlert):
+        bus.recover("finger_right")
+    bus.close()
+
+
+def test_the_bus_watchdog_stops_the_servos_when_the_host_goes_silent(bus, chain):
+    """Armed at configuration and fed by the heartbeat while the host is alive but quiet; a
+    host that dies (here: its heartbeat stopped and nothing sent) leaves no servo driving."""
+    bus.configure()
+    band = chain.servos[3]
+    band._set("operating_mode", 1)  # let the extension turn at a velocity, as a band does
+    band._set("goal_velocity", 50)
+    time.sleep(3 * BUS_WATCHDOG_S)  # quiet, but alive: the heartbeat keeps them going
+    assert band.get("bus_watchdog") > 0 and band.get("goal_velocity") == 50
+    bus._closing.set()  # the host dies: no heartbeat, no packet
+    bus._heartbeat.join()
+    assert eventually(lambda: band.get("bus_watchdog") == -1, timeout=3 * BUS_WATCHDOG_S)
+    assert band.get("goal_velocity") == 0
+    assert all(s.get("goal_position") == s.get("present_position") for s in chain.servos.values())
+    result, error = bus.ph.write4ByteTxRx(bus.port, 3, ITEMS["goal_velocity"].address, 50)
+    assert error == ERR_DATA_RANGE and band.get("goal_velocity") == 0  # goals are read-only until cleared
+
+
+def test_the_heartbeat_reports_a_tripped_watchdog_at_the_next_call(bus, chain):
+    bus.configure()
+    with bus.lock:  # the host hangs: not even the heartbeat gets the bus
+        time.sleep(2 * BUS_WATCHDOG_S)
+    time.sleep(3 * HEARTBEAT_S)
+    with pytest.raises(DeviceError, match="bus watchdog stopped it"):
+        bus.feedback(["finger_left"])
+    bus.close()
     assert all(s.get("torque_enable") == 0 for s in chain.servos.values())
-    bus.ph.reboot(bus.port, 8)
-    assert chain.servos[8].hardware_error == 0
-    bus.feedback(["finger_left", "finger_right"])
+
+
+@pytest.mark.parametrize("kind", ["crc", "drop", "truncate"])
+def test_one_damaged_status_packet_is_read_again(bus, chain, kind):
+    bus.torque(True)
+    chain.line.add(kind)
+    fb = bus.feedback(["extension", "finger_left", "finger_right"])
+    assert chain.line.applied[kind] == 1 and set(fb) == {"extension", "finger_left", "finger_right"}
+    chain.line.add(kind, 6)  # both tries of one read lost: a fault, and the servos' torque off
+    with pytest.raises(DeviceError, match="sync read"):
+        bus.feedback(["extension", "finger_left", "finger_right"])
+    assert all(s.get("torque_enable") == 0 for s in chain.servos.values())
+
+
+def test_half_a_packet_then_silence_is_dropped_by_the_servos(bus, chain):
+    """A real servo's receiver drops a partial packet after a silent gap; without that the
+    next packet would be read as the rest of the broken one and be lost too."""
+    ping = packet(7, 0x01)
+    assert _raw_exchange(bus, ping[:6], wait=3 * PARSER_RESET_S) == b""
+    reply = _raw_exchange(bus, ping)
+    assert reply[4] == 7 and struct.unpack_from("<H", reply, 9)[0] == 1240
+    bus.torque(True)
+    chain.line.add("cut")  # the driver's read heard by halves: its retry, after the gap, is heard whole
+    assert set(bus.feedback(["finger_left"])) == {"finger_left"}
+    assert chain.line.applied["cut"] == 1
 
 
 def test_a_silent_chain_times_out_and_a_closed_port_fails_cleanly(bus, chain):

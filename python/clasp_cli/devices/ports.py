@@ -85,6 +85,10 @@ class Gripper(Protocol):
     def relax(self) -> None:
         """Torque off: the safe state."""
 
+    def recover(self, servo: str) -> None:
+        """Bring back a servo that shut down on a hardware error (errors.ServoAlert), its
+        configuration restored; a DeviceError where that cannot be done."""
+
 
 @runtime_checkable
 class Camera(Protocol):

@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 
 from ..devices.ports import CameraFrame, GripperState, Intrinsics, JointState
-from ..errors import InputError
+from ..errors import DeviceError, InputError
 from .field import Field
 from .gripper_physics import CURRENT_NOISE_A, GripperBench, holding_current, unloaded_current
 from .render import CameraRenderer, cluster_visibility
@@ -110,6 +110,9 @@ class SimGripper:
             w.gripper_bench.set_fingers(np.zeros(2), w.gripper_bench.mu_true)
         w.data.ctrl[w.finger_act] = 0.0
 
+    def recover(self, servo: str) -> None:
+        raise DeviceError("the simulated gripper's servos never shut down: nothing to reboot")
+
 
 class BenchGripper:
     """The Gripper port on a gripper bench alone (a cluster or sphere between the fingers)."""
@@ -132,6 +135,9 @@ class BenchGripper:
     def relax(self) -> None:
         self.bench.set_bands(0.0)
         self.bench.set_fingers(np.zeros(2), self.bench.mu_true)
+
+    def recover(self, servo: str) -> None:
+        raise DeviceError("the simulated gripper's servos never shut down: nothing to reboot")
 
 
 class BenchClock:

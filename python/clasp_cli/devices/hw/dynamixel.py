@@ -1,6 +1,12 @@
 """The Dynamixel bus (Protocol 2.0) through dynamixel-sdk: connect and check every servo of
 the robot file, sync reads of feedback and sync writes of goals, joint units through each
-servo's gearing, and a safe stop (torque off everywhere) on any fault."""
+servo's gearing, and a safe stop (torque off everywhere) when the bus fails.
+
+The servos' bus watchdog (address 98) is armed at configuration, so that a host that dies or
+hangs leaves no servo driving: a heartbeat thread keeps it fed while the host is alive but
+quiet (inference, planning), and reads each servo's alert and watchdog state as it does. A
+servo's hardware error (an overload mid-grip) is a ServoAlert: that servo shut itself down,
+the others were left holding, and `recover` reboots it and restores what was configured."""
 
 from __future__ import annotations
 
@@ -10,13 +16,17 @@ import math
 import os
 import select
 import threading
+import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import dynamixel_sdk as sdk
+import serial
 
-from ...errors import DeviceError
+from ...errors import DeviceError, ServoAlert
 from .dynamixel_tables import (
+    BUS_WATCHDOG_TRIPPED,
+    BUS_WATCHDOG_UNIT_S,
     CURRENT_UNIT_A,
     FEEDBACK_ADDRESS,
     FEEDBACK_SIZE,
@@ -32,6 +42,14 @@ RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
 RAD_S_PER_UNIT = VELOCITY_UNIT_RPM * 2 * math.pi / 60
 ALERT = 0x80
 READ_WAIT_S = 0.0005
+# The bus watchdog's period: well beyond any pause of a live host (a full garbage-collector
+# pass took 75 ms, compiling a stop's world holds the interpreter 0.4 s, twice that on a busy
+# machine), short enough that a servo is stopped within a second of the host's death.
+BUS_WATCHDOG_S = 1.0
+HEARTBEAT_S = 0.1  # every servo's watchdog read this often: it feeds them and finds a trip or an alert
+REBOOT_WAIT_S = 0.5  # a rebooted XC servo answers again within this
+# What configuration leaves in a servo's RAM, which a Reboot clears: restored after one.
+RAM_CONFIGURATION = ("profile_acceleration", "profile_velocity", "bus_watchdog")
 
 
 @dataclass(frozen=True)
@@ -78,10 +96,19 @@ class WaitingPort(sdk.PortHandler):
 
 
 def _transaction(method):
+    """One transaction at a time; a fault the heartbeat found is raised at the next one, and a
+    port that went away under the SDK (the adapter unplugged) is a DeviceError like the rest."""
+
     @functools.wraps(method)
     def locked(self, *args, **kwargs):
         with self.lock:
-            return method(self, *args, **kwargs)
+            if self.fault is not None:
+                fault, self.fault = self.fault, None
+                raise fault
+            try:
+                return method(self, *args, **kwargs)
+            except (serial.SerialException, OSError) as exc:
+                raise DeviceError(f"{self.port_name}: the port failed ({exc})") from None
 
     return locked
 
@@ -94,6 +121,11 @@ class DynamixelBus:
         self.ph = sdk.PacketHandler(2.0)
         self.latency_note = ""
         self.lock = threading.RLock()  # one transaction at a time (the arm streams from a thread)
+        self.configured: dict[str, dict[str, int]] = {n: {} for n in self.servos}  # name -> item -> value
+        self.fault: DeviceError | None = None  # what the heartbeat found, raised at the next call
+        self._heartbeat: threading.Thread | None = None
+        self._missed = 0  # heartbeats in a row that lost an answer
+        self._closing = threading.Event()
 
     # -- connection ---------------------------------------------------------------------------
     def open(self) -> None:
@@ -138,19 +170,71 @@ class DynamixelBus:
             raise DeviceError(f"{self.port_name}: " + "; ".join(problems))
 
     def configure(self) -> None:
-        """Torque off, operating modes, torque on (EEPROM items only change with the torque off)."""
+        """Torque off, operating modes, torque on (EEPROM items only change with the torque
+        off), the bus watchdog armed and fed by the heartbeat."""
         self.torque(False)
         for s in self.servos.values():
             self._write(s, "operating_mode", s.mode)
+            self.configured[s.name]["bus_watchdog"] = round(BUS_WATCHDOG_S / BUS_WATCHDOG_UNIT_S)
         self.torque(True)
+        for s in self.servos.values():
+            self._write(s, "bus_watchdog", self.configured[s.name]["bus_watchdog"])
+        if self._heartbeat is None:
+            self._heartbeat = threading.Thread(target=self._beat, daemon=True, name="dynamixel-heartbeat")
+            self._heartbeat.start()
 
     def close(self) -> None:
+        self._closing.set()
+        if self._heartbeat is not None:
+            self._heartbeat.join(timeout=1.0)
         if self.port.is_open:
+            self.fault = None  # closing is the safe stop: whatever the heartbeat found, torque goes off
             try:
                 self.torque(False)
             except DeviceError:
                 pass
             self.port.closePort()
+
+    # -- the heartbeat -----------------------------------------------------------------------
+    def _beat(self) -> None:
+        # Beats while the host streams goals too: a sync write has no reply, so a tripped
+        # watchdog (goals refused) would otherwise go unseen while a move plays out.
+        while not self._closing.wait(HEARTBEAT_S):
+            with self.lock:
+                if not self.port.is_open:
+                    return
+                if self.fault is not None:
+                    continue
+                try:
+                    self._check_watchdogs()
+                except DeviceError as exc:
+                    self.fault = exc
+                except (serial.SerialException, OSError) as exc:
+                    self.fault = DeviceError(f"{self.port_name}: the port failed ({exc})")
+
+    def _check_watchdogs(self) -> None:
+        """One sync read of every servo's bus watchdog: it feeds them, and its status packets
+        carry each servo's alert bit."""
+        servos = list(self.servos.values())
+        it = ITEMS["bus_watchdog"]
+        result = self.ph.syncReadTx(self.port, it.address, it.size, [s.id for s in servos], len(servos), False)
+        if result != sdk.COMM_SUCCESS:
+            raise DeviceError(f"heartbeat: {self.ph.getTxRxResult(result)}")
+        for s in servos:
+            data, result, error = self.ph.readRx(self.port, s.id, it.size)
+            if result != sdk.COMM_SUCCESS:
+                self.port.clearPort()
+                self._missed += 1  # as in feedback: one lost answer is asked again, two in a row a fault
+                if self._missed >= 2:
+                    raise DeviceError(f"{s.name} (id {s.id}) heartbeat: {self.ph.getTxRxResult(result)}")
+                return
+            self._check(s, result, error, "heartbeat")
+            if int.from_bytes(bytes(data[:1]), "little", signed=True) == BUS_WATCHDOG_TRIPPED:
+                raise DeviceError(
+                    f"{s.name} (id {s.id}): its bus watchdog stopped it (the host was silent over "
+                    f"{BUS_WATCHDOG_S * 1000:.0f} ms)"
+                )
+        self._missed = 0
 
     # -- reads and writes ---------------------------------------------------------------------
     def _check(self, s: ServoSpec, result: int, error: int, what: str) -> None:
@@ -164,17 +248,23 @@ class DynamixelBus:
             raise DeviceError(f"{s.name} (id {s.id}) {what}: {self.ph.getRxPacketError(error & 0x7F)}")
 
     def _alert(self, s: ServoSpec) -> None:
+        """The servo shut itself down (torque off); the others are left holding, for the caller
+        to stop or to recover."""
         status, result, _ = self.ph.read1ByteTxRx(self.port, s.id, ITEMS["hardware_error_status"].address)
-        self.safe_stop()
-        detail = ", ".join(hardware_errors(status)) if result == sdk.COMM_SUCCESS else "status unreadable"
-        raise DeviceError(
-            f"{s.name} (id {s.id}) hardware error: {detail or f'status {status}'}; torque is off, "
-            "reboot the servo once the cause is cleared"
+        errors = hardware_errors(status) if result == sdk.COMM_SUCCESS else []
+        detail = ", ".join(errors) if result == sdk.COMM_SUCCESS else "status unreadable"
+        raise ServoAlert(
+            f"{s.name} (id {s.id}) hardware error: {detail or f'status {status}'}; its torque is off "
+            "until it is rebooted",
+            s.name,
+            errors,
         )
 
     @_transaction
     def _write(self, s: ServoSpec, item: str, value: int) -> None:
         it = ITEMS[item]
+        if item in RAM_CONFIGURATION:
+            self.configured[s.name][item] = int(value)
         fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx, 4: self.ph.write4ByteTxRx}[it.size]
         result, error = fn(self.port, s.id, it.address, int(value) & ((1 << (8 * it.size)) - 1))
         self._check(s, result, error, f"writing {item}")
@@ -191,14 +281,15 @@ class DynamixelBus:
         for s in self.servos.values():
             self._write(s, "torque_enable", int(on))
 
-    @_transaction
-    def safe_stop(self) -> None:
-        """Torque off on every servo that still answers; never raises."""
-        for s in self.servos.values():
-            try:
-                self.ph.write1ByteTxRx(self.port, s.id, ITEMS["torque_enable"].address, 0)
-            except Exception:  # a port that is gone: nothing more can be done from here
-                pass
+    def safe_stop(self, names=None) -> None:
+        """Torque off on every servo (or those named) that still answers; never raises, not
+        even the fault the heartbeat found (that is what it makes safe)."""
+        with self.lock:
+            for s in self.servos.values() if names is None else [self.servos[n] for n in names]:
+                try:
+                    self.ph.write1ByteTxRx(self.port, s.id, ITEMS["torque_enable"].address, 0)
+                except Exception:  # a port that is gone: nothing more can be done from here
+                    pass
 
     @_transaction
     def feedback(self, names: list[str]) -> dict[str, Feedback]:
@@ -255,6 +346,36 @@ class DynamixelBus:
         if result != sdk.COMM_SUCCESS:
             self.safe_stop()
             raise DeviceError(f"sync write of {item}: {self.ph.getTxRxResult(result)}")
+        if item in RAM_CONFIGURATION:
+            for name, v in values.items():
+                self.configured[name][item] = int(v)
+
+    # -- recovery -----------------------------------------------------------------------------
+    @_transaction
+    def recover(self, name: str) -> None:
+        """Reboot a servo that shut down on a hardware error and restore its configuration
+        (mode, profiles, watchdog; torque on): no power cycle. A servo that does not come back,
+        or comes back with the error still set, is a DeviceError."""
+        s = self.servos[name]
+        result, error = self.ph.reboot(self.port, s.id)
+        if result != sdk.COMM_SUCCESS:
+            raise DeviceError(f"{s.name} (id {s.id}) reboot: {self.ph.getTxRxResult(result)}")
+        deadline = time.monotonic() + REBOOT_WAIT_S
+        while True:
+            _, result, error = self.ph.ping(self.port, s.id)
+            if result == sdk.COMM_SUCCESS or time.monotonic() > deadline:
+                break
+            time.sleep(0.02)
+        if result != sdk.COMM_SUCCESS:
+            raise DeviceError(f"{s.name} (id {s.id}) did not answer after its reboot")
+        if error & ALERT:
+            self._alert(s)
+        self._write(s, "operating_mode", s.mode)
+        for item, value in self.configured[name].items():
+            if item != "bus_watchdog":
+                self._write(s, item, value)
+        self._write(s, "torque_enable", 1)
+        self._write(s, "bus_watchdog", self.configured[name].get("bus_watchdog", 0))
 
     # -- unit conversion ------------------------------------------------------------------------
     def ticks(self, name: str, position: float) -> int:

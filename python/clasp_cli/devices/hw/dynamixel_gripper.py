@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ...errors import DeviceError
 from ..ports import GripperState
 from .dynamixel import DynamixelBus, ServoSpec
 from .dynamixel_tables import CURRENT_UNIT_A, model
@@ -41,4 +42,10 @@ class DynamixelGripper:
         self.bus.write_goals("goal_velocity", {b: self.bus.velocity_units(b, v) for b, v in zip(BANDS, velocity_m_s)})
 
     def relax(self) -> None:
-        self.bus.safe_stop()
+        """The gripper's servos only: the arm's on the same bus go on holding."""
+        self.bus.safe_stop([*FINGERS, *BANDS])
+
+    def recover(self, servo: str) -> None:
+        if servo not in (*FINGERS, *BANDS):
+            raise DeviceError(f"{servo} is not one of the gripper's servos")
+        self.bus.recover(servo)

@@ -39,6 +39,7 @@ ITEMS = {
     "led": Item(65, 1),
     "status_return_level": Item(68, 1),
     "hardware_error_status": Item(70, 1, writable=False),
+    "bus_watchdog": Item(98, 1, signed=True),  # 20 ms units; 0 off, -1 tripped (goals read-only until 0 is written)
     "goal_current": Item(102, 2, signed=True),
     "goal_velocity": Item(104, 4, signed=True),
     "profile_acceleration": Item(108, 4),
@@ -54,6 +55,10 @@ ITEMS = {
 TABLE_SIZE = 147
 # Sync read block: Present Current/Load, Velocity, Position (126..135).
 FEEDBACK_ADDRESS, FEEDBACK_SIZE = 126, 10
+
+GOALS = ("goal_current", "goal_velocity", "goal_position")
+BUS_WATCHDOG_UNIT_S = 0.020
+BUS_WATCHDOG_TRIPPED = -1
 
 MODE_CURRENT, MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_CURRENT_POSITION, MODE_PWM = 0, 1, 3, 4, 5, 16
 TICKS_PER_REV = 4096

@@ -7,6 +7,12 @@ not reflected, over everything before it). Implemented: ping (also broadcast), r
 sync read/write, bulk read/write, reboot; status errors (instruction, CRC, data range, data
 length, access) and the alert bit of a servo with a hardware error. Motion comes from a plant:
 a first-order profile by default, or the simulator's physics (the gripper bench).
+
+What a real chain does when things go wrong is emulated too, for the fault matrix: the bus
+watchdog (address 98: a servo that hears no instruction packet for its period stops, and its
+goals turn read-only until the host clears it), the shutdown on a hardware error (torque off
+until the Reboot instruction, which resets the RAM area and keeps the EEPROM), the receiver
+dropping a partial packet after a silent gap, and faults on the line itself (`LineFaults`).
 """
 
 from __future__ import annotations
@@ -21,6 +27,11 @@ import tty
 from typing import Callable
 
 from ...devices.hw.dynamixel_tables import (
+    BUS_WATCHDOG_TRIPPED,
+    BUS_WATCHDOG_UNIT_S,
+    CURRENT_UNIT_A,
+    GOALS,
+    HW_OVERLOAD,
     ITEMS,
     MODE_CURRENT_POSITION,
     MODE_EXTENDED,
@@ -40,6 +51,10 @@ ERR_INSTRUCTION, ERR_CRC, ERR_DATA_RANGE, ERR_DATA_LENGTH, ERR_ACCESS = 2, 3, 4,
 ALERT = 0x80
 PLANT_PERIOD_S = 0.002
 PLANT_SLICE_S = 0.004
+# A receiver that has heard part of a packet and then nothing for this long drops what it
+# heard and looks for a new header: a packet at 1 Mbps takes well under a millisecond, so a
+# gap this long is a packet that will never be finished (a host that died mid-write, noise).
+PARSER_RESET_S = 0.010
 
 
 def _crc_table() -> list[int]:
@@ -83,6 +98,7 @@ class EmulatedServo:
         self.model = model
         self.memory = bytearray(TABLE_SIZE)
         self.hardware_error = 0
+        self.overload_above_a: float | None = None  # a fault armed: overload once the load reaches this
         self._set("model_number", model.number)
         self._set("firmware_version", firmware)
         self._set("id", dxl_id)
@@ -145,12 +161,46 @@ class EmulatedServo:
                 return ERR_DATA_RANGE
             if name == "goal_current" and abs(value) > self.get("current_limit"):
                 return ERR_DATA_RANGE
+            if name in GOALS and self.get("bus_watchdog") == BUS_WATCHDOG_TRIPPED:
+                return ERR_DATA_RANGE  # goals are read-only after the bus watchdog tripped
+            if name == "torque_enable" and value and self.hardware_error:
+                return ERR_ACCESS  # shut down until rebooted
         self.memory[address : address + len(data)] = data
         return 0
 
     def reboot(self) -> None:
+        """The Reboot instruction: the hardware error cleared and the RAM area (torque, goals,
+        the bus watchdog) back to its power-on values; the EEPROM (modes, limits) is kept."""
         self.hardware_error = 0
+        self.overload_above_a = None
+        for name, it in ITEMS.items():
+            if it.writable and not it.eeprom:
+                self._set(name, 0)
+        self._set("status_return_level", 2)
+        self._set("goal_position", self.get("present_position"))
+        if self.model.has_current:
+            self._set("goal_current", self.get("current_limit"))
+
+    def shut_down(self, bit: int) -> None:
+        """A hardware error (the Shutdown item's default covers them all): torque off at once."""
+        self.hardware_error |= 1 << bit
         self._set("torque_enable", 0)
+
+    def watch(self, silent_s: float) -> None:
+        """The bus watchdog: with the torque on and a period set, silence longer than it stops
+        the servo where it is and marks the watchdog tripped."""
+        period = self.get("bus_watchdog")
+        if period > 0 and self.get("torque_enable") and silent_s > period * BUS_WATCHDOG_UNIT_S:
+            self._set("goal_velocity", 0)
+            self._set("goal_position", self.get("present_position"))
+            self._set("bus_watchdog", BUS_WATCHDOG_TRIPPED)
+
+    def check_load(self, current_unit_a: float) -> None:
+        """An armed overload fires once the servo carries that load (mid-grip, not at rest)."""
+        if self.overload_above_a is not None and self.get("torque_enable"):
+            if abs(self.get("present_current")) * current_unit_a >= self.overload_above_a:
+                self.overload_above_a = None
+                self.shut_down(HW_OVERLOAD)
 
 
 def profile_plant(servos: list[EmulatedServo], dt: float) -> None:
@@ -176,6 +226,58 @@ def profile_plant(servos: list[EmulatedServo], dt: float) -> None:
         s.set_present("present_position", int(round(pos + step)))
         s.set_present("present_velocity", vel)
         s.set_present("moving", int(abs(step) > 0.5))
+
+
+class LineFaults:
+    """Faults on the line, each for the next `n` status packets: `crc` (a damaged checksum),
+    `drop` (the packet never arrives), `truncate` (it stops half-way: a connector's bad
+    contact); and `cut`, the next read of the host's bytes cut short, so that the servos hear
+    half an instruction packet. Set from any thread; the chain applies them as it goes."""
+
+    KINDS = ("crc", "drop", "truncate", "cut")
+
+    def __init__(self):
+        self._pending: list[str] = []
+        self._burst_until = 0.0  # every status packet damaged until then (monotonic time)
+        self._cuts = 0
+        self._lock = threading.Lock()
+        self.applied: dict[str, int] = {k: 0 for k in self.KINDS}
+
+    def heard(self, data: bytes) -> bytes:
+        with self._lock:
+            if not self._cuts or len(data) < 8:
+                return data
+            self._cuts -= 1
+        self.applied["cut"] += 1
+        return data[: len(data) // 2]
+
+    def add(self, kind: str, n: int = 1) -> None:
+        if kind not in self.KINDS:
+            raise ValueError(f"unknown line fault {kind!r}")
+        with self._lock:
+            if kind == "cut":
+                self._cuts += n
+            else:
+                self._pending += [kind] * n
+
+    def burst(self, seconds: float) -> None:
+        """Every status packet's CRC damaged for this long (a motor's interference on the line)."""
+        self._burst_until = time.monotonic() + seconds
+
+    def apply(self, reply: bytes) -> bytes:
+        with self._lock:
+            if time.monotonic() < self._burst_until:
+                kind = "crc"
+            elif not self._pending:
+                return reply
+            else:
+                kind = self._pending.pop(0)
+        self.applied[kind] += 1
+        if kind == "crc":
+            return reply[:-1] + bytes([reply[-1] ^ 0x5A])
+        if kind == "drop":
+            return b""
+        return reply[: len(reply) // 2]
 
 
 class _FrozenHeap:
@@ -214,12 +316,15 @@ class DynamixelChain:
     ):
         self.servos = {s.id: s for s in servos}
         self.plant = plant
-        self.silent = False  # a chain that stops answering (cable pulled)
+        self.silent = False  # the line cut (cable pulled): the servos hear nothing and answer nothing
+        self.line = LineFaults()
         self._master, self._slave = os.openpty()
         tty.setraw(self._slave)  # no echo, no line discipline: a serial line
         self.port = os.ttyname(self._slave)
         self._buffer = b""
         self._last = time.monotonic()
+        self._heard = time.monotonic()  # the last byte from the host
+        self._instruction = time.monotonic()  # the last whole instruction packet (the bus watchdog's clock)
         self._lock = threading.Lock()
         self._stop = threading.Event()
         _frozen_heap.enter()
@@ -263,6 +368,11 @@ class DynamixelChain:
                 with self._lock:
                     self.plant(list(self.servos.values()), dt)
                 lag -= dt
+            with self._lock:
+                silent_s = time.monotonic() - self._instruction
+                for s in self.servos.values():
+                    s.watch(silent_s)
+                    s.check_load(CURRENT_UNIT_A)
             time.sleep(PLANT_PERIOD_S)
 
     # -- the serial side -------------------------------------------------------------------------
@@ -275,10 +385,18 @@ class DynamixelChain:
                 data = os.read(self._master, 4096)
             except OSError:
                 return
+            if self.silent:
+                continue
+            data = self.line.heard(data)
             with self._lock:
+                now = time.monotonic()
+                if self._buffer and now - self._heard > PARSER_RESET_S:
+                    self._buffer = b""  # the rest of that packet is never coming
+                self._heard = now
                 self._buffer += data
                 for reply in self._drain():
-                    if not self.silent:
+                    reply = self.line.apply(reply)
+                    if reply:
                         os.write(self._master, reply)
 
     def _drain(self):
@@ -302,6 +420,7 @@ class DynamixelChain:
             yield from self._handle(raw)
 
     def _handle(self, raw: bytes):
+        self._instruction = time.monotonic()
         dxl_id = raw[4]
         crc_ok = crc16(raw[:-2]) == struct.unpack_from("<H", raw, len(raw) - 2)[0]
         body = unstuff(raw[7:-2])
