@@ -6,6 +6,10 @@
  * Usage: clasp_sim FIRMWARE.elf STEPS_PER_REV_0 STEPS_PER_REV_1 LIMIT_STEPS_0 LIMIT_STEPS_1
  * (an axis's switch closes at or below LIMIT_STEPS). Commands on stdin, one per line:
  *   jam A      the encoder of axis A stops turning (a stalled motor)
+ *   slip A N   the encoder of axis A reads N steps off from then on (a coupling that slipped)
+ *   press A    the limit switch of axis A closes at the axis's next step towards it, and opens
+ *              again once the axis steps away (a switch struck early: misadjusted, or debris)
+ *   where      prints "AT STEPS_0 STEPS_1", the plant's shaft positions
  *   tear A     the next reading of axis A's angle is torn: its high byte from before a 256-count
  *              boundary, its low byte from after (the AS5600 latches neither, so a turning
  *              shaft gives such readings now and then)
@@ -50,6 +54,9 @@ typedef struct {
   int jammed;
   long jam_at;
   int tear;              /* the next high byte is read one byte boundary behind */
+  long slip;             /* steps the encoder reads off the shaft */
+  int press;             /* armed: the switch closes at the next step towards it */
+  int pressed;           /* held closed until the axis steps away */
   int switch_closed;
 } axis_t;
 
@@ -59,7 +66,7 @@ static avr_irq_t *twi_irq;
 static uint8_t mux_channels, selected, reg_pointer, write_index;
 
 static uint16_t encoder_counts(int a) {
-  long s = axis[a].jammed ? axis[a].jam_at : axis[a].steps;
+  long s = (axis[a].jammed ? axis[a].jam_at : axis[a].steps) + axis[a].slip;
   long c = (s * 4096L / axis[a].steps_per_rev) % 4096L;
   return (uint16_t)(c < 0 ? c + 4096 : c);
 }
@@ -75,7 +82,9 @@ static void step_hook(struct avr_irq_t *irq, uint32_t value, void *param) {
   axis_t *x = (axis_t *)param;
   if (value && !irq->value) { /* rising edge */
     x->steps += x->dir ? 1 : -1;
-    set_switch((int)(x - axis), x->steps <= x->limit_steps);
+    if (x->dir) x->pressed = 0;
+    else if (x->press) x->pressed = 1, x->press = 0;
+    set_switch((int)(x - axis), x->steps <= x->limit_steps || x->pressed);
   }
 }
 
@@ -141,11 +150,19 @@ static void commands(void) {
   char line[64];
   if (!fgets(line, sizeof line, stdin)) exit(0);
   int a;
+  long n;
   if (sscanf(line, "jam %d", &a) == 1 && a >= 0 && a < AXES) {
     axis[a].jammed = 1;
     axis[a].jam_at = axis[a].steps;
   } else if (sscanf(line, "tear %d", &a) == 1 && a >= 0 && a < AXES) {
     axis[a].tear = 1;
+  } else if (sscanf(line, "slip %d %ld", &a, &n) == 2 && a >= 0 && a < AXES) {
+    axis[a].slip += n;
+  } else if (sscanf(line, "press %d", &a) == 1 && a >= 0 && a < AXES) {
+    axis[a].press = 1;
+  } else if (!strncmp(line, "where", 5)) {
+    printf("AT %ld %ld\n", axis[0].steps, axis[1].steps);
+    fflush(stdout);
   } else if (!strncmp(line, "quit", 4)) {
     exit(0);
   }

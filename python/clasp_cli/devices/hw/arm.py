@@ -24,7 +24,7 @@ class HardwareArm:
         covered = set(steppers.axes) | set(dynamixels.names)
         if covered != set(names):
             raise DeviceError(f"the arm's joints {sorted(set(names) - covered)} have no controller")
-        self._lock = threading.Lock()
+        self.io_lock = threading.Lock()  # one exchange with the controllers at a time
         self._thread: threading.Thread | None = None
         self._cancel = threading.Event()
         self.fault: str | None = None
@@ -33,12 +33,18 @@ class HardwareArm:
     def _send(self, q: np.ndarray) -> None:
         targets = dict(zip(self.names, q))
         self._last_sent = np.asarray(q, float).copy()
-        with self._lock:
+        with self.io_lock:
             self.steppers.command({n: targets[n] for n in self.steppers.axes})
             self.dynamixels.command({n: targets[n] for n in self.dynamixels.names})
 
     def state(self) -> JointState:
-        with self._lock:
+        """The joints as the controllers report them; a fault the stream met (the controllers
+        already stopped) is raised here, in the caller's thread, so no move mistakes it for a
+        blocked one."""
+        if self.fault is not None:
+            fault, self.fault = self.fault, None
+            raise DeviceError(fault)
+        with self.io_lock:
             sp, sv, steppers_moving = self.steppers.state()
             dp, dv = self.dynamixels.state()
         pos, vel = {**sp, **dp}, {**sv, **dv}
@@ -49,7 +55,7 @@ class HardwareArm:
         # reports almost no speed.
         en_route = self._last_sent is not None and bool(np.any(np.abs(q - self._last_sent) > ARRIVED))
         moving = streaming or en_route or steppers_moving or bool(np.any(np.abs(qd) > 1e-3))
-        return JointState(self.clock.now(), q, qd, moving, (self.fault,) if self.fault else ())
+        return JointState(self.clock.now(), q, qd, moving, ())
 
     def command(self, q_target: np.ndarray) -> None:
         self._stop_stream()
@@ -90,8 +96,15 @@ class HardwareArm:
             self._thread = None
 
     def stop(self) -> None:
-        """Stop where the joints are (both controllers decelerate)."""
+        """Stop where the joints are (both controllers decelerate); a controller that fails
+        does not keep the other from stopping, and its error is raised after."""
         self._stop_stream()
-        with self._lock:
-            self.steppers.stop()
-            self.dynamixels.hold()
+        errors = []
+        with self.io_lock:
+            for stop in (self.steppers.stop, self.dynamixels.hold):
+                try:
+                    stop()
+                except DeviceError as exc:
+                    errors.append(exc)
+        if errors:
+            raise errors[0]

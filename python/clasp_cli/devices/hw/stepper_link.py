@@ -65,7 +65,10 @@ class StepperLink:
             self.request("STP")
         except DeviceError:
             pass
-        self.ser.close()
+        try:
+            self.ser.close()
+        except OSError:
+            pass
 
     def _lines(self, deadline: float):
         # The port is read at least once, and once more after the deadline: a host that was
@@ -86,7 +89,16 @@ class StepperLink:
 
     def request(self, command: str, *args: int) -> list[str]:
         """Send one command; its reply's fields after OK (ERR raises). Events met meanwhile
-        are kept in `events`."""
+        are kept in `events`. A port that went away (the cable pulled, the board reset) is a
+        DeviceError like any other fault of the controller."""
+        import serial
+
+        try:
+            return self._request(command, *args)
+        except (serial.SerialException, OSError) as exc:
+            raise DeviceError(f"the stepper controller's port {self.ser.port} failed during {command}: {exc}") from None
+
+    def _request(self, command: str, *args: int) -> list[str]:
         self.seq = (self.seq + 1) % 65536
         self.ser.write(frame(" ".join([str(self.seq), command, *map(str, args)])))
         for line in self._lines(time.monotonic() + self.timeout_s):
@@ -204,7 +216,11 @@ class StepperJoints:
         for name, value in targets.items():
             a = self.axes[name]
             v = min(max(value, a.lower), a.upper)
-            self.link.request("MOV", a.axis, int(round(v * a.steps_per_rad)))
+            try:
+                self.link.request("MOV", a.axis, int(round(v * a.steps_per_rad)))
+            except DeviceError:
+                self._faults()  # a refusal after a stall says the stall, not just "STALLED"
+                raise
             sent[name] = v
         self._faults()
         return sent

@@ -62,9 +62,23 @@ class StepperBoard:
         self.port = line.split()[1]
 
     def send(self, command: str) -> None:
-        """A plant command (e.g. `jam 0`: the encoder of axis 0 turns no more)."""
+        """A plant command (e.g. `jam 0`: the encoder of axis 0 turns no more; see clasp_sim.c)."""
         self.proc.stdin.write(command + "\n")
         self.proc.stdin.flush()
+
+    def where(self) -> tuple[int, int]:
+        """The plant's shaft positions in steps (what the motors did, whatever the firmware believes)."""
+        self.send("where")
+        line = self.proc.stdout.readline()
+        if not line.startswith("AT "):
+            raise DeviceError(f"the simavr host answered {line.strip()!r} to where")
+        a, b = line.split()[1:3]
+        return int(a), int(b)
+
+    def pull_cable(self) -> None:
+        """The board gone at once (USB cable pulled): its UART's pseudo-terminal closes with it."""
+        self.proc.kill()
+        self.proc.wait()
 
     def close(self) -> None:
         if self.proc.poll() is None:
