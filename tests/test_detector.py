@@ -219,3 +219,45 @@ def test_a_pt_that_would_run_code_is_refused_before_pytorch_loads_it(tmp_path, m
         check_weights(garbage)
     monkeypatch.setenv(TRUST_ENV, str(evil))  # named by the user: loaded as they asked (not here)
     check_weights(evil)
+
+
+def test_the_attention_block_runs_without_holding_its_matrix(monkeypatch):
+    """`detect eval` at the global input size ran out of memory in YOLO26's attention block:
+    with the toolkit's Ultralytics, a large input's attention is computed in query chunks,
+    which must give what the whole softmax(q k^T) v gives, and hold far less."""
+    import subprocess
+    import sys
+
+    import torch
+
+    from clasp_cli.perception import yolo
+    from clasp_cli.perception.yolo import val_batch
+
+    yolo.ultralytics()
+    from ultralytics.nn.modules.block import Attention
+
+    assert Attention.forward is yolo._attention_in_chunks
+    torch.manual_seed(0)
+    block = Attention(64, num_heads=2).eval()
+    x = torch.randn(1, 64, 12, 20)
+    with torch.no_grad():
+        whole = yolo._upstream_attention(block, x)
+        monkeypatch.setattr(yolo, "ATTENTION_CHUNK", 50)  # 240 positions: five chunks, the last one short
+        chunked = block(x)
+    assert torch.allclose(chunked, whole, atol=1e-5)
+
+    # Peak memory of one attention at 14,400 positions (imgsz 3840 at stride 32), each way, in
+    # its own process: the whole matrix is 2 x 0.83 GB for two heads, before its softmax copy.
+    code = (
+        "import resource, torch; from clasp_cli.perception import yolo; yolo.ultralytics(); "
+        "from ultralytics.nn.modules.block import Attention; b = Attention(128, num_heads=2).eval(); "
+        "f = {way}; x = torch.randn(1, 128, 120, 120); torch.no_grad().__enter__(); f(b, x); "
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)"
+    )
+    peak_mb = {}
+    for way in ("yolo._attention_in_chunks", "yolo._upstream_attention"):
+        out = subprocess.run([sys.executable, "-c", code.format(way=way)], capture_output=True, text=True, check=True)
+        peak_mb[way] = int(out.stdout.split()[-1]) / 1024
+    matrix_mb = 2 * 14400**2 * 4 / 2**20
+    assert peak_mb["yolo._upstream_attention"] - peak_mb["yolo._attention_in_chunks"] > matrix_mb, peak_mb
+    assert val_batch(3840) == 1 and val_batch(640) == 16  # validation, one global frame at a time

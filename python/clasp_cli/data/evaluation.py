@@ -10,7 +10,7 @@ from typing import Iterable
 
 import numpy as np
 
-from ..perception.yolo import load_model, ready_model
+from ..perception.yolo import load_model, ready_model, val_batch
 from .dataset_import import CLASSES
 from .labels import read_boxes
 
@@ -96,6 +96,7 @@ def evaluate(model: str, data: Path, split: str, imgsz: int, device: str, out: P
         data=str(data),
         split=split,
         imgsz=imgsz,
+        batch=val_batch(imgsz),
         device=device,
         plots=False,
         verbose=False,

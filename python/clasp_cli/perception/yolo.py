@@ -30,10 +30,52 @@ def ultralytics():
     from ultralytics.utils import LOGGER
 
     settings.update({k: False for k, v in settings.items() if isinstance(v, bool)})  # sync, mlflow, comet, ...
+    _bound_attention()
     for handler in LOGGER.handlers:  # its logs and progress bars to stderr: stdout is for --json
         if getattr(handler, "stream", None) is sys.stdout:
             handler.setStream(sys.stderr)
     return ul
+
+
+# YOLO26's attention block (PSA, at stride 32) computes its (N x N) attention matrix whole: at
+# imgsz 3840 that is 14,400 positions, 0.8 GB a head before its softmax copy, and `detect eval`
+# at the global input size was killed at 24 GiB. Above ATTENTION_CHUNK positions the same
+# softmax(q k^T) v is computed for ATTENTION_CHUNK queries at a time. PyTorch's fused
+# scaled_dot_product_attention (Ultralytics' CoreML path) cannot serve: with keys of 32 and
+# values of 64 channels it falls back to its math kernel on the CPU, and held more (4.1 GB
+# against 3.7 GB, two heads at 14,400 positions; tests/test_detector.py measures it).
+ATTENTION_CHUNK = 2048
+_upstream_attention = None
+
+
+def _bound_attention() -> None:
+    global _upstream_attention
+    from ultralytics.nn.modules.block import Attention
+
+    if _upstream_attention is None:
+        _upstream_attention = Attention.forward
+        Attention.forward = _attention_in_chunks
+
+
+def _attention_in_chunks(self, x):
+    """Ultralytics' Attention.forward, query chunk by query chunk above ATTENTION_CHUNK
+    positions (below, its own forward: training at 640 is untouched)."""
+    import torch
+
+    B, C, H, W = x.shape
+    N = H * W
+    if N <= ATTENTION_CHUNK:
+        return _upstream_attention(self, x)
+    q, k, v = (
+        self.qkv(x)
+        .view(B, self.num_heads, self.key_dim * 2 + self.head_dim, N)
+        .split([self.key_dim, self.key_dim, self.head_dim], dim=2)
+    )
+    out = torch.empty_like(v)
+    for s in range(0, N, ATTENTION_CHUNK):
+        attn = ((q[..., s : s + ATTENTION_CHUNK] * self.scale).transpose(-2, -1) @ k).softmax(dim=-1)
+        out[..., s : s + ATTENTION_CHUNK] = v @ attn.transpose(-2, -1)
+    return self.proj(out.view(B, C, H, W) + self.pe(v.reshape(B, C, H, W)))
 
 
 def load_model(model: str):
@@ -52,6 +94,12 @@ def load_model(model: str):
     if path.suffix == ".pt":
         check_weights(path)  # before PyTorch unpickles it
     return ul.YOLO(model, task="detect")
+
+
+def val_batch(imgsz: int) -> int:
+    """Validation's batch, so that a batch holds about as many pixels as Ultralytics' default of
+    16 at 640: one image at a time from imgsz 2560 up."""
+    return max(1, min(16, int(16 * (640 / imgsz) ** 2)))
 
 
 def ready_model(model: str, imgsz: int, device: str = "cpu"):
