@@ -297,3 +297,32 @@ def test_views_that_do_not_determine_the_mount_are_one_clear_error(robot, setup,
     (folder / "poses.yaml").write_text(yaml.safe_dump(doc))
     with pytest.raises(ClaspError, match="do not determine the mount"):
         solve(read_capture(folder, robot), robot, s.sigma_q, s.working_distance_m, s.T_nominal)
+
+
+def test_a_yaw_only_plan_is_refused_as_one_axis(robot, setup, sim_capture, tmp_path):
+    """Views whose every turn is about the azimuth: AX = XB leaves the mount's offset along it
+    free, and the solve must say so rather than return a mount it cannot know."""
+    import copy
+    import shutil
+
+    import yaml
+
+    from clasp_cli.calib.solve import turn_axes_spread_deg
+    from clasp_cli.errors import ClaspError
+
+    _, s = setup
+    folder = tmp_path / "cap"
+    shutil.copytree(sim_capture[0], folder)
+    doc = yaml.safe_load((folder / "poses.yaml").read_text())
+    poses = []
+    for k in range(6):
+        pose = copy.deepcopy(doc["poses"][0])
+        pose["joints"][f"{robot.names[0]}_deg"] += 4.0 * k  # the azimuth alone turns
+        poses.append(pose)
+    doc["poses"] = poses
+    (folder / "poses.yaml").write_text(yaml.safe_dump(doc))
+    with pytest.raises(ClaspError, match="turns about one axis only"):
+        solve(read_capture(folder, robot), robot, s.sigma_q, s.working_distance_m, s.T_nominal)
+    # the planner's own poses turn about several axes
+    plan = he.make_plan(robot, s, 8, 1)
+    assert turn_axes_spread_deg(np.array([robot.fk(q) for q in plan.poses])) > 20.0

@@ -20,6 +20,11 @@ MIN_CORNERS = 12
 MAX_PNP_RMS_PX = 1.0
 MIN_VIEWS = 4
 MIN_SIGMA_PX = 0.02  # corner noise is never taken as smaller than this
+# AX = XB fixes the mount only from turns about two axes or more: with every turn about one
+# axis, the mount's offset along it is free (Tsai and Lenz, 1989). Turns smaller than
+# MIN_TURN_DEG are noise; axes closer than MIN_AXIS_SPREAD_DEG count as one.
+MIN_TURN_DEG = 2.0
+MIN_AXIS_SPREAD_DEG = 5.0
 BUNDLE = "bundle-adjustment"
 TRUSTED = "reprojection-only"  # the refinement that trusts the recorded joints
 
@@ -117,6 +122,22 @@ def solve(
         ) from None
 
 
+def turn_axes_spread_deg(T_base_flange: np.ndarray) -> float:
+    """The widest angle between the axes the flange turns about, over every pair of views
+    (each turn in the flange's frame, its sign ignored); 0 with fewer than two turns."""
+    axes = []
+    for i in range(len(T_base_flange)):
+        for j in range(i + 1, len(T_base_flange)):
+            rvec = cv2.Rodrigues(T_base_flange[i][:3, :3].T @ T_base_flange[j][:3, :3])[0].ravel()
+            angle = np.linalg.norm(rvec)
+            if angle > np.radians(MIN_TURN_DEG):
+                axes.append(rvec / angle)
+    if len(axes) < 2:
+        return 0.0
+    A = np.array(axes)
+    return float(np.degrees(np.arccos(np.clip(np.abs(A @ A.T).min(), 0.0, 1.0))))
+
+
 def _solve(capture, robot, sigma_q, working_distance_m, T_nominal, min_corners, max_rms_px) -> HandEyeResult:
     checks, kept = detect_views(capture, min_corners, max_rms_px)
     if len(kept) < MIN_VIEWS:
@@ -127,6 +148,13 @@ def _solve(capture, robot, sigma_q, working_distance_m, T_nominal, min_corners, 
         )
     views = [v for v, _ in kept]
     T_base_flange = np.array([robot.fk(v.q) for v in views])
+    spread = turn_axes_spread_deg(T_base_flange)
+    if spread < MIN_AXIS_SPREAD_DEG:
+        raise ClaspError(
+            f"{capture.folder}: these views do not determine the mount: the flange turns about one axis only "
+            f"(its turns' axes lie within {spread:.1f} deg of each other, a yaw-only plan); plan poses that "
+            "turn the camera about two or more axes (clasp calib handeye plan)"
+        )
     problem = Problem(capture.camera, T_base_flange, np.array([C for _, C in kept]))
     warnings = []
     flipped = inverted_inputs(problem)
