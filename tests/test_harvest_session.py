@@ -153,6 +153,8 @@ class InterruptingArm:
     def __init__(self, arm, at_move, exc):
         self.arm, self.at_move, self.exc, self.moves = arm, at_move, exc, 0
         self.stopped = False
+        self.closed = False  # the stop's devices were closed
+        self.stopped_while_open = False
 
     def state(self):
         return self.arm.state()
@@ -168,6 +170,7 @@ class InterruptingArm:
 
     def stop(self):
         self.stopped = True
+        self.stopped_while_open = self.stopped_while_open or not self.closed
         self.arm.stop()
 
 
@@ -178,8 +181,15 @@ class Backend(SimBackend):
 
     def open_stop(self, stop):
         dev = super().open_stop(stop)
-        dev.arm = InterruptingArm(dev.arm, self.at_move, self.exc)
-        self.arms.append(dev.arm)
+        arm = dev.arm = InterruptingArm(dev.arm, self.at_move, self.exc)
+        close = dev.close
+
+        def closing():
+            arm.closed = True
+            close()
+
+        dev.close = closing
+        self.arms.append(arm)
         return dev
 
 
@@ -195,7 +205,7 @@ def test_interrupt_or_fault_mid_move_ends_in_a_safe_stop_with_records(robot, tmp
             run.run()
     else:
         run.run()
-    assert backend.arms[0].stopped  # the arm was held
+    assert backend.arms[0].stopped_while_open  # the arm was held before its devices closed
     records.close()
     steps = read_session(tmp_path)["transitions"]
     assert [s["target"] for s in steps[-2:]] == ["safe_stop", "done"]

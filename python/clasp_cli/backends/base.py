@@ -29,6 +29,7 @@ class BackendOptions:
     labels: bool = True  # simulated frames carry berry labels (the oracle and scoring read them)
     eye_scale: float = 0.5  # simulated D435 frames at this share of 1280 x 720 (see sim_field.EYE_SCALE)
     place: Callable[[float], None] = lambda d_m: None  # ask a person to place the next sphere (the robot's force rig)
+    inject: object | None = None  # sim.faults.FaultInjector: the emulated backend injects its fault
 
 
 @dataclass(frozen=True)

@@ -7,6 +7,7 @@ time."""
 from __future__ import annotations
 
 import tempfile
+import time
 from contextlib import contextmanager
 from typing import Iterator
 
@@ -25,11 +26,17 @@ class SyncedCamera:
     def __init__(self, camera, world, arm):
         self.camera, self.world, self.arm = camera, world, arm
         self.name = camera.name
+        self.streaming = True  # False: frames stop arriving (the fault matrix's camera-stops)
 
     def intrinsics(self):
         return self.camera.intrinsics()
 
     def grab(self):
+        if not self.streaming:
+            from ..devices.hw.realsense import WAIT_MS, no_frame
+
+            time.sleep(WAIT_MS / 1000)  # the driver waits that long for a frame set
+            raise no_frame(f"Frame didn't arrive within {WAIT_MS}")
         q = self.arm.state().q
         self.world.set_configuration(q)
         return self.camera.believed(self.camera.renderer.grab(self.camera.rng, with_labels=self.camera.labels), q)
@@ -60,6 +67,9 @@ class SyncedGripper:
     def relax(self) -> None:
         self.gripper.relax()
 
+    def recover(self, servo: str) -> None:
+        self.gripper.recover(servo)
+
 
 class EmulatedBackend(SimulatedField):
     name = "emulated"
@@ -85,9 +95,14 @@ class EmulatedBackend(SimulatedField):
 
             chain = robot_chain(m, SimGripper(world, seed=self.options.seed * 1000 + stop), step_gripper)
             closers.append(chain.close)
+            # the cameras' renderers before the bring-up: building them holds the interpreter,
+            # and once the servos' bus watchdog is armed the heartbeat must not wait that long
+            sim_cams = self._cameras(world, stop)
+            closers[:0] = [c.close for c in sim_cams]
             arm, gripper, clock = robot_on_ports(self.robot, board.port, chain.port, closers)
-            cams = [SyncedCamera(c, world, arm) for c in self._cameras(world, stop)]
-            closers[1:1] = [c.close for c in cams]  # after the arm's safe stop
+            cams = [SyncedCamera(c, world, arm) for c in sim_cams]  # closed after the arm's safe stop
+            if self.options.inject is not None:
+                self._inject(m, chain, board, cams, arm, closers)
         except Exception:
             close_all(closers)
             raise
@@ -102,6 +117,21 @@ class EmulatedBackend(SimulatedField):
             self._truth(world),
             lambda: close_all(closers),
         )
+
+    def _inject(self, model, chain, board, cams, arm, closers: list) -> None:
+        """Hand the stop's emulators to the fault injector, and have it look at them once the
+        host has let go of the devices and before the emulators close."""
+        from ..sim.faults import StopRig
+
+        rig = StopRig(
+            chain,
+            board,
+            {c.name: c for c in cams},
+            (arm.io_lock, arm.dynamixels.bus.lock),
+            {s.name: s.id for s in model.bus.servos},
+        )
+        self.options.inject.stop_opened(rig)
+        closers.insert(closers.index(board.close), lambda: self.options.inject.stop_closing(rig))
 
     @contextmanager
     def open_gripper(self, load: GripperLoad) -> Iterator[GripperRig]:

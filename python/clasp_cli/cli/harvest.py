@@ -9,7 +9,7 @@ import click
 from rich.live import Live as RichLive
 from rich.table import Table
 
-from ..errors import InputError
+from ..errors import ClaspError, InputError
 from ..robot import load_robot
 from .options import (
     backend_option,
@@ -42,8 +42,9 @@ def _live_table(live) -> Table:
     return t
 
 
-def write_report(folder: Path) -> dict:
-    """summary.json, clusters.csv and the figures from a session database."""
+def write_report(folder: Path, cause: str | None = None) -> dict:
+    """summary.json, clusters.csv and the figures from a session database; `cause`, how the
+    session ended where its records could not take it (the disk full)."""
     import csv
     import json
 
@@ -62,7 +63,9 @@ def write_report(folder: Path) -> dict:
     summary = summarise(
         session["clusters"], sim_seconds, wall, len(session["stops"]), has_truth=backend_class(s["backend"]).has_truth
     )
-    summary["interrupted"] = json.loads(s["summary"]).get("interrupted") if s["summary"] else "session did not end"
+    summary["interrupted"] = cause or (
+        json.loads(s["summary"]).get("interrupted") if s["summary"] else "session did not end"
+    )
     write_json(folder / "summary.json", summary)
     if session["clusters"]:
         with open(folder / "clusters.csv", "w", newline="") as fh:
@@ -119,15 +122,36 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @dynamixel_port_option
 @robot_option
 @side_looks_option
+@click.option(
+    "--inject",
+    metavar="FAULT[@SECONDS]",
+    default=None,
+    help="Emulated backend: inject one fault of the fault matrix (sim/faults.py) this many seconds in.",
+)
 @run_outputs
 @click.pass_context
 def harvest_group(
-    ctx, site, backend, seed, stops, clusters, detector, steppers, port, robot_file, side_looks, out, name, as_json
+    ctx,
+    site,
+    backend,
+    seed,
+    stops,
+    clusters,
+    detector,
+    steppers,
+    port,
+    robot_file,
+    side_looks,
+    inject,
+    out,
+    name,
+    as_json,
 ):
     """The autonomous harvest loop, stop after stop (simulator by default).
 
     Example: clasp harvest --site tifton --seed 1 --clusters 25
     On the robot: clasp harvest --backend hw --steppers /dev/ttyACM0 --port /dev/ttyUSB0
+    A fault: clasp harvest --backend emulated --stops 1 --clusters 1 --inject dxl-overload --json
     """
     if ctx.invoked_subcommand is not None:
         return
@@ -136,9 +160,12 @@ def harvest_group(
     from ..perception.detector_choice import camera_detectors
     from ..site import load_site
 
+    injector = _injector(inject, backend)
     robot, site_ = load_robot(robot_file), load_site(site)
     # the learned detector needs no simulator labels: one render a frame fewer
-    backend_ = open_backend(backend, robot, site_, seed=seed, steppers=steppers, port=port, labels=detector == "oracle")
+    backend_ = open_backend(
+        backend, robot, site_, seed=seed, steppers=steppers, port=port, labels=detector == "oracle", inject=injector
+    )
     if detector == "oracle" and not backend_.has_truth:
         raise InputError("the oracle detector reads the simulator's labels: on the robot use --detector yolo")
     det = camera_detectors(detector, site_, seed)
@@ -146,16 +173,21 @@ def harvest_group(
     records = SessionRecords(folder / "session.db")
     wall0 = time.time()
     records.begin(folder.name, site, backend, seed, ctx.params, wall0)
+    if injector is not None:
+        injector.records = records
     settings = HarvestSettings(stops=stops, clusters=clusters, side_looks_deg=side_look_yaws(side_looks))
     run = HarvestRun(robot, site_, backend_, det, records, settings)
     stderr.print(f"recording to {folder}/session.db")
+    fault: ClaspError | None = None
     try:
         with (
             stop_on_signals() as came,
             RichLive(_live_table(run.live), console=stderr, refresh_per_second=4, transient=True) as display,
         ):
             run.on_update = lambda live: display.update(_live_table(live))
-            result = run.run()
+            run.run()
+    except ClaspError as exc:  # already in the safe stop: report what was done, then the one line
+        fault = exc
     finally:
         from ..harvest.summary import summarise
 
@@ -166,16 +198,34 @@ def harvest_group(
         partial["interrupted"] = run.result.interrupted
         records.end(time.time(), run.result.sim_seconds, partial)
         records.close()
-    summary = write_report(folder)
-    if result.interrupted:
-        stderr.print(f"[yellow]safe stop: {result.interrupted}[/yellow]; everything so far is recorded")
+    summary = write_report(folder, run.result.interrupted if records.failed else None)
+    if run.result.interrupted:
+        stderr.print(f"[yellow]safe stop: {run.result.interrupted}[/yellow]; everything so far is recorded")
     stderr.print(f"wrote {folder}/session.db, summary.json, clusters.csv, timeline.png, outcomes.png")
     if as_json:
-        emit_json({**summary, "out": str(folder)})
+        emit_json({**summary, "out": str(folder), **(_fault_report(injector) if injector else {})})
     else:
         print_summary(summary, rows)
+    if fault is not None:
+        raise fault
     if "signum" in came:
         ctx.exit(128 + came["signum"])  # 130 for SIGINT, 143 for SIGTERM: the session did not finish
+
+
+def _injector(inject: str | None, backend: str):
+    if inject is None:
+        return None
+    if backend != "emulated":
+        raise InputError("--inject works on the emulated backend's devices: add --backend emulated")
+    from ..sim.faults import FaultInjector, parse_inject
+
+    return FaultInjector(*parse_inject(inject))
+
+
+def _fault_report(injector) -> dict:
+    """The injected fault, and whether the devices ended at rest (the emulators' own view)."""
+    state = injector.final_state
+    return {"fault": injector.report(), "stopped_safely": bool(state.get("at_rest")), "final_state": state}
 
 
 @harvest_group.command("report")

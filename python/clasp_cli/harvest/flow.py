@@ -15,7 +15,7 @@ import numpy as np
 from ..control.gripper import GripperCommand, GripperController, State
 from ..control.harvest import TABLE, HarvestMachine, Outcome, Phase, Step
 from ..devices.ports import GripperState, StopDevices, Stops
-from ..errors import ClaspError
+from ..errors import ClaspError, ServoAlert
 from ..perception.detections import CameraDetectors
 from ..planning.grasp import GraspPlan, plan_grasp_or_hanging, recentring_shift
 from ..planning.reach import HarvestReach
@@ -41,6 +41,8 @@ APPROACH_STANDOFF_M = 0.08  # approach pose this far back along z_T from the har
 APPROACH_TOL_M = 0.01  # TCP this far from the planned harvest position: the approach was blocked
 GRIPPER_LIMIT_S = 90.0
 MAX_RECENTRES = 2  # x_T shifts after a grip that only one finger found the cluster in
+MAX_SERVO_REBOOTS = 3  # a session's gripper servos rebooted after a hardware error; one more is a fault
+GRIPPING = (Phase.GRASP, Phase.HARVEST)  # where a gripper servo's shutdown is recovered, not a fault
 POSITION_WINDOW = 25  # the finger positions of the last half second of a cycle
 
 
@@ -168,6 +170,7 @@ class HarvestFlow:
         self.sim_seconds = 0.0
         self.stops_done = 0
         self.interrupted: str | None = None
+        self.servo_reboots: list[str] = []  # each recovered shutdown: the alert's line
         self.handlers = {
             Phase.GLOBAL_SCAN: self.global_scan,
             Phase.SELECT: self.select,
@@ -210,6 +213,9 @@ class HarvestFlow:
                 self._notify("stop_opened", self.dev)
                 try:
                     self._stop(stop)
+                except BaseException:
+                    self._hold()  # while the devices are still open
+                    raise
                 finally:
                     self.sim_seconds += self.dev.clock.now()
                     self.dev.close()
@@ -228,16 +234,18 @@ class HarvestFlow:
     def _enough(self) -> bool:
         return self.settings.clusters is not None and self.presented >= self.settings.clusters
 
-    def _safe_stop(self, outcome: Outcome, cause: str) -> None:
-        """Bands stopped, fingers relaxed, arm held where it is; then the machine ends."""
-        self.interrupted = cause
-        if self.dev is not None:
+    def _hold(self) -> None:
+        """The safe stop's device side: bands stopped, fingers relaxed, arm held where it is,
+        each tried on its own (one that fails must not keep the others from stopping)."""
+        for make_safe in (lambda: self.dev.gripper.set_bands(np.zeros(2)), self.dev.gripper.relax, self.dev.arm.stop):
             try:
-                self.dev.gripper.set_bands(np.zeros(2))
-                self.dev.gripper.relax()
-                self.dev.arm.stop()
+                make_safe()
             except Exception:  # noqa: BLE001 - already reporting a fault: the devices may be its cause, or gone
                 pass
+
+    def _safe_stop(self, outcome: Outcome, cause: str) -> None:
+        """After _hold: the machine's safe stop, with its cause."""
+        self.interrupted = cause
         if not self.machine.finished:
             if self.machine.state != Phase.SAFE_STOP:
                 self.go(outcome, cause)
@@ -248,10 +256,26 @@ class HarvestFlow:
         self.k, self.work = None, None
         self.stop_work = StopWork(stop, self.dev.clock.now())
         while self.machine.state not in (Phase.NEXT_STOP, Phase.DONE):
-            outcome, cause = self.handlers[self.machine.state]()
+            try:
+                outcome, cause = self.handlers[self.machine.state]()
+            except ServoAlert as alert:
+                if self.machine.state not in GRIPPING or len(self.servo_reboots) >= MAX_SERVO_REBOOTS:
+                    raise
+                outcome, cause = self._recover(alert)
             self.go(outcome, cause)
             if self.machine.state == Phase.MOVE_TO_SCAN:
                 self._start_cluster()
+
+    def _recover(self, alert: ServoAlert):
+        """A gripper servo shut down mid-grip: the bands stopped, the servo rebooted and its
+        configuration restored (no power cycle); the cluster failed, and the retreat opens the
+        fingers as after any grip."""
+        self.dev.gripper.set_bands(np.zeros(2))
+        self.dev.gripper.recover(alert.servo)
+        self.servo_reboots.append(str(alert))
+        w = self.work
+        w.out.outcome, w.out.reason = "failed", f"gripper servo fault ({alert.servo}: {', '.join(alert.errors)})"
+        return Outcome.SERVO_FAULT, f"{alert}; rebooted, configuration restored"
 
     def _start_cluster(self) -> None:
         sw, dev = self.stop_work, self.dev

@@ -159,7 +159,7 @@ class LiveDisplay(Listener):
         self.live.stop = dev.stop
 
     def transition(self, flow, step: Step) -> None:
-        if step.source == Phase.GLOBAL_SCAN:
+        if step.source == Phase.GLOBAL_SCAN and step.target != Phase.SAFE_STOP:  # a scan that ended
             self.live.detections = len(flow.stop_work.scan.detections)
         elif step.source == Phase.SELECT:
             self.live.clusters_at_stop = len(flow.stop_work.scans)

@@ -64,7 +64,7 @@ class PerceptionScorer(Listener):
         self.truth = dev.truth
 
     def transition(self, flow, step) -> None:
-        if step.source == Phase.GLOBAL_SCAN:
+        if step.source == Phase.GLOBAL_SCAN and step.target != Phase.SAFE_STOP:  # a scan that ended
             self._recall(flow, flow.stop_work.scan)
         elif step.source == Phase.SELECT:
             self.res.rejected_scans.update(r.reason.split(" (")[0] for r in flow.stop_work.rejected)

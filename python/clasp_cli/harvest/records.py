@@ -2,7 +2,8 @@
 
 Written as the session goes and committed at once (WAL journal), so that a crash or a kill
 loses nothing already recorded; gripper samples are committed once per gripper cycle and
-every second within one."""
+every second within one. A write that fails (the disk full) is one RecordsError, once: what
+was committed stays, and later writes are skipped rather than failing the safe stop again."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ import sqlite3
 import time
 from pathlib import Path
 
-from ..errors import InputError
+from ..errors import InputError, RecordsError
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (id INTEGER PRIMARY KEY, name TEXT, site TEXT, backend TEXT, seed INTEGER,
@@ -65,31 +66,57 @@ class SessionRecords:
             self.db.execute("ALTER TABLE sessions ADD COLUMN last_wall REAL")  # a database of an earlier version
         self.db.commit()
         self.session: int | None = None
+        self.failed: str | None = None  # why writing stopped
+        self._fill = False
 
-    def _commit(self) -> None:
-        """Commit, with the wall time of this last write: a session killed before its end ran until then."""
-        if self.session is not None:
-            self.db.execute("UPDATE sessions SET last_wall=? WHERE id=?", (time.time(), self.session))
-        self.db.commit()
+    def _write(self, sql: str, params, many: bool = False):
+        """One write committed at once, with the wall time of this last write (a session killed
+        before its end ran until then)."""
+        if self.failed:
+            return None
+        try:
+            if self._fill:
+                self._fill = False
+                pages = self.db.execute("PRAGMA page_count").fetchone()[0]
+                self.db.execute(f"PRAGMA max_page_count={int(pages)}")
+            cur = (self.db.executemany if many else self.db.execute)(sql, params)
+            if self.session is not None:
+                self.db.execute("UPDATE sessions SET last_wall=? WHERE id=?", (time.time(), self.session))
+            self.db.commit()
+            return cur
+        except sqlite3.Error as exc:
+            self.failed = str(exc)
+            try:
+                self.db.rollback()
+            except sqlite3.Error:
+                pass
+            raise RecordsError(f"cannot record to {self.path}: {exc}; what was recorded before is kept") from None
+
+    def fill(self) -> None:
+        """The disk full from the next write on, as SQLite meets it (SQLITE_FULL on the next
+        page it needs): the fault matrix's `disk-full`. Any thread may ask; the connection's
+        own thread applies it."""
+        self._fill = True
 
     def close(self) -> None:
-        self.db.commit()
+        try:
+            self.db.commit()
+        except sqlite3.Error:
+            pass
         self.db.close()
 
     def begin(self, name: str, site: str, backend: str, seed: int, args: dict, wall: float) -> None:
-        cur = self.db.execute(
+        cur = self._write(
             "INSERT INTO sessions (name, site, backend, seed, args, started_wall) VALUES (?,?,?,?,?,?)",
             (name, site, backend, seed, json.dumps(args), wall),
         )
         self.session = cur.lastrowid
-        self._commit()
 
     def end(self, wall: float, sim_seconds: float, summary: dict) -> None:
-        self.db.execute(
+        self._write(
             "UPDATE sessions SET ended_wall=?, sim_seconds=?, summary=? WHERE id=?",
             (wall, sim_seconds, json.dumps(summary), self.session),
         )
-        self._commit()
 
     def stop(
         self,
@@ -101,47 +128,43 @@ class SessionRecords:
         feasible: int,
         rejected: list,
     ) -> None:
-        self.db.execute(
+        self._write(
             "INSERT OR REPLACE INTO stops VALUES (?,?,?,?,?,?,?,?)",
             (self.session, stop, t_start, t_end, detections, candidates, feasible, json.dumps(rejected)),
         )
-        self._commit()
 
     def cluster(self, stop: int, k: int, row: dict) -> None:
         values = [json.dumps(row[f]) if f == "candidate" else row.get(f) for f in CLUSTER_FIELDS]
-        self.db.execute(
+        self._write(
             f"INSERT OR REPLACE INTO clusters VALUES (?,?,?,{','.join('?' * len(CLUSTER_FIELDS))})",
             (self.session, stop, k, *values),
         )
-        self._commit()
 
     def attempt(
         self, stop: int, k: int, t_start: float, t_end: float, termination: str, grasped: bool, transitions: list
     ) -> None:
-        self.db.execute(
+        self._write(
             "INSERT INTO attempts VALUES (?,?,?,?,?,?,?,?)",
             (self.session, stop, k, t_start, t_end, termination, int(grasped), json.dumps(transitions)),
         )
-        self._commit()
 
     def transition(
         self, t: float, stop: int, k: int | None, source: str, target: str, outcome: str, cause: str
     ) -> None:
-        self.db.execute(
+        self._write(
             "INSERT INTO transitions VALUES (?,?,?,?,?,?,?,?)",
             (self.session, t, stop, k, source, target, outcome, cause),
         )
-        self._commit()
 
     def gripper_samples(self, stop: int, k: int, rows: list[tuple]) -> None:
-        self.db.executemany(
-            "INSERT INTO gripper_samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?)", [(self.session, stop, k, *r) for r in rows]
+        self._write(
+            "INSERT INTO gripper_samples VALUES (?,?,?,?,?,?,?,?,?,?,?,?)",
+            [(self.session, stop, k, *r) for r in rows],
+            many=True,
         )
-        self._commit()
 
     def image(self, stop: int, k: int | None, t: float, camera: str, path: str) -> None:
-        self.db.execute("INSERT INTO images VALUES (?,?,?,?,?,?)", (self.session, stop, k, t, camera, path))
-        self._commit()
+        self._write("INSERT INTO images VALUES (?,?,?,?,?,?)", (self.session, stop, k, t, camera, path))
 
 
 def read_session(path: Path) -> dict:

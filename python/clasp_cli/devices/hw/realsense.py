@@ -18,6 +18,12 @@ from ..ports import CameraFrame, Intrinsics
 WAIT_MS = 1000
 
 
+def no_frame(detail: str) -> DeviceError:
+    """librealsense's wait ended without a frame set (its words in `detail`: "Frame didn't
+    arrive within 1000"): the camera stopped streaming, or its USB link did."""
+    return DeviceError(f"RealSense: no frame within {WAIT_MS} ms ({detail})")
+
+
 def _rs():
     try:
         import pyrealsense2 as rs
@@ -73,7 +79,7 @@ class RealSenseCamera:
         try:
             frames = self.align.process(self.pipeline.wait_for_frames(WAIT_MS))
         except RuntimeError as exc:
-            raise DeviceError(f"RealSense: no frame within {WAIT_MS} ms ({exc})") from None
+            raise no_frame(str(exc)) from None
         depth, color = frames.get_depth_frame(), frames.get_color_frame()
         if not depth or not color:
             raise DeviceError("RealSense: a frame set without both depth and colour")
