@@ -261,3 +261,39 @@ def test_the_attention_block_runs_without_holding_its_matrix(monkeypatch):
     matrix_mb = 2 * 14400**2 * 4 / 2**20
     assert peak_mb["yolo._upstream_attention"] - peak_mb["yolo._attention_in_chunks"] > matrix_mb, peak_mb
     assert val_batch(3840) == 1 and val_batch(640) == 16  # validation, one global frame at a time
+
+
+def test_eval_holds_one_image_at_a_time(tiny_dataset, tmp_path):
+    """`detect eval` over ten images peaks where it does over one: the table's predictions go
+    one image a call (given the list, Ultralytics forwarded it as one batch: 24 global frames
+    at imgsz 3840 held 17 GB)."""
+    import shutil
+    import subprocess
+    import sys
+
+    src = next((tiny_dataset / "images" / "test").glob("*.jpg"))
+    peak_gb = {}
+    for n in (1, 10):
+        root = tmp_path / f"n{n}"
+        for sub in ("images", "labels"):
+            (root / sub / "test").mkdir(parents=True)
+        for k in range(n):
+            shutil.copy(src, root / "images" / "test" / f"{k}.jpg")
+            shutil.copy(tiny_dataset / "labels" / "test" / f"{src.stem}.txt", root / "labels" / "test" / f"{k}.txt")
+        doc = yaml.safe_load((tiny_dataset / "data.yaml").read_text())
+        (root / "data.yaml").write_text(yaml.safe_dump({**doc, "path": str(root)}))
+        code = (
+            "import atexit, resource, sys; from clasp_cli.cli.main import main; "
+            "atexit.register(lambda: print('PEAK', resource.getrusage(resource.RUSAGE_SELF).ru_maxrss)); main()"
+        )
+        model = str(ROOT / "models" / "berry-yolo26n.pt")
+        args = ["detect", "eval", "--model", model, "--data", str(root / "data.yaml")]
+        out = subprocess.run(
+            [sys.executable, "-c", code, *args, "--split", "test", "--imgsz", "1920", "--out", str(tmp_path / f"r{n}")],
+            capture_output=True,
+            text=True,
+        )
+        assert out.returncode == 0, out.stderr[-2000:]
+        peak_gb[n] = int(out.stdout.split("PEAK")[-1]) / 2**20
+    # one letterboxed 1920 x 1152 frame through the network holds about 0.25 GB
+    assert peak_gb[10] - peak_gb[1] < 0.5, peak_gb

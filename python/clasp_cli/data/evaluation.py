@@ -114,9 +114,10 @@ def evaluate(model: str, data: Path, split: str, imgsz: int, device: str, out: P
     images = sorted((root / doc[split]).glob("*.*"))
     counts = np.zeros((len(CLASSES) + 1, len(CLASSES) + 1), int)
     instances = np.zeros(len(CLASSES), int)
-    for res in yolo.predict(
-        [str(p) for p in images], imgsz=imgsz, conf=CONFUSION_CONF, device=device, verbose=False, stream=True
-    ):
+    for image in images:
+        # one image a call: given the list, Ultralytics forwards it as one batch whatever `batch`
+        # says (a list of 24 global frames at imgsz 3840 held 17 GB)
+        res = yolo.predict(str(image), imgsz=imgsz, conf=CONFUSION_CONF, device=device, verbose=False)[0]
         path = Path(res.path)
         h, w = res.orig_shape
         tb, tc = read_boxes(path.parents[2] / "labels" / path.parent.name / f"{path.stem}.txt", w, h)

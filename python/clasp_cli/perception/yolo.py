@@ -97,8 +97,8 @@ def load_model(model: str):
 
 
 def val_batch(imgsz: int) -> int:
-    """Validation's batch, so that a batch holds about as many pixels as Ultralytics' default of
-    16 at 640: one image at a time from imgsz 2560 up."""
+    """Validation's batch, so that a batch holds about as many pixels as Ultralytics' default
+    of 16 at 640: one image at a time from imgsz 2560 up."""
     return max(1, min(16, int(16 * (640 / imgsz) ** 2)))
 
 
