@@ -28,18 +28,43 @@ class BerryLabel:
 
 
 class CameraRenderer:
-    """One camera of the world at the camera model's resolution (or scaled by `scale`)."""
+    """One camera of the world at the camera model's resolution (or scaled by `scale`).
+
+    Built on MuJoCo's public rendering calls rather than mujoco.Renderer, which updates and
+    renders the scene again for each buffer it returns: here one scene update serves the
+    frame, a lit pass gives the colour, and one segmentation pass gives both the depth and the
+    berry ids (read together from its framebuffer). Depth must come from a segmentation pass,
+    as mujoco.Renderer takes it: the lit pass's depth buffer differs (the far background reads
+    near). With no GPU the passes are drawn by Mesa on the CPU, and the bush's geoms make
+    each one cost."""
 
     def __init__(self, world: SimWorld, name: str, model: CameraModel, scale: float = 1.0):
         self.world, self.name, self.model = world, name, model
         self.width = int(round(model.intrinsics.width * scale))
         self.height = int(round(model.intrinsics.height * scale))
         self.scale = scale
+        self._gl = mujoco.GLContext(self.width, self.height)
+        self._gl.make_current()
         # room for every geom of the scene: a full buffer silently drops some
-        self.renderer = mujoco.Renderer(world.model, self.height, self.width, max_geom=world.model.ngeom + 500)
+        self._scene = mujoco.MjvScene(world.model, maxgeom=world.model.ngeom + 500)
+        self._context = mujoco.MjrContext(world.model, mujoco.mjtFontScale.mjFONTSCALE_150)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
+        self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # the buffer _metric converts
+        self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
+        self._option = mujoco.MjvOption()
+        self._camera = mujoco.MjvCamera()
+        self._camera.type = mujoco.mjtCamera.mjCAMERA_FIXED
+        self._camera.fixedcamid = world.model.camera(name).id
+        extent = world.model.stat.extent
+        self._near = np.float32(world.model.vis.map.znear * extent)
+        self._far = np.float32(world.model.vis.map.zfar * extent)
 
     def close(self) -> None:
-        self.renderer.close()
+        if self._context is not None:
+            self._gl.make_current()
+            self._context.free()
+            self._context = None
+            self._gl.free()
 
     def __enter__(self):
         return self
@@ -55,16 +80,50 @@ class CameraRenderer:
             self.width, self.height, k.fx * self.scale, k.fy * self.scale, (self.width - 1) / 2, (self.height - 1) / 2
         )
 
-    def _render(self, mode: str) -> np.ndarray:
-        r = self.renderer
-        r.disable_depth_rendering()
-        r.disable_segmentation_rendering()
-        if mode == "depth":
-            r.enable_depth_rendering()
-        elif mode == "segmentation":
-            r.enable_segmentation_rendering()
-        r.update_scene(self.world.data, camera=self.name)
-        return r.render().copy()
+    def _update(self) -> None:
+        self._gl.make_current()
+        mujoco.mjv_updateScene(
+            self.world.model,
+            self.world.data,
+            self._option,
+            None,
+            self._camera,
+            mujoco.mjtCatBit.mjCAT_ALL,
+            self._scene,
+        )
+
+    def _pass(self, segment: bool, depth: bool) -> tuple[np.ndarray, np.ndarray | None]:
+        """One pass over the scene as last updated: colour (or segment ids), and depth if asked."""
+        flags = self._scene.flags
+        flags[mujoco.mjtRndFlag.mjRND_SEGMENT] = segment
+        flags[mujoco.mjtRndFlag.mjRND_IDCOLOR] = segment
+        rgb = np.empty((self.height, self.width, 3), np.uint8)
+        z = np.empty((self.height, self.width), np.float32) if depth else None
+        mujoco.mjr_render(self._rect, self._scene, self._context)
+        mujoco.mjr_readPixels(rgb, z, self._rect, self._context)
+        return np.flipud(rgb), None if z is None else self._metric(np.flipud(z))
+
+    def _metric(self, z: np.ndarray) -> np.ndarray:
+        """Metric depth from the reversed-Z buffer, as mujoco.Renderer converts it."""
+        near, far = self._near, self._far
+        c = np.float32(-0.5) * (-(far + near) / (far - near)) - np.float32(0.5)
+        d = np.float32(-0.5) * (-(np.float32(2) * far * near) / (far - near))
+        return (d / (z.astype(np.float64) + c)).astype(np.float32)
+
+    def _berry_map(self, ids: np.ndarray) -> np.ndarray:
+        """Per pixel, the id of the berry seen there, or -1, from a segmentation pass's colours."""
+        seg = ids.astype(np.int64)
+        seg = seg[..., 0] + (seg[..., 1] << 8) + (seg[..., 2] << 16)  # the geom's segid + 1; 0 is background
+        segid_to_geom = np.full(self._scene.ngeom + 1, -1, np.int64)
+        for g in self._scene.geoms[: self._scene.ngeom]:
+            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
+                segid_to_geom[g.segid + 1] = g.objid
+        geom = segid_to_geom[np.clip(seg, 0, self._scene.ngeom)]
+        return np.where(geom >= 0, self.world.berry_of_geom[np.clip(geom, 0, None)], -1)
+
+    def berry_map(self) -> np.ndarray:
+        self._update()
+        return self._berry_map(self._pass(segment=True, depth=False)[0])
 
     def noisy_depth(self, depth: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         d = self.model.depth
@@ -77,12 +136,6 @@ class CameraRenderer:
         holes = (edge & (rng.random(z.shape) < d.edge_hole_probability)) | (z < d.min_m) | (z > d.max_m)
         noisy[holes] = np.nan
         return noisy.astype(np.float32)
-
-    def berry_map(self) -> np.ndarray:
-        """Per pixel, the id of the berry seen there, or -1."""
-        seg = self._render("segmentation")
-        geom = np.where(seg[..., 1] == int(mujoco.mjtObj.mjOBJ_GEOM), seg[..., 0], -1)
-        return np.where(geom >= 0, self.world.berry_of_geom[np.clip(geom, 0, None)], -1)
 
     def labels(self) -> list[BerryLabel]:
         """The berry labels alone (one segmentation render)."""
@@ -97,16 +150,16 @@ class CameraRenderer:
         return berry_labels(self.world, frame)
 
     def grab(self, rng: np.random.Generator, with_depth: bool = True, with_labels: bool = True) -> CameraFrame:
-        """A frame; with its berry map and labels (one more render) unless `with_labels` is
-        off: the learned detector and the harvest need neither, only the oracle and scoring."""
-        rgb = self._render("rgb")
-        depth = (
-            self.noisy_depth(self._render("depth"), rng) if with_depth else np.full(rgb.shape[:2], np.nan, np.float32)
-        )
+        """A frame; with its berry map and labels unless `with_labels` is off: the learned
+        detector and the harvest need neither, only the oracle and scoring."""
+        self._update()
+        rgb, _ = self._pass(segment=False, depth=False)
+        ids, depth = self._pass(segment=True, depth=True) if with_depth or with_labels else (None, None)
+        depth = self.noisy_depth(depth, rng) if with_depth else np.full(rgb.shape[:2], np.nan, np.float32)
         T = self.world.camera_pose(self.name)
         frame = CameraFrame(self.world.time, rgb, depth, self.intrinsics(), T)
         if with_labels:
-            frame.extra["berry_map"] = self.berry_map()
+            frame.extra["berry_map"] = self._berry_map(ids)
             frame.extra["labels"] = berry_labels(self.world, frame)
         return frame
 
