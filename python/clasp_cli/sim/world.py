@@ -16,6 +16,9 @@ from .gripper_physics import R_WORLD_TOOL, GripperBench, in_the_jaws
 from .mjcf import scene_mjcf
 
 CONTROL_HZ = 50.0
+# The arm counts as at rest below this joint speed (rad/s, m/s): with its setpoint still and
+# nothing in contact, the world would not change if stepped, and time advances without it.
+REST_SPEED = 1e-5
 
 
 @dataclass(frozen=True)
@@ -111,6 +114,7 @@ class SimWorld:
         self.rng = np.random.default_rng([seed, stop, 0x5E75])
         self.gripper_bench: GripperBench | None = None
         self.picked: set[int] = set()  # berries detached and in the net
+        self.skipped_ticks = 0  # control periods advanced without stepping (at_rest)
         self.grasps: list[GraspRecord] = []
 
     # -- time -------------------------------------------------------------------------------
@@ -131,10 +135,25 @@ class SimWorld:
                 self.profile.set_target(np.array([np.interp(t, times, path[:, k]) for k in range(path.shape[1])]))
         self.profile.tick(dt)
         self.data.ctrl[self.arm_act] = self.profile.q
-        mujoco.mj_step(self.model, self.data, nstep=self.steps_per_tick)
+        if self.at_rest():
+            self.data.time += dt  # stepping would change nothing: the gripper's bench is its own physics
+            self.skipped_ticks += 1
+        else:
+            mujoco.mj_step(self.model, self.data, nstep=self.steps_per_tick)
         if self.gripper_bench is not None:
             self.gripper_bench.step(dt)
             self.data.ctrl[self.finger_act] = self.gripper_bench.finger_position()
+
+    def at_rest(self) -> bool:
+        """The arm still, its setpoint still, the fingers where their actuators hold them, and
+        no contact in the scene: the next steps would reproduce this state."""
+        return (
+            self._trajectory is None
+            and not self.profile.moving
+            and self.data.ncon == 0
+            and bool(np.abs(self.data.qvel).max() < REST_SPEED)
+            and bool(np.all(np.abs(self.data.ctrl[self.finger_act] - self.data.qpos[self.finger_qpos]) < 1e-4))
+        )
 
     def run_until(self, t: float) -> None:
         while self.time + 1e-9 < t:
