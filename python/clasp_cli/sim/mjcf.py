@@ -276,7 +276,10 @@ def scene_mjcf(
     height = max(global_cam.intrinsics.height, eye_cam.intrinsics.height)
     visual = ET.SubElement(root, "visual")
     ET.SubElement(visual, "global", offwidth=str(width), offheight=str(height))
-    ET.SubElement(visual, "quality", shadowsize="0")
+    # Spheres, capsules and ellipsoids (every berry and leaf) drawn with 16 x 10 facets instead
+    # of MuJoCo's 28 x 16: the bush is ~7000 of them, and Mesa draws them on the CPU. A lit global
+    # frame 1.04 -> 0.52 s; 5% of its pixels change, by 0.9 grey levels on average (silhouettes).
+    ET.SubElement(visual, "quality", shadowsize="0", numslices="16", numstacks="10")
     ET.SubElement(visual, "headlight", ambient="0.35 0.35 0.35", diffuse="0.25 0.25 0.25", specular="0 0 0")
     ET.SubElement(visual, "map", znear="0.01", zfar="50")
     asset = ET.SubElement(root, "asset")
