@@ -8,7 +8,7 @@ import time
 import numpy as np
 import pytest
 
-from clasp_cli.devices.hw.dynamixel import BUS_WATCHDOG_S, HEARTBEAT_S, DynamixelBus, ServoSpec
+from clasp_cli.devices.hw.dynamixel import BUS_WATCHDOG_S, DynamixelBus, ServoSpec
 from clasp_cli.devices.hw.dynamixel_tables import (
     BUS_WATCHDOG_UNIT_S,
     HW_OVERLOAD,
@@ -189,7 +189,7 @@ def test_the_heartbeat_reports_a_tripped_watchdog_at_the_next_call(bus, chain):
     bus.configure()
     with bus.lock:  # the host hangs: not even the heartbeat gets the bus
         time.sleep(2 * BUS_WATCHDOG_S)
-    time.sleep(3 * HEARTBEAT_S)
+    # at once, before the heartbeat's next beat may have run: the readings are not trusted
     with pytest.raises(DeviceError, match="bus watchdog stopped it"):
         bus.feedback(["finger_left"])
     bus.close()

@@ -125,6 +125,7 @@ class DynamixelBus:
         self.fault: DeviceError | None = None  # what the heartbeat found, raised at the next call
         self._heartbeat: threading.Thread | None = None
         self._missed = 0  # heartbeats in a row that lost an answer
+        self._last_beat = time.monotonic()  # when the servos' watchdogs were last read
         self._closing = threading.Event()
 
     # -- connection ---------------------------------------------------------------------------
@@ -235,6 +236,7 @@ class DynamixelBus:
                     f"{BUS_WATCHDOG_S * 1000:.0f} ms)"
                 )
         self._missed = 0
+        self._last_beat = time.monotonic()
 
     # -- reads and writes ---------------------------------------------------------------------
     def _check(self, s: ServoSpec, result: int, error: int, what: str) -> None:
@@ -296,6 +298,10 @@ class DynamixelBus:
         """One sync read of current (or load), velocity and position; the status packets'
         error bytes are checked, so an alert is seen at once."""
         servos = [self.servos[n] for n in names]
+        if self._heartbeat is not None and time.monotonic() - self._last_beat > 2 * HEARTBEAT_S:
+            # the heartbeat was held up (a host that hung): whether the watchdogs tripped
+            # meanwhile is asked before these readings are trusted, not left to its next beat
+            self._check_watchdogs()
         for attempt in (1, 2):  # one lost status packet is a retry; two in a row, a fault
             replies = self._sync_read(servos)
             if all(r[1] == sdk.COMM_SUCCESS for r in replies.values()) or attempt == 2:
