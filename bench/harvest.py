@@ -17,7 +17,8 @@ import tempfile
 import time
 from pathlib import Path
 
-ROOT = Path(__file__).resolve().parents[1]
+from peer import peer_environment
+
 # the session's own peak RSS, printed as it exits
 SESSION = (
     "import atexit, resource, sys; atexit.register(lambda: print('PEAK', "
@@ -36,18 +37,6 @@ def session(seed: int, clusters: int, out: Path, env: dict | None = None) -> dic
     wall = time.perf_counter() - t0
     peak_kb = int(done.stderr.rsplit("PEAK", 1)[1].split()[0])
     return {**json.loads(done.stdout), "bench_wall_s": wall, "peak_rss_gb": peak_kb / 2**20}
-
-
-def build(rev: str, folder: Path) -> dict:
-    """The project at REV in `folder` (a git worktree) with its native module built into
-    folder/site; the environment that runs it."""
-    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(folder / "tree"), rev], check=True)
-    subprocess.run(
-        [sys.executable, "-m", "pip", "install", "-q", "--no-deps", "--no-build-isolation", "--target"]
-        + [str(folder / "site"), str(folder / "tree")],
-        check=True,
-    )
-    return {**os.environ, "PYTHONPATH": str(folder / "site"), "CLASP_ROOT": str(folder / "tree")}
 
 
 def line(name: str, s: dict) -> str:
@@ -69,11 +58,8 @@ def main() -> None:
         print(line("this tree", here), flush=True)
         if not args.against:
             return
-        try:
-            env = build(args.against, Path(tmp) / "peer")
+        with peer_environment(args.against) as env:
             peer = session(args.seed, args.clusters, Path(tmp) / "peer-run", env)
-        finally:
-            subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(Path(tmp) / "peer" / "tree")])
         print(line(args.against, peer))
         print(f"this tree is x{peer['bench_wall_s'] / here['bench_wall_s']:.2f} faster than {args.against} (wall time)")
 

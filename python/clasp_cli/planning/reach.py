@@ -31,13 +31,15 @@ class HarvestReach:
         lower, upper = robot.limits
         self.azimuth = (float(lower[0]), float(upper[0]))
         reached = np.zeros((len(self.Z), len(self.R)), bool)
-        for j, r in enumerate(self.R[1:], start=1):  # R = 0: no horizontal approach
-            for i, z in enumerate(self.Z):
-                p = np.array([r, 0.0, z])
-                # the harvest pose's single task-mode solve first: it rules out most cells for
-                # a tenth of plan_scans' time (three pose-mode solves, then the same)
-                res = robot.ik(scan_target(p, 0.0, roll), q0=q0, mode="task")
-                reached[i, j] = res.position_error_m <= RELAXED_M and bool(plan_scans(robot, [p], q0)[0])
+        cells = [(i, j) for j in range(1, len(self.R)) for i in range(len(self.Z))]  # R = 0: no horizontal approach
+        points = [np.array([self.R[j], 0.0, self.Z[i]]) for i, j in cells]
+        # the harvest pose's single task-mode solve first, for every cell at once on both
+        # cores: it rules out most cells for a tenth of plan_scans' time (three pose-mode
+        # solves, then the same)
+        targets = np.array([scan_target(p, 0.0, roll) for p in points])
+        _, _, position_error, _ = robot.ik_batch(targets, q0=q0, mode="task", with_errors=True)
+        for (i, j), p, error in zip(cells, points, position_error):
+            reached[i, j] = error <= RELAXED_M and bool(plan_scans(robot, [p], q0)[0])
         self.reached = binary_dilation(reached)
 
     def contains(self, points: np.ndarray) -> np.ndarray:

@@ -102,19 +102,20 @@ class Robot:
         except ValueError as exc:
             raise InputError(str(exc)) from None
 
-    def ik_batch(self, T_targets, q0=None, mode: str = "pose", threads: int = 0, **tolerances):
-        """Solve many targets in parallel (GIL released). Returns (Q (N, 6), success (N,))."""
+    def ik_batch(self, T_targets, q0=None, mode: str = "pose", threads: int = 0, with_errors=False, **tolerances):
+        """Solve many targets in parallel (GIL released). Returns (Q (N, 6), success (N,)), and
+        with_errors, each solution's position error (m) and orientation error (rad) after them."""
         options = self.ik_options(mode, **tolerances)
         T = np.asarray(T_targets, dtype=float)
         if T.ndim != 3 or T.shape[1:] != (4, 4):
             raise InputError(f"targets must be (N, 4, 4), got shape {T.shape}")
         try:
-            Q, ok, _, _ = _native.ik_batch(
+            Q, ok, position_error, orientation_error = _native.ik_batch(
                 self.chain, T, None if q0 is None else np.asarray(q0, float), options, threads
             )
         except ValueError as exc:
             raise InputError(str(exc)) from None
-        return Q, ok
+        return (Q, ok, position_error, orientation_error) if with_errors else (Q, ok)
 
     def task_objective(self, T_target, q) -> float:
         """SPEC 2.1's objective ||r(q)||^2 of configuration q for a target."""

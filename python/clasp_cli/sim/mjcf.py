@@ -9,6 +9,7 @@ joint i+1. MuJoCo's camera looks along its -z with y up; the site gives OpenCV o
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
 from typing import Callable
 from xml.etree import ElementTree as ET
 
@@ -29,6 +30,7 @@ FINGER_THICKNESS_M = 0.008
 ARM_COLLISION = {"contype": "1", "conaffinity": "0"}
 BUSH_COLLISION = {"contype": "0", "conaffinity": "1"}
 NO_COLLISION = {"contype": "0", "conaffinity": "0"}
+CLIP_EXTENT_M = 4.0  # the scene's stated extent: the cameras' clip planes at 0.01 and 50 times it
 
 MATURE_RGBA = np.array([0.20, 0.24, 0.42, 1.0])  # blue with bloom
 IMMATURE_RGBA = np.array([0.47, 0.66, 0.30, 1.0])  # green
@@ -244,8 +246,7 @@ def robot_mjcf(robot: RobotModel) -> str:
     ET.SubElement(world, "geom", name="floor", type="plane", size="3 3 0.1", rgba="0.5 0.5 0.5 1", **BUSH_COLLISION)
     arm_bodies(world, robot, None)
     actuators(root, robot)
-    ET.indent(root)
-    return ET.tostring(root, encoding="unicode") + "\n"
+    return _text(root)
 
 
 def sun(site: Site, hour: float) -> tuple[np.ndarray, float]:
@@ -262,6 +263,18 @@ def sun(site: Site, hour: float) -> tuple[np.ndarray, float]:
     return -to_sun, 0.35 + 0.65 * math.sin(elevation)
 
 
+@dataclass(frozen=True)
+class SceneMJCF:
+    """One stop's scene as two MJCF models. `robot` is what MuJoCo steps: the arm with its
+    gripper and cameras, the ground, the platform, the light and any extras (a calibration
+    board). `canopy` is the bush (canes, twigs, berries, leaves), which touches nothing, so it
+    is compiled apart and drawn into every frame (sim/render.py) instead of having its ~7000
+    geoms' poses recomputed at each physics step (51 of the 59 us a step took with them)."""
+
+    robot: str
+    canopy: str
+
+
 def scene_mjcf(
     robot: RobotModel,
     site: Site,
@@ -269,9 +282,13 @@ def scene_mjcf(
     global_cam: CameraModel,
     eye_cam: CameraModel,
     extras: Callable[[ET.Element], None] | None = None,
-) -> str:
-    """The scene of one stop; `extras` adds to it (a calibration board) before it is written."""
+) -> SceneMJCF:
+    """The scene of one stop; `extras` adds to the robot's model (a calibration board) before
+    it is written."""
     root = _root(f"{site.name}-stop{f.stop}")
+    # MuJoCo scales the clip planes by the model's extent: stated, so that the planes (4 cm to
+    # 200 m) do not depend on what the robot's model happens to span without the canopy.
+    ET.SubElement(root, "statistic", extent=f"{CLIP_EXTENT_M:g}", center="0 0 0")
     width = max(global_cam.intrinsics.width, eye_cam.intrinsics.width)
     height = max(global_cam.intrinsics.height, eye_cam.intrinsics.height)
     visual = ET.SubElement(root, "visual")
@@ -341,6 +358,16 @@ def scene_mjcf(
     )  # the arm's base stands on it
     camera_element(world, "global", site.global_camera.T, global_cam)
     arm_bodies(world, robot, (site.eye_in_hand_camera.T, eye_cam))
+    if extras is not None:
+        extras(root)
+    actuators(root, robot)
+    return SceneMJCF(_text(root), canopy_mjcf(site, f))
+
+
+def canopy_mjcf(site: Site, f: Field) -> str:
+    """The bush of one stop: geoms of the world body only, none of which collides."""
+    root = ET.Element("mujoco", model=f"{site.name}-stop{f.stop}-canopy")
+    world = ET.SubElement(root, "worldbody")
     rng = np.random.default_rng([f.seed, f.stop, 7])
     # Canes bend aside when the arm pushes in (as a real bush's do): they hide, they do not block.
     for k, c in enumerate(f.canes):
@@ -393,8 +420,9 @@ def scene_mjcf(
             rgba=fmt(np.clip(np.array([0.2, 0.42, 0.14]) * shade, 0, 1)) + " 1",
             **NO_COLLISION,
         )
-    if extras is not None:
-        extras(root)
-    actuators(root, robot)
+    return _text(root)
+
+
+def _text(root: ET.Element) -> str:
     ET.indent(root)
     return ET.tostring(root, encoding="unicode") + "\n"

@@ -46,7 +46,11 @@ class CameraRenderer:
         self._gl = mujoco.GLContext(self.width, self.height)
         self._gl.make_current()
         # room for every geom of the scene: a full buffer silently drops some
-        self._scene = mujoco.MjvScene(world.model, maxgeom=world.model.ngeom + 500)
+        self._scene = mujoco.MjvScene(world.model, maxgeom=world.model.ngeom + world.canopy_model.ngeom + 500)
+        self._perturb = mujoco.MjvPerturb()
+        self._canopy_alpha = world.canopy_model.geom_rgba[:, 3].copy()
+        self._canopy_from = 0  # the scene's first canopy geom, after the robot's
+        self._canopy_drawn = np.zeros(0, np.int64)  # canopy geom ids in scene order from there
         self._context = mujoco.MjrContext(world.model, mujoco.mjtFontScale.mjFONTSCALE_150)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
         self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # the buffer _metric converts
@@ -81,16 +85,39 @@ class CameraRenderer:
         )
 
     def _update(self) -> None:
+        """The robot's model as it stands, then the canopy's geoms that the camera can see:
+        MuJoCo leaves out a geom of zero alpha, and one whose bounding sphere lies outside the
+        view would draw no pixel (the eye-in-hand camera sees a few hundred of ~7000)."""
         self._gl.make_current()
+        world = self.world
         mujoco.mjv_updateScene(
-            self.world.model,
-            self.world.data,
-            self._option,
-            None,
-            self._camera,
-            mujoco.mjtCatBit.mjCAT_ALL,
-            self._scene,
+            world.model, world.data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene
         )
+        self._canopy_from = self._scene.ngeom
+        canopy, rgba = world.canopy_model, world.canopy_model.geom_rgba
+        seen = self._in_view(world.canopy_data.geom_xpos, canopy.geom_rbound) & (self._canopy_alpha > 0)
+        rgba[~seen, 3] = 0
+        try:
+            mujoco.mjv_addGeoms(
+                canopy, world.canopy_data, self._option, self._perturb, mujoco.mjtCatBit.mjCAT_ALL, self._scene
+            )
+        finally:
+            rgba[:, 3] = self._canopy_alpha
+        self._canopy_drawn = np.flatnonzero(seen)
+        if self._scene.ngeom - self._canopy_from != self._canopy_drawn.size:
+            raise RuntimeError("the scene's buffer dropped canopy geoms")
+
+    def _in_view(self, centres: np.ndarray, radii: np.ndarray) -> np.ndarray:
+        """Which spheres reach into the camera's view (its four side planes and the space in
+        front of it), with a millimetre to spare."""
+        cam = self._camera.fixedcamid
+        R = self.world.data.cam_xmat[cam].reshape(3, 3)
+        p = (centres - self.world.data.cam_xpos[cam]) @ R  # MuJoCo's camera frame: looks along -z, y up
+        half_v = np.radians(self.world.model.cam_fovy[cam]) / 2
+        half_h = np.arctan(np.tan(half_v) * self.width / self.height)
+        r = radii + 1e-3
+        x, y, z = np.abs(p[:, 0]), np.abs(p[:, 1]), p[:, 2]
+        return (z < r) & (x * np.cos(half_h) + z * np.sin(half_h) < r) & (y * np.cos(half_v) + z * np.sin(half_v) < r)
 
     def _pass(self, segment: bool, depth: bool) -> tuple[np.ndarray, np.ndarray | None]:
         """One pass over the scene as last updated: colour (or segment ids), and depth if asked."""
@@ -113,13 +140,11 @@ class CameraRenderer:
     def _berry_map(self, ids: np.ndarray) -> np.ndarray:
         """Per pixel, the id of the berry seen there, or -1, from a segmentation pass's colours."""
         seg = ids.astype(np.int64)
-        seg = seg[..., 0] + (seg[..., 1] << 8) + (seg[..., 2] << 16)  # the geom's segid + 1; 0 is background
-        segid_to_geom = np.full(self._scene.ngeom + 1, -1, np.int64)
-        for g in self._scene.geoms[: self._scene.ngeom]:
-            if g.segid >= 0 and g.objtype == mujoco.mjtObj.mjOBJ_GEOM:
-                segid_to_geom[g.segid + 1] = g.objid
-        geom = segid_to_geom[np.clip(seg, 0, self._scene.ngeom)]
-        return np.where(geom >= 0, self.world.berry_of_geom[np.clip(geom, 0, None)], -1)
+        seg = seg[..., 0] + (seg[..., 1] << 8) + (seg[..., 2] << 16)  # the scene geom's index + 1; 0: background
+        # berries are canopy geoms, drawn in the order of _canopy_drawn from _canopy_from on
+        berry_of_segid = np.full(self._scene.ngeom + 1, -1, np.int64)
+        berry_of_segid[self._canopy_from + 1 :] = self.world.berry_of_geom[self._canopy_drawn]
+        return berry_of_segid[np.clip(seg, 0, self._scene.ngeom)]
 
     def berry_map(self) -> np.ndarray:
         self._update()

@@ -88,9 +88,13 @@ class SimWorld:
             from .calib_board import TEXTURE_FILE, add_board, texture_png
 
             extras, assets = (lambda root: add_board(root, board)), {TEXTURE_FILE: texture_png(board)}
-        self.xml = scene_mjcf(robot.model, site, self.field, self.global_model, self.eye_model, extras)
-        self.model = mujoco.MjModel.from_xml_string(self.xml, assets)
+        self.mjcf = scene_mjcf(robot.model, site, self.field, self.global_model, self.eye_model, extras)
+        self.model = mujoco.MjModel.from_xml_string(self.mjcf.robot, assets)
         self.data = mujoco.MjData(self.model)
+        # the bush: drawn into every frame, never stepped (sim/mjcf.py SceneMJCF)
+        self.canopy_model = mujoco.MjModel.from_xml_string(self.mjcf.canopy)
+        self.canopy_data = mujoco.MjData(self.canopy_model)
+        mujoco.mj_kinematics(self.canopy_model, self.canopy_data)
         names = robot.names
         self.qpos_adr = np.array([self.model.jnt_qposadr[self.model.joint(n).id] for n in names])
         self.dof_adr = np.array([self.model.jnt_dofadr[self.model.joint(n).id] for n in names])
@@ -108,8 +112,9 @@ class SimWorld:
         self.steps_per_tick = max(1, int(round(1.0 / (CONTROL_HZ * self.model.opt.timestep))))
         self._trajectory = None  # (t0, times, path)
         mujoco.mj_forward(self.model, self.data)
-        self.berry_of_geom = np.full(self.model.ngeom, -1, int)
-        self.geom_of_berry = np.array([self.model.geom(f"berry{b.id}").id for b in self.field.berries], int)
+        # berries by their geoms in the canopy's model, and back
+        self.berry_of_geom = np.full(self.canopy_model.ngeom, -1, int)
+        self.geom_of_berry = np.array([self.canopy_model.geom(f"berry{b.id}").id for b in self.field.berries], int)
         self.berry_of_geom[self.geom_of_berry] = np.arange(len(self.field.berries))
         self.rng = np.random.default_rng([seed, stop, 0x5E75])
         self.gripper_bench: GripperBench | None = None
@@ -221,9 +226,9 @@ class SimWorld:
             return
         detached = [bb.berry.id for bb in bench.berries if not bb.attached]
         self.picked.update(detached)
-        self.model.geom_pos[self.geom_of_berry[detached], 2] = self.field.ground_z_m - 1.0  # out of every view
+        self.canopy_model.geom_pos[self.geom_of_berry[detached], 2] = self.field.ground_z_m - 1.0  # out of every view
+        mujoco.mj_kinematics(self.canopy_model, self.canopy_data)
         self.grasps.append(GraspRecord(self.time, tuple(bb.berry.id for bb in bench.berries), tuple(detached)))
-        mujoco.mj_forward(self.model, self.data)
 
     # -- cameras ----------------------------------------------------------------------------
     def camera_pose(self, name: str) -> np.ndarray:
