@@ -186,7 +186,14 @@ class GripperBench:
         self.robot, self.rng = robot, np.random.default_rng([seed, 0x6B1])
         root = ET.Element("mujoco", model="gripper-bench")
         ET.SubElement(root, "compiler", angle="radian", autolimits="true")
-        ET.SubElement(root, "option", timestep=f"{TIMESTEP}", gravity=fmt(gravity_world), integrator="implicitfast")
+        ET.SubElement(
+            root,
+            "option",
+            timestep=f"{TIMESTEP}",
+            gravity=fmt(gravity_world),
+            integrator="implicitfast",
+            cone="pyramidal",
+        )
         world = ET.SubElement(root, "worldbody")
         tool = ET.SubElement(world, "body", name="tool", quat=fmt(quat_wxyz(R_WORLD_TOOL)))
         gripper_bodies(tool, robot, finger_gravcomp=False)
@@ -309,24 +316,28 @@ class GripperBench:
     def finger_position(self) -> np.ndarray:
         return self.data.qpos[self.qadr].copy()
 
-    def _contacts(self):
-        """(band side, other geom, force pressing on the band's face) for every band contact.
+    def _contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(band side, other geom, force pressing on the band's face) of every band contact.
 
+        The normal force is what mj_contactForce gives, read for all band contacts at once: on
+        the bench's pyramidal friction cone it is the sum of the contact's 2 (dim - 1) pyramid
+        edge forces (one row when frictionless), added in the same order.
         The face's share of a contact's normal force is its component along the closing axis
         x_T: a berry squeezed against the band box's top, bottom or end face (a contact normal
         along y_T or z_T) is not pressed into the band, and the finger servo does not feel it
         either, so it adds nothing to the traction."""
-        out = []
-        f6 = np.zeros(6)
-        closing_axis = R_WORLD_TOOL[:, 0]
-        pairs = self.data.contact.geom  # (ncon, 2); most contacts are berry on berry
-        for side in (0, 1):
-            hit = pairs == self.band_geom[side]
-            for i in np.flatnonzero(hit.any(axis=1)):
-                mujoco.mj_contactForce(self.model, self.data, i, f6)
-                on_face = abs(float(self.data.contact.frame[i, :3] @ closing_axis))
-                out.append((side, int(pairs[i, 1] if hit[i, 0] else pairs[i, 0]), float(f6[0]) * on_face))
-        return out
+        contact = self.data.contact  # most contacts are berry on berry
+        index, end, side = np.nonzero(contact.geom[:, :, None] == self.band_geom)  # (contact, its end, band)
+        held = contact.efc_address[index] >= 0  # a contact left out of the constraints pushes nothing
+        index, end, side = index[held], end[held], side[held]
+        if index.size == 0:
+            return side, index, np.zeros(0)
+        rows = np.where(contact.dim[index] > 1, 2 * (contact.dim[index] - 1), 1)
+        starts = np.cumsum(rows) - rows
+        edges = np.repeat(contact.efc_address[index] - starts, rows) + np.arange(rows.sum())
+        normal = np.add.reduceat(self.data.efc_force[edges], starts)
+        on_face = np.abs(contact.frame[index, :3] @ R_WORLD_TOOL[:, 0])
+        return side, contact.geom[index, 1 - end], normal * on_face
 
     def step(self, duration_s: float) -> None:
         """Advance the physics; the bands pull what they touch and berries let go."""
@@ -337,10 +348,10 @@ class GripperBench:
             if self.bands_on:
                 normal = np.zeros(2)
                 touched: dict[int, set] = {0: set(), 1: set()}
-                for side, geom, n in self._contacts():
+                for side, geom, n in zip(*self._contacts()):
                     if n > 0:  # on the band's face (see _contacts)
                         normal[side] += n
-                        touched[side].add(geom)
+                        touched[int(side)].add(int(geom))
                 pulls = [traction(normal[k], self.width_m, self.grip) for k in (0, 1)]
                 for side in (0, 1):
                     if self.sphere_geom in touched[side]:
