@@ -208,7 +208,7 @@ def test_each_band_twists_the_berries_it_pulls_off_in_turn(robot, lab_cluster):
         bb.roll_off_s = roll_off
     bench.set_fingers(np.full(2, robot.model.gripper.finger_stroke_m), bench.mu_true + 0.015)
     bench.step(0.6)
-    touching = {geom for side, geom, n in bench._contacts() if n > 0}
+    touching = {int(geom) for side, geom, n in zip(*bench._contacts()) if n > 0}
     assert len(touching & {bb.geom for bb in bench.berries}) > 4  # more than the bound below
     bench.set_bands(bench.band_speed)
     step = 0.05

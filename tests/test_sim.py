@@ -55,27 +55,34 @@ def test_ground_truth_geometry(tifton):
     assert np.mean(mature) < np.mean(immature)  # SPEC 6: 0.66 vs 2.47 N
 
 
-def test_boxes_agree_with_the_camera_model(world, global_frame):
+def test_boxes_agree_with_the_camera_model(robot, tifton, world, global_frame):
     """Mostly visible berries: the labelled box is the projected sphere (centre and diameter
-    from the intrinsics and the pose), and the projected centre pixel shows that berry."""
-    f = global_frame
-    intr = f.intrinsics
+    from the intrinsics and the pose), and the projected centre pixel shows that berry. Two
+    fields, for enough berries at least 90% visible."""
+    other = SimWorld(robot, tifton, seed=25)
+    cam = SimCamera(other, "global")
+    try:
+        frames = [(world, global_frame), (other, cam.grab())]
+    finally:
+        cam.close()
     checked = centre_hits = 0
-    for lab in f.extra["labels"]:
-        if lab.visible_fraction < 0.9:
-            continue
-        b = world.field.berries[lab.berry]
-        u, v, z = project(f.T_base_cam, intr, b.p[None])[0]
-        x0, y0, x1, y1 = lab.box
-        assert abs((x0 + x1 + 1) / 2 - u) < 1.5 and abs((y0 + y1 + 1) / 2 - v) < 1.5
-        diameter_px = 2 * intr.fy * (b.diameter_m / 2) / z
-        assert abs((x1 - x0 + 1) - diameter_px) < 2.5
-        # a thin occluder (a peduncle) may still cover the centre of a 90%-visible berry
-        centre_hits += f.extra["berry_map"][int(v), int(u)] == lab.berry
-        checked += 1
-    assert checked >= 5
+    for w, f in frames:
+        intr = f.intrinsics
+        for lab in f.extra["labels"]:
+            if lab.visible_fraction < 0.9:
+                continue
+            b = w.field.berries[lab.berry]
+            u, v, z = project(f.T_base_cam, intr, b.p[None])[0]
+            x0, y0, x1, y1 = lab.box
+            assert abs((x0 + x1 + 1) / 2 - u) < 1.5 and abs((y0 + y1 + 1) / 2 - v) < 1.5
+            diameter_px = 2 * intr.fy * (b.diameter_m / 2) / z
+            assert abs((x1 - x0 + 1) - diameter_px) < 2.5
+            # a thin occluder (a peduncle) may still cover the centre of a 90%-visible berry
+            centre_hits += f.extra["berry_map"][int(v), int(u)] == lab.berry
+            checked += 1
+        assert all(0.2 <= lab.visible_fraction <= 1 for lab in f.extra["labels"])
+    assert checked >= 8
     assert centre_hits >= 0.8 * checked
-    assert all(0.2 <= lab.visible_fraction <= 1 for lab in f.extra["labels"])
 
 
 def test_visibility_from_the_global_camera_is_near_the_surveyed_40_percent(robot, tifton):

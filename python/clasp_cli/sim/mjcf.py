@@ -35,6 +35,13 @@ CLIP_EXTENT_M = 4.0  # the scene's stated extent: the cameras' clip planes at 0.
 MATURE_RGBA = np.array([0.20, 0.24, 0.42, 1.0])  # blue with bloom
 IMMATURE_RGBA = np.array([0.47, 0.66, 0.30, 1.0])  # green
 SEMI_RGBA = np.array([0.62, 0.30, 0.42, 1.0])  # reddish purple
+LEAF_RGB = np.array([0.2, 0.42, 0.14])
+# Each leaf's shade scales LEAF_RGB, drawn from this range; leaves are drawn in one mesh per
+# bin of it (each bin's centre: within 1.1% of the leaf's own shade, 1.2 grey levels).
+LEAF_SHADES = np.linspace(0.8, 1.15, 17)
+LEAF_SIDES = 10
+LEAF_ELLIPSOID_SIDES = 16  # the scene's numslices, with which leaves were drawn as ellipsoids
+LEAF_THICKNESS_M = 0.0012
 
 
 def fmt(v) -> str:
@@ -266,12 +273,15 @@ def sun(site: Site, hour: float) -> tuple[np.ndarray, float]:
 @dataclass(frozen=True)
 class SceneMJCF:
     """One stop's scene as two MJCF models. `robot` is what MuJoCo steps: the arm with its
-    gripper and cameras, the ground, the platform, the light and any extras (a calibration
-    board). `canopy` is the bush (canes, twigs, berries, leaves), which touches nothing, so it
-    is compiled apart and drawn into every frame (sim/render.py) instead of having its ~7000
-    geoms' poses recomputed at each physics step (51 of the 59 us a step took with them)."""
+    gripper and cameras, the ground, the platform, the light, any extras (a calibration
+    board) and the leaves, merged into a mesh per shade (a mesh must be drawn from the model
+    whose render context holds it; 17 geoms cost a step nothing). `canopy` is the rest of the
+    bush (canes, twigs, berries), which touches nothing, so it is compiled apart and drawn into
+    every frame (sim/render.py) instead of having its geoms' poses recomputed at each physics
+    step (with the leaves as ~7000 ellipsoids, 51 of the 59 us a step took)."""
 
     robot: str
+    robot_assets: dict[str, bytes]  # the leaves' meshes (.msh) by file name
     canopy: str
 
 
@@ -358,14 +368,16 @@ def scene_mjcf(
     )  # the arm's base stands on it
     camera_element(world, "global", site.global_camera.T, global_cam)
     arm_bodies(world, robot, (site.eye_in_hand_camera.T, eye_cam))
+    meshes = leaf_geoms(asset, world, f)
     if extras is not None:
         extras(root)
     actuators(root, robot)
-    return SceneMJCF(_text(root), canopy_mjcf(site, f))
+    return SceneMJCF(_text(root), meshes, canopy_mjcf(site, f))
 
 
 def canopy_mjcf(site: Site, f: Field) -> str:
-    """The bush of one stop: geoms of the world body only, none of which collides."""
+    """The canes, twigs and berries of one stop: geoms of the world body only, none of which
+    collides."""
     root = ET.Element("mujoco", model=f"{site.name}-stop{f.stop}-canopy")
     world = ET.SubElement(root, "worldbody")
     rng = np.random.default_rng([f.seed, f.stop, 7])
@@ -407,20 +419,58 @@ def canopy_mjcf(site: Site, f: Field) -> str:
             rgba=fmt(rgba),
             **NO_COLLISION,
         )
-    for k, leaf in enumerate(f.leaves):
-        shade = rng.uniform(0.8, 1.15)
+    return _text(root)
+
+
+def leaf_geoms(asset: ET.Element, world: ET.Element, f: Field) -> dict[str, bytes]:
+    """The stop's leaves as a mesh geom per shade (LEAF_SHADES), and the meshes by file name."""
+    rng = np.random.default_rng([f.seed, f.stop, 8])
+    shades = rng.uniform(LEAF_SHADES[0], LEAF_SHADES[-1], len(f.leaves))
+    bins = np.clip(np.searchsorted(LEAF_SHADES, shades) - 1, 0, len(LEAF_SHADES) - 2)
+    meshes = {}
+    for k in np.unique(bins):
+        meshes[f"leaves{k}.msh"] = leaf_mesh([leaf for leaf, b in zip(f.leaves, bins) if b == k])
+        ET.SubElement(asset, "mesh", name=f"leaves{k}", file=f"leaves{k}.msh", inertia="shell")
         ET.SubElement(
             world,
             "geom",
-            name=f"leaf{k}",
-            type="ellipsoid",
-            pos=fmt(leaf.p),
-            quat=fmt(quat_wxyz(leaf.R)),
-            size=fmt([leaf.length_m / 2, leaf.width_m / 2, 0.0006]),
-            rgba=fmt(np.clip(np.array([0.2, 0.42, 0.14]) * shade, 0, 1)) + " 1",
+            name=f"leaves{k}",
+            type="mesh",
+            mesh=f"leaves{k}",
+            rgba=fmt(np.clip(LEAF_RGB * (LEAF_SHADES[k] + LEAF_SHADES[k + 1]) / 2, 0, 1)) + " 1",
             **NO_COLLISION,
         )
-    return _text(root)
+    return meshes
+
+
+def leaf_mesh(leaves) -> bytes:
+    """Leaves as one mesh in MuJoCo's binary .msh format: each a flat polygon of LEAF_SIDES
+    sides with the area the leaf had as an ellipsoid, a face towards either side of it, LEAF_THICKNESS_M
+    apart, with the leaf's normal (flat shading). 16 triangles a leaf where an ellipsoid took
+    320, and one draw call for all of them."""
+    k = LEAF_SIDES
+    angle = 2 * np.pi * np.arange(k) / k
+    # the area the ellipsoids they replace showed face-on: a polygon of `numslices` sides
+    # inscribed in the ellipse
+    inscribed = LEAF_ELLIPSOID_SIDES * np.sin(2 * np.pi / LEAF_ELLIPSOID_SIDES)
+    to_area = np.sqrt(inscribed / (k * np.sin(2 * np.pi / k)))
+    p = np.array([leaf.p for leaf in leaves])
+    R = np.array([leaf.R for leaf in leaves])  # columns: length, width, normal
+    a = np.array([leaf.length_m for leaf in leaves])[:, None] / 2 * to_area * np.cos(angle)
+    b = np.array([leaf.width_m for leaf in leaves])[:, None] / 2 * to_area * np.sin(angle)
+    rim = p[:, None] + a[..., None] * R[:, None, :, 0] + b[..., None] * R[:, None, :, 1]
+    n = np.repeat(R[:, None, :, 2], k, axis=1)
+    half = LEAF_THICKNESS_M / 2
+    vertices = np.concatenate([rim + half * n, rim - half * n], axis=1).reshape(-1, 3)
+    normals = np.concatenate([n, -n], axis=1).reshape(-1, 3)
+    fan = np.array([[0, j, j + 1] for j in range(1, k - 1)])
+    first = 2 * k * np.arange(len(leaves))[:, None, None]
+    # counter-clockwise as seen from the side each face faces
+    faces = np.concatenate([first + fan, first + k + fan[:, ::-1]], axis=1).reshape(-1, 3)
+    header = np.array([len(vertices), len(normals), 0, len(faces)], np.int32)
+    return b"".join(
+        x.tobytes() for x in (header, vertices.astype(np.float32), normals.astype(np.float32), faces.astype(np.int32))
+    )
 
 
 def _text(root: ET.Element) -> str:

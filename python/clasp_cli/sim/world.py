@@ -89,7 +89,7 @@ class SimWorld:
 
             extras, assets = (lambda root: add_board(root, board)), {TEXTURE_FILE: texture_png(board)}
         self.mjcf = scene_mjcf(robot.model, site, self.field, self.global_model, self.eye_model, extras)
-        self.model = mujoco.MjModel.from_xml_string(self.mjcf.robot, assets)
+        self.model = mujoco.MjModel.from_xml_string(self.mjcf.robot, {**self.mjcf.robot_assets, **assets})
         self.data = mujoco.MjData(self.model)
         # the bush: drawn into every frame, never stepped (sim/mjcf.py SceneMJCF)
         self.canopy_model = mujoco.MjModel.from_xml_string(self.mjcf.canopy)
