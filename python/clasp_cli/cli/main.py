@@ -12,6 +12,7 @@ from .calib import calib_group
 from .detect import detect_group
 from .devices import devices_group
 from .dexterity import dexterity_group
+from .eval import eval_group
 from .force import force_group
 from .gripper import gripper_group
 from .harvest import harvest_group
@@ -39,6 +40,7 @@ cli.add_command(harvest_group)
 cli.add_command(perceive_command)
 cli.add_command(calib_group)
 cli.add_command(detect_group)
+cli.add_command(eval_group)
 
 
 def main(argv: list[str] | None = None) -> None:

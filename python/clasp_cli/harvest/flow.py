@@ -18,7 +18,7 @@ from ..devices.ports import GripperState, StopDevices, Stops
 from ..errors import ClaspError, ServoAlert
 from ..perception.detections import CameraDetectors
 from ..planning.grasp import GraspPlan, plan_grasp_or_hanging, recentring_shift
-from ..planning.reach import HarvestReach
+from ..planning.reach import reach_map
 from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..site import Site
@@ -161,7 +161,7 @@ class HarvestFlow:
         self.settings, self.listeners = settings, listeners
         self.machine = HarvestMachine(table)
         self.mover = ArmMover(robot)
-        self.reach = HarvestReach(robot)
+        self.reach = reach_map(robot.model)
         self.dev: StopDevices | None = None
         self.stop_work: StopWork | None = None
         self.work: ClusterWork | None = None

@@ -33,8 +33,8 @@ def summarise(
     immature_detached = sum(c["immature_detached"] for c in grasped)
     gripping_s = sum(c["gripping_s"] for c in grasped)
     per_cluster_s = [c["t_end"] - c["t_start"] for c in clusters]
-    skipped = Counter(_reason_class(c["reason"]) for c in presented if c["outcome"] == "skipped")
-    failed = Counter(_reason_class(c["reason"]) for c in presented if c["outcome"] == "failed")
+    skipped = Counter(reason_class(c["reason"]) for c in presented if c["outcome"] == "skipped")
+    failed = Counter(reason_class(c["reason"]) for c in presented if c["outcome"] == "failed")
     return {
         "stops": stops,
         "clusters_served": len(clusters),
@@ -68,6 +68,6 @@ def summarise(
     }
 
 
-def _reason_class(reason: str) -> str:
+def reason_class(reason: str) -> str:
     """Reasons carry numbers; their class is the text before the first bracket or colon."""
     return (reason or "unknown").split(" (")[0].split(":")[0].strip()

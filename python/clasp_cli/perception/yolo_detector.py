@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import contextlib
 import sys
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -13,6 +14,13 @@ import numpy as np
 from ..devices.ports import CameraFrame
 from .detections import Detection
 from .yolo import ready_model
+
+
+@lru_cache(maxsize=4)
+def _ready(weights: Path, mtime_ns: int, imgsz: int, device: str):
+    """The model loaded and warmed up once per process and file version (an evaluation's worker
+    runs session after session with the same weights); predictions do not change it."""
+    return ready_model(str(weights), imgsz, device)
 
 
 class YoloDetector:
@@ -23,7 +31,7 @@ class YoloDetector:
         self.weights, self.imgsz, self.conf, self.device = Path(weights), imgsz, conf, device
         if model is None:
             with contextlib.redirect_stdout(sys.stderr):  # Ultralytics prints; stdout is for --json
-                model = ready_model(str(self.weights), imgsz, device)
+                model = _ready(self.weights.resolve(), self.weights.stat().st_mtime_ns, imgsz, device)
         self.model = model
 
     def detect(self, frame: CameraFrame, window: tuple[int, int, int, int] | None = None) -> list[Detection]:

@@ -4,10 +4,12 @@ which points of a view are worth a detector's time."""
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 from scipy.ndimage import binary_dilation
 
-from ..robot import Robot
+from ..robot import Robot, RobotModel
 from ..robot.targets import natural_roll, scan_target
 from .scan import RELAXED_M, plan_scans
 
@@ -54,3 +56,10 @@ class HarvestReach:
         slack = self.grid_m / np.maximum(np.hypot(p[:, 0], p[:, 1]), self.grid_m)
         bearing = np.arctan2(p[:, 1], p[:, 0])
         return out & (bearing >= self.azimuth[0] - slack) & (bearing <= self.azimuth[1] + slack)
+
+
+@lru_cache(maxsize=4)
+def reach_map(model: RobotModel) -> HarvestReach:
+    """The map of this robot model, made once per process (seconds of IK): an evaluation's
+    worker runs session after session on the same robot."""
+    return HarvestReach(Robot(model))
