@@ -58,3 +58,4 @@ bench: setup
 	$(PY) bench/devices.py
 	$(PY) bench/harvest.py
 	$(PY) bench/detect.py
+	$(PY) bench/eval.py

@@ -1,9 +1,13 @@
-"""Wall time of a 25-cluster harvest session on the simulator, its real-time factor and peak
+"""Wall time of a 25-cluster harvest session on the simulator, its real-time factor and its
 memory, against a peer: the same session on an earlier commit of this project (`--against
 REV`, built into its own folder and run one after the other on the same machine), or with no
-REV, against the session's own pace in real time (simulated seconds).
+REV, against the session's own pace in real time (simulated seconds). The session's resident
+memory is sampled every second: its peak, and its level at each quarter of the session (a
+session that leaks grows from one quarter to the next).
 
-    .venv/bin/python bench/harvest.py [--seed 1] [--clusters 25] [--against 333e828]
+    .venv/bin/python bench/harvest.py [--seed 1] [--clusters 25] [--stops 40] [--against 333e828]
+
+`--stops 25 --clusters 1000` runs a 25-stop session (every cluster of 25 stops).
 """
 
 from __future__ import annotations
@@ -19,31 +23,40 @@ from pathlib import Path
 
 from peer import peer_environment
 
-# the session's own peak RSS, printed as it exits
-SESSION = (
-    "import atexit, resource, sys; atexit.register(lambda: print('PEAK', "
-    "resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, file=sys.stderr)); "
-    "from clasp_cli.cli.main import main; main()"
-)
+
+def rss_gb(pid: int) -> float | None:
+    try:
+        for row in Path(f"/proc/{pid}/status").read_text().splitlines():
+            if row.startswith("VmRSS:"):
+                return int(row.split()[1]) / 2**20
+    except OSError:
+        return None
+    return None
 
 
-def session(seed: int, clusters: int, out: Path, env: dict | None = None) -> dict:
-    """One session in its own process: its summary, wall time and peak RSS."""
-    args = ["harvest", "--seed", str(seed), "--clusters", str(clusters), "--stops", "40", "--out", str(out), "--json"]
+def session(seed: int, clusters: int, stops: int, out: Path, env: dict | None = None) -> dict:
+    """One session in its own process: its summary, wall time and resident memory."""
+    args = ["harvest", "--seed", str(seed), "--clusters", str(clusters), "--stops", str(stops), "--out", str(out)]
+    cmd = [sys.executable, "-c", "from clasp_cli.cli.main import main; main()", *args, "--json"]
     t0 = time.perf_counter()
-    done = subprocess.run(
-        [sys.executable, "-c", SESSION, *args], check=True, capture_output=True, text=True, env=env or os.environ
-    )
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=env or os.environ)
+    samples = []
+    while proc.poll() is None:
+        if (gb := rss_gb(proc.pid)) is not None:
+            samples.append(gb)
+        time.sleep(1.0)
     wall = time.perf_counter() - t0
-    peak_kb = int(done.stderr.rsplit("PEAK", 1)[1].split()[0])
-    return {**json.loads(done.stdout), "bench_wall_s": wall, "peak_rss_gb": peak_kb / 2**20}
+    if proc.returncode != 0:
+        raise SystemExit(f"the session exited {proc.returncode}")
+    quarters = [samples[min(len(samples) - 1, int(len(samples) * q))] for q in (0.25, 0.5, 0.75, 1.0)]
+    return {**json.loads(proc.stdout.read()), "bench_wall_s": wall, "peak_rss_gb": max(samples), "rss_gb": quarters}
 
 
 def line(name: str, s: dict) -> str:
     return (
-        f"{name}: {s['clusters_presented']} clusters presented, {s['bench_wall_s']:.0f} s wall, "
+        f"{name}: {s['stops']} stops, {s['clusters_presented']} clusters presented, {s['bench_wall_s']:.0f} s wall, "
         f"{s['sim_seconds']:.0f} s simulated (x{s['sim_seconds'] / s['bench_wall_s']:.1f} real time), "
-        f"peak RSS {s['peak_rss_gb']:.2f} GB"
+        f"peak RSS {s['peak_rss_gb']:.2f} GB; at each quarter {' / '.join(f'{x:.2f}' for x in s['rss_gb'])} GB"
     )
 
 
@@ -51,15 +64,16 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--clusters", type=int, default=25)
+    ap.add_argument("--stops", type=int, default=40, help="the most stops (the session ends at --clusters first)")
     ap.add_argument("--against", metavar="REV", help="an earlier commit to run the same session on, after this one")
     args = ap.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        here = session(args.seed, args.clusters, Path(tmp) / "here")
+        here = session(args.seed, args.clusters, args.stops, Path(tmp) / "here")
         print(line("this tree", here), flush=True)
         if not args.against:
             return
         with peer_environment(args.against) as env:
-            peer = session(args.seed, args.clusters, Path(tmp) / "peer-run", env)
+            peer = session(args.seed, args.clusters, args.stops, Path(tmp) / "peer-run", env)
         print(line(args.against, peer))
         print(f"this tree is x{peer['bench_wall_s'] / here['bench_wall_s']:.2f} faster than {args.against} (wall time)")
 
