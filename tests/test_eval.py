@@ -4,6 +4,10 @@ rest complete, the results table read back by DuckDB, and a second run that skip
 finished."""
 
 import json
+import signal
+import subprocess
+import sys
+import time
 
 import numpy as np
 import pytest
@@ -131,3 +135,28 @@ def test_eval_report_reads_the_results_again_and_refuses_what_is_not_a_table(tmp
     (tmp_path / "results.parquet").write_bytes(b"PAR1 not really")
     r = CliRunner().invoke(cli, ["eval", "report", str(tmp_path)])
     assert r.exit_code != 0 and "not a results table" in str(r.exception or r.output)
+
+
+def test_sigterm_stops_the_evaluation_and_keeps_what_finished(tmp_path):
+    """SIGTERM (or Ctrl-C) mid-evaluation: the sessions not finished are cancelled, those that
+    finished are in the results table, the exit code says it (143), and the same command
+    resumes without running them again."""
+    out = tmp_path / "ev"
+    cmd = [sys.executable, "-c", "from clasp_cli.cli.main import main; main()", "eval", "harvest", "--seeds", "1:40"]
+    cmd += ["--clusters", "1", "--stops", "1", "--workers", "1", "--variant", "oracle=--detector oracle"]
+    cmd += ["--out", str(out), "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.time() + 300
+    while not list(out.glob("sessions/*/result.json")) and time.time() < deadline and proc.poll() is None:
+        time.sleep(0.5)
+    proc.send_signal(signal.SIGTERM)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    figures = json.loads(stdout)
+    assert figures["interrupted"] and 1 <= figures["sessions_run"] < 40
+    assert (out / "results.parquet").is_file()
+    # the same command on the seeds that finished: nothing runs again
+    finished = sorted({int(p.parent.name.split("-")[1]) for p in out.glob("sessions/*/result.json")})
+    cmd[cmd.index("1:40")] = ",".join(map(str, finished))
+    again = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
+    assert (again["sessions_run"], again["sessions_skipped"]) == (0, len(finished))

@@ -11,6 +11,7 @@ from ..errors import InputError
 from .options import json_option
 from .output import counted_progress, emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
+from .signals import stop_on_signals
 
 REPORT_FILE = "report.json"
 
@@ -106,12 +107,13 @@ def harvest_command(ctx, sites, seeds, clusters, stops, variants, workers, addre
             results[spec] = result
             bar.update(task, completed=skipped + progress.done)
             if result["status"] != "ok":
-                stderr.print(f"[red]{spec.site} seed {spec.seed} {spec.variant.name}: {result['error']}[/red]")
+                where = f"{spec.site} seed {spec.seed} {spec.variant.name}"
+                stderr.print(f"[red]{where} failed ({progress.failed} so far): {result['error']}[/red]")
 
-        interrupted = False
+        interrupted, came = False, {}
         try:
-            run_all(todo, run_session, workers, address, on_end)
-        except KeyboardInterrupt:
+            run_all(todo, run_session, workers, address, on_end, signals=lambda: stop_on_signals(came))
+        except KeyboardInterrupt:  # Ctrl-C or SIGTERM: what finished is kept and reported
             interrupted = True
     rows = []
     for spec, f in placed:
@@ -140,7 +142,7 @@ def harvest_command(ctx, sites, seeds, clusters, stops, variants, workers, addre
         _print(report)
     if interrupted:
         stderr.print("[yellow]interrupted: the finished sessions are kept; run the same command to resume[/yellow]")
-        ctx.exit(130)
+        ctx.exit(128 + came.get("signum", 2))  # 130 for SIGINT, 143 for SIGTERM
 
 
 @eval_group.command("report")

@@ -18,10 +18,11 @@ class Stopped(KeyboardInterrupt):
 
 
 @contextmanager
-def stop_on_signals():
-    """Yields a dict that holds `signum` once a signal came. The first signal raises Stopped in
-    the main thread; later ones are ignored, so that the safe stop runs to its end."""
-    came: dict = {}
+def stop_on_signals(came: dict | None = None):
+    """Yields a dict (`came`, or a new one) that holds `signum` once a signal came. The first
+    signal raises Stopped in the main thread; later ones are ignored, so that the safe stop
+    runs to its end."""
+    came = {} if came is None else came
 
     def handler(signum, frame):
         if "signum" in came:

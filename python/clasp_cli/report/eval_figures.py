@@ -30,7 +30,7 @@ def evaluation_figures(folder: Path, rows: list[dict], report: dict) -> list[str
 
 
 def _success_strip(path: Path, site: str, site_report: dict, by_variant: dict) -> str:
-    fig, ax = plt.subplots(figsize=(1.8 + 1.6 * len(by_variant), 4))
+    fig, ax = plt.subplots(figsize=(2.6 + 1.6 * len(by_variant), 4))
     rng = np.random.default_rng(0)  # horizontal jitter only
     for i, (name, seeds) in enumerate(by_variant.items()):
         rates = [g / p for g, p in seeds.values() if p]
@@ -49,7 +49,7 @@ def _success_strip(path: Path, site: str, site_report: dict, by_variant: dict) -
     ax.set_xticks(range(len(by_variant)), list(by_variant))
     ax.set_ylabel("clusters grasped of presented, per seed (%)")
     ax.set_ylim(-2, 102)
-    ax.set_title(f"{site}: success per seed; pooled rate with its Wilson 95% interval", fontsize=9)
+    ax.set_title(f"{site}: success per seed (dots);\npooled, with its Wilson 95% interval (bar)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -58,7 +58,7 @@ def _success_strip(path: Path, site: str, site_report: dict, by_variant: dict) -
 
 def _paired_differences(path: Path, site: str, site_report: dict, by_variant: dict) -> str:
     pairs = site_report["paired"]
-    fig, ax = plt.subplots(figsize=(1.8 + 1.8 * len(pairs), 4))
+    fig, ax = plt.subplots(figsize=(2.6 + 1.8 * len(pairs), 4))
     rng = np.random.default_rng(0)
     for i, c in enumerate(pairs):
         a, b = by_variant[c["a"]], by_variant[c["b"]]
@@ -70,7 +70,7 @@ def _paired_differences(path: Path, site: str, site_report: dict, by_variant: di
     ax.axhline(0, color="grey", lw=0.8)
     ax.set_xticks(range(len(pairs)), [f"{c['b']}\nless {c['a']}" for c in pairs])
     ax.set_ylabel("success difference per seed (points)")
-    ax.set_title(f"{site}: paired differences; pooled, with the paired-bootstrap 95% interval", fontsize=9)
+    ax.set_title(f"{site}: differences per seed (dots);\npooled, paired-bootstrap 95% interval (bar)", fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -80,7 +80,7 @@ def _paired_differences(path: Path, site: str, site_report: dict, by_variant: di
 def _reasons(path: Path, site: str, site_report: dict) -> str:
     variants = site_report["variants"]
     reasons = sorted({k for v in variants.values() for k in v["not_grasped"]})
-    fig, ax = plt.subplots(figsize=(7, 1.2 + 0.5 * len(variants)))
+    fig, ax = plt.subplots(figsize=(7, 1.9 + 0.5 * len(variants)))
     left = np.zeros(len(variants))
     colours = plt.get_cmap("tab10")
     for j, reason in enumerate(reasons):
@@ -92,8 +92,8 @@ def _reasons(path: Path, site: str, site_report: dict) -> str:
     ax.set_yticks(range(len(variants)), list(variants))
     ax.set_xlabel("presented clusters not grasped (%)")
     ax.set_title(f"{site}: why clusters were not grasped", fontsize=9)
-    if reasons:
-        ax.legend(fontsize=7, loc="lower right")
+    if reasons:  # below the bars, not over them
+        ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.45), ncol=min(3, len(reasons)))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -10,11 +10,12 @@ failed with its error and the others go on."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Callable, ContextManager
 
 from ..errors import InputError
 from .spec import SessionSpec
@@ -54,30 +55,26 @@ def run_all(
     workers: int | None,
     address: str | None,
     on_end: Callable[[SessionSpec, dict, Progress], None],
+    signals: Callable[[], ContextManager] = contextlib.nullcontext,
 ) -> Progress:
     """These sessions on Ray, each run into its folder by `session(spec, folder) -> result`: a
     local Ray on this machine's cores with no address (the embedded default), else the cluster
-    at `address`; `on_end` hears of each as it ends. Ctrl-C cancels what has not finished and
-    keeps what has (KeyboardInterrupt is raised again after the cancel)."""
+    at `address`; `on_end` hears of each as it ends. `signals()` is entered once Ray has
+    started (ray.init installs a SIGTERM handler of its own that exits at once): a
+    KeyboardInterrupt from it, or from Ctrl-C, cancels what has not finished and keeps what has,
+    and is raised again after the cancel."""
     import ray
 
     progress = Progress()
     if not todo:
         return progress
     _start_ray(workers, address)
-    task = ray.remote(num_cpus=1, max_retries=TASK_RETRIES)(session)
-    pending = {task.remote(spec, str(folder)): spec for spec, folder in todo}
+    pending = {}
     try:
-        while pending:
-            ready, _ = ray.wait(list(pending), num_returns=1)
-            spec = pending.pop(ready[0])
-            try:
-                result = ray.get(ready[0])
-            except ray.exceptions.RayError as exc:  # the worker died twice: the session failed
-                result = {"status": "failed", "error": f"worker lost: {str(exc).strip().splitlines()[0]}"}
-            progress.done += 1
-            progress.failed += result["status"] != "ok"
-            on_end(spec, result, progress)
+        with signals():
+            task = ray.remote(num_cpus=1, max_retries=TASK_RETRIES)(session)
+            pending = {task.remote(spec, str(folder)): spec for spec, folder in todo}
+            _gather(pending, progress, on_end)
     except KeyboardInterrupt:
         for ref in pending:
             ray.cancel(ref, force=True)
@@ -85,6 +82,24 @@ def run_all(
     finally:
         ray.shutdown()
     return progress
+
+
+def _gather(pending: dict, progress: Progress, on_end) -> None:
+    """Each session's result as it ends; a worker lost twice is the session's failure."""
+    import ray
+
+    while pending:
+        ready, _ = ray.wait(list(pending), num_returns=1, timeout=1.0)  # back each second: a signal is seen
+        if not ready:
+            continue
+        spec = pending.pop(ready[0])
+        try:
+            result = ray.get(ready[0])
+        except ray.exceptions.RayError as exc:  # the worker died twice: the session failed
+            result = {"status": "failed", "error": f"worker lost: {str(exc).strip().splitlines()[0]}"}
+        progress.done += 1
+        progress.failed += result["status"] != "ok"
+        on_end(spec, result, progress)
 
 
 def _start_ray(workers: int | None, address: str | None) -> None:
@@ -99,7 +114,8 @@ def _start_ray(workers: int | None, address: str | None) -> None:
                 raise InputError("--workers is for a local Ray: a cluster's workers are its nodes' CPUs")
             ray.init(address=address, **common)
         else:
-            ray.init(num_cpus=workers or os.cpu_count(), include_dashboard=False, **common)
+            # "local": a Ray of its own, even where a `ray start` cluster runs on this machine
+            ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False, **common)
     except ConnectionError as exc:
         raise InputError(f"no Ray cluster at {address}: {exc}") from None
 
