@@ -1,5 +1,7 @@
 # An indoor bench: a few clusters hanging from a stand, no leaves, even light. For gripper
 # tests, force sweeps and quick checks.
+# Seeds (docs/evaluation.md): 0-999 are development seeds, on which the constants below may be
+# tuned; 1000-1999 are evaluation seeds, never used to choose a value here.
 name: lab
 kind: bench
 description: indoor test bench, clusters hung from a bar on a stand

@@ -1,6 +1,8 @@
 # Tifton, Georgia: the blueberry research farm of the field trial (SPEC 7). What the simulator
 # needs of the place and of this machine there. Lengths in the arm base frame (x forward at
 # azimuth 0, z up), unless the key says otherwise.
+# Seeds (docs/evaluation.md): 0-999 are development seeds, on which the constants below may be
+# tuned; 1000-1999 are evaluation seeds, never used to choose a value here.
 name: tifton
 kind: field
 description: open-field rabbiteye and southern highbush rows, harvested from a Rover Robotics MAX platform
