@@ -4,6 +4,7 @@ rest complete, the results table read back by DuckDB, and a second run that skip
 finished."""
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -160,3 +161,28 @@ def test_sigterm_stops_the_evaluation_and_keeps_what_finished(tmp_path):
     cmd[cmd.index("1:40")] = ",".join(map(str, finished))
     again = json.loads(subprocess.run(cmd, capture_output=True, text=True, check=True).stdout)
     assert (again["sessions_run"], again["sessions_skipped"]) == (0, len(finished))
+
+
+def test_a_worker_killed_mid_session_has_its_session_run_again(tmp_path):
+    """SIGKILL to the Ray worker running a session (the out-of-memory killer's way): Ray runs
+    the task again in a new worker, and the evaluation ends with every session finished."""
+    out = tmp_path / "ev"
+    cmd = [sys.executable, "-c", "from clasp_cli.cli.main import main; main()", "eval", "harvest", "--seeds", "1:2"]
+    cmd += ["--clusters", "1", "--stops", "1", "--workers", "1", "--variant", "oracle=--detector oracle"]
+    cmd += ["--out", str(out), "--json"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline, killed = time.time() + 300, None
+    while killed is None and time.time() < deadline and proc.poll() is None:
+        if list(out.glob("sessions/*/args.json")):  # a session has begun in a worker
+            ps = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout.splitlines()
+            workers = [int(line.split()[0]) for line in ps if "ray::run_session" in line]
+            if workers:
+                os.kill(workers[0], signal.SIGKILL)
+                killed = workers[0]
+        time.sleep(0.2)
+    stdout, stderr = proc.communicate(timeout=300)
+    assert killed is not None, "no worker was seen running a session"
+    assert proc.returncode == 0, stderr
+    assert "worker died" in stderr  # Ray's word of it goes to stderr: stdout holds the JSON alone
+    figures = json.loads(stdout)
+    assert (figures["sessions_run"], figures["sessions_failed"]) == (2, 0)

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import contextlib
+import sys
 from pathlib import Path
 
 import click
@@ -19,7 +21,6 @@ REPORT_FILE = "report.json"
 def run_session(spec, folder: str) -> dict:
     """One session in this process (a Ray worker's): `clasp harvest` into `folder`; its result,
     also written there: status 'ok' with the summary, or 'failed' with the error's line."""
-    import contextlib
     import io
     import json
     import os
@@ -112,7 +113,9 @@ def harvest_command(ctx, sites, seeds, clusters, stops, variants, workers, addre
 
         interrupted, came = False, {}
         try:
-            run_all(todo, run_session, workers, address, on_end, signals=lambda: stop_on_signals(came))
+            # Ray's driver prints what its nodes report (a worker that died) on stdout: stdout is for --json
+            with contextlib.redirect_stdout(sys.stderr):
+                run_all(todo, run_session, workers, address, on_end, signals=lambda: stop_on_signals(came))
         except KeyboardInterrupt:  # Ctrl-C or SIGTERM: what finished is kept and reported
             interrupted = True
     rows = []
