@@ -3,9 +3,11 @@
 import time
 
 import numpy as np
+import pytest
 
 from clasp_cli.devices.hw.arm import HardwareArm
 from clasp_cli.devices.ports import JointState
+from clasp_cli.errors import ServoAlert
 from clasp_cli.harvest.arm_moves import LATE_FACTOR, LATE_S, ArmMover
 from clasp_cli.planning.motion import Trajectory
 
@@ -38,6 +40,24 @@ def test_a_stream_slower_than_its_rate_skips_samples_and_ends_on_time():
     assert took < 2.0
     assert len(steppers.goals) < 40
     assert steppers.goals[-1]["azimuth"] == 1.0 and dynamixels.goals[-1]["wrist_roll"] == 1.0
+
+
+class AlertingJoints(SlowJoints):
+    """A servo on the bus shuts down (an overload) while the stream sends its goals."""
+
+    def command(self, targets):
+        raise ServoAlert("finger_left (id 7) hardware error: overload", "finger_left", ["overload"])
+
+
+def test_a_servo_alert_met_by_the_stream_reaches_the_caller_as_itself():
+    """The harvest recovers a ServoAlert in its gripping phases (a reboot); met by the stream
+    thread, it must reach the caller as a ServoAlert, not as a plain fault that ends the session."""
+    arm = HardwareArm(NAMES, SlowJoints(NAMES[:2], 0.0), AlertingJoints(NAMES[2:], 0.0), clock=None)
+    arm.follow(np.linspace(0.0, 1.0, 3), np.zeros((3, 6)))
+    arm._thread.join(timeout=5.0)
+    with pytest.raises(ServoAlert) as alert:
+        arm.state()
+    assert alert.value.servo == "finger_left" and alert.value.errors == ["overload"]
 
 
 class VirtualClock:

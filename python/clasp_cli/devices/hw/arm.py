@@ -27,7 +27,7 @@ class HardwareArm:
         self.io_lock = threading.Lock()  # one exchange with the controllers at a time
         self._thread: threading.Thread | None = None
         self._cancel = threading.Event()
-        self.fault: str | None = None
+        self.fault: DeviceError | None = None  # what the stream met, raised as it was (a ServoAlert stays one)
         self._last_sent: np.ndarray | None = None
 
     def _send(self, q: np.ndarray) -> None:
@@ -43,7 +43,7 @@ class HardwareArm:
         blocked one."""
         if self.fault is not None:
             fault, self.fault = self.fault, None
-            raise DeviceError(fault)
+            raise fault
         with self.io_lock:
             sp, sv, steppers_moving = self.steppers.state()
             dp, dv = self.dynamixels.state()
@@ -84,7 +84,7 @@ class HardwareArm:
                 if not self._cancel.is_set():
                     self._send(path[-1])
             except DeviceError as exc:  # the controllers already made themselves safe
-                self.fault = str(exc)
+                self.fault = exc
 
         self._thread = threading.Thread(target=stream, daemon=True)
         self._thread.start()
