@@ -186,3 +186,9 @@ def test_a_worker_killed_mid_session_has_its_session_run_again(tmp_path):
     assert "worker died" in stderr  # Ray's word of it goes to stderr: stdout holds the JSON alone
     figures = json.loads(stdout)
     assert (figures["sessions_run"], figures["sessions_failed"]) == (2, 0)
+
+
+def test_a_cluster_address_nothing_answers_at_is_one_line():
+    r = CliRunner().invoke(cli, ["eval", "harvest", "--seeds", "1", "--address", "127.0.0.1:1", "--clusters", "1"])
+    assert isinstance(r.exception, InputError)
+    assert "no Ray cluster at 127.0.0.1:1" in str(r.exception)

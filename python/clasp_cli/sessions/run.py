@@ -112,12 +112,26 @@ def _start_ray(workers: int | None, address: str | None) -> None:
         if address:
             if workers is not None:
                 raise InputError("--workers is for a local Ray: a cluster's workers are its nodes' CPUs")
+            _check_reachable(address)
             ray.init(address=address, **common)
         else:
             # "local": a Ray of its own, even where a `ray start` cluster runs on this machine
             ray.init(address="local", num_cpus=workers or os.cpu_count(), include_dashboard=False, **common)
     except ConnectionError as exc:
         raise InputError(f"no Ray cluster at {address}: {exc}") from None
+
+
+def _check_reachable(address: str) -> None:
+    """A HOST:PORT that nothing answers at is one line now: Ray itself waits minutes for it."""
+    import socket
+
+    host, _, port = address.rpartition(":")
+    if "://" in address or not port.isdigit():
+        return  # ray://, auto: Ray's own forms, left to it
+    try:
+        socket.create_connection((host or "127.0.0.1", int(port)), timeout=5).close()
+    except OSError as exc:
+        raise InputError(f"no Ray cluster at {address}: {exc.strerror or exc}") from None
 
 
 def _root() -> Path:
