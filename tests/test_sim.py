@@ -12,6 +12,7 @@ from click.testing import CliRunner
 from clasp_cli.cli.main import cli
 from clasp_cli.devices import Arm, Camera, Clock, Gripper
 from clasp_cli.errors import InputError
+from clasp_cli.sim import render
 from clasp_cli.sim.adapters import SimArm, SimCamera, SimClock, SimGripper
 from clasp_cli.sim.field import generate_field
 from clasp_cli.sim.mjcf import robot_mjcf
@@ -83,6 +84,40 @@ def test_boxes_agree_with_the_camera_model(robot, tifton, world, global_frame):
         assert all(0.2 <= lab.visible_fraction <= 1 for lab in f.extra["labels"])
     assert checked >= 8
     assert centre_hits >= 0.8 * checked
+
+
+def test_a_kept_render_context_draws_the_next_stop_as_a_new_one_would(robot, tifton):
+    """A render context kept from one stop's model, its meshes uploaded again, draws another
+    stop (other leaves) pixel for pixel as one made for it; a camera of another size, or a
+    model with other textures, gets a context of its own."""
+
+    def drop_kept():
+        while render._kept:
+            render._kept.pop().free()
+
+    def frame(world, keep: bool):
+        cam = CameraRenderer(world, "global", world.global_model, scale=0.25)
+        try:
+            return cam.grab(np.random.default_rng(0), with_labels=False)
+        finally:
+            cam.close()
+            if not keep:
+                drop_kept()
+
+    drop_kept()
+    first, second = SimWorld(robot, tifton, seed=9, stop=0), SimWorld(robot, tifton, seed=9, stop=3)
+    frame(first, keep=True)
+    kept = render._kept[0]
+    reused = frame(second, keep=True)
+    assert render._kept[0] is kept  # the same context served the second stop
+    fresh = frame(second, keep=False)
+    assert np.array_equal(reused.rgb, fresh.rgb) and not np.array_equal(reused.rgb, frame(first, keep=False).rgb)
+    assert np.array_equal(reused.depth_m, fresh.depth_m, equal_nan=True)
+    assert not render._kept
+    other = mujoco.MjModel.from_xml_string(
+        '<mujoco><asset><texture name="t" type="2d" builtin="checker" width="8" height="8"/></asset></mujoco>'
+    )
+    assert not kept.serves(other, kept.size[0], kept.size[1]) and not kept.serves(second.model, 64, 64)
 
 
 def test_visibility_from_the_global_camera_is_near_the_surveyed_40_percent(robot, tifton):

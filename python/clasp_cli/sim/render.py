@@ -3,6 +3,7 @@ segmentation that gives each berry's visible pixels, hence labels with occlusion
 
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass
 
 import mujoco
@@ -15,6 +16,76 @@ from .world import SimWorld
 
 MIN_VISIBLE_FRACTION = 0.2  # a berry less visible than this is not labelled (SPEC 4)
 CLUSTER_VISIBLE_FRACTION = 0.3  # a cluster counts as seen when this share of its berries is labelled
+
+
+class RenderContext:
+    """An offscreen GL context and MuJoCo's render context in it, made for one model and kept
+    for the next model of the same make-up: a harvest opens a new model at every stop (its own
+    leaves), and on Mesa a render context cost 0.17 s to make where re-uploading the stop's
+    meshes costs 0.03 s (14 of them made a session, 2.5 s). What a render context holds of its
+    model is its meshes, height fields and textures: a model with as many meshes and height
+    fields, the same textures and the same visual quality gets them uploaded into a kept one."""
+
+    def __init__(self, model: mujoco.MjModel, width: int, height: int):
+        self.size, self.make_up = (width, height), make_up(model)
+        self.gl = mujoco.GLContext(width, height)
+        self.gl.make_current()
+        # the smallest font: no frame carries text, and the 150% one took 130 of a context's 200 ms
+        self.context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_50)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
+        self.context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # the buffer _metric converts
+
+    def serves(self, model: mujoco.MjModel, width: int, height: int) -> bool:
+        return self.size == (width, height) and self.make_up == make_up(model)
+
+    def take_up(self, model: mujoco.MjModel) -> None:
+        self.gl.make_current()
+        for mesh in range(model.nmesh):
+            mujoco.mjr_uploadMesh(model, self.context, mesh)
+        for hfield in range(model.nhfield):
+            mujoco.mjr_uploadHField(model, self.context, hfield)
+        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
+
+    def free(self) -> None:
+        self.gl.make_current()
+        self.context.free()
+        self.gl.free()
+
+
+def make_up(model: mujoco.MjModel) -> tuple:
+    """What a render context bakes in of a model besides its meshes and height fields."""
+    q, g = model.vis.quality, model.vis.global_
+    textures = hashlib.blake2b(model.tex_data.tobytes(), digest_size=16)
+    for a in (model.tex_type, model.tex_width, model.tex_height, model.tex_nchannel):
+        textures.update(a.tobytes())
+    return (
+        model.nmesh,
+        model.nhfield,
+        model.nskin,
+        model.nflex,
+        textures.digest(),
+        (q.shadowsize, q.offsamples, q.numslices, q.numstacks, q.numquads, g.offwidth, g.offheight),
+    )
+
+
+KEPT_CONTEXTS = 4  # closed renderers' contexts kept for the next stop's (a harvest has two cameras)
+_kept: list[RenderContext] = []
+
+
+def render_context(model: mujoco.MjModel, width: int, height: int) -> RenderContext:
+    """A kept render context that serves this model, its meshes uploaded, or a new one."""
+    for k, ctx in enumerate(_kept):
+        if ctx.serves(model, width, height):
+            del _kept[k]
+            ctx.take_up(model)
+            return ctx
+    return RenderContext(model, width, height)
+
+
+def keep(ctx: RenderContext) -> None:
+    _kept.insert(0, ctx)
+    while len(_kept) > KEPT_CONTEXTS:
+        _kept.pop().free()
 
 
 @dataclass(frozen=True)
@@ -43,18 +114,14 @@ class CameraRenderer:
         self.width = int(round(model.intrinsics.width * scale))
         self.height = int(round(model.intrinsics.height * scale))
         self.scale = scale
-        self._gl = mujoco.GLContext(self.width, self.height)
-        self._gl.make_current()
+        self._render = render_context(world.model, self.width, self.height)
+        self._gl, self._context = self._render.gl, self._render.context
         # room for every geom of the scene: a full buffer silently drops some
         self._scene = mujoco.MjvScene(world.model, maxgeom=world.model.ngeom + world.canopy_model.ngeom + 500)
         self._perturb = mujoco.MjvPerturb()
         self._canopy_alpha = world.canopy_model.geom_rgba[:, 3].copy()
         self._canopy_from = 0  # the scene's first canopy geom, after the robot's
         self._canopy_drawn = np.zeros(0, np.int64)  # canopy geom ids in scene order from there
-        # the smallest font: no frame carries text, and the 150% one took 130 of a context's 200 ms
-        self._context = mujoco.MjrContext(world.model, mujoco.mjtFontScale.mjFONTSCALE_50)
-        mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
-        self._context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # the buffer _metric converts
         self._rect = mujoco.MjrRect(0, 0, self.width, self.height)
         self._option = mujoco.MjvOption()
         self._camera = mujoco.MjvCamera()
@@ -65,11 +132,10 @@ class CameraRenderer:
         self._far = np.float32(world.model.vis.map.zfar * extent)
 
     def close(self) -> None:
-        if self._context is not None:
-            self._gl.make_current()
-            self._context.free()
-            self._context = None
-            self._gl.free()
+        """The render context goes back to be kept for the next model (see RenderContext)."""
+        if self._render is not None:
+            keep(self._render)
+            self._render = self._gl = self._context = None
 
     def __enter__(self):
         return self
