@@ -4,7 +4,6 @@ Runtime and PyTorch alike, and the site wires it into perception per camera."""
 
 import dataclasses
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +15,7 @@ from clasp_cli.data.evaluation import iou
 from clasp_cli.errors import InputError
 from clasp_cli.paths import project_root
 from clasp_cli.perception.detector_choice import camera_detectors
+from clasp_cli.perception.onnx_yolo import OnnxYolo
 from clasp_cli.perception.yolo import THREADS_ENV, ready_model
 from clasp_cli.perception.yolo_detector import YoloDetector
 from clasp_cli.robot import load_robot
@@ -138,19 +138,38 @@ def test_a_window_is_detected_at_the_frame_scale_and_boxed_in_frame_pixels(eye_f
     assert inside >= 10 and same / inside >= 0.8
 
 
-def test_a_thread_bound_detector_keeps_to_its_threads_and_finds_the_same_boxes(eye_frames, monkeypatch):
+@pytest.mark.parametrize(
+    "window, imgsz, conf",
+    [(None, 896, 0.45), (None, 640, 0.25), ((37, 5, 350, 311), 480, 0.25), ((0, 100, 639, 200), 1024, 0.1)],
+)
+def test_onnx_runtime_alone_gives_the_boxes_of_ultralytics_predictor(eye_frames, window, imgsz, conf):
+    """The harvest's detector runs the .onnx on ONNX Runtime without Ultralytics' predictor
+    (perception/onnx_yolo.py): on the same frames, crops of odd shapes among them, it gives the
+    predictor's boxes, classes and confidences, in its order."""
+    onnx = MODELS / "berry-yolo26n.onnx"
+    ours, theirs = OnnxYolo(onnx), ready_model(str(onnx), imgsz)
+    found = 0
+    for frame in eye_frames:
+        x0, y0, x1, y1 = window or (0, 0, frame.rgb.shape[1] - 1, frame.rgb.shape[0] - 1)
+        rgb = np.ascontiguousarray(frame.rgb[y0 : y1 + 1, x0 : x1 + 1])
+        xyxy, cls, score = ours.boxes(rgb, imgsz, conf)
+        ref = theirs.predict(np.ascontiguousarray(rgb[..., ::-1]), imgsz=imgsz, conf=conf, verbose=False)[0].boxes
+        assert cls.tolist() == ref.cls.numpy().astype(int).tolist()
+        assert np.allclose(xyxy, ref.xyxy.numpy(), atol=1e-3) and np.allclose(score, ref.conf.numpy(), atol=1e-6)
+        found += len(cls)
+    assert found >= 8  # boxes were compared, not empty lists
+
+
+def test_a_thread_bound_detector_keeps_to_its_threads_and_finds_the_same_boxes(eye_frames):
     """clasp eval's workers bound ONNX Runtime to one thread each (CLASP_DETECTOR_THREADS): its
     own pool would span every core and two workers would fight for both."""
-    onnx = str(MODELS / "berry-yolo26n.onnx")
+    onnx = MODELS / "berry-yolo26n.onnx"
     imgsz = load_site("tifton").detector.imgsz["eye_in_hand"]
-    monkeypatch.delenv(THREADS_ENV, raising=False)
-    free = ready_model(onnx, imgsz)
-    monkeypatch.setenv(THREADS_ENV, "1")
-    bound = ready_model(onnx, imgsz)
-    assert bound.predictor.model.backend.session.get_session_options().intra_op_num_threads == 1
-    assert free.predictor.model.backend.session.get_session_options().intra_op_num_threads != 1
+    free, bound = OnnxYolo(onnx), OnnxYolo(onnx, threads=1)
+    assert bound.session.get_session_options().intra_op_num_threads == 1
+    assert free.session.get_session_options().intra_op_num_threads != 1
     for frame in eye_frames[:2]:
-        a, b = (YoloDetector(Path(onnx), imgsz, model=m).detect(frame) for m in (free, bound))
+        a, b = (YoloDetector(onnx, imgsz, model=m).detect(frame) for m in (free, bound))
         assert [d.box for d in a] == [d.box for d in b] and [d.cls for d in a] == [d.cls for d in b]
 
 
@@ -158,14 +177,22 @@ def test_a_thread_bound_detector_keeps_to_its_threads_and_finds_the_same_boxes(e
 def test_a_bad_detector_thread_count_is_one_line(value, monkeypatch):
     monkeypatch.setenv(THREADS_ENV, value)
     with pytest.raises(InputError, match=f"{THREADS_ENV}='{value}'"):
-        ready_model(str(MODELS / "berry-yolo26n.onnx"), 320)
+        YoloDetector(MODELS / "berry-yolo26n.onnx", 320)
+
+
+@pytest.mark.parametrize("content", [b"", b"\x00\xff garbage" * 50])
+def test_a_damaged_onnx_file_is_one_line(tmp_path, content):
+    bad = tmp_path / "model.onnx"
+    bad.write_bytes(content)
+    with pytest.raises(InputError, match="not an ONNX model"):
+        OnnxYolo(bad)
 
 
 def test_a_frame_the_same_as_the_last_is_not_run_through_the_model_again(eye_frames):
     det = YoloDetector(MODELS / "berry-yolo26n.onnx", imgsz=load_site("tifton").detector.imgsz["eye_in_hand"])
     runs = []
-    predict = det.model.predict
-    det.model = type("Counted", (), {"predict": lambda self, *a, **k: runs.append(1) or predict(*a, **k)})()
+    boxes = det.model.boxes
+    det.model = type("Counted", (), {"boxes": lambda self, *a, **k: runs.append(1) or boxes(*a, **k)})()
     first = det.detect(eye_frames[0])
     assert det.detect(eye_frames[0]) == first and len(runs) == 1
     changed = eye_frames[0].rgb.copy()

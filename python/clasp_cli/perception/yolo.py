@@ -109,20 +109,16 @@ def ready_model(model: str, imgsz: int, device: str = "cpu"):
     the one-off set-up time out of the first real frame's latency."""
     import numpy as np
 
-    threads = detector_threads()
     yolo = load_model(model)
-    blank = np.zeros((imgsz, imgsz, 3), np.uint8)
-    yolo.predict(blank, imgsz=imgsz, device=device, verbose=False)
-    if threads and Path(model).suffix == ".onnx":
-        _limit_onnx_threads(yolo, model, threads)
-        yolo.predict(blank, imgsz=imgsz, device=device, verbose=False)
+    yolo.predict(np.zeros((imgsz, imgsz, 3), np.uint8), imgsz=imgsz, device=device, verbose=False)
     return yolo
 
 
-# The threads one detector may use, where the process shares its cores with others (clasp eval's
-# Ray workers set it to 1). PyTorch keeps to OMP_NUM_THREADS (and bounds itself then), but ONNX Runtime sizes its own
-# pool to every core whatever the environment says: two workers on two cores then contend for
-# both, and two workers ran 1.61x a serial loop where the target is 1.8x (bench/eval.py).
+# The threads the harvest's detector may use, where the process shares its cores with others
+# (clasp eval's Ray workers set it to 1). PyTorch keeps to OMP_NUM_THREADS (and bounds itself
+# then), but ONNX Runtime sizes its own pool to every core whatever the environment says: two
+# workers on two cores then contend for both, and two workers ran 1.61x a serial loop where the
+# target is 1.8x (bench/eval.py). OnnxYolo takes it.
 THREADS_ENV = "CLASP_DETECTOR_THREADS"
 
 
@@ -133,15 +129,3 @@ def detector_threads() -> int | None:
     if not value.isdigit() or int(value) < 1:
         raise InputError(f"{THREADS_ENV}={value!r}: a number of threads, 1 or more")
     return int(value)
-
-
-def _limit_onnx_threads(yolo, model: str, threads: int) -> None:
-    """The .onnx's ONNX Runtime session rebuilt on `threads` intra-op threads. Ultralytics' ONNX
-    backend takes session options, but YOLO() does not pass them on, so its session is replaced."""
-    import onnxruntime
-
-    backend = yolo.predictor.model.backend
-    options = onnxruntime.SessionOptions()
-    options.intra_op_num_threads = threads
-    options.inter_op_num_threads = 1
-    backend.session = onnxruntime.InferenceSession(model, options, providers=backend.session.get_providers())

@@ -1,6 +1,6 @@
-"""The learned berry detector on camera frames: YOLO26n through Ultralytics' predictor, on ONNX
-Runtime when given the exported .onnx (2-3x faster than PyTorch on this CPU, bench/detect.py)
-or on PyTorch with the .pt."""
+"""The learned berry detector on camera frames: YOLO26n on ONNX Runtime when given the exported
+.onnx (2-3x faster than PyTorch on this CPU, bench/detect.py; perception/onnx_yolo.py), or
+through Ultralytics' predictor on PyTorch with the .pt."""
 
 from __future__ import annotations
 
@@ -14,14 +14,31 @@ import numpy as np
 
 from ..devices.ports import CameraFrame
 from .detections import Detection
-from .yolo import ready_model
+from .onnx_yolo import OnnxYolo
+from .yolo import detector_threads, ready_model
+
+
+class UltralyticsYolo:
+    """A .pt through Ultralytics' predictor, with OnnxYolo's boxes()."""
+
+    def __init__(self, weights: Path, imgsz: int, device: str):
+        self.yolo, self.device = ready_model(str(weights), imgsz, device), device
+
+    def boxes(self, rgb: np.ndarray, imgsz: int, conf: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        bgr = np.ascontiguousarray(rgb[..., ::-1])  # Ultralytics takes arrays as OpenCV's BGR
+        with contextlib.redirect_stdout(sys.stderr):  # Ultralytics prints; stdout is for --json
+            b = self.yolo.predict(bgr, imgsz=imgsz, conf=conf, device=self.device, verbose=False)[0].boxes
+        return b.xyxy.cpu().numpy(), b.cls.cpu().numpy().astype(int), b.conf.cpu().numpy()
 
 
 @lru_cache(maxsize=4)
-def _ready(weights: Path, mtime_ns: int, imgsz: int, device: str):
-    """The model loaded and warmed up once per process and file version (an evaluation's worker
-    runs session after session with the same weights); predictions do not change it."""
-    return ready_model(str(weights), imgsz, device)
+def _loaded(weights: Path, mtime_ns: int, imgsz: int, device: str, threads: int | None):
+    """The model loaded once per process and file version (an evaluation's worker runs session
+    after session with the same weights); predictions do not change it."""
+    if weights.suffix == ".onnx" and device == "cpu":
+        return OnnxYolo(weights, threads)
+    with contextlib.redirect_stdout(sys.stderr):
+        return UltralyticsYolo(weights, imgsz, device)
 
 
 class YoloDetector:
@@ -31,8 +48,8 @@ class YoloDetector:
     def __init__(self, weights: Path, imgsz: int, conf: float = 0.25, device: str = "cpu", model=None):
         self.weights, self.imgsz, self.conf, self.device = Path(weights), imgsz, conf, device
         if model is None:
-            with contextlib.redirect_stdout(sys.stderr):  # Ultralytics prints; stdout is for --json
-                model = _ready(self.weights.resolve(), self.weights.stat().st_mtime_ns, imgsz, device)
+            weights = self.weights.resolve()
+            model = _loaded(weights, weights.stat().st_mtime_ns, imgsz, device, detector_threads())
         self.model = model
         self._last: tuple[tuple, list[Detection]] | None = None
 
@@ -52,13 +69,8 @@ class YoloDetector:
         key = (window, imgsz, hashlib.blake2b(crop.tobytes(), digest_size=16).digest())
         if self._last is not None and self._last[0] == key:
             return list(self._last[1])
-        bgr = np.ascontiguousarray(crop[..., ::-1])  # Ultralytics takes arrays as OpenCV's BGR
-        with contextlib.redirect_stdout(sys.stderr):
-            res = self.model.predict(bgr, imgsz=imgsz, conf=self.conf, device=self.device, verbose=False)[0]
         out = []
-        for (bx0, by0, bx1, by1), c, s in zip(
-            res.boxes.xyxy.cpu().numpy(), res.boxes.cls.cpu().numpy().astype(int), res.boxes.conf.cpu().numpy()
-        ):
+        for (bx0, by0, bx1, by1), c, s in zip(*self.model.boxes(np.ascontiguousarray(crop), imgsz, self.conf)):
             # edges to inclusive pixel indices of the whole frame, as the labels and the depth
             # projection use them
             box = (
