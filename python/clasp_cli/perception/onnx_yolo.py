@@ -76,7 +76,8 @@ class OnnxYolo:
         img = rgb if (w, h) == (new_w, new_h) else cv2.resize(rgb, (new_w, new_h), interpolation=cv2.INTER_LINEAR)
         top, bottom, left, right = round(dh - 0.1), round(dh + 0.1), round(dw - 0.1), round(dw + 0.1)
         img = cv2.copyMakeBorder(img, top, bottom, left, right, cv2.BORDER_CONSTANT, value=(PAD_VALUE,) * 3)
-        x = img.transpose(2, 0, 1)[None].astype(np.float32) / np.float32(255)
+        x = np.ascontiguousarray(img.transpose(2, 0, 1))[None].astype(np.float32)
+        x /= np.float32(255)
         return x, img.shape[:2]
 
 
