@@ -21,6 +21,7 @@ from clasp_cli.force.analysis import (
     selective_window,
     trial_force,
 )
+from clasp_cli.paths import project_root
 from conftest import assert_figure
 
 
@@ -123,7 +124,7 @@ def test_gripper_test_command_reports_its_outcome(tmp_path):
         "berries_per_min",
     ):
         assert key in s
-    assert s["termination"] in ("current", "vision", "fault", "time limit")
+    assert s["termination"] in ("current", "vision", "stalled", "time limit") or s["termination"].startswith("fault: ")
     assert s["transitions"][0]["to"] == "close"
     assert 0 <= s["mature_detached"] <= s["mature_total"]
 
@@ -131,21 +132,30 @@ def test_gripper_test_command_reports_its_outcome(tmp_path):
 def test_selective_setpoint_from_a_sweep_spares_immature_berries(tmp_path):
     """Issue 7's target: with the shipped sweep's recommendation by cluster width, on every
     hand-aligned lab cluster of five seeds, >= 90% of mature berries come off and <= 5% of
-    immature ones do."""
-    result = CliRunner().invoke(
-        cli,
-        ["gripper", "selectivity", "--site", "lab", "--seeds", "1:5", "--out", str(tmp_path / "sel"), "--json"],
-        catch_exceptions=False,
-    )
-    s = json.loads(result.stdout)
-    rows = (tmp_path / "sel" / "clusters.csv").read_text().splitlines()
-    assert len(rows) == 1 + s["clusters"] and assert_figure(tmp_path / "sel" / "selectivity.png") is None
-    assert s["mature_total"] > 80 and s["immature_total"] > 100  # enough berries for the shares to mean something
-    assert s["mature_detached"] / s["mature_total"] >= 0.90
-    assert s["immature_detached"] / s["immature_total"] <= 0.05
+    immature ones do. The throughput is calibrated under SPEC 5.4's own termination (no stop
+    on a stalled harvest); the stall stop takes nothing more off and only ends sooner."""
+
+    def survey(name: str, site: str) -> dict:
+        args = ["gripper", "selectivity", "--site", site, "--seeds", "1:5", "--out", str(tmp_path / name), "--json"]
+        s = json.loads(CliRunner().invoke(cli, args, catch_exceptions=False).stdout)
+        rows = (tmp_path / name / "clusters.csv").read_text().splitlines()
+        assert len(rows) == 1 + s["clusters"] and assert_figure(tmp_path / name / "selectivity.png") is None
+        return s
+
+    published = tmp_path / "lab-published.yaml"
+    text = (project_root() / "calib/sites/lab.yaml").read_text()
+    published.write_text(text.replace("gripper_controller: {}", "gripper_controller: {vision_stall_checks: 0}"))
+    for s in (survey("sel", "lab"), survey("published", str(published))):
+        assert s["mature_total"] > 80 and s["immature_total"] > 100  # enough berries for the shares to mean something
+        assert s["mature_detached"] / s["mature_total"] >= 0.90
+        assert s["immature_detached"] / s["immature_total"] <= 0.05
+    default, spec = (json.loads((tmp_path / n / "summary.json").read_text()) for n in ("sel", "published"))
     # calibrated to the field's hand-aligned 32 berries/min (SPEC 7) on tifton; lab clusters
     # are alike: "about 32" is within a third of it
-    assert 32 / 1.33 < s["berries_per_min"] < 32 * 1.33
+    assert 32 / 1.33 < spec["berries_per_min"] < 32 * 1.33
+    assert "stalled" not in spec["terminations"]
+    assert default["berries_per_min"] >= spec["berries_per_min"]
+    assert default["mature_detached"] >= spec["mature_detached"] - 2
 
 
 def test_hands_on_commands_and_pose_grid(tmp_path):

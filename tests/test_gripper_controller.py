@@ -174,6 +174,7 @@ def test_faults_open_the_fingers_and_stop_the_bands(make_sample, cause):
     assert ctl.state == State.HARVEST
     cmd = ctl.tick(make_sample(t))
     assert ctl.state == State.FAULT and cause in ctl.transitions[-1].cause
+    assert ctl.ended_by == f"fault: {cause}" or ctl.ended_by.startswith(f"fault: {cause} ")
     assert np.all(cmd.finger_position_m == 0) and np.all(cmd.band_velocity_m_s == 0)
     assert ctl.tick(GripperSample(t + DT, MU, np.zeros(2))).band_velocity_m_s.sum() == 0  # stays safe
 
@@ -182,6 +183,42 @@ def test_timeout_is_a_fault():
     ctl, t = calibrated(GripperParams(timeout_s=2.0, vision_period_s=100))
     run(ctl, Plant(), 3.0, t)
     assert ctl.state == State.FAULT and "timeout" in ctl.transitions[-1].cause
+    assert ctl.termination == "fault" and ctl.ended_by == "fault: timeout"
+
+
+def vision_check(ctl, t, count):
+    """One vision check that counts `count` mature berries (in one of its frames)."""
+    for k in range(ctl.p.vision_frames):
+        ctl.tick(GripperSample(t, MU, np.zeros(2), vision_mature_count=count if k == 2 else 0))
+        t += DT
+    return t
+
+
+@pytest.mark.parametrize(
+    "stall_checks, counts, ended_after",
+    [
+        (1, (3, 2, 1, 1), 4),  # berries came off until the fourth check saw as many as the third
+        (1, (3, 3), 2),
+        (2, (3, 3, 2, 2, 2), 5),  # two checks in a row without progress: a fall in between starts again
+        (2, (3, 3, 4), 3),  # a higher count is no progress either (an earlier check missed one)
+        (0, (3, 3, 3, 3), None),  # off: it closes again each time, as SPEC 5.4 has it
+    ],
+)
+def test_a_harvest_that_takes_nothing_more_off_stops_at_a_vision_check(stall_checks, counts, ended_after):
+    """Beyond SPEC 5.4: when no mature berry came off in a whole vision period the bands do not
+    reach the ones left; closing again would only run to the timeout (a fault) and roll the
+    immature berries longer."""
+    ctl, t = calibrated(GripperParams(vision_period_s=1.0, vision_stall_checks=stall_checks, timeout_s=600))
+    for n, count in enumerate(counts, 1):
+        t, _ = run(ctl, Plant(), 3.0, t)  # close, confirm and harvest until the check starts
+        assert ctl.state == State.VISION, n
+        t = vision_check(ctl, t, count)
+        if n == ended_after:
+            assert ctl.state == State.DONE and ctl.termination == ctl.ended_by == "stalled"
+            assert np.all(ctl.alpha == 0)
+            return
+        assert ctl.state == State.CLOSE, n
+    assert ended_after is None
 
 
 def test_parameters_from_a_site_section():

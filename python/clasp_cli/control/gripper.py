@@ -51,7 +51,7 @@ class State(str, Enum):
 
 
 FULLY_CLOSED_STEPS = 3  # closure steps short of 1 that still count as fully closed (see _close)
-INT_FIELDS = frozenset({"window_samples", "vision_frames", "vision_mature_threshold"})
+INT_FIELDS = frozenset({"window_samples", "vision_frames", "vision_mature_threshold", "vision_stall_checks"})
 # Physical bounds of the site keys that have one: an XC330 stalls at about 1.8 A; a controller
 # ticking faster than the bus's 1 Mbps round trip, or waiting for hours, is a typo.
 SITE_KEY_MAX = {
@@ -60,6 +60,7 @@ SITE_KEY_MAX = {
     "window_samples": 500,
     "vision_frames": 100,
     "vision_mature_threshold": 1000,
+    "vision_stall_checks": 100,
     "approach_margin_ma": 1800,
     "harvest_offset_ma": 1800,
     "release_margin_ma": 1800,
@@ -88,6 +89,10 @@ class GripperParams:
     vision_period_s: float = 5.0
     vision_frames: int = 8
     vision_mature_threshold: int = 1  # stop when the largest count falls below this
+    # Beyond SPEC 5.4: stop when this many vision checks in a row saw no fewer mature berries than
+    # the check before (none came off in a whole vision period: the bands do not reach the ones
+    # left), instead of closing again until the timeout; 0 never stops so.
+    vision_stall_checks: int = 1
     calibration_s: float = 0.5
     current_offset_a: float = 0.010  # harvest goal current above mu_i: the grip (from `clasp force sweep`)
     approach_current_offset_a: float = (
@@ -115,6 +120,7 @@ class GripperParams:
         "vision_period_s": ("vision_period_s", 1.0),
         "vision_frames": ("vision_frames", 1),
         "vision_mature_threshold": ("vision_mature_threshold", 1),
+        "vision_stall_checks": ("vision_stall_checks", 1),
         "calibration_s": ("calibration_s", 1.0),
         "current_offset_ma": ("current_offset_a", 1e-3),
         "overcurrent_ma": ("overcurrent_a", 1e-3),
@@ -210,6 +216,8 @@ class GripperController:
         self._grip_from = 0.0  # when the grip setpoint last took over (HARVEST entered)
         self._last_vision: float = 0.0
         self._counts: list[int] = []
+        self._last_count: int | None = None  # the last vision check's count
+        self._stalled = 0  # vision checks in a row that saw no fewer than the one before
         self.contact = np.zeros(2, bool)
 
     # -- helpers ----------------------------------------------------------------------------
@@ -249,6 +257,14 @@ class GripperController:
         if self._since is None:
             self._since = t
         return t - self._since >= duration - 1e-9
+
+    @property
+    def ended_by(self) -> str | None:
+        """What ended the grip, as records and tables keep it: the termination, and for a fault
+        which one ("fault: timeout", over-current, stale samples, servo error)."""
+        if self.termination != "fault":
+            return self.termination
+        return f"fault: {self.transitions[-1].cause.split(' (')[0]}"
 
     def _fault(self, s: GripperSample) -> str | None:
         if s.servo_error:
@@ -373,6 +389,16 @@ class GripperController:
             if best < p.vision_mature_threshold:
                 self.termination = "vision"
                 self._go(t, State.DONE, f"at most {best} mature berries in {p.vision_frames} frames")
+                return self._command()
+            self._stalled = self._stalled + 1 if self._last_count is not None and best >= self._last_count else 0
+            self._last_count = best
+            if p.vision_stall_checks and self._stalled >= p.vision_stall_checks:
+                self.termination = "stalled"
+                self._go(
+                    t,
+                    State.DONE,
+                    f"{best} mature berries still seen, none off since the last check: the bands miss them",
+                )
                 return self._command()
             self.threshold = self.mu + p.approach_margin_a
             self.window.clear()

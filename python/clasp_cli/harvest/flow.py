@@ -420,7 +420,7 @@ class HarvestFlow:
         if w.grip.cycle.run(until=lambda: ctl.state == State.HARVEST):
             w.grip.contact = True
             return Outcome.CONTACT, "bilateral contact confirmed"
-        w.out.outcome, w.out.reason = "failed", f"no bilateral contact ({ctl.termination})"
+        w.out.outcome, w.out.reason = "failed", f"no bilateral contact ({ctl.ended_by})"
         w.shift_m = None
         if w.attempt < MAX_RECENTRES and ctl.termination == "empty":
             # the contacted finger dithers about where it met the cluster
@@ -439,7 +439,7 @@ class HarvestFlow:
         w = self.work
         w.grip.cycle.run()
         w.out.outcome, w.out.reason = "grasped", ""
-        return Outcome.TERMINATED, w.grip.ctl.termination
+        return Outcome.TERMINATED, w.grip.ctl.ended_by
 
     def _release(self) -> None:
         """Bands stopped and fingers open after a grip: the cycle's end, its time on gripping."""

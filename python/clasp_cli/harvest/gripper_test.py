@@ -84,7 +84,7 @@ def gripper_test(
     counted = rig.detached() if rig.detached is not None else count()
     mature = counted.get("mature_detached", 0)
     summary = {
-        "termination": ctl.termination,
+        "termination": ctl.ended_by,
         "time_to_contact_s": time_to_contact,
         "duration_s": duration,
         **counted,

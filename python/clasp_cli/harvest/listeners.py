@@ -123,7 +123,7 @@ class Recorder(Listener):
             work.k,
             grip.t0,
             t_end,
-            grip.ctl.termination,
+            grip.ctl.ended_by,
             grip.contact,
             [
                 {"t": tr.t, "from": tr.source.value, "to": tr.target.value, "cause": tr.cause}

@@ -15,6 +15,7 @@ TERMINATION_COLOURS = {
     "vision": "#1f77b4",
     "current": "#2ca02c",
     "emptied": "#9467bd",
+    "stalled": "#8c564b",
     "empty": "#7f7f7f",
     "fault": "#d62728",
     "time limit": "#ff7f0e",
@@ -28,7 +29,7 @@ def selectivity_figure(
     fig, (ax, bx) = plt.subplots(1, 2, figsize=(11, 4.5), constrained_layout=True)
     rng = np.random.default_rng(0)  # a little jitter: many clusters share a fraction
     for term, colour in TERMINATION_COLOURS.items():
-        mine = [r for r in rows if r["termination"] == term]
+        mine = [r for r in rows if r["termination"].split(":")[0] == term]  # "fault: timeout"
         if not mine:
             continue
         x = np.array([r["immature_detached"] / max(r["immature_total"], 1) for r in mine])
