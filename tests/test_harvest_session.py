@@ -3,6 +3,7 @@ the report, an operator interrupt mid-move and a device that stops answering."""
 
 import json
 import os
+import shutil
 import signal
 import sqlite3
 import subprocess
@@ -19,6 +20,7 @@ from clasp_cli.cli.main import cli
 from clasp_cli.errors import ClaspError
 from clasp_cli.harvest.loop import HarvestRun, HarvestSettings
 from clasp_cli.harvest.records import SessionRecords, read_session
+from clasp_cli.harvest.summary import summarise
 from clasp_cli.perception.detector_choice import camera_detectors
 from clasp_cli.site import load_site
 from conftest import ROOT, assert_figure
@@ -309,3 +311,39 @@ def test_report_reads_a_folder_whose_path_holds_url_characters(session, tmp_path
     res = CliRunner().invoke(cli, ["harvest", "report", str(odd), "--json"], catch_exceptions=False)
     assert res.exit_code == 0 and json.loads(res.stdout)["clusters_served"] >= 1
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run #1?x"]  # no stray file beside it
+
+
+def test_coverage_counts_what_the_bush_kept(tmp_path, robot):
+    """A grower's figure beside the success rate: of the true clusters within the arm's reach
+    at a stop the robot finished, how many no candidate presented, and what share of their
+    mature berries came off; recounted here from the seed's field and the reach map."""
+    from clasp_cli.planning.reach import reach_map
+    from clasp_cli.sim.field import generate_field
+
+    out = tmp_path / "c"
+    args = ["harvest", "--seed", "2", "--stops", "1", "--detector", "oracle", "--out", str(out), "--json"]
+    res = CliRunner().invoke(cli, args, catch_exceptions=False)
+    summary = json.loads(res.stdout)
+    rows = read_session(out)["coverage"]
+    assert [r["stop"] for r in rows] == [0]  # the one stop, finished
+    field = generate_field(load_site("tifton"), 2, 0)
+    inside = reach_map(robot.model).contains(np.array([c.centroid for c in field.clusters]))
+    mature = sum(field.berries[b].mature for c, ok in zip(field.clusters, inside) if ok for b in c.berries)
+    assert summary["clusters_in_reach"] == int(inside.sum()) > 0 and summary["mature_in_reach"] == mature > 0
+    presented_inside = summary["clusters_in_reach"] - summary["clusters_missed"]
+    assert 0 <= presented_inside <= summary["clusters_presented"]
+    assert summary["mature_coverage_frac"] == summary["mature_harvested_in_reach"] / mature
+    assert 0 < summary["mature_coverage_frac"] < 1  # some came off; the hidden clusters' did not
+    assert_figure(out / "outcomes.png")
+
+
+def test_a_database_from_before_coverage_reads_without_it(session, tmp_path):
+    out, _ = session
+    old = tmp_path / "old.db"
+    shutil.copy(out / "session.db", old)
+    db = sqlite3.connect(old)
+    db.execute("DROP TABLE coverage")
+    db.commit()
+    db.close()
+    assert read_session(old)["coverage"] == []
+    assert summarise([], 1.0, 1.0, 1, coverage=read_session(old)["coverage"])["mature_coverage_frac"] is None

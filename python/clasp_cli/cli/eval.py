@@ -187,7 +187,8 @@ def _headline(report: dict) -> dict:
     """--json's figures: those of the one site and variant at the top level, and each
     variant's under `variants` (site/variant) when there are several."""
     keys = ("success_rate", "success_ci95", "mature_harvested_frac", "mature_ci95", "immature_detached_frac")
-    keys += ("immature_ci95", "clusters_presented", "clusters_grasped", "sessions_failed")
+    keys += ("immature_ci95", "mature_coverage_frac", "coverage_ci95", "clusters_missed")
+    keys += ("clusters_presented", "clusters_grasped", "sessions_failed")
     flat = {
         f"{site}/{name}": {k: v[k] for k in keys} for site, s in report.items() for name, v in s["variants"].items()
     }
@@ -201,7 +202,8 @@ def _headline(report: dict) -> dict:
 def _print(report: dict) -> None:
     for site, s in report.items():
         t = Table(title=f"evaluation: {site}")
-        for col in ("variant", "sessions", "success (95% CI)", "mature harvested (95% CI)", "immature detached"):
+        columns = ("variant", "sessions", "success (95% CI)", "mature harvested (95% CI)", "immature detached")
+        for col in (*columns, "mature coverage (95% CI)", "within reach, not presented"):
             t.add_column(col)
         for name, v in s["variants"].items():
             t.add_row(
@@ -210,6 +212,8 @@ def _print(report: dict) -> None:
                 _rate(v["success_rate"], v["success_ci95"]),
                 _rate(v["mature_harvested_frac"], v["mature_ci95"]),
                 _rate(v["immature_detached_frac"], v["immature_ci95"], 1),
+                _rate(v["mature_coverage_frac"], v["coverage_ci95"]),
+                "-" if v["clusters_missed"] is None else f"{v['clusters_missed']} of {v['clusters_in_reach']}",
             )
         stdout.print(t)
         for c in s["paired"]:

@@ -62,7 +62,12 @@ def write_report(folder: Path, cause: str | None = None) -> dict:
         s["sim_seconds"] if s["sim_seconds"] is not None else sum((st["t_end"] or 0) for st in session["stops"])
     )
     summary = summarise(
-        session["clusters"], sim_seconds, wall, len(session["stops"]), has_truth=backend_class(s["backend"]).has_truth
+        session["clusters"],
+        sim_seconds,
+        wall,
+        len(session["stops"]),
+        has_truth=backend_class(s["backend"]).has_truth,
+        coverage=session["coverage"],
     )
     summary["interrupted"] = cause or (
         json.loads(s["summary"]).get("interrupted") if s["summary"] else "session did not end"
@@ -100,6 +105,17 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
     )
     for k, v in {**summary["clusters_skipped"], **summary["clusters_failed"]}.items():
         t.add_row(f"  not grasped: {k}", str(v), "")
+    if summary["mature_coverage_frac"] is not None:  # the simulator's truth: what the bush kept
+        t.add_row(
+            "mature coverage (harvested of those within reach)",
+            f"{summary['mature_coverage_frac'] * 100:.0f}% of {summary['mature_in_reach']}",
+            "",
+        )
+        t.add_row(
+            "clusters within reach / presented by no candidate",
+            f"{summary['clusters_in_reach']} / {summary['clusters_missed']}",
+            "72 surveyed, 29 in view",
+        )
     tp = summary["time_per_cluster_s"]
     t.add_row(
         "median s per cluster: perception / motion / gripping",

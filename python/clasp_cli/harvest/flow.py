@@ -24,6 +24,7 @@ from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..site import Site
 from .arm_moves import ArmMover
+from .coverage import StopCoverage
 from .grip import grip_params
 from .gripper_cycle import GripCycle
 from .scanning import (
@@ -120,6 +121,7 @@ class StopWork:
     rejected: list = field(default_factory=list)
     next_k: int = 0
     served: int = 0
+    coverage: StopCoverage | None = None  # the simulator's, for a stop finished (TruthScorer)
 
 
 @dataclass

@@ -10,7 +10,8 @@ import numpy as np
 
 from ..control.harvest import Outcome, Phase, Step
 from ..perception.geometry import axis_error_rad
-from .flow import ClusterWork, HarvestFlow, Listener
+from .coverage import stop_coverage
+from .flow import ClusterWork, HarvestFlow, Listener, StopWork
 from .records import SessionRecords
 from .summary import is_presented
 
@@ -33,7 +34,8 @@ def nearest_truth(truth, p: np.ndarray, exclude=()):
 class TruthScorer(Listener):
     """Each served cluster against the simulator's truth: which true cluster it presents (each
     at most once a stop), the estimate's errors, and the berries the grip took of those still
-    on the cluster when it was served. Does nothing where the backend knows no truth."""
+    on the cluster when it was served; at the end of a stop the robot finished, its coverage
+    (harvest/coverage.py). Does nothing where the backend knows no truth."""
 
     def stop_opened(self, flow, dev) -> None:
         self.truth, self.used = dev.truth, set()
@@ -58,6 +60,11 @@ class TruthScorer(Listener):
             shape, out = flow.work.shape, flow.work.out
             out.centroid_err_mm = float(np.linalg.norm(shape.centroid - self.cluster.centroid) * 1000)
             out.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, self.cluster.axis)))
+
+    def stop_closed(self, flow, stop: StopWork) -> None:
+        # a stop cut short (a safe stop) leaves its candidates unserved, not missed
+        if self.truth is not None and flow.machine.state == Phase.NEXT_STOP:
+            stop.coverage = stop_coverage(self.truth, flow.reach, self.used)
 
     def grip_ended(self, flow, work: ClusterWork, t_end: float) -> None:
         if not work.grip.contact or self.cluster is None:
@@ -133,6 +140,10 @@ class Recorder(Listener):
 
     def cluster_ended(self, flow, work: ClusterWork) -> None:
         self.records.cluster(work.stop, work.k, work.out.row())
+
+    def stop_closed(self, flow, stop: StopWork) -> None:
+        if stop.coverage is not None:
+            self.records.coverage(stop.stop, stop.coverage.row())
 
 
 @dataclass

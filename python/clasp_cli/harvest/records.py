@@ -13,6 +13,7 @@ import time
 from pathlib import Path
 
 from ..errors import InputError, RecordsError
+from .coverage import COVERAGE_FIELDS
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS sessions (id INTEGER PRIMARY KEY, name TEXT, site TEXT, backend TEXT, seed INTEGER,
@@ -32,6 +33,8 @@ CREATE TABLE IF NOT EXISTS gripper_samples (session INTEGER, stop INTEGER, k INT
     current_l_ma REAL, current_r_ma REAL, threshold_l_ma REAL, threshold_r_ma REAL, closure_l REAL,
     closure_r REAL, band_m_s REAL);
 CREATE TABLE IF NOT EXISTS images (session INTEGER, stop INTEGER, k INTEGER, t REAL, camera TEXT, path TEXT);
+CREATE TABLE IF NOT EXISTS coverage (session INTEGER, stop INTEGER, clusters_in_reach INTEGER,
+    clusters_missed INTEGER, mature_in_reach INTEGER, mature_harvested_in_reach INTEGER, PRIMARY KEY (session, stop));
 """
 CLUSTER_FIELDS = (
     "candidate",
@@ -118,6 +121,12 @@ class SessionRecords:
             (wall, sim_seconds, json.dumps(summary), self.session),
         )
 
+    def coverage(self, stop: int, row: dict) -> None:
+        self._write(
+            "INSERT OR REPLACE INTO coverage VALUES (?,?,?,?,?,?)",
+            (self.session, stop, *(row[k] for k in COVERAGE_FIELDS)),
+        )
+
     def stop(
         self,
         stop: int,
@@ -195,8 +204,14 @@ def read_session(path: Path) -> dict:
         "attempts": rows("attempts", "t_start"),
         "transitions": rows("transitions", "rowid"),
         "gripper_samples": rows("gripper_samples", "rowid"),
+        # a database of an earlier version has no coverage table
+        "coverage": rows("coverage", "stop") if _has_table(db, "coverage") else [],
     }
     db.close()
     for c in out["clusters"]:
         c["candidate"] = json.loads(c["candidate"]) if c["candidate"] else None
     return out
+
+
+def _has_table(db: sqlite3.Connection, name: str) -> bool:
+    return db.execute("SELECT 1 FROM sqlite_master WHERE type='table' AND name=?", (name,)).fetchone() is not None

@@ -7,6 +7,8 @@ from collections import Counter
 
 import numpy as np
 
+from .coverage import coverage_summary
+
 FIELD_TRIAL = {"success_rate": 23 / 25, "gripper_berries_per_min": 32.0, "human_berries_per_min": 55.0}
 
 
@@ -22,8 +24,14 @@ def is_presented(truth_cluster: int | None, has_truth: bool) -> bool:
 
 
 def summarise(
-    clusters: list[dict], sim_seconds: float, wall_seconds: float, stops: int, has_truth: bool = True
+    clusters: list[dict],
+    sim_seconds: float,
+    wall_seconds: float,
+    stops: int,
+    has_truth: bool = True,
+    coverage: list[dict] | None = None,
 ) -> dict:
+    """The session's figures; `coverage`, the rows of the stops it finished (harvest/coverage.py)."""
     presented = [c for c in clusters if is_presented(c["truth_cluster"], has_truth)]
     attempted = [c for c in presented if c["outcome"] in ("grasped", "failed")]
     grasped = [c for c in presented if c["outcome"] == "grasped"]
@@ -60,6 +68,7 @@ def summarise(
             "motion_median": _median([c["motion_s"] for c in clusters]),
             "gripping_median": _median([c["gripping_s"] for c in grasped]),
         },
+        **coverage_summary(coverage if has_truth else None),
         "centroid_err_mm_median": _median([c["centroid_err_mm"] for c in presented]),
         "axis_err_deg_median": _median([c["axis_err_deg"] for c in presented]),
         "sim_seconds": sim_seconds,

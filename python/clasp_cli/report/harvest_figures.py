@@ -11,7 +11,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-OUTCOME_COLOURS = {"grasped": "#2e7d32", "failed": "#c62828", "skipped": "#9e9e9e"}
+OUTCOME_COLOURS = {"grasped": "#2e7d32", "failed": "#c62828", "skipped": "#9e9e9e", "missed": "#90a4ae"}
 GRIPPER_COLOURS = {
     "calibrate": "#bdbdbd",
     "close": "#90caf9",
@@ -94,14 +94,19 @@ def outcome_figure(path: Path, summary: dict, clusters: list[dict]) -> None:
     colours = [OUTCOME_COLOURS["grasped"]] + [
         OUTCOME_COLOURS["skipped" if k.startswith("skipped") else "failed"] for k in reasons
     ]
+    title = (
+        f"success {summary['success_rate'] * 100:.0f}% of {summary['clusters_presented']} "
+        f"(field trial {summary['field_trial']['success_rate'] * 100:.0f}%)"
+    )
+    if summary.get("mature_coverage_frac") is not None:  # the simulator's truth: what no candidate presented
+        labels.append("within reach, not presented")
+        values.append(summary["clusters_missed"])
+        colours.append(OUTCOME_COLOURS["missed"])
+        title += f"\nmature coverage {summary['mature_coverage_frac'] * 100:.0f}% of {summary['mature_in_reach']}"
     a.barh(labels, values, color=colours)
     a.invert_yaxis()
-    a.set_xlabel("presented clusters")
-    a.set_title(
-        f"success {summary['success_rate'] * 100:.0f}% of {summary['clusters_presented']} "
-        f"(field trial {summary['field_trial']['success_rate'] * 100:.0f}%)",
-        fontsize=10,
-    )
+    a.set_xlabel("clusters")
+    a.set_title(title, fontsize=10)
     served = [c for c in clusters if c["truth_cluster"] is not None]
     parts = (
         np.array([[c["perception_s"], c["motion_s"], c["gripping_s"]] for c in served]) if served else np.zeros((0, 3))

@@ -43,6 +43,7 @@ def variant_figures(rows: list[dict]) -> dict:
         "immature_detached_frac": immature[0] / immature[1] if immature[1] else None,
         "immature_ci95": _ci([r["immature_detached"] for r in grasped], [r["immature_total"] for r in grasped]),
         "not_grasped": dict(Counter(r["reason_class"] for r in presented if not r["grasped"]).most_common()),
+        **_coverage(ok),
         "time_per_cluster_s": {
             "perception_median": _median(r["perception_s"] for r in presented),
             "motion_median": _median(r["motion_s"] for r in presented),
@@ -50,6 +51,19 @@ def variant_figures(rows: list[dict]) -> dict:
         },
         "berries_per_min": mature[0] / (gripping / 60) if gripping > 0 else None,
         "berries_per_min_overall": mature[0] / (sim_seconds / 60) if sim_seconds > 0 else None,
+    }
+
+
+def _coverage(sessions: list[dict]) -> dict:
+    """Mature berries harvested over those within reach, pooled over the sessions, with a
+    session-bootstrap interval; clusters within reach that no candidate presented."""
+    known = [r for r in sessions if r.get("mature_in_reach") is not None]
+    inside = sum(r["mature_in_reach"] for r in known)
+    return {
+        "mature_coverage_frac": sum(r["mature_harvested_in_reach"] for r in known) / inside if inside else None,
+        "coverage_ci95": _ci([r["mature_harvested_in_reach"] for r in known], [r["mature_in_reach"] for r in known]),
+        "clusters_in_reach": sum(r["clusters_in_reach"] for r in known) if known else None,
+        "clusters_missed": sum(r["clusters_missed"] for r in known) if known else None,
     }
 
 

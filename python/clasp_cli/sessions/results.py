@@ -6,6 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from ..harvest.coverage import COVERAGE_FIELDS
 from ..harvest.records import CLUSTER_FIELDS, read_session
 from ..harvest.summary import is_presented, reason_class
 from .spec import SessionSpec
@@ -20,6 +21,8 @@ SESSION_FIELDS = (
     "immature_detached_frac",
     "berries_per_min",
     "berries_per_min_overall",
+    *COVERAGE_FIELDS,
+    "mature_coverage_frac",
     "sim_seconds",
     "wall_seconds",
     "interrupted",
