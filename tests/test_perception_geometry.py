@@ -16,7 +16,7 @@ from clasp_cli.perception.geometry import (
     stem_line,
     towards_centres,
 )
-from clasp_cli.perception.local_stage import RING_RADIUS_DIAMETERS, shape_from_views
+from clasp_cli.perception.local_stage import RING_RADIUS_DIAMETERS, ROUND_RATIO, shape_from_views
 from clasp_cli.planning.grasp import (
     HANGING,
     admissible,
@@ -291,3 +291,25 @@ def test_the_oracle_keeps_the_labels_centred_in_a_window():
     oracle = OracleDetector(OracleRates(0, 0, 0, 0))
     assert [d.berry for d in oracle.detect(frame, (90, 0, 299, 39))] == [1, 2]
     assert [d.berry for d in oracle.detect(frame)] == [0, 1, 2]
+
+
+def test_a_cloud_as_long_as_it_is_wide_is_taken_to_hang_and_a_long_one_keeps_its_axis():
+    """A few berries seen by several views fit rings about many lines: where the estimate is
+    about as long as it is wide, its axis is noise and the cluster is taken to hang straight
+    down (local_stage.ROUND_RATIO); a cluster clearly longer than wide keeps the stem's axis."""
+    rng = np.random.default_rng(11)
+    tilted = np.array([0.0, math.sin(math.radians(35)), -math.cos(math.radians(35))])
+    # five berries on one ring about a tilted stem, seen twice with 1 mm of noise
+    u, v = np.linalg.svd(tilted[None, :])[2][1:]
+    ring = np.array([0.6, 0.4, 0.5]) + np.array(
+        [0.55 * 0.016 * (math.cos(a) * u + math.sin(a) * v) for a in np.linspace(0, 2 * math.pi, 5, endpoint=False)]
+    )
+    seen = np.vstack([ring, ring]) + rng.normal(0, 0.001, (10, 3))
+    camera = np.array([0.3, 0.4, 0.45])
+    shape = shape_from_views(seen, np.broadcast_to(camera, seen.shape), 0.016)
+    assert np.allclose(shape.axis, [0, 0, -1])
+    # a long cluster, tilted the same, keeps its own axis
+    seen, centroid, axis, camera = _near_side_cluster(rng, 35, noise_m=0.0005)
+    shape = shape_from_views(seen, np.broadcast_to(camera, seen.shape), 0.55 * 0.016 / RING_RADIUS_DIAMETERS)
+    assert shape.length_m > ROUND_RATIO * shape.width_m
+    assert math.degrees(axis_error_rad(shape.axis, axis)) < 10

@@ -29,6 +29,14 @@ NEAR_SIDE_FACTOR = 0.40
 # p90 from 68 to 44 deg; the clouds whose own axis was worse than hanging straight down were
 # the roundish ones (leading / second variance under 3). The stem fit starts from this axis.
 HANGING_PRIOR = 2.0
+# A cloud about as long as it is wide has no axis of its own (a few berries, seen by several
+# views: the stem fit's line through them is one of many): it is taken to hang straight down,
+# as clusters do within 25 +/- 15 deg. On dev seeds 200-214 (`clasp perceive --stops 3`, 117
+# clusters, shipped detector) the 17 estimates with L < 1.1 W had a median axis error of 57 deg
+# (p75 66), hanging 25 (p75 42); all clusters' p90 fell from 49 to 28 deg, the median stayed 5.9.
+# Ratios of 1.2 and 1.3 gave p90 33.
+ROUND_RATIO = 1.1
+DOWN = np.array([0.0, 0.0, -1.0])
 
 
 @dataclass(frozen=True)
@@ -70,6 +78,7 @@ def shape_from_views(centres: np.ndarray, cameras: np.ndarray, diameter_m: float
     rays = shape.centroid - cameras
     ray = np.mean(rays / np.linalg.norm(rays, axis=1, keepdims=True), axis=0)
     ray /= np.linalg.norm(ray)
+    near_side = shape.centroid + NEAR_SIDE_FACTOR * diameter_m * ray
     if len(centres) >= STEM_FIT_MIN_CENTRES:
         # Over 72 clusters of seeds 1-4 (shipped detector) the stem fit takes the median axis
         # error from 11.3 to 6.1 deg (p90 29 to 22); on seeds 5-6 (35), 12.9 to 7.1.
@@ -77,7 +86,15 @@ def shape_from_views(centres: np.ndarray, cameras: np.ndarray, diameter_m: float
         axis, on_stem = stem_line(centres, radius, shape.axis, shape.centroid + radius * ray)
         axis = axis if axis[2] <= 0 else -axis  # pointing down, as cluster_shape's
     else:
-        axis, on_stem = shape.axis, shape.centroid + NEAR_SIDE_FACTOR * diameter_m * ray
+        axis, on_stem = shape.axis, near_side
+    found = _along(centres, axis, on_stem, diameter_m, shape.points)
+    if found.length_m < ROUND_RATIO * found.width_m:
+        return _along(centres, DOWN, near_side, diameter_m, shape.points)
+    return found
+
+
+def _along(centres: np.ndarray, axis: np.ndarray, on_stem: np.ndarray, diameter_m: float, points: int) -> ClusterShape:
+    """The cluster's shape about a stem along `axis` through `on_stem`."""
     # Along the stem the centre is the middle of the seen extent, not the seen berries' mean:
     # rings are evenly spaced down the stem, and one seen in full pulls the mean where one
     # seen by a single berry does not (median centroid error 5.0 to 3.9 mm on seeds 1-4,
@@ -93,7 +110,7 @@ def shape_from_views(centres: np.ndarray, cameras: np.ndarray, diameter_m: float
     rel = centres - centroid
     radial = np.linalg.norm(rel - np.outer(rel @ axis, axis), axis=1)
     width = 2 * float(np.percentile(radial, 75)) + diameter_m
-    return ClusterShape(centroid, axis, float(np.ptp(along)) + diameter_m, width, shape.points)
+    return ClusterShape(centroid, axis, float(np.ptp(along)) + diameter_m, width, points)
 
 
 def fused_shape(seen: list[LocalCluster]) -> ClusterShape:
