@@ -35,6 +35,12 @@ class OnnxYolo:
         import onnxruntime
 
         options = onnxruntime.SessionOptions()
+        # ONNX Runtime keeps a memory plan for every input shape it has seen, and the global
+        # stage's reach windows differ in shape at every stop: without the plans a 25-cluster
+        # session peaked at 1.49 GB instead of 1.95, at the same speed and with the same
+        # boxes. Its arena still keeps the largest window's memory; without the arena a session
+        # stays at 0.54 GB, but an eye-in-hand frame costs 45 ms instead of 34 (bench/README.md).
+        options.enable_mem_pattern = False
         if threads:
             options.intra_op_num_threads = threads
             options.inter_op_num_threads = 1
