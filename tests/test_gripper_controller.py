@@ -295,3 +295,9 @@ def test_a_finger_dithering_at_full_closure_without_contact_ends_the_cycle():
     run(ctl, LightAtFullClosure(contact=(2.0, 0.35)), 2.0 + 1.5, t)
     assert ctl.state == State.DONE and ctl.termination == "empty"  # not a 40 s timeout
     assert "finger 0 closed fully" in ctl.transitions[-1].cause
+
+
+@pytest.mark.parametrize("value, says", [(-1, "outside"), ("x", "finite number"), (1e9, "outside"), (2.5, "whole")])
+def test_a_bad_stall_check_count_is_one_line(value, says):
+    with pytest.raises(ConfigError, match=f"vision_stall_checks.*{says}"):
+        GripperParams.from_mapping({"vision_stall_checks": value}, "site.yaml")

@@ -180,10 +180,13 @@ def test_a_bad_detector_thread_count_is_one_line(value, monkeypatch):
         YoloDetector(MODELS / "berry-yolo26n.onnx", 320)
 
 
-@pytest.mark.parametrize("content", [b"", b"\x00\xff garbage" * 50])
+@pytest.mark.parametrize("content", ["empty", "garbage", "truncated"])
 def test_a_damaged_onnx_file_is_one_line(tmp_path, content):
     bad = tmp_path / "model.onnx"
-    bad.write_bytes(content)
+    shipped = (MODELS / "berry-yolo26n.onnx").read_bytes()
+    bad.write_bytes(
+        {"empty": b"", "garbage": b"\x00\xff garbage" * 50, "truncated": shipped[: len(shipped) // 2]}[content]
+    )
     with pytest.raises(InputError, match="not an ONNX model"):
         OnnxYolo(bad)
 

@@ -117,7 +117,7 @@ def test_a_kept_render_context_draws_the_next_stop_as_a_new_one_would(robot, tif
     other = mujoco.MjModel.from_xml_string(
         '<mujoco><asset><texture name="t" type="2d" builtin="checker" width="8" height="8"/></asset></mujoco>'
     )
-    assert not kept.serves(other, kept.size[0], kept.size[1]) and not kept.serves(second.model, 64, 64)
+    assert render.make_up(other) != kept.make_up == render.make_up(second.model) and kept.size != (64, 64)
 
 
 def test_visibility_from_the_global_camera_is_near_the_surveyed_40_percent(robot, tifton):

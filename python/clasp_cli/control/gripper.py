@@ -144,6 +144,8 @@ class GripperParams:
         for key in values:
             name, factor = cls.SITE_KEYS[key]
             value = number(path, where, values, key, low=0, high=SITE_KEY_MAX.get(key))
+            if name in INT_FIELDS and value != int(value):
+                raise fail(path, where, f"{key!r} = {value:g} must be a whole number")
             kwargs[name] = int(value) if name in INT_FIELDS else value * factor
         p = cls(**kwargs)
         if not (0 < p.baseline_lambda < 1) or p.window_samples < 1 or p.rate_hz <= 0:

@@ -11,7 +11,6 @@ the predictor's on the same frames."""
 
 from __future__ import annotations
 
-import ast
 from pathlib import Path
 
 import cv2
@@ -52,7 +51,6 @@ class OnnxYolo:
         if meta.get("task") != "detect":
             raise InputError(f"{path}: not an exported YOLO detect model (its metadata says task={meta.get('task')!r})")
         self.stride = int(meta.get("stride", 32))
-        self.names = ast.literal_eval(meta.get("names", "{}"))
         self.end2end = meta.get("end2end") == "True"  # NMS-free head: (1, max_det, 6) rows
         self.input = self.session.get_inputs()[0]
         self.dynamic = not all(isinstance(d, int) for d in self.input.shape[2:])

@@ -35,9 +35,6 @@ class RenderContext:
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self.context)
         self.context.readDepthMap = mujoco.mjtDepthMap.mjDEPTH_ZEROFAR  # the buffer _metric converts
 
-    def serves(self, model: mujoco.MjModel, width: int, height: int) -> bool:
-        return self.size == (width, height) and self.make_up == make_up(model)
-
     def take_up(self, model: mujoco.MjModel) -> None:
         self.gl.make_current()
         for mesh in range(model.nmesh):
@@ -74,8 +71,9 @@ _kept: list[RenderContext] = []
 
 def render_context(model: mujoco.MjModel, width: int, height: int) -> RenderContext:
     """A kept render context that serves this model, its meshes uploaded, or a new one."""
+    wanted = ((width, height), make_up(model))
     for k, ctx in enumerate(_kept):
-        if ctx.serves(model, width, height):
+        if (ctx.size, ctx.make_up) == wanted:
             del _kept[k]
             ctx.take_up(model)
             return ctx
