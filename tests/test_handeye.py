@@ -187,7 +187,8 @@ def test_board_corners_in_rendered_images_are_unbiased(robot, setup):
 def sim_capture(robot, setup, tmp_path_factory):
     site, s = setup
     folder = tmp_path_factory.mktemp("capture") / "cap"
-    backend = SimBackend(robot, site, BackendOptions(seed=1, eye_scale=1.0))
+    # the hand-eye solve on an arm that is the robot file; on one that is not, see test_kinematics.py
+    backend = SimBackend(robot, site, BackendOptions(seed=1, eye_scale=1.0, kinematic_error=None))
     scene = backend.calibration_scene(s, seed=1)
     truth = scene.T_true
     dev = backend.open_stop(0, calibration=scene)
@@ -260,6 +261,8 @@ def test_sim_one_go_against_the_true_mount(camera, tmp_path, capsys):
             "2",
             "--poses",
             "10",
+            "--kinematic-error",
+            "none",
             "--out",
             str(tmp_path / camera),
             "--json",

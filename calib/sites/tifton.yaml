@@ -8,6 +8,10 @@ kind: field
 description: open-field rabbiteye and southern highbush rows, harvested from a Rover Robotics MAX platform
 
 platform_height_m: 0.45        # the arm base sits this high above the ground
+# The simulated arm differs from calib/robot.yaml as a hand-built arm does (sim/kinematic_error.py):
+# this machine's error is seed 1's, the nearest to the median of seeds 0-7 (the tool 4.5 mm from
+# where the file puts it, median over the workspace). `clasp calib kinematics` finds it.
+kinematic_error: 1
 
 cultivars:                     # SPEC 7; berry sizes are typical for each cultivar
   - {name: Alapaha,    type: southern highbush, share: 0.34, berry_diameter_mm: {mean: 15.0, sd: 1.3},

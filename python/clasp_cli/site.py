@@ -93,6 +93,9 @@ class Site:
     grip_width: GripWidth | None  # where absent, the setpoint follows the estimated width alone
     detector: DetectorSettings | None  # the learned detector (`--detector yolo`)
     source: Path
+    # the seed of the simulated arm's kinematic error (sim/kinematic_error.py); None: the
+    # simulator's arm is the robot file exactly
+    kinematic_error: int | None = None
 
 
 def _spread(path, where, parent, key, scale=1.0, low=0.0) -> Spread:
@@ -272,6 +275,7 @@ def load_site(name_or_path: str | Path) -> Site:
             "force_sweep",
             "grip_width_mm",
             "detector",
+            "kinematic_error",
         ),
     )
     controller = doc.get("gripper_controller") or {}
@@ -307,4 +311,23 @@ def load_site(name_or_path: str | Path) -> Site:
         grip_width=_grip_width(path, doc),
         detector=_detector(path, doc),
         source=path,
+        kinematic_error=_kinematic_error(path, doc),
     )
+
+
+def kinematic_error_seed(value) -> int | None:
+    """A kinematic-error setting (site file or --kinematic-error): a whole-number seed, or none."""
+    if value is None or (isinstance(value, str) and value.strip().lower() == "none"):
+        return None
+    if isinstance(value, str) and value.strip().isdigit():
+        return int(value)
+    if isinstance(value, int) and not isinstance(value, bool) and value >= 0:
+        return value
+    raise ValueError(f"must be a whole-number seed (0 or more) or none, got {value!r}")
+
+
+def _kinematic_error(path: Path, doc) -> int | None:
+    try:
+        return kinematic_error_seed(doc.get("kinematic_error"))
+    except ValueError as exc:
+        raise fail(path, "kinematic_error", str(exc)) from None

@@ -16,6 +16,7 @@ from ..robot import Robot
 from ..site import Site
 
 CAMERAS = ("global", "eye_in_hand")
+FROM_SITE = "site"  # BackendOptions.kinematic_error: the site's own
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,9 @@ class BackendOptions:
     eye_scale: float = 0.5  # simulated D435 frames at this share of 1280 x 720 (see sim_field.EYE_SCALE)
     place: Callable[[float], None] = lambda d_m: None  # ask a person to place the next sphere (the robot's force rig)
     inject: object | None = None  # sim.faults.FaultInjector: the emulated backend injects its fault
+    # the simulated arm's kinematic error (sim/kinematic_error.py): a seed, None for the robot
+    # file exactly, FROM_SITE for the site's (Site.kinematic_error)
+    kinematic_error: int | str | None = FROM_SITE
 
 
 @dataclass(frozen=True)

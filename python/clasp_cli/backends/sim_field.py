@@ -12,7 +12,7 @@ import numpy as np
 from .. import transforms as tf
 from ..devices.ports import CameraFrame, GripperLoad
 from ..errors import InputError
-from .base import Backend, CalibrationScene, check_camera
+from .base import FROM_SITE, Backend, CalibrationScene, check_camera
 
 # The simulated D435 renders at half its 1280 x 720 (640 x 360): perception's pixels per berry
 # are the same as on the robot's frames at the detector's input size (the site's detector imgsz).
@@ -32,12 +32,34 @@ class SimulatedField(Backend):
     def __init__(self, robot, site, options=None):
         super().__init__(robot, site, options)
         self._fields: dict = {}  # (seed) -> the field at stop 0: a selectivity survey grips all its clusters
+        self._arm = None
+
+    @property
+    def arm(self):
+        """The arm the simulator builds (sim/kinematic_error.py): the nominal robot file with
+        the site's error, or the one the options name. A calibrated robot file changes what the
+        commands believe, never the simulated arm: that is built from the file it was solved from."""
+        if self._arm is None:
+            from ..robot import load_robot
+            from ..sim.kinematic_error import simulated_arm
+
+            seed = self.options.kinematic_error
+            if seed == FROM_SITE:
+                seed = self.site.kinematic_error if self.site is not None else None
+            nominal = self.robot.model.nominal
+            self._arm = simulated_arm(load_robot(nominal) if nominal else self.robot, seed, self.robot)
+        return self._arm
 
     def _world(self, stop: int, calibration: CalibrationScene | None):
         from ..sim.world import SimWorld
 
         return SimWorld(
-            self.robot, self.site, self.options.seed, stop, **(calibration.world_options if calibration else {})
+            self.robot,
+            self.site,
+            self.options.seed,
+            stop,
+            arm=self.arm,
+            **(calibration.world_options if calibration else {}),
         )
 
     def _cameras(self, world, stop: int, eye_scale: float | None = None, labels: bool | None = None) -> list:
@@ -114,7 +136,7 @@ class SimulatedField(Backend):
         check_camera(camera)
         made, stop = 0, 0
         while made < count:
-            world = SimWorld(self.robot, self.site, self.options.seed, stop)
+            world = SimWorld(self.robot, self.site, self.options.seed, stop, arm=self.arm)
             glob, eye = self._cameras(world, stop, EYE_SCALE, labels=True)
             try:
                 if camera == "global":

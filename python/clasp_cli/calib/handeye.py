@@ -25,7 +25,7 @@ from ..harvest.arm_moves import ArmMover
 from ..robot.targets import SCAN_STANDOFF_M
 from .capture_folder import CameraCalibration, CaptureWriter
 from .closed_forms import HAND_EYE_METHODS, ROBOT_WORLD_METHODS
-from .plan import Plan, ViewModel, plan_poses
+from .plan import KinematicPlan, Plan, ViewModel, plan_kinematic_poses, plan_poses
 from .rig import CameraRig, Rig, joints_deg_mm, joints_si
 from .solve import HandEyeResult
 
@@ -113,6 +113,15 @@ def make_plan(robot, setup: Setup, n_poses: int, seed: int) -> Plan:
     try:
         return plan_poses(
             robot, setup.rig, setup.view_model(robot), n_poses, setup.sigma_q, setup.working_distance_m, seed
+        )
+    except ValueError as exc:
+        raise ClaspError(str(exc)) from None
+
+
+def make_kinematic_plan(robot, setup: Setup, params, n_poses: int, n_held_out: int, seed: int) -> KinematicPlan:
+    try:
+        return plan_kinematic_poses(
+            robot, setup.rig, setup.view_model(robot), params, n_poses, n_held_out, setup.sigma_q, seed
         )
     except ValueError as exc:
         raise ClaspError(str(exc)) from None

@@ -16,6 +16,7 @@ import numpy as np
 from .. import transforms as tf
 from ..devices.ports import Intrinsics
 from .bundle import Bundle, View, point_error_mm, rotation_sigma_deg, translation_sigma_mm
+from .kinematics import Folder, JointSolve
 from .rig import CameraRig
 
 CANDIDATES = 6000
@@ -105,9 +106,10 @@ def axis_spread_deg(rotations: np.ndarray) -> np.ndarray:
     return best
 
 
-def _candidates(robot, home: np.ndarray, rng: np.random.Generator, n: int) -> np.ndarray:
+def _candidates(robot, home: np.ndarray, rng: np.random.Generator, n: int, widen: float = 1.0) -> np.ndarray:
     lo, hi = robot.limits
     span = np.array([AZIMUTH_SPAN_RAD, ELEVATION_SPAN_RAD, EXTENSION_SPAN_M, *(hi[3:] - lo[3:]) / 2])
+    span[:3] *= widen
     q = home + rng.uniform(-1, 1, (n, 6)) * span
     q[:, 3:] = rng.uniform(lo[3:], hi[3:], (n, 3))
     return np.clip(q, lo, hi)
@@ -213,3 +215,88 @@ def plan_poses(
         translation_sigma_mm(cov_X),
         warnings,
     )
+
+
+# -- poses for the kinematics -----------------------------------------------------------------
+KINEMATIC_CANDIDATES = 3000
+# half the candidates range as far as for the mount alone, half this much further in the base
+# joints: the wide ones excite the table, but a camera on the gripper keeps few of them in view
+KINEMATIC_WIDEN = 2.5
+
+
+@dataclass
+class KinematicPlan:
+    camera: str
+    poses: np.ndarray  # (N, 6) to fit, in visiting order
+    held_out: np.ndarray  # (M, 6) to check the result on: visible poses the choice did not pick
+    params: list  # calib/dh_params.Param, the candidates the choice was made for
+    information: np.ndarray  # per parameter, in units of its prior, from the poses chosen
+
+
+def pose_information(robot, view: ViewModel, params, q: np.ndarray, sigma_q: np.ndarray) -> np.ndarray:
+    """(P + 12, P + 12) information one view gives on the table's parameters (scaled by their
+    priors), the mount and the board, its own joint correction marginalised out."""
+    C = view.T_cam_board(q)
+    K = view.intr.matrix()
+    uv, _ = cv2.projectPoints(view.corners, cv2.Rodrigues(C[:3, :3])[0], C[:3, 3], K, np.zeros(5))
+    views = [View(q, np.arange(len(view.corners)), uv.reshape(-1, 2))]
+    folder = Folder(
+        "plan", view.rig.camera, views, [], view.corners, K, np.zeros(5), PLAN_SIGMA_PX, view.T_mount, view.T_board
+    )
+    solve = JointSolve(robot.model, params, [folder], sigma_q)
+    J = solve.jacobian(np.zeros(solve.n))
+    J[:, : len(params)] *= np.array([p.prior for p in params])
+    H = J.T @ J
+    k = len(params) + 12
+    return H[:k, :k] - H[:k, k:] @ np.linalg.solve(H[k:, k:], H[k:, :k])
+
+
+def _parameter_information(H: np.ndarray, n_p: int) -> np.ndarray:
+    """The parameters' block of the information with the mount and board marginalised, (..., P, P)."""
+    Hpp, Hpn, Hnn = H[..., :n_p, :n_p], H[..., :n_p, n_p:], H[..., n_p:, n_p:]
+    return Hpp - Hpn @ np.linalg.solve(Hnn, np.swapaxes(Hpn, -1, -2))
+
+
+def plan_kinematic_poses(
+    robot, rig: CameraRig, view: ViewModel, params, n_poses: int, n_held_out: int, sigma_q: np.ndarray, seed: int = 0
+) -> KinematicPlan:
+    """Poses chosen for the parameters' observability: greedily, the pose that most raises the
+    determinant of the parameters' information (D-optimal design, each parameter counted in
+    units of its prior, a unit prior on each so that a parameter no pose can see does not
+    decide the choice); then, for checking, visible poses drawn at random from the rest."""
+    if n_poses < 3:
+        raise ValueError("a kinematic capture needs at least 3 poses")
+    rng = np.random.default_rng([seed, 0xC1A7])
+    half = KINEMATIC_CANDIDATES // 2
+    cands = np.vstack(
+        [
+            rig.home_q[None],
+            _candidates(robot, rig.home_q, rng, half),
+            _candidates(robot, rig.home_q, rng, half, KINEMATIC_WIDEN),
+        ]
+    )
+    ok = np.array([q for q in cands if view.judge(q)[0]])
+    if len(ok) < n_poses + n_held_out:
+        raise ValueError(
+            f"only {len(ok)} of {len(cands)} sampled poses see the whole board (want {n_poses + n_held_out}): move "
+            "the board or the home pose (calib/handeye/rig.yaml)"
+        )
+    n_p = len(params)
+    info = np.array([pose_information(robot, view, params, q, sigma_q) for q in ok])
+    H = np.zeros((n_p + 12, n_p + 12))
+    H[:n_p, :n_p] = np.eye(n_p)
+    H[n_p:, n_p:] = np.eye(12) * 1e-6  # a prior of 1000 m and rad: the first sums invert
+    chosen = []
+    for _ in range(n_poses):
+        score = np.linalg.slogdet(_parameter_information(H[None] + info, n_p))[1]
+        score[chosen] = -np.inf
+        k = int(np.argmax(score))
+        chosen.append(k)
+        H = H + info[k]
+    rest = np.setdiff1d(np.arange(len(ok)), chosen)
+    held = ok[rng.choice(rest, n_held_out, replace=False)] if n_held_out else np.zeros((0, 6))
+    vmax = np.array([a.max_speed for a in robot.model.actuators])
+    poses = _visiting_order(ok[chosen], vmax, rig.home_q)
+    held = _visiting_order(held, vmax, poses[-1]) if len(held) else held
+    S = _parameter_information(H, n_p) - np.eye(n_p)
+    return KinematicPlan(rig.camera, poses, held, list(params), np.sqrt(np.clip(np.diag(S), 0, None)))

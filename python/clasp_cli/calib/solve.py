@@ -50,6 +50,7 @@ class HandEyeResult:
     position_error_mm: float  # 1 sigma at the working distance along the optical axis
     joint_corrections_deg_mm: np.ndarray
     warnings: list[str] = field(default_factory=list)
+    Y: np.ndarray | None = None  # the board: T_base_board (eye-in-hand) or T_tool_board (eye-to-hand)
 
     @property
     def poses_used(self) -> int:
@@ -88,6 +89,11 @@ def detect_views(capture: Capture, min_corners: int = MIN_CORNERS, max_rms_px: f
             continue
         kept.append((View(entry.q, found.ids, found.corners_px), tf.make(cv2.Rodrigues(rvec)[0], tvec)))
     return checks, kept
+
+
+def corner_sigma_px(checks: list[ViewCheck]) -> float:
+    """The corners' noise as the PnP fits show it (their RMS leaves 6 of 2n degrees of freedom)."""
+    return max(MIN_SIGMA_PX, float(np.median([c.pnp_rms_px for c in checks if c.rejected is None])) * 1.1)
 
 
 def _method_row(problem: Problem, bundle: Bundle, s: Solution) -> dict:
@@ -161,8 +167,7 @@ def _solve(capture, robot, sigma_q, working_distance_m, T_nominal, min_corners, 
     if flipped:
         warnings.append(flipped)
     solutions = closed_forms(problem)
-    # the corners' noise as the PnP fits show it (their RMS leaves 6 of 2n degrees of freedom)
-    sigma_px = max(MIN_SIGMA_PX, float(np.median([c.pnp_rms_px for c in checks if c.rejected is None])) * 1.1)
+    sigma_px = corner_sigma_px(checks)
     bundle = Bundle(
         robot,
         capture.camera,
@@ -207,4 +212,5 @@ def _solve(capture, robot, sigma_q, working_distance_m, T_nominal, min_corners, 
         point_error_mm(res.X, res.cov_X, np.array([0, 0, working_distance_m])),
         res.dq * dq_units,
         warnings,
+        res.Y,
     )

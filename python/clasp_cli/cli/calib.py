@@ -6,16 +6,19 @@ from __future__ import annotations
 from pathlib import Path
 
 import click
+import numpy as np
 import yaml
 from rich.table import Table
 
 from ..backends import backend_class
+from ..backends.base import FROM_SITE
 from ..errors import InputError
 from ..robot import load_robot
 from .options import (
     backend_option,
     dynamixel_port_option,
     json_option,
+    kinematic_error_option,
     open_backend,
     options,
     robot_option,
@@ -61,34 +64,46 @@ def _capture(
     robot,
     site,
     setup,
-    poses,
-    folder: Path,
+    captures: list[tuple[np.ndarray, Path, bool]],
     backend: str,
     seed: int,
     joint_noise_deg: float | None,
     ports: tuple[str | None, str | None] = (None, None),
+    kinematic_error=FROM_SITE,
 ):
     """Capture on the simulator, the emulated devices or the robot (`ports`: the stepper
-    controller's and the Dynamixel adapter's); the true mount where there is one."""
+    controller's and the Dynamixel adapter's): each (poses, folder, with the encoders' noise)
+    in turn, the rig set up once. Returns the true mount where there is one, and the backend."""
     from ..calib.handeye import SIM_CAMERA, capture, sim_joint_noise
 
     steppers, port = ports
-    be = open_backend(backend, robot, site, seed=seed, steppers=steppers, port=port, eye_scale=1.0)
+    be = open_backend(
+        backend, robot, site, seed=seed, steppers=steppers, port=port, eye_scale=1.0, kinematic_error=kinematic_error
+    )
     scene = be.calibration_scene(setup, seed)
     noise = sim_joint_noise(robot, setup, joint_noise_deg) if be.exact_joints else None
     dev = be.open_stop(0, cameras=(SIM_CAMERA[setup.camera],), calibration=scene)
     try:
-        with _progress(f"capturing {setup.camera} on {backend}") as bar:
-            task = bar.add_task("", total=len(poses))
-            problems = capture(
-                dev, robot, setup, poses, folder, backend, noise, seed, lambda k, n: bar.update(task, completed=k)
-            )
+        for poses, folder, noisy in captures:
+            with _progress(f"capturing {setup.camera} on {backend} into {folder}") as bar:
+                task = bar.add_task("", total=len(poses))
+                problems = capture(
+                    dev,
+                    robot,
+                    setup,
+                    poses,
+                    folder,
+                    backend,
+                    noise if noisy else None,
+                    seed,
+                    lambda k, n, bar=bar, task=task: bar.update(task, completed=k),
+                )
+            for p in problems:
+                stderr.print(f"[yellow]warning:[/] {p}")
     finally:
         dev.arm.stop()
         dev.close()
-    for p in problems:
-        stderr.print(f"[yellow]warning:[/] {p}")
-    return None if scene is None else scene.T_true
+    return (None if scene is None else scene.T_true), be
 
 
 def _solve(robot, setup, folder: Path, truth=None, cap=None):
@@ -172,10 +187,24 @@ def calib_group():
     help="Encoder noise added to the recorded joints (simulator).",
 )
 @click.option("--save", is_flag=True, help="Also save the result to calib/handeye/<camera>.yaml.")
+@kinematic_error_option
 @run_options
 @click.pass_context
 def handeye_group(
-    ctx, backend, camera, seed, poses, joint_noise_deg, save, site, rig_file, robot_file, out, name, as_json
+    ctx,
+    backend,
+    camera,
+    seed,
+    poses,
+    joint_noise_deg,
+    save,
+    kinematic_error,
+    site,
+    rig_file,
+    robot_file,
+    out,
+    name,
+    as_json,
 ):
     """Hand-eye calibration. Without a subcommand: plan, capture and solve in one go on the
     simulator (or the emulated devices), compared with the simulator's true mount.
@@ -190,13 +219,26 @@ def handeye_group(
     if not backend_class(backend).has_truth:
         raise InputError("on the robot, run the steps one by one: plan, capture --backend hw, solve")
     from ..calib.handeye import make_plan
+    from ..calib.kinematic_workflow import SimTruth, equivalent_mount
 
     robot, site_obj, setup = _setup(robot_file, site, rig_file, camera)
     folder = new_run_dir("calib/handeye", out, name or f"{camera}-{backend}-{seed}", ctx.params)
     plan = make_plan(robot, setup, poses, seed)
     for w in plan.warnings:
         stderr.print(f"[yellow]warning:[/] {w}")
-    truth = _capture(robot, site_obj, setup, plan.poses, folder / "capture", backend, seed, joint_noise_deg)
+    T_true, be = _capture(
+        robot,
+        site_obj,
+        setup,
+        [(plan.poses, folder / "capture", True)],
+        backend,
+        seed,
+        joint_noise_deg,
+        kinematic_error=kinematic_error,
+    )
+    # on an arm that is not the robot file, the true mount in the file's frames (what the
+    # solve can at best find; calib/kinematic_workflow.py)
+    truth = equivalent_mount(camera, SimTruth(be.arm.robot.model, be.arm.gain, {camera: T_true}), robot.model)
     result, s = _solve(robot, setup, folder / "capture", truth)
     _show(s, folder, as_json)
     if save:
@@ -277,9 +319,22 @@ def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name
 @site_flag
 @rig_option
 @robot_option
+@kinematic_error_option
 @click.option("--out", type=click.Path(file_okay=False), required=True, help="The capture folder to write.")
 def capture_command(
-    camera, backend, plan_file, poses, seed, joint_noise_deg, steppers, port, site, rig_file, robot_file, out
+    camera,
+    backend,
+    plan_file,
+    poses,
+    seed,
+    joint_noise_deg,
+    steppers,
+    port,
+    site,
+    rig_file,
+    robot_file,
+    kinematic_error,
+    out,
 ):
     """Move through the plan, settle, and record an image and the joints at each pose.
 
@@ -294,7 +349,17 @@ def capture_command(
         raise click.UsageError("--camera is needed")
     robot, site_obj, setup = _setup(robot_file, site, rig_file, camera)
     q = read_plan(Path(plan_file), robot, camera) if plan_file else make_plan(robot, setup, poses, seed).poses
-    _capture(robot, site_obj, setup, q, Path(out), backend, seed, joint_noise_deg, (steppers, port))
+    _capture(
+        robot,
+        site_obj,
+        setup,
+        [(q, Path(out), True)],
+        backend,
+        seed,
+        joint_noise_deg,
+        (steppers, port),
+        kinematic_error,
+    )
     stderr.print(f"wrote the capture folder {out} ({len(q)} poses)")
 
 

@@ -16,6 +16,7 @@ from .options import (
     detector_option,
     dynamixel_port_option,
     json_option,
+    kinematic_error_option,
     open_backend,
     robot_option,
     run_outputs,
@@ -138,6 +139,7 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @stepper_port_option
 @dynamixel_port_option
 @robot_option
+@kinematic_error_option
 @side_looks_option
 @click.option(
     "--inject",
@@ -159,6 +161,7 @@ def harvest_group(
     steppers,
     port,
     robot_file,
+    kinematic_error,
     side_looks,
     inject,
     view,
@@ -184,7 +187,15 @@ def harvest_group(
     robot, site_ = load_robot(robot_file), load_site(site)
     # the learned detector needs no simulator labels: one render a frame fewer
     backend_ = open_backend(
-        backend, robot, site_, seed=seed, steppers=steppers, port=port, labels=detector == "oracle", inject=injector
+        backend,
+        robot,
+        site_,
+        seed=seed,
+        steppers=steppers,
+        port=port,
+        labels=detector == "oracle",
+        inject=injector,
+        kinematic_error=kinematic_error,
     )
     if detector == "oracle" and not backend_.has_truth:
         raise InputError("the oracle detector reads the simulator's labels: on the robot use --detector yolo")

@@ -9,6 +9,7 @@ import click
 from .. import __version__
 from ..errors import ClaspError
 from .calib import calib_group
+from .calib_kinematics import kinematics_command
 from .detect import detect_group
 from .devices import devices_group
 from .dexterity import dexterity_group
@@ -38,6 +39,7 @@ cli.add_command(force_group)
 cli.add_command(gripper_group)
 cli.add_command(harvest_group)
 cli.add_command(perceive_command)
+calib_group.add_command(kinematics_command)
 cli.add_command(calib_group)
 cli.add_command(detect_group)
 cli.add_command(eval_group)

@@ -57,6 +57,27 @@ def backend_option(choices=BACKEND_NAMES, default: str = "sim", help: str | None
     )
 
 
+def _kinematic_error(ctx, param, value):
+    from ..backends.base import FROM_SITE
+    from ..site import kinematic_error_seed
+
+    if value is None:
+        return FROM_SITE
+    try:
+        return kinematic_error_seed(value)
+    except ValueError as exc:
+        raise click.BadParameter(str(exc)) from None
+
+
+kinematic_error_option = click.option(
+    "--kinematic-error",
+    default=None,
+    callback=_kinematic_error,
+    metavar="SEED|none",
+    help="The simulated arm's error from the robot file (sim/kinematic_error.py): a seed, or none for the "
+    "file exactly (default: the site's kinematic_error).",
+)
+
 dynamixel_port_option = click.option(
     "--port", default=None, help="The Dynamixel adapter's serial port (hw), e.g. /dev/ttyUSB0."
 )

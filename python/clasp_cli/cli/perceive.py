@@ -12,6 +12,7 @@ from ..robot import load_robot
 from .options import (
     backend_option,
     detector_option,
+    kinematic_error_option,
     open_backend,
     robot_option,
     run_outputs,
@@ -32,12 +33,26 @@ from .runs import new_run_dir, write_json
 @click.option("--stops", type=click.IntRange(1), default=3, show_default=True)
 @detector_option
 @robot_option
+@kinematic_error_option
 @side_looks_option
 @recording_options
 @run_outputs
 @click.pass_context
 def perceive_command(
-    ctx, site, backend, seed, stops, detector, robot_file, side_looks, view, no_record, out, name, as_json
+    ctx,
+    site,
+    backend,
+    seed,
+    stops,
+    detector,
+    robot_file,
+    kinematic_error,
+    side_looks,
+    view,
+    no_record,
+    out,
+    name,
+    as_json,
 ):
     """Global scan, scan poses, local scans and grasp plans on simulated stops, no harvesting.
 
@@ -54,7 +69,7 @@ def perceive_command(
         task = bar.add_task("stops", total=stops)
         res = perceive(
             robot,
-            open_backend(backend, robot, site_, seed=seed),
+            open_backend(backend, robot, site_, seed=seed, kinematic_error=kinematic_error),
             camera_detectors(detector, site_, seed),
             stops,
             folder,

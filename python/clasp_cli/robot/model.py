@@ -91,6 +91,7 @@ class RobotModel:
     bus: "BusSpec"
     steppers: "StepperSpec"
     source: Path
+    nominal: Path | None = None  # a calibrated file's nominal table (`clasp calib kinematics`)
 
 
 def _joint(path: Path, index: int, row) -> JointSpec:
@@ -343,7 +344,7 @@ def read_robot_model(path: Path) -> RobotModel:
     """Parse and validate a robot file; every problem is a ConfigError naming file, row and field."""
     path = Path(path)
     doc = read_yaml_mapping(path, "robot file")
-    unknown_keys(path, "top level", doc, ("name", "joints", "ik", "actuators", "gripper", "bus", "steppers"))
+    unknown_keys(path, "top level", doc, ("name", "joints", "ik", "actuators", "gripper", "bus", "steppers", "nominal"))
     rows = doc.get("joints")
     if not isinstance(rows, list) or len(rows) != 6:
         count = len(rows) if isinstance(rows, list) else "no"
@@ -365,4 +366,17 @@ def read_robot_model(path: Path) -> RobotModel:
         bus=_bus(path, doc["bus"], joints, gripper),
         steppers=_steppers(path, doc["steppers"], joints),
         source=path,
+        nominal=_nominal(path, doc),
     )
+
+
+def _nominal(path: Path, doc) -> Path | None:
+    """The nominal file a calibrated one was solved from (relative to the calibrated file)."""
+    if "nominal" not in doc:
+        return None
+    nominal = path.parent / text(path, "top level", doc, "nominal")
+    if not nominal.is_file():
+        raise fail(path, "nominal", f"{nominal} does not exist (the robot file this one was calibrated from)")
+    if nominal.resolve() == path.resolve():
+        raise fail(path, "nominal", "names this file itself")
+    return nominal

@@ -13,6 +13,7 @@ from ..robot import Robot
 from ..site import Site
 from .field import Field, generate_field
 from .gripper_physics import R_WORLD_TOOL, GripperBench, in_the_jaws
+from .kinematic_error import SimulatedArm, exact_arm
 from .mjcf import scene_mjcf
 
 CONTROL_HZ = 50.0
@@ -78,8 +79,13 @@ class SimWorld:
         field: Field | None = None,
         q0: np.ndarray | None = None,
         board=None,
+        arm: SimulatedArm | None = None,
     ):
+        # `robot` is the robot file the commands believe: its limits and the joints' units are
+        # what the arm's ports speak; `arm` is what MuJoCo builds and steps (sim/kinematic_error.py)
         self.robot, self.site, self.seed, self.stop = robot, site, seed, stop
+        self.arm = arm or exact_arm(robot)
+        self.gain = self.arm.gain
         self.field = field or generate_field(site, seed, stop)
         self.global_model = load_camera_model(site.global_camera.model)
         self.eye_model = load_camera_model(site.eye_in_hand_camera.model)
@@ -88,7 +94,7 @@ class SimWorld:
             from .calib_board import TEXTURE_FILE, add_board, texture_png
 
             extras, assets = (lambda root: add_board(root, board)), {TEXTURE_FILE: texture_png(board)}
-        self.mjcf = scene_mjcf(robot.model, site, self.field, self.global_model, self.eye_model, extras)
+        self.mjcf = scene_mjcf(self.arm.robot.model, site, self.field, self.global_model, self.eye_model, extras)
         self.model = mujoco.MjModel.from_xml_string(self.mjcf.robot, {**self.mjcf.robot_assets, **assets})
         self.data = mujoco.MjData(self.model)
         # the bush: drawn into every frame, never stepped (sim/mjcf.py SceneMJCF)
@@ -105,10 +111,10 @@ class SimWorld:
         )
         lo, hi = robot.limits
         q_start = np.clip(np.zeros(6) if q0 is None else q0, lo, hi)
-        self.data.qpos[self.qpos_adr] = q_start
+        self.data.qpos[self.qpos_adr] = self.gain * q_start
         acts = robot.model.actuators
         self.profile = ProfileFollower(q_start, [a.max_speed for a in acts], [a.max_accel for a in acts], lo, hi)
-        self.data.ctrl[self.arm_act] = q_start
+        self.data.ctrl[self.arm_act] = self.gain * q_start
         self.steps_per_tick = max(1, int(round(1.0 / (CONTROL_HZ * self.model.opt.timestep))))
         self._trajectory = None  # (t0, times, path)
         mujoco.mj_forward(self.model, self.data)
@@ -139,7 +145,7 @@ class SimWorld:
             else:
                 self.profile.set_target(np.array([np.interp(t, times, path[:, k]) for k in range(path.shape[1])]))
         self.profile.tick(dt)
-        self.data.ctrl[self.arm_act] = self.profile.q
+        self.data.ctrl[self.arm_act] = self.gain * self.profile.q
         if self.at_rest():
             self.data.time += dt  # stepping would change nothing: the gripper's bench is its own physics
             self.skipped_ticks += 1
@@ -166,10 +172,11 @@ class SimWorld:
 
     # -- arm --------------------------------------------------------------------------------
     def joint_positions(self) -> np.ndarray:
-        return self.data.qpos[self.qpos_adr].copy()
+        """What the encoders report (the robot file's units)."""
+        return self.data.qpos[self.qpos_adr] / self.gain
 
     def joint_velocities(self) -> np.ndarray:
-        return self.data.qvel[self.dof_adr].copy()
+        return self.data.qvel[self.dof_adr] / self.gain
 
     def command(self, q: np.ndarray) -> np.ndarray:
         self._trajectory = None
@@ -199,7 +206,7 @@ class SimWorld:
         """Place the arm at q at once (scene set-up, not motion)."""
         lo, hi = self.robot.limits
         q = np.clip(q, lo, hi)
-        self.data.qpos[self.qpos_adr] = q
+        self.data.qpos[self.qpos_adr] = self.gain * q
         self.data.qvel[:] = 0
         self.profile = ProfileFollower(q, self.profile.vmax, self.profile.amax, lo, hi)
         self.data.ctrl[self.arm_act] = q
@@ -208,7 +215,8 @@ class SimWorld:
 
     # -- the gripper's contact physics ------------------------------------------------------------
     def tool_pose(self) -> np.ndarray:
-        return self.robot.fk(self.joint_positions())
+        """Where the tool really is (the simulated arm's, not the robot file's kinematics)."""
+        return self.arm.robot.fk(self.data.qpos[self.qpos_adr])
 
     def begin_grasp(self, seed: int, unloaded_a: np.ndarray) -> None:
         """Hand the berries in the jaws to a gripper bench (see SimGripper)."""

@@ -1,0 +1,257 @@
+"""Kinematic calibration: the simulated arm that is not the robot file, the batched kinematics
+and projection the solve runs on, identifiability, recovery of a known table, the calibrated
+robot file, and a capture-and-solve on the simulator."""
+
+import json
+
+import cv2
+import numpy as np
+import pytest
+
+from clasp_cli import transforms as tf
+from clasp_cli.calib import handeye as he
+from clasp_cli.calib.bundle import View
+from clasp_cli.calib.dh_params import Chain, changed_model, parameters
+from clasp_cli.calib.kinematics import Folder, calibrate, identifiability, project
+from clasp_cli.calib.rig import load_rig
+from clasp_cli.cli import main
+from clasp_cli.errors import ClaspError, ConfigError
+from clasp_cli.robot import Robot, load_robot
+from clasp_cli.robot.calibrated_file import write_calibrated
+from clasp_cli.robot.model import read_robot_model
+from clasp_cli.sim.kinematic_error import simulated_arm
+from clasp_cli.sim.world import SimWorld
+from clasp_cli.site import load_site
+
+
+@pytest.fixture(scope="module")
+def setup(robot):
+    return he.camera_setup(load_site("tifton"), load_rig(robot), "eye-in-hand")
+
+
+def _visible_poses(robot, setup, n, seed, only_joint=None):
+    """Random poses around the rig's home that see the whole board (nominal mounts)."""
+    rng = np.random.default_rng(seed)
+    view, lo, hi = setup.view_model(robot), *robot.limits
+    span = np.radians([25, 20, 0, 30, 40, 45])
+    span[2] = 0.2
+    out = []
+    while len(out) < n:
+        q = setup.rig.home_q.copy()
+        if only_joint is None:
+            q = q + rng.uniform(-1, 1, 6) * span
+        else:
+            q[only_joint] += rng.uniform(-1, 1) * span[only_joint]
+        q = np.clip(q, lo, hi)
+        if view.judge(q)[0]:
+            out.append(q)
+    return np.array(out)
+
+
+def _folder(robot, setup, true_chain, poses, start_error=0.002):
+    """Noiseless corners of the board as the true chain, the nominal mount and board show them."""
+    view = setup.view_model(robot)
+    K = setup.intrinsics.matrix()
+    views = []
+    for q in poses:
+        C = tf.inv(true_chain.fk(q)[0] @ setup.T_nominal) @ view.T_board
+        uv, _ = cv2.projectPoints(view.corners, cv2.Rodrigues(C[:3, :3])[0], C[:3, 3], K, np.zeros(5))
+        views.append(View(q, np.arange(len(view.corners)), uv.reshape(-1, 2)))
+    nudge = tf.from_vec(np.full(6, start_error))  # the solve starts off the answer
+    return Folder(
+        "synthetic",
+        "eye-in-hand",
+        views,
+        [],
+        view.corners,
+        K,
+        np.zeros(5),
+        0.1,
+        setup.T_nominal @ nudge,
+        view.T_board @ nudge,
+    )
+
+
+def test_batched_kinematics_are_the_native_cores_on_changed_tables(robot, random_q):
+    """The solve's NumPy forward kinematics against the C++ core, on the file and on a changed table."""
+    Q = random_q(40, seed=3)
+    assert np.abs(Chain.of(robot.model).fk(Q) - np.array([robot.fk(q) for q in Q])).max() < 1e-12
+    params = parameters(robot.model, "dh")
+    delta = np.random.default_rng(4).normal(size=len(params)) * 1e-3
+    changed = Robot(changed_model(robot.model, params, delta)[0])
+    assert np.abs(Chain.changed(robot.model, params, delta).fk(Q) - np.array([changed.fk(q) for q in Q])).max() < 1e-12
+
+
+@pytest.mark.parametrize("terms", [4, 5, 8])
+def test_projection_is_opencvs_with_its_distortion(terms):
+    rng = np.random.default_rng(terms)
+    p = rng.uniform([-0.3, -0.2, 0.4], [0.3, 0.2, 1.5], (200, 3))
+    K = np.array([[910.0, 0, 641.2], [0, 905.0, 358.7], [0, 0, 1]])
+    dist = rng.normal(size=terms) * 0.05
+    uv, _ = cv2.projectPoints(p, np.zeros(3), np.zeros(3), K, dist)
+    assert np.abs(project(K, dist, p) - uv.reshape(-1, 2)).max() < 1e-9
+
+
+def test_a_known_table_is_recovered_from_noiseless_views(robot, setup):
+    """Change the table in parameters these poses determine; the solve finds the change to 1e-6
+    and every other determined parameter unchanged, from a start off the mount and the board."""
+    params = parameters(robot.model, "full")
+    poses = _visible_poses(robot, setup, 25, seed=1)
+    nominal = Chain.of(robot.model)
+    ident = identifiability(robot.model, params, [_folder(robot, setup, nominal, poses)], setup.sigma_q)
+    determined = [p.name for p, ok in zip(params, ident.identifiable) if ok]
+    changed = [
+        n
+        for n in (
+            "elevation.theta_offset_deg",
+            "wrist_pitch.theta_offset_deg",
+            "wrist_roll.alpha_deg",
+            "azimuth.gain_ppm",
+        )
+        if n in determined
+    ]
+    assert len(changed) >= 3, determined
+    truth = np.array([(0.004 if p.field == "gain" else 0.003) if p.name in changed else 0.0 for p in params])
+    true_chain = Chain.changed(robot.model, params, truth)
+    cal = calibrate(robot.model, params, [_folder(robot, setup, true_chain, poses)], setup.sigma_q)
+    k = np.flatnonzero(cal.identifiability.identifiable)
+    assert np.abs(cal.estimate[k] - truth[k]).max() < 1e-6
+    # the file's table fits the corners only by bending the joints away from their readings
+    assert cal.calibrated.reprojection_rms_px < 1e-6 and np.abs(cal.calibrated.dq[0]).max() < 1e-5
+    assert np.abs(cal.nominal.dq[0]).max() > 1e-4
+
+
+def test_what_the_poses_cannot_excite_is_named_and_held(robot, setup):
+    """Only the azimuth turns: no wrist value, nothing of the extension can be told from the
+    mount; and a camera on the gripper never sees the last row, however rich the poses."""
+    params = parameters(robot.model, "dh")
+    nominal = Chain.of(robot.model)
+    one_joint = identifiability(
+        robot.model,
+        params,
+        [_folder(robot, setup, nominal, _visible_poses(robot, setup, 15, 2, only_joint=0))],
+        setup.sigma_q,
+    )
+    held = {p.name for p, ok in zip(params, one_joint.identifiable) if not ok}
+    assert {p.name for p in params if p.name.split(".")[0] in ("wrist_roll", "wrist_pitch", "extension")} <= held
+    rich = identifiability(
+        robot.model, params, [_folder(robot, setup, nominal, _visible_poses(robot, setup, 25, 3))], setup.sigma_q
+    )
+    rich_held = {p.name for p, ok in zip(params, rich.identifiable) if not ok}
+    assert {p.name for p in params if p.name.startswith("wrist_yaw.")} <= rich_held
+    assert len(rich_held) < len(held)
+
+
+def test_no_usable_views_is_one_clear_error(robot, setup):
+    with pytest.raises(ClaspError, match="at least one capture folder"):
+        calibrate(robot.model, parameters(robot.model, "offsets"), [], setup.sigma_q)
+
+
+def test_the_calibrated_file_round_trips_and_the_simulator_reads_it(robot, tmp_path):
+    # every value but the last row's, which no camera capture determines (the gripper's
+    # mounting roll folds into that row, so the file keeps its a and alpha at 0)
+    params = [p for p in parameters(robot.model, "full") if not p.name.startswith("wrist_yaw.")]
+    delta = np.array(
+        [{"theta": 0.002, "alpha": -0.001, "d": 0.0004, "a": -0.0003, "gain": 0.0021}[p.field] for p in params]
+    )
+    model, gain = changed_model(robot.model, params, delta)
+    path = tmp_path / "robot.calibrated.yaml"
+    found = write_calibrated(robot.model, model, gain, {}, path, "a test", ["wrist_yaw.d_mm"])
+    assert len(found) == len(params)
+    back = read_robot_model(path)
+    assert back.nominal.resolve() == robot.model.source.resolve() and back.name == robot.model.name
+    for j, k in zip(back.joints, model.joints):
+        assert abs(j.theta - k.theta) < 1e-6 and abs(j.alpha - k.alpha) < 1e-6
+        assert abs(j.d - k.d) < 1e-7 and abs(j.a - k.a) < 1e-7
+    # the belt takes the azimuth's gain: the motor turns 1 / gain as many steps per joint turn
+    steps = {j.name: j.steps_per_rev for j in back.steppers.joints}
+    nominal_steps = {j.name: j.steps_per_rev for j in robot.model.steppers.joints}
+    assert steps["azimuth"] == round(nominal_steps["azimuth"] / 1.0021)
+    assert back.bus.servo("extension").scale == pytest.approx(
+        robot.model.bus.servo("extension").scale * 1.0021, rel=1e-6
+    )
+    # a simulated arm with the error the file corrects reports through the corrected gearing
+    believed = Robot(back)
+    arm = simulated_arm(robot, None, believed)
+    assert arm.gain[0] == pytest.approx(steps["azimuth"] / nominal_steps["azimuth"])
+    assert arm.gain[2] == pytest.approx(1 / 1.0021, rel=1e-6)
+
+
+def test_a_robot_file_naming_a_missing_nominal_is_refused(robot, tmp_path):
+    path = tmp_path / "robot.yaml"
+    path.write_text("nominal: nowhere.yaml\n" + robot.model.source.read_text())
+    with pytest.raises(ConfigError, match="nominal.*does not exist"):
+        read_robot_model(path)
+
+
+def test_the_simulated_arm_is_not_the_robot_file(robot, tifton):
+    """The world steps the erred table and reports through the belt's error; the believed pose
+    (what the cameras' frames say) follows the file."""
+    arm = simulated_arm(robot, tifton.kinematic_error)
+    assert tifton.kinematic_error is not None and arm.gain[0] != 1.0
+    world = SimWorld(robot, tifton, seed=0, arm=arm)
+    q = np.radians([20, 40, 0, 5, -10, 15])
+    q[2] = 0.2
+    world.set_configuration(q)
+    assert np.allclose(world.joint_positions(), q)
+    assert np.allclose(world.data.qpos[world.qpos_adr], arm.gain * q)
+    off_mm = np.linalg.norm(world.tool_pose()[:3, 3] - robot.fk(q)[:3, 3]) * 1000
+    assert 0.5 < off_mm < 30
+    exact = SimWorld(robot, tifton, seed=0, arm=simulated_arm(robot, None))
+    exact.set_configuration(q)
+    assert np.allclose(exact.tool_pose(), robot.fk(q))
+
+
+@pytest.mark.parametrize("value", ["2.5", "-1", "abc"])
+def test_a_bad_kinematic_error_is_one_line(value, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["calib", "kinematics", "--kinematic-error", value])
+    assert exit_.value.code == 2 and "whole-number seed" in capsys.readouterr().err
+
+
+def test_a_site_with_a_fractional_error_seed_is_refused(tmp_path):
+    text = (load_site("tifton").source).read_text().replace("kinematic_error: 1", "kinematic_error: 2.5")
+    path = tmp_path / "site.yaml"
+    path.write_text(text)
+    with pytest.raises(ConfigError, match="kinematic_error"):
+        load_site(path)
+
+
+def test_missing_capture_folder_is_one_line(capsys, tmp_path):
+    with pytest.raises(SystemExit) as exit_:
+        main(["calib", "kinematics", str(tmp_path / "nowhere"), "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exit_.value.code == 2 and len(err) == 1 and "no such capture folder" in err[0]
+
+
+def test_capture_and_solve_on_the_simulator(tmp_path, capsys):
+    """A short plan-capture-solve on the simulated arm with tifton's error: the calibrated table
+    puts held-out tools nearer where the board shows them, and the mount nearer the truth,
+    than the file's table; the written file serves --robot."""
+    main(
+        [
+            "calib",
+            "kinematics",
+            "--camera",
+            "eye-in-hand",
+            "--poses",
+            "14",
+            "--holdout",
+            "6",
+            "--seed",
+            "3",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert out["held_out_views"] == 6
+    assert out["tcp_rms_mm_after"] < out["tcp_rms_mm_before"]
+    assert out["handeye_rot_err_deg"] < out["handeye_rot_err_deg_before"]
+    assert all("truth" in p for p in out["params"])
+    assert {"wrist_yaw.d_mm", "wrist_yaw.theta_offset_deg"} <= set(out["held"])
+    calibrated = load_robot(tmp_path / "robot.calibrated.yaml")
+    assert calibrated.model.nominal is not None
+    assert (tmp_path / "kinematics.png").stat().st_size > 10_000
+    assert (tmp_path / "handeye" / "eye-in-hand.yaml").is_file()
