@@ -21,7 +21,7 @@ from clasp_cli.robot.calibrated_file import write_calibrated
 from clasp_cli.robot.model import read_robot_model
 from clasp_cli.sim.kinematic_error import simulated_arm
 from clasp_cli.sim.world import SimWorld
-from clasp_cli.site import load_site
+from clasp_cli.site import load_site, with_robot_mounts
 
 
 @pytest.fixture(scope="module")
@@ -255,3 +255,16 @@ def test_capture_and_solve_on_the_simulator(tmp_path, capsys):
     assert calibrated.model.nominal is not None
     assert (tmp_path / "kinematics.png").stat().st_size > 10_000
     assert (tmp_path / "handeye" / "eye-in-hand.yaml").is_file()
+
+
+def test_the_shipped_calibrated_file_brings_its_own_mounts(robot):
+    """calib/robot.calibrated.yaml serves --robot, names its nominal, and its hand-eye results
+    (solved with its table) replace the site's, which were solved with the nominal one."""
+    calibrated = load_robot(robot.model.source.with_name("robot.calibrated.yaml"))
+    assert calibrated.model.nominal.resolve() == robot.model.source.resolve()
+    site = load_site("tifton")
+    mounted = with_robot_mounts(site, calibrated.model)
+    for field, camera in (("eye_in_hand_camera", "eye-in-hand"), ("global_camera", "eye-to-hand")):
+        assert getattr(mounted, field).handeye == calibrated.model.handeye[camera]
+        assert not np.allclose(getattr(mounted, field).T_calibrated, getattr(site, field).T_calibrated)
+    assert with_robot_mounts(site, robot.model) is site

@@ -6,7 +6,7 @@ devices.handeye_file) and validated before anything moves."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
@@ -313,6 +313,19 @@ def load_site(name_or_path: str | Path) -> Site:
         source=path,
         kinematic_error=_kinematic_error(path, doc),
     )
+
+
+def with_robot_mounts(site: Site, robot_model) -> Site:
+    """The site with a calibrated robot file's own hand-eye results in place of its mounts'
+    calibrations: mounts solved with one table do not fit another (`clasp calib kinematics`)."""
+    files = getattr(robot_model, "handeye", None) or {}
+    cameras = {"eye-to-hand": "global_camera", "eye-in-hand": "eye_in_hand_camera"}
+    changed = {
+        field: replace(getattr(site, field), T_calibrated=load_result(files[camera], camera), handeye=files[camera])
+        for camera, field in cameras.items()
+        if camera in files
+    }
+    return replace(site, **changed) if changed else site
 
 
 def kinematic_error_seed(value) -> int | None:

@@ -74,8 +74,8 @@ def _solve(robot, site, rig_file, params_set, fit_dirs, validate_dirs, truth=Non
 
 
 def _write_files(robot, cal, folders, s, run: Path, save: bool, source: str) -> list[str]:
-    """The calibrated robot file and the hand-eye results solved with it: in the run folder,
-    and with --save beside the nominal ones."""
+    """The calibrated robot file and the hand-eye results solved with it, which it names: in the
+    run folder, and with --save beside the nominal ones (calib/)."""
     from ..calib.kinematic_workflow import handeye_results
     from ..devices.handeye_file import save_result
     from ..robot.calibrated_file import write_calibrated
@@ -85,21 +85,25 @@ def _write_files(robot, cal, folders, s, run: Path, save: bool, source: str) -> 
         if row["sigma"] is not None:
             joint, key = p.name.split(".")
             sigmas[(joint, "gain" if p.field == "gain" else key)] = row["sigma"] * (1e-6 if p.field == "gain" else 1)
-    held = [p.name for p in cal.held]
-    targets = [run / "robot.calibrated.yaml"]
+    results = handeye_results(cal, folders)
+    places = [(run / "robot.calibrated.yaml", run / "handeye", "{camera}.yaml")]
     if save:
-        targets.append(Path(robot.model.source).with_name("robot.calibrated.yaml"))
+        places.append(
+            (
+                Path(robot.model.source).with_name("robot.calibrated.yaml"),
+                project_root() / "calib" / "handeye",
+                "{camera}.calibrated.yaml",
+            )
+        )
     written = []
-    for path in targets:
-        write_calibrated(robot.model, cal.model, cal.gain, sigmas, path, source, held)
-        written.append(str(path))
-    for camera, result in handeye_results(cal, folders).items():
-        paths = [run / "handeye" / f"{camera}.yaml"]
-        if save:
-            paths.append(project_root() / "calib" / "handeye" / f"{camera}.calibrated.yaml")
-        for path in paths:
-            save_result(result, path, f"clasp calib kinematics, solved with {targets[-1]}: {source}")
-            written.append(str(path))
+    for robot_path, folder, pattern in places:
+        files = {camera: folder / pattern.format(camera=camera) for camera in results}
+        for camera, result in results.items():
+            save_result(result, files[camera], f"clasp calib kinematics, solved with {robot_path.name}: {source}")
+        write_calibrated(
+            robot.model, cal.model, cal.gain, sigmas, robot_path, source, [p.name for p in cal.held], files
+        )
+        written += [str(robot_path), *map(str, files.values())]
     return written
 
 

@@ -181,10 +181,11 @@ def harvest_group(
     from ..harvest.loop import HarvestRun, HarvestSettings
     from ..harvest.records import SessionRecords
     from ..perception.detector_choice import camera_detectors
-    from ..site import load_site
+    from ..site import load_site, with_robot_mounts
 
     injector = _injector(inject, backend)
-    robot, site_ = load_robot(robot_file), load_site(site)
+    robot = load_robot(robot_file)
+    site_ = with_robot_mounts(load_site(site), robot.model)
     # the learned detector needs no simulator labels: one render a frame fewer
     backend_ = open_backend(
         backend,

@@ -60,9 +60,10 @@ def perceive_command(
     """
     from ..harvest.perceive import perceive, perceive_summary
     from ..report.perception_figures import cloud_figure, error_histograms, scan_figure
-    from ..site import load_site
+    from ..site import load_site, with_robot_mounts
 
-    robot, site_ = load_robot(robot_file), load_site(site)
+    robot = load_robot(robot_file)
+    site_ = with_robot_mounts(load_site(site), robot.model)
     folder = new_run_dir("perceive", out, name or site, ctx.params)
     viewer = open_recording(robot, folder, view, no_record)
     with Progress(console=stderr, transient=True) as bar:

@@ -1,5 +1,6 @@
 """The kinematic calibration's figure: each determined parameter's correction with its 1-sigma
-interval (and the simulator's truth), and the held-out tool error before and after."""
+interval (and the simulator's truth), one panel per unit, and the held-out tool error before
+and after, per camera."""
 
 from __future__ import annotations
 
@@ -11,32 +12,48 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+UNITS = ("deg", "mm", "ppm")
+
 
 def kinematics_figure(path: Path, s: dict) -> None:
-    fig, (ax_p, ax_t) = plt.subplots(1, 2, figsize=(13, 5), constrained_layout=True, width_ratios=(2, 1))
-    rows = [p for p in s["params"] if p["identifiable"]]
-    y = np.arange(len(rows))
-    # in units of each parameter's 1 sigma would hide the sizes: show each in its unit, with its unit in the label
-    est = np.array([p["estimate"] for p in rows])
-    sig = np.array([p["sigma"] for p in rows])
-    ax_p.errorbar(est, y, xerr=sig, fmt="o", color="#2980b9", capsize=3, label="estimate, 1 sigma")
-    if rows and "truth" in rows[0]:
-        ax_p.plot([p["truth"] for p in rows], y, "x", color="#c0392b", label="simulator's truth")
-    ax_p.set_yticks(y, [f"{p['name']} [{p['unit']}]" for p in rows], fontsize=8)
-    ax_p.invert_yaxis()
-    ax_p.axvline(0, color="k", lw=0.5)
-    ax_p.grid(axis="x", alpha=0.3)
-    ax_p.set_xlabel("correction to the robot file (each in its row's unit)")
-    ax_p.legend(loc="lower right", fontsize=8)
-    held = ", ".join(s["held"]) or "none"
-    ax_p.set_title(f"held at the file's value: {held}", fontsize=7, wrap=True)
-    labels, values = [], []
-    for key, label in (("tcp_rms_mm_before", "nominal table"), ("tcp_rms_mm_after", "calibrated")):
-        if s.get(key) is not None:
-            labels.append(label)
-            values.append(s[key])
-    ax_t.bar(labels, values, color=["#7f8c8d", "#27ae60"][: len(values)])
-    ax_t.set_ylabel(f"held-out tool position error, RMS of {s['held_out_views']} views [mm]")
+    rows = {u: [p for p in s["params"] if p["identifiable"] and p["unit"] == u] for u in UNITS}
+    units = [u for u in UNITS if rows[u]]
+    heights = [max(1, len(rows[u])) for u in units] or [1]
+    fig = plt.figure(figsize=(13, 2 + 0.32 * sum(heights)), constrained_layout=True)
+    grid = fig.add_gridspec(max(1, len(units)), 2, width_ratios=(2, 1), height_ratios=heights)
+    for k, u in enumerate(units):
+        ax = fig.add_subplot(grid[k, 0])
+        y = np.arange(len(rows[u]))
+        ax.errorbar(
+            [p["estimate"] for p in rows[u]],
+            y,
+            xerr=[p["sigma"] for p in rows[u]],
+            fmt="o",
+            color="#2980b9",
+            capsize=3,
+            label="estimate, 1 sigma",
+        )
+        if "truth" in rows[u][0]:
+            ax.plot([p["truth"] for p in rows[u]], y, "x", color="#c0392b", label="simulator's truth")
+        ax.set_yticks(y, [p["name"] for p in rows[u]], fontsize=8)
+        ax.invert_yaxis()
+        ax.axvline(0, color="k", lw=0.5)
+        ax.grid(axis="x", alpha=0.3)
+        ax.set_xlabel(f"correction to the robot file [{u}]", fontsize=8)
+        if k == 0:
+            ax.legend(loc="best", fontsize=7)
+            ax.set_title("held at the file's value: " + (", ".join(s["held"]) or "none"), fontsize=7, wrap=True)
+    ax_t = fig.add_subplot(grid[:, 1])
+    cameras = [c for c, m in s["mounts"].items() if m.get("tcp_rms_mm_after") is not None]
+    x = np.arange(len(cameras))
+    for offset, key, label, colour in (
+        (-0.2, "before", "nominal table", "#7f8c8d"),
+        (0.2, "after", "calibrated", "#27ae60"),
+    ):
+        ax_t.bar(x + offset, [s["mounts"][c][f"tcp_rms_mm_{key}"] for c in cameras], 0.4, color=colour, label=label)
+    ax_t.set_xticks(x, cameras)
+    ax_t.set_ylabel("held-out tool position error, RMS [mm]")
     ax_t.grid(axis="y", alpha=0.3)
+    ax_t.legend(fontsize=8)
     fig.savefig(path, dpi=110)
     plt.close(fig)

@@ -91,9 +91,17 @@ def _comment(c: Change) -> str:
 
 
 def write_calibrated(
-    nominal: RobotModel, calibrated: RobotModel, gain, sigmas, path: Path, source: str, held: list[str]
+    nominal: RobotModel,
+    calibrated: RobotModel,
+    gain,
+    sigmas,
+    path: Path,
+    source: str,
+    held: list[str],
+    handeye: dict[str, Path] | None = None,
 ) -> list[Change]:
-    """Write the calibrated file at `path` (atomically); returns what changed."""
+    """Write the calibrated file at `path` (atomically), naming the hand-eye results solved with
+    it (camera -> file); returns what changed."""
     text = Path(nominal.source).read_text()
     found = changes(nominal, calibrated, gain, sigmas)
     last = nominal.joints[-1].name
@@ -108,7 +116,9 @@ def write_calibrated(
             if c.key == "gain"
             else _replace_row(text, c.joint, c.key, c.value)
         )
-    rel = os.path.relpath(Path(nominal.source).resolve(), Path(path).resolve().parent)
+    here = Path(path).resolve().parent
+    rel = os.path.relpath(Path(nominal.source).resolve(), here)
+    mounts = [f"  {camera}: {os.path.relpath(Path(f).resolve(), here)}" for camera, f in (handeye or {}).items()]
     head = [
         f"# Calibrated by `clasp calib kinematics` from {source}",
         f"# on {datetime.now(timezone.utc).isoformat(timespec='seconds')}; the nominal table is {rel}.",
@@ -117,6 +127,15 @@ def write_calibrated(
         "# Held at the nominal value (these captures do not determine them):",
         *[f"#   {', '.join(held[k : k + 4])}" for k in range(0, len(held), 4)],
         f"nominal: {rel}",
+        *(
+            [
+                "# the hand-eye results solved with this table (they replace the site's mounts' with --robot):",
+                "handeye:",
+            ]
+            + mounts
+            if mounts
+            else []
+        ),
         "",
     ]
     path = Path(path)

@@ -92,6 +92,8 @@ class RobotModel:
     steppers: "StepperSpec"
     source: Path
     nominal: Path | None = None  # a calibrated file's nominal table (`clasp calib kinematics`)
+    # a calibrated file's hand-eye results, solved with its table: camera -> file
+    handeye: dict[str, Path] | None = None
 
 
 def _joint(path: Path, index: int, row) -> JointSpec:
@@ -344,7 +346,8 @@ def read_robot_model(path: Path) -> RobotModel:
     """Parse and validate a robot file; every problem is a ConfigError naming file, row and field."""
     path = Path(path)
     doc = read_yaml_mapping(path, "robot file")
-    unknown_keys(path, "top level", doc, ("name", "joints", "ik", "actuators", "gripper", "bus", "steppers", "nominal"))
+    keys = ("name", "joints", "ik", "actuators", "gripper", "bus", "steppers", "nominal", "handeye")
+    unknown_keys(path, "top level", doc, keys)
     rows = doc.get("joints")
     if not isinstance(rows, list) or len(rows) != 6:
         count = len(rows) if isinstance(rows, list) else "no"
@@ -367,7 +370,27 @@ def read_robot_model(path: Path) -> RobotModel:
         steppers=_steppers(path, doc["steppers"], joints),
         source=path,
         nominal=_nominal(path, doc),
+        handeye=_handeye(path, doc),
     )
+
+
+HANDEYE_CAMERAS = ("eye-in-hand", "eye-to-hand")
+
+
+def _handeye(path: Path, doc) -> dict[str, Path] | None:
+    """The hand-eye results a calibration solved with this table (relative to this file)."""
+    if "handeye" not in doc:
+        return None
+    m = doc["handeye"]
+    if not isinstance(m, dict) or not m:
+        raise fail(path, "handeye", "must map a camera (eye-in-hand, eye-to-hand) to its hand-eye result file")
+    unknown_keys(path, "handeye", m, HANDEYE_CAMERAS)
+    out = {}
+    for camera in m:
+        out[camera] = path.parent / text(path, "handeye", m, camera)
+        if not out[camera].is_file():
+            raise fail(path, f"handeye.{camera}", f"{out[camera]} does not exist")
+    return out
 
 
 def _nominal(path: Path, doc) -> Path | None:
