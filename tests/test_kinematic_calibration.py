@@ -255,6 +255,11 @@ def test_capture_and_solve_on_the_simulator(tmp_path, capsys):
     assert calibrated.model.nominal is not None
     assert (tmp_path / "kinematics.png").stat().st_size > 10_000
     assert (tmp_path / "handeye" / "eye-in-hand.yaml").is_file()
+    # values held for want of excitation come with poses that would tell them
+    assert out["weak"] and set(out["weak"]) <= set(out["held"])
+    more = out["more_poses"]["eye-in-hand"]
+    assert len(he.read_plan(more["plan"], calibrated, "eye-in-hand")) == 10
+    assert set(more["sigma_x_prior_after"]) == set(out["weak"])
 
 
 def test_the_shipped_calibrated_file_brings_its_own_mounts(robot):
@@ -268,3 +273,47 @@ def test_the_shipped_calibrated_file_brings_its_own_mounts(robot):
         assert getattr(mounted, field).handeye == calibrated.model.handeye[camera]
         assert not np.allclose(getattr(mounted, field).T_calibrated, getattr(site, field).T_calibrated)
     assert with_robot_mounts(site, robot.model) is site
+
+
+def test_a_plan_for_the_kinematics_tells_more_than_random_poses(robot, setup, tmp_path, capsys):
+    """--for kinematics: the fitted and the held-out poses are plan files capture reads, every
+    pose in view; the chosen poses determine the table better than as many random ones."""
+    from clasp_cli.calib.plan import _parameter_information, pose_information
+
+    main(
+        [
+            "calib",
+            "handeye",
+            "plan",
+            "--camera",
+            "eye-in-hand",
+            "--for",
+            "kinematics",
+            "--poses",
+            "12",
+            "--holdout",
+            "4",
+            "--seed",
+            "5",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
+    out = json.loads(capsys.readouterr().out)
+    fit = he.read_plan(tmp_path / "plan.yaml", robot, "eye-in-hand")
+    held = he.read_plan(tmp_path / "held-out.yaml", robot, "eye-in-hand")
+    assert len(fit) == 12 and len(held) == 4 and len(out["held_out"]) == 4
+    view = setup.view_model(robot)
+    assert all(view.judge(q)[0] for q in np.vstack([fit, held]))
+    assert min(np.abs(fit - h).max() for h in held) > 1e-6
+
+    params = parameters(robot.model, "full")
+
+    def logdet(poses):
+        H = sum(pose_information(robot, view, params, q, setup.sigma_q) for q in poses)
+        H[: len(params), : len(params)] += np.eye(len(params))  # the unit prior the planner counts with
+        return np.linalg.slogdet(_parameter_information(H, len(params)))[1]
+
+    random = [logdet(_visible_poses(robot, setup, 12, seed)) for seed in (11, 12, 13)]
+    assert logdet(fit) > max(random)

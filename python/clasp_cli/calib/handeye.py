@@ -87,13 +87,36 @@ def plan_doc(robot, plan: Plan) -> dict:
     }
 
 
+def kinematic_plan_doc(robot, plan: KinematicPlan, poses: np.ndarray) -> dict:
+    """A kinematic plan's poses (the fitted or the held-out ones) in the plan file's form."""
+    return {
+        "camera": plan.camera,
+        "robot": robot.model.name,
+        "for": "kinematics",
+        "joint_order": [f"{j.name}_{'mm' if j.type == 'prismatic' else 'deg'}" for j in robot.model.joints],
+        "sigma_x_prior": {p.name: round(float(v), 3) for p, v in zip(plan.params, plan.sigma_x_prior)},
+        "warnings": [],
+        "poses": [[round(v, 4) for v in joints_deg_mm(robot, q)] for q in poses],
+    }
+
+
 def read_plan(path: Path, robot, camera: str) -> np.ndarray:
     doc = read_yaml_mapping(path, "calibration plan")
     unknown_keys(
         path,
         "top level",
         doc,
-        ("camera", "robot", "joint_order", "axis_spread_deg", "predicted_1sigma_mm", "warnings", "poses"),
+        (
+            "camera",
+            "robot",
+            "for",
+            "joint_order",
+            "axis_spread_deg",
+            "predicted_1sigma_mm",
+            "sigma_x_prior",
+            "warnings",
+            "poses",
+        ),
     )
     if text(path, "top level", doc, "camera", CAMERAS) != camera:
         raise fail(path, "camera", f"the plan is for {doc['camera']}, not {camera}")
@@ -118,10 +141,12 @@ def make_plan(robot, setup: Setup, n_poses: int, seed: int) -> Plan:
         raise ClaspError(str(exc)) from None
 
 
-def make_kinematic_plan(robot, setup: Setup, params, n_poses: int, n_held_out: int, seed: int) -> KinematicPlan:
+def make_kinematic_plan(
+    robot, setup: Setup, params, n_poses: int, n_held_out: int, seed: int, taken: np.ndarray | None = None
+) -> KinematicPlan:
     try:
         return plan_kinematic_poses(
-            robot, setup.rig, setup.view_model(robot), params, n_poses, n_held_out, setup.sigma_q, seed
+            robot, setup.rig, setup.view_model(robot), params, n_poses, n_held_out, setup.sigma_q, seed, taken
         )
     except ValueError as exc:
         raise ClaspError(str(exc)) from None

@@ -175,6 +175,7 @@ def summary(cal: KinematicCalibration, folders: list[Folder], nominal_model, tru
     out = {
         "params": params,
         "held": [p.name for p in cal.held],
+        "weak": [p.name for p in cal.weak],
         "singular_values": [float(s) for s in cal.identifiability.singular_values],
         "folders": [
             {"folder": f.name, "camera": f.camera, "views": len(f.views), "held_out_views": len(f.held_out)}

@@ -36,6 +36,8 @@ from .dh_params import Chain, Param, changed_model
 
 # a parameter is determined when the poses tell it at least this many times better than its prior
 IDENTIFIABLE_GAIN = 3.0
+# below this, nothing these cameras see can tell it (a redundancy, not a want of poses)
+UNOBSERVABLE = 0.01
 FD_STEP = 1e-7  # rad, m and gain: the unknowns are small corrections
 MAX_EVALUATIONS = 100
 
@@ -252,6 +254,12 @@ class KinematicCalibration:
     @property
     def held(self) -> list[Param]:
         return [p for p, ok in zip(self.params, self.identifiability.identifiable) if not ok]
+
+    @property
+    def weak(self) -> list[Param]:
+        """Held for want of excitation: more poses could determine them."""
+        info = self.identifiability.information
+        return [p for p, i in zip(self.params, info) if UNOBSERVABLE <= i < IDENTIFIABLE_GAIN]
 
 
 def calibrate(model: RobotModel, params: list[Param], folders: list[Folder], sigma_q) -> KinematicCalibration:

@@ -230,7 +230,9 @@ class KinematicPlan:
     poses: np.ndarray  # (N, 6) to fit, in visiting order
     held_out: np.ndarray  # (M, 6) to check the result on: visible poses the choice did not pick
     params: list  # calib/dh_params.Param, the candidates the choice was made for
-    information: np.ndarray  # per parameter, in units of its prior, from the poses chosen
+    # per parameter, its predicted 1 sigma after these poses (and any taken before) in units of
+    # its prior, with the unit prior counted: 1 is nothing learned, 1/3 is the solve's threshold
+    sigma_x_prior: np.ndarray
 
 
 def pose_information(robot, view: ViewModel, params, q: np.ndarray, sigma_q: np.ndarray) -> np.ndarray:
@@ -258,12 +260,21 @@ def _parameter_information(H: np.ndarray, n_p: int) -> np.ndarray:
 
 
 def plan_kinematic_poses(
-    robot, rig: CameraRig, view: ViewModel, params, n_poses: int, n_held_out: int, sigma_q: np.ndarray, seed: int = 0
+    robot,
+    rig: CameraRig,
+    view: ViewModel,
+    params,
+    n_poses: int,
+    n_held_out: int,
+    sigma_q: np.ndarray,
+    seed: int = 0,
+    taken: np.ndarray | None = None,
 ) -> KinematicPlan:
     """Poses chosen for the parameters' observability: greedily, the pose that most raises the
     determinant of the parameters' information (D-optimal design, each parameter counted in
     units of its prior, a unit prior on each so that a parameter no pose can see does not
-    decide the choice); then, for checking, visible poses drawn at random from the rest."""
+    decide the choice); then, for checking, visible poses drawn at random from the rest.
+    With `taken` (poses already captured) the choice adds to what they tell."""
     if n_poses < 3:
         raise ValueError("a kinematic capture needs at least 3 poses")
     rng = np.random.default_rng([seed, 0xC1A7])
@@ -286,6 +297,8 @@ def plan_kinematic_poses(
     H = np.zeros((n_p + 12, n_p + 12))
     H[:n_p, :n_p] = np.eye(n_p)
     H[n_p:, n_p:] = np.eye(12) * 1e-6  # a prior of 1000 m and rad: the first sums invert
+    for q in [] if taken is None else taken:
+        H = H + pose_information(robot, view, params, q, sigma_q)
     chosen = []
     for _ in range(n_poses):
         score = np.linalg.slogdet(_parameter_information(H[None] + info, n_p))[1]
@@ -298,5 +311,5 @@ def plan_kinematic_poses(
     vmax = np.array([a.max_speed for a in robot.model.actuators])
     poses = _visiting_order(ok[chosen], vmax, rig.home_q)
     held = _visiting_order(held, vmax, poses[-1]) if len(held) else held
-    S = _parameter_information(H, n_p) - np.eye(n_p)
-    return KinematicPlan(rig.camera, poses, held, list(params), np.sqrt(np.clip(np.diag(S), 0, None)))
+    sigma = np.sqrt(np.diag(np.linalg.inv(_parameter_information(H, n_p))))
+    return KinematicPlan(rig.camera, poses, held, list(params), sigma)

@@ -254,13 +254,25 @@ def handeye_group(
 @handeye_group.command("plan")
 @camera_option
 @click.option("--poses", type=int, default=20, show_default=True)
+@click.option(
+    "--for",
+    "purpose",
+    type=click.Choice(["mount", "kinematics"]),
+    default="mount",
+    show_default=True,
+    help="mount: poses for the camera's mount; kinematics: for the table's parameters (clasp calib kinematics).",
+)
+@click.option(
+    "--holdout", type=click.IntRange(0), default=20, show_default=True, help="--for kinematics: held-out poses."
+)
 @seed_option
 @run_options
 @click.pass_context
-def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name, as_json):
+def plan_command(ctx, camera, poses, purpose, holdout, seed, site, rig_file, robot_file, out, name, as_json):
     """Choose diverse poses that see the whole board, each inside the joint limits.
 
-    Writes runs/calib/plan/<name>/plan.yaml (joints in deg and mm), the input of `capture --plan`.
+    Writes runs/calib/plan/<name>/plan.yaml (joints in deg and mm), the input of `capture --plan`;
+    --for kinematics also held-out.yaml, the poses to capture into the --validate folder.
     Example: clasp calib handeye plan --camera eye-in-hand --poses 20
     """
     from ..calib.handeye import make_plan, plan_doc
@@ -268,6 +280,9 @@ def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name
     if camera is None:
         raise click.UsageError("--camera is needed")
     robot, _, setup = _setup(robot_file, site, rig_file, camera)
+    if purpose == "kinematics":
+        _plan_for_kinematics(ctx, robot, setup, poses, holdout, seed, out, name, as_json)
+        return
     plan = make_plan(robot, setup, poses, seed)
     folder = new_run_dir("calib/plan", out, name or camera, ctx.params)
     doc = plan_doc(robot, plan)
@@ -292,6 +307,27 @@ def plan_command(ctx, camera, poses, seed, site, rig_file, robot_file, out, name
         f"at most {plan.view_angles_deg.max():.0f} deg off its normal; predicted 1 sigma "
         f"{plan.predicted_translation_mm:.2f} mm in translation, {plan.predicted_position_mm:.2f} mm at the "
         "working distance"
+    )
+
+
+def _plan_for_kinematics(ctx, robot, setup, poses, holdout, seed, out, name, as_json) -> None:
+    from ..calib.dh_params import parameters
+    from ..calib.handeye import kinematic_plan_doc, make_kinematic_plan
+
+    plan = make_kinematic_plan(robot, setup, parameters(robot.model, "full"), poses, holdout, seed)
+    folder = new_run_dir("calib/plan", out, name or f"{setup.camera}-kinematics", ctx.params)
+    fit, held = kinematic_plan_doc(robot, plan, plan.poses), kinematic_plan_doc(robot, plan, plan.held_out)
+    (folder / "plan.yaml").write_text(yaml.safe_dump(fit, sort_keys=False))
+    if len(plan.held_out):
+        (folder / "held-out.yaml").write_text(yaml.safe_dump(held, sort_keys=False))
+    stderr.print(f"wrote {folder}/plan.yaml" + (", held-out.yaml" if len(plan.held_out) else ""))
+    if as_json:
+        emit_json({**fit, "held_out": held["poses"], "out": str(folder)})
+        return
+    weak = [p.name for p, v in zip(plan.params, plan.sigma_x_prior) if v > 1 / 3]
+    stdout.print(
+        f"{len(plan.poses)} poses to fit, {len(plan.held_out)} held out; values these poses are predicted to "
+        f"leave above 1/3 of their prior: {', '.join(weak) or 'none'}"
     )
 
 

@@ -107,6 +107,35 @@ def _write_files(robot, cal, folders, s, run: Path, save: bool, source: str) -> 
     return written
 
 
+MORE_POSES = 10
+
+
+def _more_poses(robot, site, rig_file, cal, folders, run: Path, seed: int) -> dict:
+    """Where values were held for want of excitation: per camera, MORE_POSES poses chosen to add
+    most to what its folder's poses tell (plan files for `clasp calib handeye capture --plan`)."""
+    import yaml
+
+    from ..calib.handeye import kinematic_plan_doc, make_kinematic_plan
+
+    if not cal.weak:
+        return {}
+    out = {}
+    for f in folders:
+        setup = _setup(None, site, rig_file, f.camera, robot)[2]
+        plan = make_kinematic_plan(robot, setup, cal.params, MORE_POSES, 0, seed, np.array([v.q for v in f.views]))
+        path = run / f"more-poses-{f.camera}.yaml"
+        path.write_text(yaml.safe_dump(kinematic_plan_doc(robot, plan, plan.poses), sort_keys=False))
+        weak = {p.name for p in cal.weak}
+        out[f.camera] = {
+            "plan": str(path),
+            # predicted 1 sigma in units of the prior, with the folder's poses and these
+            "sigma_x_prior_after": {
+                p.name: round(float(v), 3) for p, v in zip(plan.params, plan.sigma_x_prior) if p.name in weak
+            },
+        }
+    return out
+
+
 def _show(s: dict, as_json: bool, run: Path, written: list[str]) -> None:
     if as_json:
         emit_json({**s, "out": str(run), "written": written})
@@ -124,6 +153,11 @@ def _show(s: dict, as_json: bool, run: Path, written: list[str]) -> None:
         table.add_row(*row)
     stdout.print(table)
     stdout.print(f"held (not determined by these poses): {', '.join(s['held']) or 'none'}")
+    for camera, more in s["more_poses"].items():
+        stdout.print(
+            f"[yellow]weakly excited:[/] {', '.join(s['weak'])}; {camera}: {more['plan']} adds poses for them "
+            "(capture them and solve again)"
+        )
     if s["tcp_rms_mm_after"] is not None:
         stdout.print(
             f"held-out tool position ({s['held_out_views']} views): {s['tcp_rms_mm_before']:.2f} mm RMS with the "
@@ -262,6 +296,7 @@ def kinematics_command(
         if repeats > 1:
             s = {**s, "repeats": _spread([r[2] for r in runs], seed)}
         written = _write_files(robot, cal, fs, s, run, bool(save), f"simulator: clasp calib kinematics --seed {seed}")
+    s["more_poses"] = _more_poses(robot, site, rig_file, cal, fs, run, seed)
     write_json(run / "result.json", s)
     kinematics_figure(run / "kinematics.png", s)
     written[:0] = [str(run / "result.json"), str(run / "kinematics.png")]

@@ -18,7 +18,7 @@ finds it). Drawn per DH row, each a normal of the stated 1-sigma:
   SIGMA_BELT. A belt's pitch line does not sit exactly where the pulleys' tooth counts put
   it; 0.3% of ratio is 0.2 deg at the azimuth's 65 deg limit.
 The magnitudes are reasoned from part tolerances, not measured on this arm; together they put
-the tool some millimetres from where the file says (docs/calibration.md has the figure), the
+the tool some millimetres from where the file says (docs/simulator.md has the figure), the
 uncalibrated accuracy of a hand-built arm of this size.
 
 A belt-ratio error is a gain between what the encoder reports and how far the joint turned:
