@@ -224,10 +224,10 @@ def test_missing_capture_folder_is_one_line(capsys, tmp_path):
     assert exit_.value.code == 2 and len(err) == 1 and "no such capture folder" in err[0]
 
 
-def test_capture_and_solve_on_the_simulator(tmp_path, capsys):
-    """A short plan-capture-solve on the simulated arm with tifton's error: the calibrated table
-    puts held-out tools nearer where the board shows them, and the mount nearer the truth,
-    than the file's table; the written file serves --robot."""
+@pytest.fixture(scope="module")
+def sim_run(tmp_path_factory):
+    """A short plan-capture-solve on the simulated arm with tifton's error: its folder and result."""
+    folder = tmp_path_factory.mktemp("kinematics")
     main(
         [
             "calib",
@@ -241,25 +241,65 @@ def test_capture_and_solve_on_the_simulator(tmp_path, capsys):
             "--seed",
             "3",
             "--out",
-            str(tmp_path),
-            "--json",
+            str(folder),
         ]
     )
-    out = json.loads(capsys.readouterr().out)
+    return folder, json.loads((folder / "result.json").read_text())
+
+
+def test_capture_and_solve_on_the_simulator(sim_run):
+    """The calibrated table puts held-out tools nearer where the board shows them, and the mount
+    nearer the truth, than the file's table; the written file serves --robot."""
+    folder, out = sim_run
     assert out["held_out_views"] == 6
     assert out["tcp_rms_mm_after"] < out["tcp_rms_mm_before"]
     assert out["handeye_rot_err_deg"] < out["handeye_rot_err_deg_before"]
     assert all("truth" in p for p in out["params"])
     assert {"wrist_yaw.d_mm", "wrist_yaw.theta_offset_deg"} <= set(out["held"])
-    calibrated = load_robot(tmp_path / "robot.calibrated.yaml")
+    calibrated = load_robot(folder / "robot.calibrated.yaml")
     assert calibrated.model.nominal is not None
-    assert (tmp_path / "kinematics.png").stat().st_size > 10_000
-    assert (tmp_path / "handeye" / "eye-in-hand.yaml").is_file()
+    assert (folder / "kinematics.png").stat().st_size > 10_000
+    assert (folder / "handeye" / "eye-in-hand.yaml").is_file()
     # values held for want of excitation come with poses that would tell them
     assert out["weak"] and set(out["weak"]) <= set(out["held"])
     more = out["more_poses"]["eye-in-hand"]
     assert len(he.read_plan(more["plan"], calibrated, "eye-in-hand")) == 10
     assert set(more["sigma_x_prior_after"]) == set(out["weak"])
+
+
+def test_capture_folders_solve_as_the_one_go_did(sim_run, tmp_path, capsys):
+    """The same captures given as folders: the same table and the same held-out figure."""
+    folder, first = sim_run
+    fit, held = folder / "capture" / "eye-in-hand-fit", folder / "capture" / "eye-in-hand-held-out"
+    calib_file = load_robot().model.source.with_name("robot.calibrated.yaml")
+    shipped = (calib_file.stat().st_mtime_ns, calib_file.read_bytes())
+    main(["calib", "kinematics", str(fit), "--validate", str(held), "--no-save", "--out", str(tmp_path), "--json"])
+    out = json.loads(capsys.readouterr().out)
+    assert out["tcp_rms_mm_after"] == pytest.approx(first["tcp_rms_mm_after"], rel=1e-6)
+    assert [p["estimate"] for p in out["params"]] == pytest.approx([p["estimate"] for p in first["params"]], abs=1e-9)
+    assert (calib_file.stat().st_mtime_ns, calib_file.read_bytes()) == shipped  # --no-save left it
+
+
+def test_a_validation_folder_without_its_fit_is_one_line(sim_run, tmp_path, capsys):
+    folder, _ = sim_run
+    held = folder / "capture" / "eye-in-hand-held-out"
+    with pytest.raises(SystemExit) as exit_:
+        main(
+            [
+                "calib",
+                "kinematics",
+                str(held),
+                "--validate",
+                str(held),
+                "--validate",
+                str(held),
+                "--no-save",
+                "--out",
+                str(tmp_path),
+            ]
+        )
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exit_.value.code == 2 and len(err) == 1 and "second validation folder" in err[0]
 
 
 def test_the_shipped_calibrated_file_brings_its_own_mounts(robot):

@@ -28,6 +28,8 @@ HUBER_SIGMAS = 3.0  # the robust pass's loss turns linear beyond this many sigma
 OUTLIER_SIGMAS = 5.0  # corners this far off after the robust pass are dropped
 MAX_EVALUATIONS = 200
 FD_STEP = 1e-7  # rad and m: the unknowns are small corrections
+# scipy's trust region with exact steps, run to convergence: the calibration solves' settings
+TRUST_REGION = {"x_scale": "jac", "method": "trf", "tr_solver": "exact", "xtol": 1e-12, "ftol": 1e-12}
 
 
 @dataclass(frozen=True)
@@ -125,12 +127,8 @@ class Bundle:
             args=(views, X0, Y0, joint_correction),
             loss=loss,
             f_scale=HUBER_SIGMAS,
-            x_scale="jac",
-            method="trf",
-            tr_solver="exact",
-            xtol=1e-12,
-            ftol=1e-12,
             max_nfev=MAX_EVALUATIONS,
+            **TRUST_REGION,
         )
 
     def _inliers(self, x, X0, Y0, joint_correction) -> list[View]:

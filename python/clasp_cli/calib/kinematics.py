@@ -31,7 +31,7 @@ from scipy.optimize import least_squares
 from .. import transforms as tf
 from ..errors import ClaspError
 from ..robot.model import RobotModel
-from .bundle import View
+from .bundle import TRUST_REGION, View
 from .dh_params import Chain, Param, changed_model
 
 # a parameter is determined when the poses tell it at least this many times better than its prior
@@ -193,12 +193,8 @@ class JointSolve:
             self.residuals,
             np.zeros(self.n),
             jac=self.jacobian,
-            x_scale="jac",
-            method="trf",
-            tr_solver="exact",
-            xtol=1e-12,
-            ftol=1e-12,
             max_nfev=MAX_EVALUATIONS,
+            **TRUST_REGION,
         )
         # residuals in units of their sigmas: (J^T J)^-1 is the covariance as it stands
         cov = np.linalg.pinv(res.jac.T @ res.jac)
