@@ -310,9 +310,10 @@ def test_the_shipped_calibrated_file_brings_its_own_mounts(robot):
     site = load_site("tifton")
     mounted = with_robot_mounts(site, calibrated.model)
     for field, camera in (("eye_in_hand_camera", "eye-in-hand"), ("global_camera", "eye-to-hand")):
-        assert getattr(mounted, field).handeye == calibrated.model.handeye[camera]
+        assert getattr(mounted, field).handeye == dict(calibrated.model.handeye)[camera]
         assert not np.allclose(getattr(mounted, field).T_calibrated, getattr(site, field).T_calibrated)
     assert with_robot_mounts(site, robot.model) is site
+    hash(calibrated.model)  # a cache key (planning/reach.py)
 
 
 def test_a_plan_for_the_kinematics_tells_more_than_random_poses(robot, setup, tmp_path, capsys):

@@ -318,7 +318,7 @@ def load_site(name_or_path: str | Path) -> Site:
 def with_robot_mounts(site: Site, robot_model) -> Site:
     """The site with a calibrated robot file's own hand-eye results in place of its mounts'
     calibrations: mounts solved with one table do not fit another (`clasp calib kinematics`)."""
-    files = getattr(robot_model, "handeye", None) or {}
+    files = dict(robot_model.handeye)
     cameras = {"eye-to-hand": "global_camera", "eye-in-hand": "eye_in_hand_camera"}
     changed = {
         field: replace(getattr(site, field), T_calibrated=load_result(files[camera], camera), handeye=files[camera])

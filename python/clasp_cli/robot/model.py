@@ -92,8 +92,9 @@ class RobotModel:
     steppers: "StepperSpec"
     source: Path
     nominal: Path | None = None  # a calibrated file's nominal table (`clasp calib kinematics`)
-    # a calibrated file's hand-eye results, solved with its table: camera -> file
-    handeye: dict[str, Path] | None = None
+    # a calibrated file's hand-eye results, solved with its table: (camera, file) pairs (a
+    # tuple, not a dict: models are hashed as cache keys)
+    handeye: tuple[tuple[str, Path], ...] = ()
 
 
 def _joint(path: Path, index: int, row) -> JointSpec:
@@ -377,10 +378,10 @@ def read_robot_model(path: Path) -> RobotModel:
 HANDEYE_CAMERAS = ("eye-in-hand", "eye-to-hand")
 
 
-def _handeye(path: Path, doc) -> dict[str, Path] | None:
+def _handeye(path: Path, doc) -> tuple[tuple[str, Path], ...]:
     """The hand-eye results a calibration solved with this table (relative to this file)."""
     if "handeye" not in doc:
-        return None
+        return ()
     m = doc["handeye"]
     if not isinstance(m, dict) or not m:
         raise fail(path, "handeye", "must map a camera (eye-in-hand, eye-to-hand) to its hand-eye result file")
@@ -390,7 +391,7 @@ def _handeye(path: Path, doc) -> dict[str, Path] | None:
         out[camera] = path.parent / text(path, "handeye", m, camera)
         if not out[camera].is_file():
             raise fail(path, f"handeye.{camera}", f"{out[camera]} does not exist")
-    return out
+    return tuple(out.items())
 
 
 def _nominal(path: Path, doc) -> Path | None:
