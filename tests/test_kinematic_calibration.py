@@ -358,3 +358,22 @@ def test_a_plan_for_the_kinematics_tells_more_than_random_poses(robot, setup, tm
 
     random = [logdet(_visible_poses(robot, setup, 12, seed)) for seed in (11, 12, 13)]
     assert logdet(fit) > max(random)
+
+
+def test_a_harvest_runs_with_the_calibrated_file(capsys, tmp_path):
+    main(
+        [
+            "harvest",
+            "--robot",
+            str(load_robot().model.source.with_name("robot.calibrated.yaml")),
+            "--stops",
+            "1",
+            "--clusters",
+            "1",
+            "--out",
+            str(tmp_path),
+            "--json",
+        ]
+    )
+    out = json.loads(capsys.readouterr().out)
+    assert out["clusters_presented"] == 1
