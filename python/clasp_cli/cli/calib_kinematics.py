@@ -292,6 +292,8 @@ def kinematics_command(
                 where,
             )
             runs.append(_solve(robot, site, rig_file, params_set, fit, held, truth))
+            if repeats > 1:
+                write_json(where / "result.json", runs[-1][2])
         cal, fs, s = runs[0]
         if repeats > 1:
             s = {**s, "repeats": _spread([r[2] for r in runs], seed)}
