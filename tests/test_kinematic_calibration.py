@@ -377,3 +377,30 @@ def test_a_harvest_runs_with_the_calibrated_file(capsys, tmp_path):
     )
     out = json.loads(capsys.readouterr().out)
     assert out["clusters_presented"] == 1
+
+
+def test_the_spread_over_repeated_captures():
+    """--repeats' summary: each figure's mean and sd, and how far each repeat's mount lies from
+    their mean (a mount turned 0.1 deg either way spreads 0.1 deg)."""
+    from scipy.spatial.transform import Rotation
+
+    from clasp_cli.cli.calib_kinematics import _spread
+
+    def summary(turn_deg, tcp):
+        T = tf.make(Rotation.from_euler("z", turn_deg, degrees=True).as_matrix(), [0.1, 0.2, 0.3])
+        return {
+            "tcp_rms_mm_before": 2 * tcp,
+            "tcp_rms_mm_after": tcp,
+            "params": [{"name": "x", "estimate": tcp, "identifiable": True}],
+            "mounts": {"eye-in-hand": {"T": T.tolist(), "tcp_rms_mm_after": tcp}},
+        }
+
+    out = _spread([summary(0.1, 1.0), summary(-0.1, 3.0)], seed=7)
+    assert out["seeds"] == [7, 8]
+    assert out["tcp_rms_mm_after"]["mean"] == pytest.approx(2.0) and out["tcp_rms_mm_after"]["sd"] == pytest.approx(
+        2**0.5
+    )
+    mount = out["mounts"]["eye-in-hand"]
+    assert mount["rot_spread_deg_rms"] == pytest.approx(0.1, rel=1e-3) and mount["trans_spread_mm_rms"] < 1e-9
+    assert mount["tcp_rms_mm_after"]["mean"] == pytest.approx(2.0)
+    assert out["params_sd"]["x"] == pytest.approx(2**0.5)

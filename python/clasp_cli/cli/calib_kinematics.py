@@ -8,7 +8,10 @@ import click
 import numpy as np
 from rich.table import Table
 
+from .. import transforms as tf
 from ..backends import backend_class
+from ..calib.dh_params import parameters
+from ..devices.handeye_file import CAMERAS
 from ..errors import InputError
 from ..paths import project_root
 from ..robot import load_robot
@@ -25,8 +28,6 @@ from .options import (
 )
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
-
-CAMERAS_BOTH = ("eye-in-hand", "eye-to-hand")
 
 
 def _sim_captures(
@@ -58,11 +59,10 @@ def _sim_captures(
 
 
 def _solve(robot, site, rig_file, params_set, fit_dirs, validate_dirs, truth=None):
-    from ..calib.dh_params import parameters
     from ..calib.kinematic_workflow import read_folders, summary
     from ..calib.kinematics import calibrate
 
-    setups = {c: _setup(None, site, rig_file, c, robot)[2] for c in CAMERAS_BOTH}
+    setups = {c: _setup(None, site, rig_file, c, robot)[2] for c in CAMERAS}
     with stderr.status(f"reading {len(fit_dirs)} capture folders (board detection, the nominal hand-eye solve)"):
         folders = read_folders(robot, setups, fit_dirs, validate_dirs)
     sigma_q = setups["eye-in-hand"].sigma_q
@@ -271,11 +271,9 @@ def kinematics_command(
     else:
         if not backend_class(backend).has_truth:
             raise InputError("without capture folders this command captures on the simulator (--backend sim)")
-        cameras = CAMERAS_BOTH if camera == "both" else (camera,)
+        cameras = CAMERAS if camera == "both" else (camera,)
         runs = []
         for r in range(repeats):
-            from ..calib.dh_params import parameters
-
             where = run / (f"repeat-{r}" if repeats > 1 else "capture")
             fit, held, truth = _sim_captures(
                 robot,
@@ -314,22 +312,30 @@ SPREAD_KEYS = (
 )
 
 
+def _mean_sd(values) -> dict:
+    v = np.asarray(values, float)
+    return {"values": v.tolist(), "mean": float(v.mean()), "sd": float(v.std(ddof=1))}
+
+
 def _spread(summaries: list[dict], seed: int) -> dict:
     """Over repeated captures: each figure's values, mean and standard deviation, and each
     parameter's estimates' standard deviation (the run-to-run spread)."""
     out = {"seeds": list(range(seed, seed + len(summaries)))}
     for key in SPREAD_KEYS:
-        v = np.array([s[key] for s in summaries if s.get(key) is not None], float)
-        if len(v):
-            out[key] = {"values": v.tolist(), "mean": float(v.mean()), "sd": float(v.std(ddof=1))}
+        v = [s[key] for s in summaries if s.get(key) is not None]
+        if v:
+            out[key] = _mean_sd(v)
     mounts = {}
     for camera in summaries[0]["mounts"]:
         T = np.array([s["mounts"][camera]["T"] for s in summaries])
-        from ..transforms import average, errors
-
-        mean = average(T)
-        e = np.array([errors(t, mean) for t in T])
+        mean = tf.average(T)
+        e = np.array([tf.errors(t, mean) for t in T])
         mounts[camera] = {
+            **{
+                key: _mean_sd([s["mounts"][camera][key] for s in summaries])
+                for key in summaries[0]["mounts"][camera]
+                if not key.startswith("T")
+            },
             "rot_spread_deg_rms": float(np.sqrt(np.mean(e[:, 0] ** 2))),
             "trans_spread_mm_rms": float(np.sqrt(np.mean(e[:, 1] ** 2))),
         }
