@@ -404,3 +404,18 @@ def test_the_spread_over_repeated_captures():
     assert mount["rot_spread_deg_rms"] == pytest.approx(0.1, rel=1e-3) and mount["trans_spread_mm_rms"] < 1e-9
     assert mount["tcp_rms_mm_after"]["mean"] == pytest.approx(2.0)
     assert out["params_sd"]["x"] == pytest.approx(2**0.5)
+
+
+@pytest.mark.parametrize(
+    "section, match",
+    [
+        ("handeye:\n  eye-in-hand: nowhere.yaml\n", "does not exist"),
+        ("handeye:\n  the-third-eye: x.yaml\n", "the-third-eye"),
+        ("handeye: [1, 2]\n", "must map a camera"),
+    ],
+)
+def test_a_robot_files_handeye_section_is_validated(robot, tmp_path, section, match):
+    path = tmp_path / "robot.yaml"
+    path.write_text(section + robot.model.source.read_text())
+    with pytest.raises(ConfigError, match=match):
+        read_robot_model(path)
