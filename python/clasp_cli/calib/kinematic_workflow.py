@@ -19,6 +19,8 @@ import numpy as np
 
 from .. import transforms as tf
 from ..errors import InputError
+from ..robot.model import JointSpec
+from ..robot.urdf import row_fixed_transform
 from .bundle import point_error_mm, rotation_sigma_deg, translation_sigma_mm
 from .capture_folder import read_capture
 from .dh_params import Chain
@@ -119,8 +121,8 @@ def equivalent_mount(camera: str, truth: SimTruth, model) -> np.ndarray:
 
 
 def _row(theta, d, a, alpha) -> np.ndarray:
-    """Rz(theta) Tz(d) Tx(a) Rx(alpha)."""
-    return Chain(np.array([[theta, d, a, alpha]]), np.array([True]), np.ones(1), np.ones(1)).fk(np.zeros((1, 1)))[0]
+    """Rz(theta) Tz(d) Tx(a) Rx(alpha): a DH row's fixed part (robot/urdf.py)."""
+    return row_fixed_transform(JointSpec("", "revolute", theta, 1.0, d, a, alpha, 0.0, 0.0))
 
 
 # -- the report ------------------------------------------------------------------------------------
