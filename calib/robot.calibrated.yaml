@@ -47,6 +47,11 @@ joints:
 # Actuators (SPEC 1.2), in joint order. Speed and acceleration limits are the joint-space
 # profile each actuator follows (steppers: the firmware's trapezoid; Dynamixels: their profile
 # velocity and acceleration). They are estimates for this arm; set the real robot's here.
+# Jerk limits bound the planned moves (`clasp harvest --motion fast`, Ruckig); the devices
+# still follow each streamed setpoint with their own trapezoid. Estimates: the steppers swing
+# the boom, whose first bending mode is taken as about 5 Hz, so their acceleration ramps over
+# about one period (0.2 s: 300 and 200 deg/s^3); the Dynamixels carry the light wrist and
+# ramp over 0.1 s (4000 deg/s^3, or mm/s^3).
 # Stall torque (force, for the prismatic joint) at the joint, the URDF's effort limit:
 # - Dynamixels at 12 V, from ROBOTIS' e-manual: XC430-W150 1.6 N m, 2XC430-W250 1.8 N m; the
 #   extension's 1.6 N m through its 20 mm/rad belt is 80 N.
@@ -54,12 +59,12 @@ joints:
 #   gearbox at a typical efficiency: the 47:1 planetary at 0.8 (47 N m), the 40:1 worm at 0.5
 #   (25 N m). Set the real robot's.
 actuators:
-  azimuth:     {kind: stepper,   model: NEMA23-47:1-belt, max_speed_deg_s: 30,  max_accel_deg_s2: 60,  stall_torque_nm: 47}
-  elevation:   {kind: stepper,   model: NEMA23-40:1-worm, max_speed_deg_s: 20,  max_accel_deg_s2: 40,  stall_torque_nm: 25}
-  extension:   {kind: dynamixel, model: XC430-W150,       max_speed_mm_s: 150,  max_accel_mm_s2: 400, stall_force_n: 80}
-  wrist_roll:  {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400, stall_torque_nm: 1.8}
-  wrist_pitch: {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400, stall_torque_nm: 1.8}
-  wrist_yaw:   {kind: dynamixel, model: XC430-W150,       max_speed_deg_s: 120, max_accel_deg_s2: 400, stall_torque_nm: 1.6}
+  azimuth:     {kind: stepper,   model: NEMA23-47:1-belt, max_speed_deg_s: 30,  max_accel_deg_s2: 60,  max_jerk_deg_s3: 300,  stall_torque_nm: 47}
+  elevation:   {kind: stepper,   model: NEMA23-40:1-worm, max_speed_deg_s: 20,  max_accel_deg_s2: 40,  max_jerk_deg_s3: 200,  stall_torque_nm: 25}
+  extension:   {kind: dynamixel, model: XC430-W150,       max_speed_mm_s: 150,  max_accel_mm_s2: 400, max_jerk_mm_s3: 4000, stall_force_n: 80}
+  wrist_roll:  {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400, max_jerk_deg_s3: 4000, stall_torque_nm: 1.8}
+  wrist_pitch: {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400, max_jerk_deg_s3: 4000, stall_torque_nm: 1.8}
+  wrist_yaw:   {kind: dynamixel, model: XC430-W150,       max_speed_deg_s: 120, max_accel_deg_s2: 400, max_jerk_deg_s3: 4000, stall_torque_nm: 1.6}
 
 # The rolling-band gripper at the tool frame (SPEC 1.2): fingers close along x_T, the bands
 # transport along y_T; detached berries drop into the net beyond the band end.

@@ -58,6 +58,11 @@ def broken(change):
             ["actuators.azimuth", "'max_accel_deg_s2' = 1e+08 is outside"],
         ),
         (lambda d: d["actuators"]["wrist_yaw"].pop("stall_torque_nm"), ["actuators.wrist_yaw", "stall_torque_nm"]),
+        (lambda d: d["actuators"]["elevation"].pop("max_jerk_deg_s3"), ["actuators.elevation", "max_jerk_deg_s3"]),
+        (
+            lambda d: d["actuators"]["wrist_roll"].__setitem__("max_jerk_deg_s3", 0),
+            ["actuators.wrist_roll", "'max_jerk_deg_s3' = 0 is outside"],
+        ),
         (
             lambda d: d["actuators"]["extension"].__setitem__("stall_force_n", -80),
             ["actuators.extension", "'stall_force_n' = -80 is outside"],

@@ -48,13 +48,14 @@ class IKScales:
 
 @dataclass(frozen=True)
 class ActuatorSpec:
-    """How a joint is driven; speed and acceleration in the joint variable (rad or m per s),
-    stall effort at the joint (N m, or N for a prismatic joint)."""
+    """How a joint is driven; speed, acceleration and jerk in the joint variable (rad or m per
+    s, s^2, s^3), stall effort at the joint (N m, or N for a prismatic joint)."""
 
     kind: str  # stepper | dynamixel
     model: str
     max_speed: float
     max_accel: float
+    max_jerk: float
     stall_effort: float
 
 
@@ -168,6 +169,8 @@ ACTUATOR_KINDS = ("stepper", "dynamixel")
 # load, turns at about 640 deg/s; no joint here accelerates near 20,000 deg/s^2 (or mm/s^2).
 MAX_SPEED = {"deg": 720.0, "mm": 2000.0}
 MAX_ACCEL = {"deg": 20000.0, "mm": 20000.0}
+# and none reaches its acceleration limit in under a millisecond
+MAX_JERK = {"deg": 2.0e7, "mm": 2.0e7}
 # and no actuator of it holds more than a few hundred N m (or N)
 STALL_KEY = {"deg": "stall_torque_nm", "mm": "stall_force_n"}
 MAX_STALL = {"deg": 500.0, "mm": 5000.0}
@@ -184,8 +187,8 @@ def _actuators(path: Path, section, joints: tuple[JointSpec, ...]) -> tuple[Actu
         if not isinstance(a, dict):
             raise fail(path, "actuators", f"missing actuator for joint '{j.name}'")
         unit = "deg" if j.type == "revolute" else "mm"
-        speed_key, accel_key = f"max_speed_{unit}_s", f"max_accel_{unit}_s2"
-        unknown_keys(path, where, a, ("kind", "model", speed_key, accel_key, STALL_KEY[unit]))
+        speed_key, accel_key, jerk_key = f"max_speed_{unit}_s", f"max_accel_{unit}_s2", f"max_jerk_{unit}_s3"
+        unknown_keys(path, where, a, ("kind", "model", speed_key, accel_key, jerk_key, STALL_KEY[unit]))
         to_si = math.radians if j.type == "revolute" else (lambda mm: mm / 1000.0)
         out.append(
             ActuatorSpec(
@@ -193,6 +196,7 @@ def _actuators(path: Path, section, joints: tuple[JointSpec, ...]) -> tuple[Actu
                 text(path, where, a, "model"),
                 to_si(number(path, where, a, speed_key, low=1e-6, high=MAX_SPEED[unit])),
                 to_si(number(path, where, a, accel_key, low=1e-6, high=MAX_ACCEL[unit])),
+                to_si(number(path, where, a, jerk_key, low=1e-6, high=MAX_JERK[unit])),
                 number(path, where, a, STALL_KEY[unit], low=1e-3, high=MAX_STALL[unit]),
             )
         )
