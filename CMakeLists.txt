@@ -25,7 +25,8 @@ add_library(clasp_core STATIC
   cpp/src/shoulder.cpp
   cpp/src/so3.cpp
   cpp/src/ik.cpp
-  cpp/src/dexterity.cpp)
+  cpp/src/dexterity.cpp
+  cpp/src/profile.cpp)
 target_include_directories(clasp_core PUBLIC cpp/include)
 # TinySolver is header-only; only its headers (and Eigen) are needed, not libceres itself.
 target_include_directories(clasp_core SYSTEM PUBLIC $<TARGET_PROPERTY:Ceres::ceres,INTERFACE_INCLUDE_DIRECTORIES>)

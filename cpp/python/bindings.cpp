@@ -5,6 +5,8 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
+#include <cmath>
 #include <sstream>
 
 #include "clasp/chain.hpp"
@@ -12,6 +14,7 @@
 #include "clasp/ik.hpp"
 #include "clasp/ik_residuals.hpp"
 #include "clasp/kinematics.hpp"
+#include "clasp/profile.hpp"
 #include "clasp/shoulder.hpp"
 
 namespace py = pybind11;
@@ -135,6 +138,42 @@ PYBIND11_MODULE(_native, m) {
       .def_readonly("iterations", &IkResult::iterations)
       .def_readonly("starts", &IkResult::starts)
       .def("__repr__", &repr);
+
+  py::class_<ProfileFollower>(m, "ProfileFollower",
+                              "Joints that head for their setpoints on trapezoids re-planned each tick "
+                              "(the controllers' own profiles); rad or m, per s and s^2.")
+      .def(py::init([](const Array& q0, const Array& vmax, const Array& amax, const Array& lower, const Array& upper) {
+             const Vec6 v = as_q(vmax, "vmax"), a = as_q(amax, "amax");
+             if (!(v.array() > 0).all() || !(a.array() > 0).all() || !v.allFinite() || !a.allFinite()) {
+               throw py::value_error("speed and acceleration limits must be positive and finite");
+             }
+             return ProfileFollower(as_q(q0, "q0"), v, a, as_q(lower, "lower"), as_q(upper, "upper"));
+           }),
+           py::arg("q0"), py::arg("vmax"), py::arg("amax"), py::arg("lower"), py::arg("upper"))
+      .def("set_target", [](ProfileFollower& f, const Array& q) { return f.set_target(as_q(q, "setpoint")); },
+           py::arg("setpoint"), "The setpoint clipped to the limits, as set.")
+      .def("hold", &ProfileFollower::hold, "Stop as fast as the acceleration allows.")
+      .def("tick", &ProfileFollower::tick, py::arg("dt"))
+      .def_property_readonly("moving", &ProfileFollower::moving)
+      .def_property_readonly("q", [](const ProfileFollower& f) { return f.q; })
+      .def_property_readonly("v", [](const ProfileFollower& f) { return f.v; })
+      .def_property_readonly("target", [](const ProfileFollower& f) { return f.target; })
+      .def_property_readonly("vmax", [](const ProfileFollower& f) { return f.vmax; })
+      .def_property_readonly("amax", [](const ProfileFollower& f) { return f.amax; });
+
+  m.def(
+      "follow_setpoints",
+      [](ProfileFollower& f, const Array& setpoints, double dt, int settle_ticks) {
+        if (setpoints.ndim() != 2 || setpoints.shape(1) != kDof) throw py::value_error("setpoints must be (N, 6)");
+        if (!(dt > 0) || !std::isfinite(dt)) throw py::value_error("dt must be positive");
+        using Rows = Eigen::Matrix<double, Eigen::Dynamic, kDof, Eigen::RowMajor>;
+        const Eigen::Map<const Rows> rows(setpoints.data(), setpoints.shape(0), kDof);
+        if (!rows.allFinite()) throw py::value_error("setpoints must be finite");
+        return follow_setpoints(f, rows, dt, std::max(settle_ticks, 0));
+      },
+      py::arg("follower"), py::arg("setpoints"), py::arg("dt"), py::arg("settle_ticks"),
+      "One setpoint a tick, then up to settle_ticks towards the last while moving: the positions "
+      "after every tick, the start first, (M, 6).");
 
   m.def("fk", [](const Chain& c, const Array& q) { return pose_array(fk(c, as_q(q))); },
         py::arg("chain"), py::arg("q"), "Base-to-tool transform, (4, 4).");

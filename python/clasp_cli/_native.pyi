@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Chain', 'DHRow', 'DexterityOptions', 'IkMode', 'IkOptions', 'IkResult', 'IkStatus', 'JointType', 'achievable_directions', 'dexterity_cells', 'fibonacci_hemisphere', 'fk', 'frames', 'ik', 'ik_batch', 'jacobian', 'pose_residual_bounded', 'reach_range', 'solve_shoulder', 'task_objective', 'task_residual', 'task_starts', 'travel_axis']
+__all__: list[str] = ['Chain', 'DHRow', 'DexterityOptions', 'IkMode', 'IkOptions', 'IkResult', 'IkStatus', 'JointType', 'ProfileFollower', 'achievable_directions', 'dexterity_cells', 'fibonacci_hemisphere', 'fk', 'follow_setpoints', 'frames', 'ik', 'ik_batch', 'jacobian', 'pose_residual_bounded', 'reach_range', 'solve_shoulder', 'task_objective', 'task_residual', 'task_starts', 'travel_axis']
 class JointType:
     """
     Members:
@@ -307,6 +307,40 @@ class IkResult:
     @property
     def success(self) -> bool:
         ...
+class ProfileFollower:
+    """
+    Joints that head for their setpoints on trapezoids re-planned each tick (the controllers' own profiles); rad or m, per s and s^2.
+    """
+    def __init__(self, q0: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], vmax: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], amax: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], lower: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], upper: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> None:
+        ...
+    def hold(self) -> None:
+        """
+        Stop as fast as the acceleration allows.
+        """
+    def set_target(self, setpoint: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        """
+        The setpoint clipped to the limits, as set.
+        """
+    def tick(self, dt: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
+    @property
+    def amax(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        ...
+    @property
+    def moving(self) -> bool:
+        ...
+    @property
+    def q(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        ...
+    @property
+    def target(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        ...
+    @property
+    def v(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        ...
+    @property
+    def vmax(self) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[6, 1]"]:
+        ...
 class DexterityOptions:
     def __init__(self) -> None:
         ...
@@ -341,6 +375,10 @@ def fibonacci_hemisphere(n: typing.SupportsInt | typing.SupportsIndex) -> numpy.
 def fk(chain: Chain, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
     """
     Base-to-tool transform, (4, 4).
+    """
+def follow_setpoints(follower: ProfileFollower, setpoints: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], dt: typing.SupportsFloat | typing.SupportsIndex, settle_ticks: typing.SupportsInt | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 6]"]:
+    """
+    One setpoint a tick, then up to settle_ticks towards the last while moving: the positions after every tick, the start first, (M, 6).
     """
 def frames(chain: Chain, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
     """

@@ -63,6 +63,9 @@ class Clock(Protocol):
     def sleep_until(self, t: float) -> None: ...
 
 
+STREAM_HZ = 50.0  # the rate an Arm streams a followed trajectory's samples to its controllers
+
+
 @runtime_checkable
 class Arm(Protocol):
     def state(self) -> JointState: ...

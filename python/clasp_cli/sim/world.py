@@ -10,13 +10,14 @@ import numpy as np
 
 from ..devices.camera_model import load_camera_model
 from ..robot import Robot
+from ..robot.actuator_profile import STREAM_HZ, ProfileFollower
 from ..site import Site
 from .field import Field, generate_field
 from .gripper_physics import R_WORLD_TOOL, GripperBench, in_the_jaws
 from .kinematic_error import SimulatedArm, exact_arm
 from .mjcf import scene_mjcf
 
-CONTROL_HZ = 50.0
+CONTROL_HZ = STREAM_HZ
 # The arm counts as at rest below this joint speed (rad/s, m/s): with its setpoint still and
 # nothing in contact, the world would not change if stepped, and time advances without it.
 REST_SPEED = 1e-5
@@ -29,44 +30,6 @@ class GraspRecord:
     t_end: float
     berries: tuple[int, ...]
     detached: tuple[int, ...]
-
-
-class ProfileFollower:
-    """Setpoints that move towards their targets within speed and acceleration limits
-    (a trapezoidal velocity profile, re-planned every tick), as the stepper firmware and the
-    Dynamixels' profile mode do. Vectorised over joints."""
-
-    def __init__(self, q0: np.ndarray, max_speed: np.ndarray, max_accel: np.ndarray, lower, upper):
-        self.q = np.array(q0, float)
-        self.v = np.zeros_like(self.q)
-        self.target = self.q.copy()
-        self.vmax, self.amax = np.asarray(max_speed, float), np.asarray(max_accel, float)
-        self.lower, self.upper = np.asarray(lower, float), np.asarray(upper, float)
-
-    def set_target(self, q: np.ndarray) -> np.ndarray:
-        self.target = np.clip(np.asarray(q, float), self.lower, self.upper)
-        return self.target.copy()
-
-    def hold(self) -> None:
-        """Stop as fast as the acceleration allows, where the setpoint is."""
-        stop_dist = self.v * np.abs(self.v) / (2 * self.amax)
-        self.target = np.clip(self.q + stop_dist, self.lower, self.upper)
-
-    def tick(self, dt: float) -> None:
-        e = self.target - self.q
-        # the fastest speed from which the target can still be reached without overshoot
-        v_des = np.sign(e) * np.minimum(self.vmax, np.sqrt(2 * self.amax * np.abs(e)))
-        dv = np.clip(v_des - self.v, -self.amax * dt, self.amax * dt)
-        self.v += dv
-        step = self.v * dt
-        overshoot = np.abs(step) > np.abs(e)
-        self.q = np.where(overshoot, self.target, self.q + step)
-        self.v = np.where(overshoot, 0.0, self.v)
-        self.q = np.clip(self.q, self.lower, self.upper)
-
-    @property
-    def moving(self) -> bool:
-        return bool(np.any(np.abs(self.target - self.q) > 1e-9) or np.any(self.v != 0))
 
 
 class SimWorld:

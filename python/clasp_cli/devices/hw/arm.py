@@ -10,11 +10,10 @@ import time
 import numpy as np
 
 from ...errors import DeviceError
-from ..ports import JointState
+from ..ports import STREAM_HZ, JointState
 from .dynamixel_arm import DynamixelJoints
 from .stepper_link import StepperJoints
 
-STREAM_HZ = 50.0
 ARRIVED = 2e-3  # rad or m: a joint this close to its goal has arrived
 
 
