@@ -1,6 +1,7 @@
 """The stepper firmware: its portable core on the host, the sketch built for the Mega 2560, and
 the built ELF running in simavr, driven through the host driver over its UART."""
 
+import contextlib
 import math
 import os
 import subprocess
@@ -212,17 +213,16 @@ def test_a_controller_that_does_not_answer_is_one_clear_error():
         os.close(slave)
 
 
-def test_the_arm_port_on_both_controllers(board):
+@contextlib.contextmanager
+def hardware_arm(board):
     """The Arm port over the firmware in simavr (azimuth, elevation) and the emulated
-    Dynamixel chain (extension, wrist): a staged trajectory streamed at 50 Hz arrives."""
+    Dynamixel chain (extension, wrist)."""
     from clasp_cli.devices.hw.arm import HardwareArm
     from clasp_cli.devices.hw.clock import WallClock
     from clasp_cli.devices.hw.dynamixel import DynamixelBus
     from clasp_cli.devices.hw.dynamixel_arm import DynamixelJoints
     from clasp_cli.devices.hw.dynamixel_gripper import servo_specs
     from clasp_cli.devices.hw.dynamixel_tables import model
-    from clasp_cli.planning.motion import staged_move
-    from clasp_cli.robot import load_robot
     from clasp_cli.sim.emulators.dynamixel_chain import DynamixelChain, EmulatedServo
 
     _, link = board
@@ -237,6 +237,18 @@ def test_the_arm_port_on_both_controllers(board):
         dyn = DynamixelJoints(bus, robot.model)
         dyn.configure()
         arm = HardwareArm(robot.names, steppers, dyn, WallClock())
+        try:
+            yield robot, arm
+        finally:
+            arm.stop()
+            bus.close()
+
+
+def test_the_arm_port_on_both_controllers(board):
+    """A staged trajectory streamed at 50 Hz arrives."""
+    from clasp_cli.planning.motion import staged_move
+
+    with hardware_arm(board) as (robot, arm):
         q0 = arm.state().q
         goal = np.array([0.15, 0.1, 0.05, 0.1, -0.2, 0.1])
         lo, hi = robot.limits
@@ -247,8 +259,39 @@ def test_the_arm_port_on_both_controllers(board):
         while time.monotonic() < end and (arm.state().moving or np.abs(arm.state().q - goal).max() > 2e-3):
             time.sleep(0.05)
         assert np.abs(arm.state().q - goal).max() < 2e-3 and not arm.fault
-        arm.stop()
-        bus.close()
+
+
+def test_a_fast_move_on_both_controllers_goes_where_the_profile_law_predicts(board):
+    """A blended, jerk-limited move streamed to the firmware in simavr and the emulated
+    Dynamixels: at every reading the joints are near where the planner's profile law put them
+    (the steppers run that very law in the firmware; the emulated Dynamixels move at their
+    profile velocity without an acceleration ramp, so they trail the plan less), and far nearer
+    than the plan itself on the joints that lag it most."""
+    from clasp_cli.planning.fast_motion import Limits, fast_move
+    from clasp_cli.robot.actuator_profile import predicted_execution
+
+    with hardware_arm(board) as (robot, arm):
+        lo, hi = robot.limits
+        limits = Limits.of(robot.model)
+        goal = np.array([0.2, 0.15, 0.06, 0.15, -0.2, 0.1])
+        move = fast_move(robot, np.clip(arm.state().q, lo, hi), goal, limits)
+        tr = move.trajectory
+        times, predicted = predicted_execution(tr.times, tr.path, limits.v, limits.a, lo, hi)
+        t0 = time.monotonic()
+        arm.follow(tr.times, tr.path)
+        readings = []
+        while time.monotonic() - t0 < times[-1] + 1.0:
+            s = arm.state()
+            readings.append((time.monotonic() - t0, s.q))
+            time.sleep(0.02)
+        t = np.array([r[0] for r in readings])
+        q = np.array([r[1] for r in readings])
+        expect = np.column_stack([np.interp(t, times, predicted[:, k]) for k in range(6)])
+        plan = np.column_stack([np.interp(t, tr.times, tr.path[:, k]) for k in range(6)])
+        err, lead = np.abs(q - expect).max(axis=0), np.abs(q - plan).max(axis=0)
+        assert np.all(err < 0.025), err  # the stream's 20 ms phase and the wall clock's jitter included
+        assert err[1] < lead[1] / 2, (err, lead)  # the elevation: the slowest, the one that lags most
+        assert np.abs(q[-1] - goal).max() < 2e-3 and not arm.fault
 
 
 class HeldUpLine:

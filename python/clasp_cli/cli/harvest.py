@@ -10,6 +10,7 @@ from rich.live import Live as RichLive
 from rich.table import Table
 
 from ..errors import ClaspError, InputError
+from ..harvest.arm_moves import MOTIONS
 from ..robot import load_robot
 from .options import (
     backend_option,
@@ -118,13 +119,15 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
             "72 surveyed, 29 in view",
         )
     tp = summary["time_per_cluster_s"]
+    phases = ("perception_median", "motion_median", "transit_median", "gripping_median")
     t.add_row(
-        "median s per cluster: perception / motion / gripping",
-        " / ".join(
-            "-" if tp[k] is None else f"{tp[k]:.1f}" for k in ("perception_median", "motion_median", "gripping_median")
-        ),
+        "median s per cluster: perception / motion (transit) / gripping",
+        "{} / {} ({}) / {}".format(*("-" if tp[k] is None else f"{tp[k]:.1f}" for k in phases)),
         "",
     )
+    cycle = summary["cycle_s_median"]
+    t.add_row("median cycle per presented cluster", "-" if cycle is None else f"{cycle:.1f} s", "")
+    t.add_row("mature berries per minute of session", f"{summary['berries_per_min_overall']:.1f}", "")
     t.add_row("simulated / wall time", f"{summary['sim_seconds']:.0f} s / {summary['wall_seconds']:.0f} s", "")
     stdout.print(t)
 
@@ -141,6 +144,14 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
 @robot_option
 @kinematic_error_option
 @side_looks_option
+@click.option(
+    "--motion",
+    type=click.Choice(MOTIONS),
+    default=MOTIONS[0],
+    show_default=True,
+    help="fast: Ruckig's jerk-limited moves, stages blended, clusters in the order of least travel; "
+    "staged: SPEC 5.3 as written (docs/motion.md).",
+)
 @click.option(
     "--inject",
     metavar="FAULT[@SECONDS]",
@@ -163,6 +174,7 @@ def harvest_group(
     robot_file,
     kinematic_error,
     side_looks,
+    motion,
     inject,
     view,
     no_record,
@@ -207,7 +219,7 @@ def harvest_group(
     records.begin(folder.name, site, backend, seed, ctx.params, wall0)
     if injector is not None:
         injector.records = records
-    settings = HarvestSettings(stops=stops, clusters=clusters, side_looks_deg=side_look_yaws(side_looks))
+    settings = HarvestSettings(stops=stops, clusters=clusters, side_looks_deg=side_look_yaws(side_looks), motion=motion)
     viewer = open_recording(robot, folder, view, no_record)
     run = HarvestRun(robot, site_, backend_, det, records, settings, viewers=(viewer,) if viewer else ())
     stderr.print(f"recording to {folder}/session.db" + (" and session.rrd" if viewer and not no_record else ""))

@@ -1,5 +1,8 @@
 """Moving the arm through the Arm port as the harvest does (SPEC 5.3's staged moves and the
-short straight ones), and waiting until it is there."""
+short straight ones), and waiting until it is there. `motion` chooses how a move is planned:
+"staged", SPEC 5.3 literally (each stage a trapezoid, one after another), or "fast"
+(planning.fast_motion: jerk-limited Ruckig profiles, the stages blended where the corridor
+allows)."""
 
 from __future__ import annotations
 
@@ -7,10 +10,18 @@ from typing import Callable
 
 import numpy as np
 
-from ..planning.motion import Trajectory, staged_move, straight_move
+from ..errors import InputError
+from ..planning.fast_motion import Limits, fast_move, jerk_limited
+from ..planning.motion import Trajectory, concatenate, staged_move, straight_move
 from ..robot import Robot
 
-SETTLE_S = 0.3
+MOTIONS = ("fast", "staged")
+
+# How long after its plan's end a move waits before the arm is used (a look, a grip). A
+# staged move's trapezoids end in a step of acceleration that sets the boom swinging; a fast
+# move's jerk-limited profile ends with none, so the next look begins once the arm reports it
+# has stopped (perception overlapping the settle: docs/motion.md has the accuracy, measured).
+SETTLE_S = {"staged": 0.3, "fast": 0.0}
 LATE_FACTOR, LATE_S = 1.5, 2.0  # how long after its plan a move may still arrive
 ARRIVAL_TOL_RAD, ARRIVAL_TOL_M = 0.01, 0.002  # joint error at which a move counts as arrived
 
@@ -22,12 +33,14 @@ class ArmMover:
     """`on_move(t0, traj, t_end, q_end)`: told of every trajectory when it has ended, with the
     joint state the mover read then (the viewers' recording: planned and executed)."""
 
-    def __init__(self, robot: Robot, on_move: MoveObserver = lambda t0, traj, t_end, q_end: None):
-        self.on_move = on_move
+    def __init__(
+        self, robot: Robot, motion: str = "staged", on_move: MoveObserver = lambda t0, traj, t_end, q_end: None
+    ):
+        if motion not in MOTIONS:
+            raise InputError(f"motion must be one of {', '.join(MOTIONS)}, not {motion!r}")
+        self.robot, self.motion, self.on_move = robot, motion, on_move
         self.lo, self.hi = robot.limits
-        acts = robot.model.actuators
-        self.vmax = np.array([a.max_speed for a in acts])
-        self.amax = np.array([a.max_accel for a in acts])
+        self.limits = Limits.of(robot.model)
         self.arrival_tol = np.array(
             [ARRIVAL_TOL_M if j.type == "prismatic" else ARRIVAL_TOL_RAD for j in robot.model.joints]
         )
@@ -36,7 +49,7 @@ class ArmMover:
         """Run a trajectory to its end; True when the arm arrived at its last sample."""
         dev.arm.follow(traj.times, traj.path)
         start = dev.clock.now()
-        dev.clock.sleep_until(start + traj.duration + SETTLE_S)
+        dev.clock.sleep_until(start + traj.duration + SETTLE_S[self.motion])
         # Real controllers may trail their plan: wait on until the arm has stopped (a joint
         # still creeping in must not be left to itself while the host looks away), or clearly
         # is not going to.
@@ -56,8 +69,32 @@ class ArmMover:
     def _here(self, dev) -> np.ndarray:
         return dev.arm.state().q.clip(self.lo, self.hi)
 
+    def plan_large(self, q_from, q_to) -> Trajectory:
+        if self.motion == "fast":
+            return fast_move(self.robot, q_from, q_to, self.limits).trajectory
+        return staged_move(q_from, q_to, self.limits.v, self.limits.a, self.lo, self.hi)
+
+    def plan_short(self, q_from, q_to) -> Trajectory:
+        if self.motion == "fast":
+            return jerk_limited(q_from, q_to, self.limits)
+        return straight_move(q_from, q_to, self.limits.v, self.limits.a)
+
     def staged(self, dev, q_to) -> bool:
-        return self.follow(dev, staged_move(self._here(dev), q_to, self.vmax, self.amax, self.lo, self.hi))
+        """A large move (SPEC 5.3's stages)."""
+        return self.follow(dev, self.plan_large(self._here(dev), q_to))
 
     def straight(self, dev, q_to) -> bool:
-        return self.follow(dev, straight_move(self._here(dev), q_to, self.vmax, self.amax))
+        """A short move, all joints at once."""
+        return self.follow(dev, self.plan_short(self._here(dev), q_to))
+
+    def through(self, dev, moves: list[tuple[str, np.ndarray]]) -> bool:
+        """Moves in turn, each ("large" | "short", goal): with fast motion sent as one
+        trajectory, as nothing is done between them (an approach pose passed on the way in)."""
+        if self.motion == "staged":
+            return all((self.staged if kind == "large" else self.straight)(dev, q) for kind, q in moves)
+        parts, q_from = [], self._here(dev)
+        for kind, q in moves:
+            q = np.asarray(q, float)
+            parts.append((self.plan_large if kind == "large" else self.plan_short)(q_from, q))
+            q_from = q
+        return self.follow(dev, concatenate(parts))

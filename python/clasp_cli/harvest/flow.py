@@ -17,13 +17,14 @@ from ..control.harvest import TABLE, HarvestMachine, Outcome, Phase, Step
 from ..devices.ports import GripperState, StopDevices, Stops
 from ..errors import ClaspError, ServoAlert
 from ..perception.detections import CameraDetectors
+from ..planning.cluster_order import order_time, travel_order
 from ..planning.grasp import GraspPlan, plan_grasp_or_hanging, recentring_shift
 from ..planning.motion import Trajectory
 from ..planning.reach import reach_map
 from ..planning.scan import plan_scans
 from ..robot import Robot
 from ..site import Site
-from .arm_moves import ArmMover
+from .arm_moves import MOTIONS, ArmMover
 from .coverage import StopCoverage
 from .grip import grip_params
 from .gripper_cycle import GripCycle
@@ -72,8 +73,9 @@ class ClusterOutcome:
     t_start: float = 0.0
     t_end: float = 0.0
     perception_s: float = 0.0
-    motion_s: float = 0.0
+    motion_s: float = 0.0  # every arm move for this cluster, the transit to its scan pose included
     gripping_s: float = 0.0
+    transit_s: float = 0.0  # the move to its scan pose, from the last cluster's pose or the start
 
     def row(self) -> dict:
         return dict(vars(self))
@@ -100,6 +102,7 @@ class ClusterWork:
     q_scan: np.ndarray
     out: ClusterOutcome
     t_perception: float = 0.0  # when the local look began
+    motion_at_look: float = 0.0  # the cluster's motion_s then: moves between looks are motion
     look: LocalLook | None = None
     shape: object | None = None  # perception.geometry.ClusterShape
     views: int = 0
@@ -130,6 +133,10 @@ class HarvestSettings:
     clusters: int | None = None  # stop once this many clusters were presented
     standoff_m: float = APPROACH_STANDOFF_M
     side_looks_deg: tuple[float, ...] = SIDE_LOOK_YAW_DEG  # () for the scan pose's look alone
+    # "staged": SPEC 5.3 (each stage a trapezoid in turn, back to the scan pose after each
+    # cluster, clusters in the global stage's order); "fast": Ruckig's jerk-limited moves with
+    # the stages blended, straight on from one cluster to the next, in the order of least travel
+    motion: str = MOTIONS[0]
 
 
 class Listener:
@@ -167,7 +174,7 @@ class HarvestFlow:
         self.robot, self.site, self.backend, self.detectors = robot, site, backend, detectors
         self.settings, self.listeners = settings, listeners
         self.machine = HarvestMachine(table)
-        self.mover = ArmMover(robot, on_move=lambda *move: self._notify("arm_moved", *move))
+        self.mover = ArmMover(robot, settings.motion, on_move=lambda *move: self._notify("arm_moved", *move))
         self.reach = reach_map(robot.model)
         self.dev: StopDevices | None = None
         self.stop_work: StopWork | None = None
@@ -321,10 +328,26 @@ class HarvestFlow:
     def select(self):
         sw = self.stop_work
         sw.regions = [c.p_base for c in sw.scan.candidates]
-        sw.scans, sw.rejected, tol = plan_scans(self.robot, sw.regions, self.dev.arm.state().q)
+        q_now = self.dev.arm.state().q
+        sw.scans, sw.rejected, tol = plan_scans(self.robot, sw.regions, q_now)
         if not sw.scans:
             return Outcome.NONE_FEASIBLE, f"{len(sw.rejected)} rejected"
-        return Outcome.SCAN_POSES, f"{len(sw.scans)} feasible within {tol * 1000:.0f} mm, {len(sw.rejected)} rejected"
+        ordered = ""
+        if self.settings.motion == "fast":
+            sw.scans, travel_s = self._least_travel(q_now, sw.scans)
+            ordered = f", ordered for {travel_s:.1f} s of travel"
+        feasible = f"{len(sw.scans)} feasible within {tol * 1000:.0f} mm, {len(sw.rejected)} rejected"
+        return Outcome.SCAN_POSES, feasible + ordered
+
+    def _least_travel(self, q_now, scans):
+        """The scan poses in the order of least travel time, from the generator's own moves."""
+        lo, hi = self.robot.limits
+        here = q_now.clip(lo, hi)
+        plan = self.mover.plan_large
+        from_start = np.array([plan(here, sp.q).duration for sp in scans])
+        between = np.array([[plan(a.q, b.q).duration if a is not b else 0.0 for b in scans] for a in scans])
+        order = travel_order(from_start, between)
+        return [scans[i] for i in order], order_time(order, from_start, between)
 
     def next_cluster(self):
         sw = self.stop_work
@@ -338,14 +361,17 @@ class HarvestFlow:
     # -- one cluster's phases ------------------------------------------------------------------------
     def move_to_scan(self):
         w = self.work
-        if not self._move(w.q_scan):
+        t0 = self.dev.clock.now()
+        reached = self._move(w.q_scan)
+        w.out.transit_s = self.dev.clock.now() - t0
+        if not reached:
             w.out.reason = "scan pose not reached"
             return Outcome.BLOCKED, "the arm did not reach the scan pose"
         return Outcome.ARRIVED, ""
 
     def local_scan(self):
         w, dev = self.work, self.dev
-        w.t_perception = dev.clock.now()
+        w.t_perception, w.motion_at_look = dev.clock.now(), w.out.motion_s
         w.look = local_look(dev.eye_camera, self.detectors.eye_in_hand, w.region)
         w.shape = w.look.cluster_near(w.region)
         if w.shape is None:
@@ -358,7 +384,7 @@ class HarvestFlow:
             self.robot, self._move, lambda: dev.arm.state().q, dev.eye_camera, self.detectors.eye_in_hand, w.region
         )
         if shape is None:
-            w.out.perception_s += dev.clock.now() - w.t_perception
+            self._perceived()
             w.out.reason = "not seen by the eye-in-hand camera"
             return Outcome.EXHAUSTED, "wrist search up to 40 deg found no cluster"
         w.shape, w.look = shape, look
@@ -376,9 +402,15 @@ class HarvestFlow:
             w.shape,
             self.settings.side_looks_deg,
         )
-        w.out.perception_s += dev.clock.now() - w.t_perception
+        self._perceived()
         w.out.length_mm, w.out.width_mm = w.shape.length_m * 1000, w.shape.width_m * 1000
         return Outcome.ESTIMATED, f"L {w.out.length_mm:.0f} mm, W {w.out.width_mm:.0f} mm from {1 + w.views} view(s)"
+
+    def _perceived(self) -> None:
+        """The look's time, less the moves between its views (they are motion)."""
+        w = self.work
+        moved = w.out.motion_s - w.motion_at_look
+        w.out.perception_s += self.dev.clock.now() - w.t_perception - moved
 
     def plan_grasp(self):
         w, s = self.work, self.work.shape
@@ -397,7 +429,7 @@ class HarvestFlow:
     def approach(self):
         w, dev = self.work, self.dev
         t0 = dev.clock.now()
-        arrived = self.mover.staged(dev, w.plan.q_approach) and self.mover.straight(dev, w.plan.q_harvest)
+        arrived = self.mover.through(dev, [("large", w.plan.q_approach), ("short", w.plan.q_harvest)])
         w.out.motion_s += dev.clock.now() - t0
         reached = np.linalg.norm(self.robot.fk(dev.arm.state().q)[:3, 3] - self.robot.fk(w.plan.q_harvest)[:3, 3])
         if not arrived or reached > APPROACH_TOL_M:
@@ -494,11 +526,21 @@ class HarvestFlow:
         return Outcome.RECENTRED, f"TCP moved {shift * 1000:+.1f} mm along x_T"
 
     def retreat(self):
-        """Back out along the approach, then to the scan pose."""
+        """Back out along the approach, then to the scan pose; with fast motion, from the
+        approach pose straight on to the next cluster's scan pose when one follows here."""
         self._release()
         w, dev = self.work, self.dev
         t0 = dev.clock.now()
-        self.mover.straight(dev, w.plan.q_approach)
-        self.mover.staged(dev, w.q_scan)
+        if self.settings.motion == "fast" and self._another_here():
+            self.mover.straight(dev, w.plan.q_approach)
+            w.out.motion_s += dev.clock.now() - t0
+            return Outcome.AT_SCAN_POSE, "on from the approach pose to the next cluster's scan pose"
+        self.mover.through(dev, [("short", w.plan.q_approach), ("large", w.q_scan)])
         w.out.motion_s += dev.clock.now() - t0
         return Outcome.AT_SCAN_POSE, ""
+
+    def _another_here(self) -> bool:
+        """Whether the stop has another cluster to serve after this one."""
+        sw, limit = self.stop_work, self.settings.clusters
+        presented = self.presented + is_presented(self.work.out.truth_cluster, self.backend.has_truth)
+        return sw.next_k < len(sw.scans) and (limit is None or presented < limit)

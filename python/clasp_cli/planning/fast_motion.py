@@ -1,0 +1,227 @@
+"""Fast arm motion (`--motion fast`): time-optimal, jerk-limited joint moves from Ruckig, and
+SPEC 5.3's large move with its stages overlapped where the swept path stays clear.
+
+SPEC 5.3 retracts the extension before the shoulder swings and extends it last, so that the
+gripper never sweeps sideways through the canopy. The fast move keeps that intent, not the
+strict sequence: the next stage may begin before the last has ended when the tool and the
+boom's tip stay inside a conservative corridor (`Corridor`: near the path the staged move
+sweeps, or no farther out than its retracted transfer). Where no overlap stays inside, the
+stages run one after another, each still a Ruckig profile.
+
+What is planned is what the devices are sent: the arm streams the path's samples at 50 Hz and
+each controller follows them on its own trapezoid (robot/actuator_profile.py), trailing the
+plan. So the corridor judges the path the arm will take, predicted with that law, as well as
+the planned one: a blend the lag would carry out of the corridor is not taken.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from ruckig import InputParameter, Result, Ruckig, RuckigError
+from ruckig import Trajectory as RuckigTrajectory
+
+from ..errors import InputError
+from ..robot.actuator_profile import predicted_execution
+from ..robot.chain import Chain
+from .motion import EXTENSION, SAMPLE_HZ, Trajectory
+
+TRANSFER = (0, 1, 3, 4, 5)  # shoulder and wrist together, the extension held retracted
+OVERLAPS = (1.0, 0.75, 0.5, 0.25)  # share of a stage the next may overlap, tried in turn
+CLEARANCE_M = 0.03  # how far the blended tool may stray from the staged move's swept path
+CHECK_EVERY = 2  # samples: the corridor is checked at 25 Hz (under 16 mm of tool travel)
+SWEPT_EVERY = 5  # samples: the staged path as a 10 Hz polyline (its chords sag well under 1 mm)
+BOOM_TIP_FRAME, TOOL_FRAME = 2, 5  # Chain.frames indices: after the extension, the tool
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Per joint: speed, acceleration and jerk limits (rad or m, per s, s^2, s^3)."""
+
+    v: np.ndarray
+    a: np.ndarray
+    j: np.ndarray
+
+    @classmethod
+    def of(cls, model) -> Limits:
+        acts = model.actuators
+        return cls(*(np.array([getattr(a, k) for a in acts]) for k in ("max_speed", "max_accel", "max_jerk")))
+
+
+class JointProfile:
+    """One rest-to-rest Ruckig move of some joints, synchronised (they start and end
+    together), time-optimal for the slowest; sampled by evaluating its constant-jerk phases."""
+
+    def __init__(self, q_from: np.ndarray, q_to: np.ndarray, joints: tuple[int, ...], limits: Limits):
+        self.q_from = np.asarray(q_from, float)
+        self.q_to = self.q_from.copy()
+        self.joints = [j for j in joints if abs(q_to[j] - q_from[j]) > 1e-9]
+        self.q_to[self.joints] = np.asarray(q_to, float)[self.joints]
+        self.duration = 0.0
+        if not self.joints:
+            return
+        n = len(self.joints)
+        inp = InputParameter(n)
+        inp.current_position = list(self.q_from[self.joints])
+        inp.target_position = list(self.q_to[self.joints])
+        inp.max_velocity = list(limits.v[self.joints])
+        inp.max_acceleration = list(limits.a[self.joints])
+        inp.max_jerk = list(limits.j[self.joints])
+        traj = RuckigTrajectory(n)
+        try:
+            result = Ruckig(n).calculate(inp, traj)
+        except RuckigError as exc:  # an input it refuses outright (not finite)
+            raise InputError(f"no trajectory for this move (Ruckig: {str(exc).strip().splitlines()[0]})") from None
+        if result not in (Result.Working, Result.Finished):
+            raise InputError(f"no trajectory for this move (Ruckig: {result.name})")
+        self.duration = traj.duration
+        # Each joint's seven phases: durations, and the state at each phase's start.
+        profiles = traj.profiles[0]
+        self._knots = np.array([np.concatenate(([0.0], np.cumsum(p.t))) for p in profiles])  # (n, 8)
+        self._p, self._v, self._a = (np.array([getattr(p, k) for p in profiles]) for k in ("p", "v", "a"))
+        self._j = np.array([p.j for p in profiles])
+
+    def positions(self, t: np.ndarray) -> np.ndarray:
+        """(len(t), 6) joint positions at times t from this profile's start (held before and
+        after)."""
+        t = np.asarray(t, float)
+        out = np.broadcast_to(self.q_from, (len(t), 6)).copy()
+        if not self.joints:
+            return out
+        out[t >= self.duration] = self.q_to
+        tc = np.clip(t, 0.0, self.duration)
+        for i, j in enumerate(self.joints):
+            k = np.clip(np.searchsorted(self._knots[i], tc, side="right") - 1, 0, 6)
+            dt = tc - self._knots[i][k]
+            p = self._p[i][k] + dt * (self._v[i][k] + dt * (self._a[i][k] / 2 + dt * self._j[i][k] / 6))
+            out[:, j] = np.where(t >= self.duration, self.q_to[j], p)
+        return out
+
+
+def jerk_limited(q_from, q_to, limits: Limits) -> Trajectory:
+    """A short move (approach to harvest pose and back) as one synchronised Ruckig profile."""
+    profile = JointProfile(q_from, q_to, tuple(range(6)), limits)
+    return _sampled(profile.duration, profile.positions)
+
+
+@dataclass(frozen=True)
+class StagedProfiles:
+    """A large move's three stages (retract, transfer, extend), each a profile of its own
+    joints, started at the given times."""
+
+    stages: tuple[JointProfile, JointProfile, JointProfile]
+    starts: tuple[float, float, float]
+
+    def overlapped(self, overlap: float) -> StagedProfiles:
+        """Each stage begun when `overlap` of the one before remains (0: in turn)."""
+        retract, transfer, _ = self.stages
+        t_transfer = (1.0 - overlap) * retract.duration
+        return StagedProfiles(self.stages, (0.0, t_transfer, t_transfer + (1.0 - overlap) * transfer.duration))
+
+    @property
+    def duration(self) -> float:
+        return max(s + p.duration for s, p in zip(self.starts, self.stages))
+
+    def positions(self, t: np.ndarray) -> np.ndarray:
+        # Every joint moves in one stage only (the extension retracts or extends, never both),
+        # so a sample takes each joint from the stage that moves it.
+        retract, transfer, extend = self.stages
+        out = retract.positions(t - self.starts[0])
+        out[:, TRANSFER] = transfer.positions(t - self.starts[1])[:, TRANSFER]
+        if extend.joints:
+            out[:, 2] = extend.positions(t - self.starts[2])[:, 2]
+        return out
+
+
+def staged_profiles(q_from, q_to, limits: Limits) -> StagedProfiles:
+    """The three stages one after another (SPEC 5.3's order); `overlapped` blends them."""
+    q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
+    retracted = q_from.copy()
+    retracted[2] = min(q_from[2], q_to[2])
+    moved = q_to.copy()
+    moved[2] = retracted[2]
+    retract = JointProfile(q_from, retracted, EXTENSION, limits)
+    transfer = JointProfile(retracted, moved, TRANSFER, limits)
+    extend = JointProfile(moved, q_to, EXTENSION, limits)
+    return StagedProfiles((retract, transfer, extend), (0.0, retract.duration, retract.duration + transfer.duration))
+
+
+def _sampled(duration: float, positions) -> Trajectory:
+    n = max(2, int(np.ceil(duration * SAMPLE_HZ)) + 1)
+    t = np.linspace(0.0, duration, n)
+    return Trajectory(t, positions(t))
+
+
+class Corridor:
+    """Where a blended large move may take the tool and the boom's tip: within CLEARANCE_M of
+    the path the staged move sweeps, or no farther from the azimuth axis than the staged move's
+    transfer takes them (the retracted arm swinging). Space the staged move sweeps is space
+    SPEC 5.3 already accepts; this keeps the blend inside it."""
+
+    def __init__(self, robot, staged: StagedProfiles):
+        self.chain = Chain.of(robot.model)
+        t = _sampled(staged.duration, staged.positions)
+        keep = np.unique(np.r_[np.arange(0, len(t.times), SWEPT_EVERY), len(t.times) - 1])
+        self.swept = self._points(t.path[keep])  # (2, N, 3): boom tip, tool
+        times = t.times[keep]
+        transfer = (times >= staged.starts[1]) & (times <= staged.starts[1] + staged.stages[1].duration)
+        self.radius = np.linalg.norm(self.swept[:, transfer, :2], axis=2).max(axis=1) + 1e-6
+
+    def _points(self, path: np.ndarray) -> np.ndarray:
+        frames = self.chain.frames(path)
+        return np.stack([frames[BOOM_TIP_FRAME][:, :3, 3], frames[TOOL_FRAME][:, :3, 3]])
+
+    def admits(self, path: np.ndarray) -> bool:
+        points = self._points(path[::CHECK_EVERY])
+        for k in range(2):
+            p = points[k]
+            outside = np.linalg.norm(p[:, :2], axis=1) > self.radius[k]
+            if outside.any() and _distance_to_polyline(p[outside], self.swept[k]).max() > CLEARANCE_M:
+                return False
+        return True
+
+
+def _executed(traj: Trajectory, limits: Limits, lower, upper) -> np.ndarray:
+    return predicted_execution(traj.times, traj.path, limits.v, limits.a, lower, upper)[1]
+
+
+def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
+    """Each point's distance to the nearest segment of a polyline (M, 3), (N, 3) -> (M,)."""
+    if len(line) == 1:
+        return np.linalg.norm(points - line[0], axis=1)
+    a, b = line[:-1], line[1:]
+    ab = b - a
+    ap = points[:, None, :] - a[None]
+    s = np.clip((ap * ab).sum(axis=2) / np.maximum((ab * ab).sum(axis=1), 1e-18), 0.0, 1.0)
+    nearest = a[None] + s[..., None] * ab[None]
+    return np.linalg.norm(points[:, None, :] - nearest, axis=2).min(axis=1)
+
+
+@dataclass(frozen=True)
+class FastMove:
+    trajectory: Trajectory  # sampled at 50 Hz, as the arm streams it
+    profiles: StagedProfiles  # the continuous move it samples
+    overlap: float  # the share of each stage the next overlapped (0: the stages in turn)
+
+
+def fast_move(robot, q_from, q_to, limits: Limits) -> FastMove:
+    """SPEC 5.3's large move with its stages blended as far as the corridor allows."""
+    q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
+    lower, upper = robot.limits
+    for name, q in (("start", q_from), ("goal", q_to)):
+        if q.shape != (6,) or not np.all(np.isfinite(q)):
+            raise InputError(f"the {name} of a move needs 6 finite joint values")
+        if np.any(q < lower - 1e-9) or np.any(q > upper + 1e-9):
+            raise InputError(f"the {name} of a move lies outside the joint limits")
+    staged = staged_profiles(q_from, q_to, limits)
+    if sum(p.duration > 0 for p in staged.stages) < 2:
+        return FastMove(_sampled(staged.duration, staged.positions), staged, 0.0)  # one stage: nothing to blend
+    corridor = None
+    for overlap in OVERLAPS:
+        blended = staged.overlapped(overlap)
+        traj = _sampled(blended.duration, blended.positions)
+        corridor = corridor or Corridor(robot, staged)
+        if corridor.admits(traj.path) and corridor.admits(_executed(traj, limits, lower, upper)):
+            return FastMove(traj, blended, overlap)
+    return FastMove(_sampled(staged.duration, staged.positions), staged, 0.0)
