@@ -33,6 +33,11 @@ KEYS = (
     "mature_harvested_frac",
     "immature_detached_frac",
     "berries_per_min",
+    "berries_per_min_overall",
+    "cycle_s_median",
+    "cycle_s_mean",
+    "motion_s_median",
+    "transit_s_median",
     "sim_seconds",
     "wall_seconds",
 )
@@ -347,3 +352,50 @@ def test_a_database_from_before_coverage_reads_without_it(session, tmp_path):
     db.close()
     assert read_session(old)["coverage"] == []
     assert summarise([], 1.0, 1.0, 1, coverage=read_session(old)["coverage"])["mature_coverage_frac"] is None
+
+
+def test_fast_motion_goes_on_from_cluster_to_cluster_and_staged_returns_to_the_scan_pose(session, tmp_path):
+    """The same stop with `--motion staged`: SPEC 5.3 as written returns to the scan pose after
+    every cluster and moves for longer; the fast session (the default) goes on from each
+    cluster's approach pose to the next one's scan pose, and its phases add up to no more than
+    each cluster's time (moves between looks are motion, not perception)."""
+    fast_out, fast = session
+    out = tmp_path / "staged"
+    args = ["harvest", "--site", "tifton", "--seed", "1", "--stops", "1", "--clusters", "2", "--motion", "staged"]
+    res = CliRunner().invoke(cli, [*args, "--out", str(out), "--json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    staged = json.loads(res.stdout)
+    assert fast["motion_s_median"] < staged["motion_s_median"]
+    assert fast["cycle_s_median"] < staged["cycle_s_median"]
+
+    def retreats(folder):
+        return [t["cause"] for t in read_session(folder)["transitions"] if t["source"] == "retreat"]
+
+    going_on = "on from the approach pose to the next cluster's scan pose"
+    assert going_on not in retreats(out)
+    fast_retreats = retreats(fast_out)
+    if len(fast_retreats) > 1:
+        assert all(c == going_on for c in fast_retreats[:-1]) and fast_retreats[-1] != going_on
+    for c in read_session(fast_out)["clusters"]:
+        phases = c["perception_s"] + c["motion_s"] + c["gripping_s"]
+        assert 0 < c["transit_s"] <= c["motion_s"] and phases <= c["t_end"] - c["t_start"] + 1e-6
+
+
+def test_an_unknown_motion_is_refused_before_anything_runs(tmp_path):
+    res = CliRunner().invoke(cli, ["harvest", "--motion", "teleport", "--out", str(tmp_path / "x")])
+    assert res.exit_code == 2 and "--motion" in res.output
+    assert not (tmp_path / "x").exists()
+
+
+def test_a_database_from_before_transit_times_reads_and_takes_them(session, tmp_path):
+    out, _ = session
+    old = tmp_path / "old.db"
+    shutil.copy(out / "session.db", old)
+    db = sqlite3.connect(old)
+    db.execute("ALTER TABLE clusters DROP COLUMN transit_s")
+    db.commit()
+    db.close()
+    assert all(c["transit_s"] is None for c in read_session(old)["clusters"])
+    assert summarise(read_session(old)["clusters"], 1.0, 1.0, 1)["transit_s_median"] is None
+    SessionRecords(old).db.close()  # opened for writing, it gains the column
+    assert "transit_s" in {r[1] for r in sqlite3.connect(old).execute("PRAGMA table_info(clusters)")}

@@ -199,11 +199,16 @@ def _headline(report: dict) -> dict:
     return {"variants": flat, "paired": paired}
 
 
+def _seconds(*values) -> str:
+    return " / ".join("-" if v is None else f"{v:.1f} s" for v in values)
+
+
 def _print(report: dict) -> None:
     for site, s in report.items():
         t = Table(title=f"evaluation: {site}")
         columns = ("variant", "sessions", "success (95% CI)", "mature harvested (95% CI)", "immature detached")
-        for col in (*columns, "mature coverage (95% CI)", "within reach, not presented"):
+        more = ("mature coverage (95% CI)", "within reach, not presented", "median cycle / motion", "berries/min")
+        for col in (*columns, *more):
             t.add_column(col)
         for name, v in s["variants"].items():
             t.add_row(
@@ -214,6 +219,8 @@ def _print(report: dict) -> None:
                 _rate(v["immature_detached_frac"], v["immature_ci95"], 1),
                 _rate(v["mature_coverage_frac"], v["coverage_ci95"]),
                 "-" if v["clusters_missed"] is None else f"{v['clusters_missed']} of {v['clusters_in_reach']}",
+                _seconds(v["cycle_s_median"], v["time_per_cluster_s"]["motion_median"]),
+                "-" if v["berries_per_min_overall"] is None else f"{v['berries_per_min_overall']:.1f}",
             )
         stdout.print(t)
         for c in s["paired"]:

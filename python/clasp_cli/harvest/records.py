@@ -24,7 +24,7 @@ CREATE TABLE IF NOT EXISTS clusters (session INTEGER, stop INTEGER, k INTEGER, c
     outcome TEXT, reason TEXT, centroid_err_mm REAL, axis_err_deg REAL, length_mm REAL, width_mm REAL,
     beta_deg REAL, gamma_deg REAL, mature_total INTEGER, mature_harvested INTEGER, immature_total INTEGER,
     immature_detached INTEGER, t_start REAL, t_end REAL, perception_s REAL, motion_s REAL, gripping_s REAL,
-    PRIMARY KEY (session, stop, k));
+    transit_s REAL, PRIMARY KEY (session, stop, k));
 CREATE TABLE IF NOT EXISTS attempts (session INTEGER, stop INTEGER, k INTEGER, t_start REAL, t_end REAL,
     termination TEXT, grasped INTEGER, transitions TEXT);
 CREATE TABLE IF NOT EXISTS transitions (session INTEGER, t REAL, stop INTEGER, k INTEGER, source TEXT, target TEXT,
@@ -56,6 +56,7 @@ CLUSTER_FIELDS = (
     "perception_s",
     "motion_s",
     "gripping_s",
+    "transit_s",
 )
 
 
@@ -65,8 +66,10 @@ class SessionRecords:
         self.db = sqlite3.connect(self.path)
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.executescript(SCHEMA)
-        if "last_wall" not in {row[1] for row in self.db.execute("PRAGMA table_info(sessions)")}:
-            self.db.execute("ALTER TABLE sessions ADD COLUMN last_wall REAL")  # a database of an earlier version
+        # a database of an earlier version lacks the columns added since
+        for table, column in (("sessions", "last_wall"), ("clusters", "transit_s")):
+            if column not in {row[1] for row in self.db.execute(f"PRAGMA table_info({table})")}:
+                self.db.execute(f"ALTER TABLE {table} ADD COLUMN {column} REAL")
         self.db.commit()
         self.session: int | None = None
         self.failed: str | None = None  # why writing stopped
@@ -210,6 +213,7 @@ def read_session(path: Path) -> dict:
     db.close()
     for c in out["clusters"]:
         c["candidate"] = json.loads(c["candidate"]) if c["candidate"] else None
+        c.setdefault("transit_s", None)  # a database of an earlier version
     return out
 
 

@@ -41,6 +41,7 @@ def summarise(
     immature_detached = sum(c["immature_detached"] for c in grasped)
     gripping_s = sum(c["gripping_s"] for c in grasped)
     per_cluster_s = [c["t_end"] - c["t_start"] for c in clusters]
+    cycle_s = [c["t_end"] - c["t_start"] for c in presented]  # a presented cluster's whole cycle
     skipped = Counter(reason_class(c["reason"]) for c in presented if c["outcome"] == "skipped")
     failed = Counter(reason_class(c["reason"]) for c in presented if c["outcome"] == "failed")
     return {
@@ -61,11 +62,17 @@ def summarise(
         "immature_detached_frac": immature_detached / immature_total if immature_total else 0.0,
         # per minute of gripping, as the field trial's 32 berries/min (gripper alone)
         "berries_per_min": harvested / (gripping_s / 60) if gripping_s > 0 else 0.0,
+        # per minute of the whole session (moves, looks, stops), not of gripping alone
         "berries_per_min_overall": harvested / (sim_seconds / 60) if sim_seconds > 0 else 0.0,
+        "cycle_s_median": _median(cycle_s),
+        "cycle_s_mean": float(np.mean(cycle_s)) if cycle_s else None,
+        "motion_s_median": _median([c["motion_s"] for c in presented]),
+        "transit_s_median": _median([c.get("transit_s") for c in presented]),
         "time_per_cluster_s": {
             "total_median": _median(per_cluster_s),
             "perception_median": _median([c["perception_s"] for c in clusters]),
             "motion_median": _median([c["motion_s"] for c in clusters]),
+            "transit_median": _median([c.get("transit_s") for c in clusters]),
             "gripping_median": _median([c["gripping_s"] for c in grasped]),
         },
         **coverage_summary(coverage if has_truth else None),

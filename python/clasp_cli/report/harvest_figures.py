@@ -108,12 +108,18 @@ def outcome_figure(path: Path, summary: dict, clusters: list[dict]) -> None:
     a.set_xlabel("clusters")
     a.set_title(title, fontsize=10)
     served = [c for c in clusters if c["truth_cluster"] is not None]
-    parts = (
-        np.array([[c["perception_s"], c["motion_s"], c["gripping_s"]] for c in served]) if served else np.zeros((0, 3))
-    )
+    # the phases are disjoint: motion is every arm move, of which the transit to the scan pose
+    # is drawn apart; perception is the looking between moves
+    parts = np.array(
+        [
+            [c["perception_s"], c["motion_s"] - (c.get("transit_s") or 0.0), c.get("transit_s") or 0.0, c["gripping_s"]]
+            for c in served
+        ]
+    ).reshape(-1, 4)
     x = np.arange(len(parts))
     bottom = np.zeros(len(parts))
-    for j, (name, colour) in enumerate(zip(("perception", "motion", "gripping"), ("#7e57c2", "#29b6f6", "#66bb6a"))):
+    names = ("perception", "motion at the cluster", "transit", "gripping")
+    for j, (name, colour) in enumerate(zip(names, ("#7e57c2", "#29b6f6", "#0277bd", "#66bb6a"))):
         b.bar(x, parts[:, j] if len(parts) else [], bottom=bottom, color=colour, label=name)
         bottom += parts[:, j] if len(parts) else 0
     b.set_xlabel("presented cluster")

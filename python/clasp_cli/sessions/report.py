@@ -44,9 +44,12 @@ def variant_figures(rows: list[dict]) -> dict:
         "immature_ci95": _ci([r["immature_detached"] for r in grasped], [r["immature_total"] for r in grasped]),
         "not_grasped": dict(Counter(r["reason_class"] for r in presented if not r["grasped"]).most_common()),
         **_coverage(ok),
+        "cycle_s_median": _median(r["t_end"] - r["t_start"] for r in presented),
+        "cycle_s_mean": float(np.mean([r["t_end"] - r["t_start"] for r in presented])) if presented else None,
         "time_per_cluster_s": {
             "perception_median": _median(r["perception_s"] for r in presented),
             "motion_median": _median(r["motion_s"] for r in presented),
+            "transit_median": _median(r.get("transit_s") for r in presented),
             "gripping_median": _median(r["gripping_s"] for r in grasped),
         },
         "berries_per_min": mature[0] / (gripping / 60) if gripping > 0 else None,
