@@ -21,7 +21,6 @@ from clasp_cli.planning.fast_motion import (
 )
 from clasp_cli.planning.motion import trapezoid_time
 from clasp_cli.robot.actuator_profile import ProfileFollower, predicted_execution
-from clasp_cli.robot.chain import Chain
 
 H = 1e-3  # s: the dense sampling the limits are checked at
 
@@ -83,8 +82,8 @@ def test_a_synchronised_move_takes_the_slowest_joints_time_and_tends_to_the_trap
     a, b = random_moves(robot, 1, seed=5)[0]
     trapezoid = max(trapezoid_time(d, v, acc) for d, v, acc in zip(b - a, limits.v, limits.a))
     free = Limits(limits.v, limits.a, limits.j * 1e6)
-    assert jerk_limited(a, b, free).duration == pytest.approx(trapezoid, rel=1e-3)
-    assert jerk_limited(a, b, limits).duration > trapezoid
+    assert jerk_limited(a, b, free, *robot.limits).duration == pytest.approx(trapezoid, rel=1e-3)
+    assert jerk_limited(a, b, limits, *robot.limits).duration > trapezoid
 
 
 def test_stages_keep_spec_5_3s_order_when_they_run_in_turn(robot, limits):
@@ -101,7 +100,7 @@ def test_stages_keep_spec_5_3s_order_when_they_run_in_turn(robot, limits):
 
 
 def tool_points(robot, path):
-    return Chain.of(robot.model).frames(path)[5][:, :3, 3]
+    return robot.frame_origins(path)[:, 6]
 
 
 def test_a_swing_from_full_extension_is_not_blended_into_a_sideways_sweep(robot, limits):
@@ -145,7 +144,7 @@ def test_moves_outside_the_limits_or_not_finite_are_refused(robot, limits):
     with pytest.raises(InputError, match="6 finite"):
         fast_move(robot, np.full(6, np.nan), np.zeros(6), limits)
     with pytest.raises(InputError, match="no trajectory"):
-        jerk_limited(np.zeros(6), np.full(6, np.inf), limits)
+        jerk_limited(np.zeros(6), np.full(6, np.inf), limits, *robot.limits)
 
 
 def test_the_profile_law_trails_a_cruising_setpoint_by_v2_over_2a(limits):
@@ -169,10 +168,11 @@ def test_the_profile_law_trails_a_cruising_setpoint_by_v2_over_2a(limits):
     assert np.allclose(f.q, goal) and not f.moving and np.all(peak <= goal + 1e-12)
 
 
-def test_the_simulated_arm_does_what_the_profile_law_predicts(robot, limits):
-    """Streamed a fast move, the simulator's arm (its joints' servos in MuJoCo on the profile
-    law's setpoints) is where the planner predicted at every tick, while the plan itself runs
-    ahead of both by up to v^2 / 2a."""
+def test_led_setpoints_make_the_simulated_arm_execute_the_plan(robot, limits):
+    """Streamed a fast move's led setpoints, the simulator's arm (its joints' servos in
+    MuJoCo on the profile law) is where the plan says within 10 mrad or mm at every tick, and
+    near where the planner predicted; streamed the plan itself, it would trail by up to v^2 / 2a
+    (the law's own prediction, which the led stream removes)."""
     from clasp_cli.sim.adapters import SimArm, SimClock
     from clasp_cli.sim.world import SimWorld
     from clasp_cli.site import load_site
@@ -180,22 +180,23 @@ def test_the_simulated_arm_does_what_the_profile_law_predicts(robot, limits):
     world = SimWorld(robot, load_site("lab"), seed=0)
     arm, clock = SimArm(world), SimClock(world)
     lo, hi = robot.limits
-    q0 = arm.state().q.clip(lo, hi)
-    move = fast_move(robot, q0, np.array([0.4, 0.6, 0.15, 0.2, -0.4, 0.3]), limits)
-    times, predicted = predicted_execution(move.trajectory.times, move.trajectory.path, limits.v, limits.a, lo, hi)
+    move = fast_move(robot, arm.state().q.clip(lo, hi), np.array([0.4, 0.6, 0.15, 0.2, -0.4, 0.3]), limits)
+    tr = move.trajectory
+    times, predicted = predicted_execution(tr.times, tr.streamed, limits.v, limits.a, lo, hi)
+    _, unled = predicted_execution(tr.times, tr.path, limits.v, limits.a, lo, hi)
     t0 = clock.now()
-    arm.follow(move.trajectory.times, move.trajectory.path)
+    arm.follow(tr.times, tr.streamed)
     executed = []
     for t in times[1:]:
         clock.sleep_until(t0 + t)
         executed.append(arm.state().q)
-    err = np.abs(np.array(executed) - predicted[1:]).max(axis=0)
-    plan = np.column_stack([np.interp(times, move.trajectory.times, move.trajectory.path[:, k]) for k in range(6)])
-    lag = np.abs(plan - predicted).max(axis=0)
-    assert np.all(lag <= limits.v**2 / (2 * limits.a) + 1e-3)
-    # the servos' own lag on top: 15 mrad or mm at most, a fifth of the plan's lead or less
-    assert np.all(err < 0.015), err
-    assert err[1] < lag[1] / 5, (err, lag)
+    executed = np.array(executed)
+    plan = np.column_stack([np.interp(times[1:], tr.times, tr.path[:, k]) for k in range(6)])
+    assert np.abs(executed - plan).max() < 0.01
+    assert np.abs(executed - predicted[1:]).max() < 0.015  # the MuJoCo servos' own lag on the law's
+    assert times[-1] <= tr.duration + 0.05  # arrived with the plan, not v^2 / 2a late
+    trail = np.abs(unled[1 : len(plan) + 1] - plan[: len(unled) - 1]).max(axis=0)
+    assert trail[1] > 0.05 and np.all(trail <= limits.v**2 / (2 * limits.a) + 1e-3)
 
 
 def brute_force_order(from_start, between):

@@ -261,12 +261,11 @@ def test_the_arm_port_on_both_controllers(board):
         assert np.abs(arm.state().q - goal).max() < 2e-3 and not arm.fault
 
 
-def test_a_fast_move_on_both_controllers_goes_where_the_profile_law_predicts(board):
-    """A blended, jerk-limited move streamed to the firmware in simavr and the emulated
-    Dynamixels: at every reading the joints are near where the planner's profile law put them
-    (the steppers run that very law in the firmware; the emulated Dynamixels move at their
-    profile velocity without an acceleration ramp, so they trail the plan less), and far nearer
-    than the plan itself on the joints that lag it most."""
+def test_a_fast_move_on_both_controllers_executes_the_plan(board):
+    """A blended, jerk-limited move's led setpoints streamed to the firmware in simavr and the
+    emulated Dynamixels: at every reading the joints are near where the plan puts them (the
+    firmware and the servos' profiles run the law the setpoints were led for), far nearer than
+    the plan streamed as it is would leave them on the joints that trail most."""
     from clasp_cli.planning.fast_motion import Limits, fast_move
     from clasp_cli.robot.actuator_profile import predicted_execution
 
@@ -274,23 +273,21 @@ def test_a_fast_move_on_both_controllers_goes_where_the_profile_law_predicts(boa
         lo, hi = robot.limits
         limits = Limits.of(robot.model)
         goal = np.array([0.2, 0.15, 0.06, 0.15, -0.2, 0.1])
-        move = fast_move(robot, np.clip(arm.state().q, lo, hi), goal, limits)
-        tr = move.trajectory
-        times, predicted = predicted_execution(tr.times, tr.path, limits.v, limits.a, lo, hi)
+        tr = fast_move(robot, np.clip(arm.state().q, lo, hi), goal, limits).trajectory
         t0 = time.monotonic()
-        arm.follow(tr.times, tr.path)
+        arm.follow(tr.times, tr.streamed)
         readings = []
-        while time.monotonic() - t0 < times[-1] + 1.0:
-            s = arm.state()
-            readings.append((time.monotonic() - t0, s.q))
+        while time.monotonic() - t0 < tr.duration + 1.0:
+            readings.append((time.monotonic() - t0, arm.state().q))
             time.sleep(0.02)
         t = np.array([r[0] for r in readings])
         q = np.array([r[1] for r in readings])
-        expect = np.column_stack([np.interp(t, times, predicted[:, k]) for k in range(6)])
         plan = np.column_stack([np.interp(t, tr.times, tr.path[:, k]) for k in range(6)])
-        err, lead = np.abs(q - expect).max(axis=0), np.abs(q - plan).max(axis=0)
-        assert np.all(err < 0.025), err  # the stream's 20 ms phase and the wall clock's jitter included
-        assert err[1] < lead[1] / 2, (err, lead)  # the elevation: the slowest, the one that lags most
+        times, unled = predicted_execution(tr.times, tr.path, limits.v, limits.a, lo, hi)
+        trail = np.abs(np.column_stack([np.interp(t, times, unled[:, k]) for k in range(6)]) - plan).max(axis=0)
+        err = np.abs(q - plan).max(axis=0)
+        assert np.all(err < 0.02), err  # the stream's 20 ms phase and the wall clock's jitter included
+        assert err[1] < trail[1] / 2, (err, trail)  # the elevation: the slowest, the one that trails most
         assert np.abs(q[-1] - goal).max() < 2e-3 and not arm.fault
 
 

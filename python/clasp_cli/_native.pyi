@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Chain', 'DHRow', 'DexterityOptions', 'IkMode', 'IkOptions', 'IkResult', 'IkStatus', 'JointType', 'ProfileFollower', 'achievable_directions', 'dexterity_cells', 'fibonacci_hemisphere', 'fk', 'follow_setpoints', 'frames', 'ik', 'ik_batch', 'jacobian', 'pose_residual_bounded', 'reach_range', 'solve_shoulder', 'task_objective', 'task_residual', 'task_starts', 'travel_axis']
+__all__: list[str] = ['Chain', 'DHRow', 'DexterityOptions', 'IkMode', 'IkOptions', 'IkResult', 'IkStatus', 'JointType', 'ProfileFollower', 'achievable_directions', 'dexterity_cells', 'fibonacci_hemisphere', 'fk', 'follow_setpoints', 'frame_origins', 'frames', 'ik', 'ik_batch', 'jacobian', 'pose_residual_bounded', 'reach_range', 'solve_shoulder', 'task_objective', 'task_residual', 'task_starts', 'travel_axis']
 class JointType:
     """
     Members:
@@ -379,6 +379,10 @@ def fk(chain: Chain, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64])
 def follow_setpoints(follower: ProfileFollower, setpoints: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], dt: typing.SupportsFloat | typing.SupportsIndex, settle_ticks: typing.SupportsInt | typing.SupportsIndex) -> typing.Annotated[numpy.typing.NDArray[numpy.float64], "[m, 6]"]:
     """
     One setpoint a tick, then up to settle_ticks towards the last while moving: the positions after every tick, the start first, (M, 6).
+    """
+def frame_origins(chain: Chain, Q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
+    """
+    The origins of the base and of the frame after each row, for N configurations: (N, 7, 3).
     """
 def frames(chain: Chain, q: typing.Annotated[numpy.typing.ArrayLike, numpy.float64]) -> numpy.typing.NDArray[numpy.float64]:
     """

@@ -47,7 +47,7 @@ class ArmMover:
 
     def follow(self, dev, traj: Trajectory) -> bool:
         """Run a trajectory to its end; True when the arm arrived at its last sample."""
-        dev.arm.follow(traj.times, traj.path)
+        dev.arm.follow(traj.times, traj.streamed)
         start = dev.clock.now()
         dev.clock.sleep_until(start + traj.duration + SETTLE_S[self.motion])
         # Real controllers may trail their plan: wait on until the arm has stopped (a joint
@@ -76,7 +76,7 @@ class ArmMover:
 
     def plan_short(self, q_from, q_to) -> Trajectory:
         if self.motion == "fast":
-            return jerk_limited(q_from, q_to, self.limits)
+            return jerk_limited(q_from, q_to, self.limits, self.lo, self.hi)
         return straight_move(q_from, q_to, self.limits.v, self.limits.a)
 
     def staged(self, dev, q_to) -> bool:

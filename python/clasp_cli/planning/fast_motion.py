@@ -10,8 +10,8 @@ stages run one after another, each still a Ruckig profile.
 
 What is planned is what the devices are sent: the arm streams the path's samples at 50 Hz and
 each controller follows them on its own trapezoid (robot/actuator_profile.py), trailing the
-plan. So the corridor judges the path the arm will take, predicted with that law, as well as
-the planned one: a blend the lag would carry out of the corridor is not taken.
+plan. So the corridor judges the path the arm will take, predicted with that law, not the
+setpoints: a blend the lag would carry out of the corridor is not taken.
 """
 
 from __future__ import annotations
@@ -23,16 +23,15 @@ from ruckig import InputParameter, Result, Ruckig, RuckigError
 from ruckig import Trajectory as RuckigTrajectory
 
 from ..errors import InputError
-from ..robot.actuator_profile import predicted_execution
-from ..robot.chain import Chain
+from ..robot.actuator_profile import leading_setpoints, predicted_execution
 from .motion import EXTENSION, SAMPLE_HZ, Trajectory
 
 TRANSFER = (0, 1, 3, 4, 5)  # shoulder and wrist together, the extension held retracted
 OVERLAPS = (1.0, 0.75, 0.5, 0.25)  # share of a stage the next may overlap, tried in turn
 CLEARANCE_M = 0.03  # how far the blended tool may stray from the staged move's swept path
 CHECK_EVERY = 2  # samples: the corridor is checked at 25 Hz (under 16 mm of tool travel)
-SWEPT_EVERY = 5  # samples: the staged path as a 10 Hz polyline (its chords sag well under 1 mm)
-BOOM_TIP_FRAME, TOOL_FRAME = 2, 5  # Chain.frames indices: after the extension, the tool
+SWEPT_EVERY = 5  # stream periods: the staged path as a 10 Hz polyline (its chords sag well under 1 mm)
+BOOM_TIP_FRAME, TOOL_FRAME = 3, 6  # Robot.frame_origins indices: after the extension, the tool
 
 
 @dataclass(frozen=True)
@@ -82,27 +81,34 @@ class JointProfile:
         self._p, self._v, self._a = (np.array([getattr(p, k) for p in profiles]) for k in ("p", "v", "a"))
         self._j = np.array([p.j for p in profiles])
 
-    def positions(self, t: np.ndarray) -> np.ndarray:
-        """(len(t), 6) joint positions at times t from this profile's start (held before and
-        after)."""
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(len(t), 6) joint positions and velocities at times t from this profile's start
+        (at rest before and after)."""
         t = np.asarray(t, float)
-        out = np.broadcast_to(self.q_from, (len(t), 6)).copy()
+        pos = np.broadcast_to(self.q_from, (len(t), 6)).copy()
+        vel = np.zeros((len(t), 6))
         if not self.joints:
-            return out
-        out[t >= self.duration] = self.q_to
-        tc = np.clip(t, 0.0, self.duration)
-        for i, j in enumerate(self.joints):
-            k = np.clip(np.searchsorted(self._knots[i], tc, side="right") - 1, 0, 6)
-            dt = tc - self._knots[i][k]
-            p = self._p[i][k] + dt * (self._v[i][k] + dt * (self._a[i][k] / 2 + dt * self._j[i][k] / 6))
-            out[:, j] = np.where(t >= self.duration, self.q_to[j], p)
-        return out
+            return pos, vel
+        tc = np.minimum(np.maximum(t, 0.0), self.duration)
+        # each joint's phase at each time: how many phase ends (of its first six) lie behind it
+        k = (self._knots[:, None, 1:7] <= tc[None, :, None]).sum(axis=2)  # (joints, times)
+        rows = np.arange(len(self.joints))[:, None]
+        dt = tc[None] - self._knots[rows, k]
+        a, j = self._a[rows, k], self._j[rows, k]
+        pos[:, self.joints] = (self._p[rows, k] + dt * (self._v[rows, k] + dt * (a / 2 + dt * j / 6))).T
+        vel[:, self.joints] = (self._v[rows, k] + dt * (a + dt * j / 2)).T
+        done = t >= self.duration
+        pos[done], vel[done] = self.q_to, 0.0
+        return pos, vel
+
+    def positions(self, t: np.ndarray) -> np.ndarray:
+        return self.evaluate(t)[0]
 
 
-def jerk_limited(q_from, q_to, limits: Limits) -> Trajectory:
+def jerk_limited(q_from, q_to, limits: Limits, lower, upper) -> Trajectory:
     """A short move (approach to harvest pose and back) as one synchronised Ruckig profile."""
     profile = JointProfile(q_from, q_to, tuple(range(6)), limits)
-    return _sampled(profile.duration, profile.positions)
+    return _sampled(profile, limits, lower, upper)
 
 
 @dataclass(frozen=True)
@@ -123,15 +129,20 @@ class StagedProfiles:
     def duration(self) -> float:
         return max(s + p.duration for s, p in zip(self.starts, self.stages))
 
-    def positions(self, t: np.ndarray) -> np.ndarray:
+    def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         # Every joint moves in one stage only (the extension retracts or extends, never both),
         # so a sample takes each joint from the stage that moves it.
         retract, transfer, extend = self.stages
-        out = retract.positions(t - self.starts[0])
-        out[:, TRANSFER] = transfer.positions(t - self.starts[1])[:, TRANSFER]
+        pos, vel = retract.evaluate(t - self.starts[0])
+        p, v = transfer.evaluate(t - self.starts[1])
+        pos[:, TRANSFER], vel[:, TRANSFER] = p[:, TRANSFER], v[:, TRANSFER]
         if extend.joints:
-            out[:, 2] = extend.positions(t - self.starts[2])[:, 2]
-        return out
+            p, v = extend.evaluate(t - self.starts[2])
+            pos[:, 2], vel[:, 2] = p[:, 2], v[:, 2]
+        return pos, vel
+
+    def positions(self, t: np.ndarray) -> np.ndarray:
+        return self.evaluate(t)[0]
 
 
 def staged_profiles(q_from, q_to, limits: Limits) -> StagedProfiles:
@@ -147,10 +158,12 @@ def staged_profiles(q_from, q_to, limits: Limits) -> StagedProfiles:
     return StagedProfiles((retract, transfer, extend), (0.0, retract.duration, retract.duration + transfer.duration))
 
 
-def _sampled(duration: float, positions) -> Trajectory:
-    n = max(2, int(np.ceil(duration * SAMPLE_HZ)) + 1)
-    t = np.linspace(0.0, duration, n)
-    return Trajectory(t, positions(t))
+def _sampled(move, limits: Limits, lower, upper) -> Trajectory:
+    """The move at the stream's rate, with the setpoints that make the controllers execute it."""
+    n = max(2, int(np.ceil(move.duration * SAMPLE_HZ)) + 1)
+    t = np.linspace(0.0, move.duration, n)
+    pos, vel = move.evaluate(t)
+    return Trajectory(t, pos, leading_setpoints(pos, vel, limits.a, lower, upper))
 
 
 class Corridor:
@@ -160,17 +173,16 @@ class Corridor:
     SPEC 5.3 already accepts; this keeps the blend inside it."""
 
     def __init__(self, robot, staged: StagedProfiles):
-        self.chain = Chain.of(robot.model)
-        t = _sampled(staged.duration, staged.positions)
-        keep = np.unique(np.r_[np.arange(0, len(t.times), SWEPT_EVERY), len(t.times) - 1])
-        self.swept = self._points(t.path[keep])  # (2, N, 3): boom tip, tool
-        times = t.times[keep]
+        self.robot = robot
+        n = max(2, int(np.ceil(staged.duration * SAMPLE_HZ / SWEPT_EVERY)) + 1)
+        times = np.linspace(0.0, staged.duration, n)
+        self.swept = self._points(staged.positions(times))  # (2, N, 3): boom tip, tool
         transfer = (times >= staged.starts[1]) & (times <= staged.starts[1] + staged.stages[1].duration)
         self.radius = np.linalg.norm(self.swept[:, transfer, :2], axis=2).max(axis=1) + 1e-6
 
     def _points(self, path: np.ndarray) -> np.ndarray:
-        frames = self.chain.frames(path)
-        return np.stack([frames[BOOM_TIP_FRAME][:, :3, 3], frames[TOOL_FRAME][:, :3, 3]])
+        origins = self.robot.frame_origins(path)
+        return np.stack([origins[:, BOOM_TIP_FRAME], origins[:, TOOL_FRAME]])
 
     def admits(self, path: np.ndarray) -> bool:
         points = self._points(path[::CHECK_EVERY])
@@ -183,7 +195,7 @@ class Corridor:
 
 
 def _executed(traj: Trajectory, limits: Limits, lower, upper) -> np.ndarray:
-    return predicted_execution(traj.times, traj.path, limits.v, limits.a, lower, upper)[1]
+    return predicted_execution(traj.times, traj.streamed, limits.v, limits.a, lower, upper)[1]
 
 
 def _distance_to_polyline(points: np.ndarray, line: np.ndarray) -> np.ndarray:
@@ -216,12 +228,12 @@ def fast_move(robot, q_from, q_to, limits: Limits) -> FastMove:
             raise InputError(f"the {name} of a move lies outside the joint limits")
     staged = staged_profiles(q_from, q_to, limits)
     if sum(p.duration > 0 for p in staged.stages) < 2:
-        return FastMove(_sampled(staged.duration, staged.positions), staged, 0.0)  # one stage: nothing to blend
+        return FastMove(_sampled(staged, limits, lower, upper), staged, 0.0)  # one stage: nothing to blend
     corridor = None
     for overlap in OVERLAPS:
         blended = staged.overlapped(overlap)
-        traj = _sampled(blended.duration, blended.positions)
+        traj = _sampled(blended, limits, lower, upper)
         corridor = corridor or Corridor(robot, staged)
-        if corridor.admits(traj.path) and corridor.admits(_executed(traj, limits, lower, upper)):
+        if corridor.admits(_executed(traj, limits, lower, upper)):
             return FastMove(traj, blended, overlap)
-    return FastMove(_sampled(staged.duration, staged.positions), staged, 0.0)
+    return FastMove(_sampled(staged, limits, lower, upper), staged, 0.0)

@@ -21,7 +21,14 @@ EXTENSION, SHOULDER, WRIST = (2,), (0, 1), (3, 4, 5)
 @dataclass(frozen=True)
 class Trajectory:
     times: np.ndarray  # (N,) s from the start
-    path: np.ndarray  # (N, 6)
+    path: np.ndarray  # (N, 6): where the arm is to be
+    # (N, 6): what to stream for it, where that differs from the path (the fast planner leads
+    # the controllers' own profiles so that they execute the path: robot/actuator_profile.py)
+    setpoints: np.ndarray | None = None
+
+    @property
+    def streamed(self) -> np.ndarray:
+        return self.path if self.setpoints is None else self.setpoints
 
     @property
     def duration(self) -> float:
@@ -72,15 +79,18 @@ def segment(q_from: np.ndarray, q_to: np.ndarray, v_max: np.ndarray, a_max: np.n
 
 
 def concatenate(parts: list[Trajectory]) -> Trajectory:
-    times, path, t0 = [], [], 0.0
+    """Rest-to-rest parts one after another (each starts where the last ended)."""
+    times, path, streamed, t0 = [], [], [], 0.0
     for p in parts:
         if p.duration <= 0 and path:
             continue
         skip = 1 if path else 0  # the joint sample is shared with the previous part
         times.append(p.times[skip:] + t0)
         path.append(p.path[skip:])
+        streamed.append(p.streamed[skip:])
         t0 += p.duration
-    return Trajectory(np.concatenate(times), np.vstack(path))
+    leads = any(p.setpoints is not None for p in parts)
+    return Trajectory(np.concatenate(times), np.vstack(path), np.vstack(streamed) if leads else None)
 
 
 def staged_move(q_from, q_to, v_max, a_max, lower, upper) -> Trajectory:

@@ -13,8 +13,8 @@ from .model import RobotModel
 @dataclass(frozen=True)
 class Chain:
     """A DH table as arrays: rows (6, 4) of theta, d, a, alpha; which joints are revolute; signs;
-    gains. The native core's forward kinematics (robot/robot.py) in NumPy, batched: for the
-    calibration's many evaluations of changed tables and the motion planner's swept paths."""
+    gains. The native core's forward kinematics (robot/robot.py) in NumPy, batched, for the
+    calibration's many evaluations of changed tables."""
 
     rows: np.ndarray
     revolute: np.ndarray
@@ -32,14 +32,9 @@ class Chain:
 
     def fk(self, Q: np.ndarray) -> np.ndarray:
         """T_base_tool for each configuration, (N, 4, 4)."""
-        return self.frames(Q)[-1]
-
-    def frames(self, Q: np.ndarray) -> list[np.ndarray]:
-        """T_base_frame after each joint, for each configuration: a list of 6 (N, 4, 4)."""
         Q = np.atleast_2d(Q)
         n = len(Q)
         T = np.broadcast_to(np.eye(4), (n, 4, 4)).copy()
-        out = []
         for i in range(len(self.rows)):
             theta, d, a, alpha = self.rows[i]
             move = self.sign[i] * self.gain[i] * Q[:, i]
@@ -52,5 +47,4 @@ class Chain:
             A[:, 2, 1], A[:, 2, 2], A[:, 2, 3] = sa, ca, dd
             A[:, 3, 3] = 1.0
             T = T @ A
-            out.append(T)
-        return out
+        return T

@@ -60,6 +60,10 @@ class Robot:
         """Base-to-frame transforms, (7, 4, 4): the base, then the frame after each joint."""
         return _native.frames(self.chain, self._q(q))
 
+    def frame_origins(self, Q) -> np.ndarray:
+        """Where the base and each joint's frame are, for many configurations: (N, 7, 3)."""
+        return _native.frame_origins(self.chain, np.atleast_2d(np.asarray(Q, dtype=float)))
+
     def jacobian(self, q) -> np.ndarray:
         """Geometric Jacobian (6, 6) of the tool origin in the base frame: rows v (m), w (rad)."""
         return _native.jacobian(self.chain, self._q(q))

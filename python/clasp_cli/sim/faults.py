@@ -20,7 +20,7 @@ from typing import Callable
 
 from ..errors import InputError
 
-DEFAULT_AT_S = 8.0  # seconds into the session: the arm is on its first moves by then
+DEFAULT_AT_S = 4.0  # seconds into the session: the arm is on its first move by then (it starts at about 1 s)
 REST_WAIT_S = 2.0  # how long the final-state check waits for everything to come to rest
 HOST_HANG_S = 2.0  # longer than both watchdogs (the servos' 1.0 s, the stepper firmware's 0.5 s)
 OVERLOAD_AT_A = 0.045  # a finger's load that trips the armed overload: its contact level (closing empty draws ~30 mA)

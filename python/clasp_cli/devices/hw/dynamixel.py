@@ -42,6 +42,7 @@ RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
 RAD_S_PER_UNIT = VELOCITY_UNIT_RPM * 2 * math.pi / 60
 ALERT = 0x80
 READ_WAIT_S = 0.0005
+DRAIN_QUIET_S, DRAIN_LIMIT_S = 0.005, 0.1  # a line quiet for 5 ms (500 bytes at 1 Mbaud) is drained
 # The bus watchdog's period: well beyond any pause of a live host (a full garbage-collector
 # pass took 75 ms, compiling a stop's world holds the interpreter 0.4 s, twice that on a busy
 # machine), short enough that a servo is stopped within a second of the host's death.
@@ -93,6 +94,16 @@ class WaitingPort(sdk.PortHandler):
         if not self.ser.in_waiting:
             select.select([self.ser.fileno()], [], [], READ_WAIT_S)
         return self.ser.read(length)
+
+    def drain(self) -> None:
+        """Discard what comes on the line until it has been quiet for DRAIN_QUIET_S: after a
+        lost or damaged status packet the rest of that read's packets are still on their way,
+        and cleared only once they would be read as the next transaction's answers."""
+        end = time.monotonic() + DRAIN_LIMIT_S
+        while time.monotonic() < end:
+            self.ser.reset_input_buffer()
+            if not select.select([self.ser.fileno()], [], [], DRAIN_QUIET_S)[0]:
+                return
 
 
 def _transaction(method):
@@ -224,7 +235,7 @@ class DynamixelBus:
         for s in servos:
             data, result, error = self.ph.readRx(self.port, s.id, it.size)
             if result != sdk.COMM_SUCCESS:
-                self.port.clearPort()
+                self.port.drain()
                 self._missed += 1  # as in feedback: one lost answer is asked again, two in a row a fault
                 if self._missed >= 2:
                     raise DeviceError(f"{s.name} (id {s.id}) heartbeat: {self.ph.getTxRxResult(result)}")
@@ -334,7 +345,7 @@ class DynamixelBus:
                 # the rest of this read is lost with it; drain the line before a retry
                 for rest in servos[len(replies) :]:
                     replies[rest.name] = ([], sdk.COMM_RX_TIMEOUT, 0)
-                self.port.clearPort()
+                self.port.drain()
                 break
         return replies
 

@@ -10,9 +10,7 @@ import math
 import numpy as np
 
 from .dynamixel import DynamixelBus
-from .dynamixel_tables import VELOCITY_UNIT_RPM
-
-ACCEL_UNIT_REV_MIN2 = 214.577  # Profile Acceleration: rev/min^2 per unit
+from .dynamixel_tables import ACCEL_UNIT_REV_MIN2, VELOCITY_UNIT_RPM
 
 
 class DynamixelJoints:

@@ -18,6 +18,7 @@ dropping a partial packet after a silent gap, and faults on the line itself (`Li
 from __future__ import annotations
 
 import gc
+import math
 import os
 import select
 import struct
@@ -27,6 +28,7 @@ import tty
 from typing import Callable
 
 from ...devices.hw.dynamixel_tables import (
+    ACCEL_UNIT_REV_MIN2,
     BUS_WATCHDOG_TRIPPED,
     BUS_WATCHDOG_UNIT_S,
     CURRENT_UNIT_A,
@@ -99,6 +101,8 @@ class EmulatedServo:
         self.memory = bytearray(TABLE_SIZE)
         self.hardware_error = 0
         self.overload_above_a: float | None = None  # a fault armed: overload once the load reaches this
+        self.speed = 0.0  # ticks/s: the profile's present speed (the register holds it rounded)
+        self.fraction = 0.0  # ticks moved but not yet a whole tick on the encoder
         self._set("model_number", model.number)
         self._set("firmware_version", firmware)
         self._set("id", dxl_id)
@@ -204,11 +208,15 @@ class EmulatedServo:
 
 
 def profile_plant(servos: list[EmulatedServo], dt: float) -> None:
-    """Default motion: each servo moves towards its goal at its profile velocity (or its
-    velocity limit), or turns at its goal velocity in velocity mode."""
+    """Default motion: in a position mode each servo heads for its goal on a trapezoid of its
+    profile velocity (or its velocity limit) and profile acceleration, re-planned as the goal
+    changes (the e-manual's velocity-based profile: the speed from which the goal can still be
+    reached without overshoot; profile acceleration 0 is a step in speed); in velocity mode it
+    turns at its goal velocity."""
     for s in servos:
         if not s.get("torque_enable"):
             s.set_present("present_velocity", 0)
+            s.speed = s.fraction = 0.0
             continue
         mode = s.get("operating_mode")
         pos = s.get("present_position")
@@ -216,14 +224,26 @@ def profile_plant(servos: list[EmulatedServo], dt: float) -> None:
             vel = s.get("goal_velocity")
             step = vel * VELOCITY_UNIT_RPM / 60 * TICKS_PER_REV * dt
         elif mode in (MODE_POSITION, MODE_EXTENDED, MODE_CURRENT_POSITION):
-            limit = s.get("profile_velocity") or s.get("velocity_limit")
-            max_step = limit * VELOCITY_UNIT_RPM / 60 * TICKS_PER_REV * dt
+            limit = (s.get("profile_velocity") or s.get("velocity_limit")) * VELOCITY_UNIT_RPM / 60 * TICKS_PER_REV
+            accel = s.get("profile_acceleration") * ACCEL_UNIT_REV_MIN2 / 3600 * TICKS_PER_REV  # ticks/s^2
             err = s.get("goal_position") - pos
-            step = max(-max_step, min(max_step, err))
+            reachable = min(limit, math.sqrt(2 * accel * abs(err))) if accel > 0 else limit
+            wanted = math.copysign(reachable, err) if err else 0.0
+            if accel > 0:
+                s.speed += max(-accel * dt, min(accel * dt, wanted - s.speed))
+            else:
+                s.speed = wanted
+            step = s.speed * dt
+            if abs(step + s.fraction) >= abs(err):
+                step, s.speed, s.fraction = err, 0.0, 0.0
             vel = int(round(step / dt / TICKS_PER_REV * 60 / VELOCITY_UNIT_RPM)) if dt > 0 else 0
         else:
             step, vel = 0.0, 0
-        s.set_present("present_position", int(round(pos + step)))
+        # whole ticks on the encoder, the fraction carried: slow steps add up instead of rounding away
+        s.fraction += step
+        ticks = int(round(s.fraction))
+        s.fraction -= ticks
+        s.set_present("present_position", pos + ticks)
         s.set_present("present_velocity", vel)
         s.set_present("moving", int(abs(step) > 0.5))
 
