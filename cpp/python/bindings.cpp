@@ -188,6 +188,25 @@ PYBIND11_MODULE(_native, m) {
         },
         py::arg("chain"), py::arg("q"), "Base-to-frame transforms, (7, 4, 4): base, then after each row.");
 
+  m.def("frame_origins",
+        [](const Chain& c, const Array& Q) {
+          if (Q.ndim() != 2 || Q.shape(1) != kDof) throw py::value_error("Q must be (N, 6)");
+          const py::ssize_t n = Q.shape(0);
+          Array out({n, static_cast<py::ssize_t>(kDof + 1), static_cast<py::ssize_t>(3)});
+          Frames F;
+          for (py::ssize_t k = 0; k < n; ++k) {
+            const Vec6 q = Eigen::Map<const Vec6>(Q.data() + kDof * k);
+            if (!q.allFinite()) throw py::value_error("Q must be finite");
+            forward(c, q, F);
+            for (int i = 0; i <= kDof; ++i) {
+              Eigen::Map<Vec3>(out.mutable_data() + 3 * ((kDof + 1) * k + i)) = F.frame[i].p;
+            }
+          }
+          return out;
+        },
+        py::arg("chain"), py::arg("Q"),
+        "The origins of the base and of the frame after each row, for N configurations: (N, 7, 3).");
+
   m.def("jacobian",
         [](const Chain& c, const Array& q) {
           Frames F;
