@@ -58,4 +58,5 @@ bench: setup
 	$(PY) bench/devices.py
 	$(PY) bench/harvest.py
 	$(PY) bench/detect.py
+	$(PY) bench/motion.py
 	$(PY) bench/eval.py

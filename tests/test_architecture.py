@@ -93,6 +93,8 @@ def test_the_cycle_finder_finds_a_cycle():
         "clasp_cli.planning.grasp",
         "clasp_cli.planning.scan",
         "clasp_cli.planning.motion",
+        "clasp_cli.planning.fast_motion",
+        "clasp_cli.planning.cluster_order",
         "clasp_cli.planning.reach",
         "clasp_cli.perception.local_stage",
         "clasp_cli.perception.global_stage",

@@ -10,11 +10,14 @@ import pytest
 
 from clasp_cli.devices.hw.dynamixel import BUS_WATCHDOG_S, DynamixelBus, ServoSpec
 from clasp_cli.devices.hw.dynamixel_tables import (
+    ACCEL_UNIT_REV_MIN2,
     BUS_WATCHDOG_UNIT_S,
     HW_OVERLOAD,
     ITEMS,
     MODE_CURRENT_POSITION,
     MODE_EXTENDED,
+    TICKS_PER_REV,
+    VELOCITY_UNIT_RPM,
     model,
 )
 from clasp_cli.errors import DeviceError, ServoAlert
@@ -26,6 +29,7 @@ from clasp_cli.sim.emulators.dynamixel_chain import (
     EmulatedServo,
     crc16,
     packet,
+    profile_plant,
     stuff,
     unstuff,
 )
@@ -418,3 +422,31 @@ def test_devices_check_reports_dead_devices_and_exits_1(tmp_path):
     assert not by_kind["netft"][0]["ok"] and by_kind["netft"][0]["id"] == "127.0.0.1:9"
     bad = CliRunner().invoke(cli, ["devices", "check", "--backend", "hw", "--port", dead, "--netft", "host:port"])
     assert bad.exit_code != 0 and "HOST:PORT" in str(bad.exception or bad.output)
+
+
+@pytest.mark.parametrize("accel_units", [0, 50])
+def test_an_emulated_servo_follows_its_profile_velocity_and_acceleration(accel_units):
+    """A goal 1000 ticks away: the speed ramps at the profile acceleration up to the profile
+    velocity and the servo stops on the goal without overshoot, in the rest-to-rest trapezoid's
+    time (with acceleration 0 a step in speed, the e-manual's); every tick counts on the way,
+    however small the steps (the encoder counts whole ticks)."""
+    servo = EmulatedServo(3, model("XC430-W150"))
+    servo.set_present("present_position", 0)
+    for item, value in (("profile_velocity", 100), ("profile_acceleration", accel_units), ("torque_enable", 1)):
+        servo.memory[ITEMS[item].address : ITEMS[item].address + ITEMS[item].size] = value.to_bytes(
+            ITEMS[item].size, "little"
+        )
+    servo.memory[ITEMS["goal_position"].address : ITEMS["goal_position"].address + 4] = (1000).to_bytes(4, "little")
+    v = 100 * VELOCITY_UNIT_RPM / 60 * TICKS_PER_REV  # ticks/s
+    a = accel_units * ACCEL_UNIT_REV_MIN2 / 3600 * TICKS_PER_REV
+    expected = 1000 / v + (v / a if a else 0.0)  # trapezoid: cruise time plus one ramp
+    dt, t, positions = 0.0005, 0.0, []
+    while servo.get("present_position") != 1000 and t < 3 * expected:
+        profile_plant([servo], dt)
+        positions.append(servo.get("present_position"))
+        t += dt
+    assert servo.get("present_position") == 1000 and max(positions) == 1000
+    assert t == pytest.approx(expected, rel=0.03)
+    if a:  # at the ramp's end the servo is half as far as a step in speed would have taken it
+        ramp = int(round(v / a / dt))
+        assert positions[ramp - 1] == pytest.approx(v * v / a / 2, abs=3)

@@ -342,14 +342,20 @@ def test_coverage_counts_what_the_bush_kept(tmp_path, robot):
     assert_figure(out / "outcomes.png")
 
 
-def test_a_database_from_before_coverage_reads_without_it(session, tmp_path):
-    out, _ = session
+def older_database(session, tmp_path, change: str):
+    """A copy of the session's database as an earlier version wrote it (`change`: the SQL that
+    takes away what it lacked)."""
     old = tmp_path / "old.db"
-    shutil.copy(out / "session.db", old)
+    shutil.copy(session[0] / "session.db", old)
     db = sqlite3.connect(old)
-    db.execute("DROP TABLE coverage")
+    db.execute(change)
     db.commit()
     db.close()
+    return old
+
+
+def test_a_database_from_before_coverage_reads_without_it(session, tmp_path):
+    old = older_database(session, tmp_path, "DROP TABLE coverage")
     assert read_session(old)["coverage"] == []
     assert summarise([], 1.0, 1.0, 1, coverage=read_session(old)["coverage"])["mature_coverage_frac"] is None
 
@@ -388,13 +394,7 @@ def test_an_unknown_motion_is_refused_before_anything_runs(tmp_path):
 
 
 def test_a_database_from_before_transit_times_reads_and_takes_them(session, tmp_path):
-    out, _ = session
-    old = tmp_path / "old.db"
-    shutil.copy(out / "session.db", old)
-    db = sqlite3.connect(old)
-    db.execute("ALTER TABLE clusters DROP COLUMN transit_s")
-    db.commit()
-    db.close()
+    old = older_database(session, tmp_path, "ALTER TABLE clusters DROP COLUMN transit_s")
     assert all(c["transit_s"] is None for c in read_session(old)["clusters"])
     assert summarise(read_session(old)["clusters"], 1.0, 1.0, 1)["transit_s_median"] is None
     SessionRecords(old).db.close()  # opened for writing, it gains the column
