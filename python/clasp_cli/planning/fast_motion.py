@@ -8,10 +8,10 @@ boom's tip stay inside a conservative corridor (`Corridor`: near the path the st
 sweeps, or no farther out than its retracted transfer). Where no overlap stays inside, the
 stages run one after another, each still a Ruckig profile.
 
-What is planned is what the devices are sent: the arm streams the path's samples at 50 Hz and
-each controller follows them on its own trapezoid (robot/actuator_profile.py), trailing the
-plan. So the corridor judges the path the arm will take, predicted with that law, not the
-setpoints: a blend the lag would carry out of the corridor is not taken.
+What is planned is what the arm does: it streams setpoints at 50 Hz and each controller
+follows them on its own trapezoid (robot/actuator_profile.py), which would trail the path by
+v^2 / 2a; so every move streams setpoints led for that law, and the corridor judges the
+execution the law predicts from them.
 """
 
 from __future__ import annotations
@@ -24,7 +24,7 @@ from ruckig import Trajectory as RuckigTrajectory
 
 from ..errors import InputError
 from ..robot.actuator_profile import leading_setpoints, predicted_execution
-from .motion import EXTENSION, SAMPLE_HZ, Trajectory
+from .motion import EXTENSION, SAMPLE_HZ, Trajectory, check_move
 
 TRANSFER = (0, 1, 3, 4, 5)  # shoulder and wrist together, the extension held retracted
 OVERLAPS = (1.0, 0.75, 0.5, 0.25)  # share of a stage the next may overlap, tried in turn
@@ -219,21 +219,15 @@ class FastMove:
 
 def fast_move(robot, q_from, q_to, limits: Limits) -> FastMove:
     """SPEC 5.3's large move with its stages blended as far as the corridor allows."""
-    q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
     lower, upper = robot.limits
-    for name, q in (("start", q_from), ("goal", q_to)):
-        if q.shape != (6,) or not np.all(np.isfinite(q)):
-            raise InputError(f"the {name} of a move needs 6 finite joint values")
-        if np.any(q < lower - 1e-9) or np.any(q > upper + 1e-9):
-            raise InputError(f"the {name} of a move lies outside the joint limits")
+    q_from, q_to = check_move(q_from, q_to, lower, upper)
     staged = staged_profiles(q_from, q_to, limits)
     if sum(p.duration > 0 for p in staged.stages) < 2:
         return FastMove(_sampled(staged, limits, lower, upper), staged, 0.0)  # one stage: nothing to blend
-    corridor = None
+    corridor = Corridor(robot, staged)
     for overlap in OVERLAPS:
         blended = staged.overlapped(overlap)
         traj = _sampled(blended, limits, lower, upper)
-        corridor = corridor or Corridor(robot, staged)
         if corridor.admits(_executed(traj, limits, lower, upper)):
             return FastMove(traj, blended, overlap)
     return FastMove(_sampled(staged, limits, lower, upper), staged, 0.0)

@@ -93,8 +93,8 @@ def concatenate(parts: list[Trajectory]) -> Trajectory:
     return Trajectory(np.concatenate(times), np.vstack(path), np.vstack(streamed) if leads else None)
 
 
-def staged_move(q_from, q_to, v_max, a_max, lower, upper) -> Trajectory:
-    """SPEC 5.3's large move from q_from to q_to."""
+def check_move(q_from, q_to, lower, upper) -> tuple[np.ndarray, np.ndarray]:
+    """A large move's ends as arrays, refused when not 6 finite values inside the limits."""
     q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
     lower, upper = np.asarray(lower, float), np.asarray(upper, float)
     for name, q in (("start", q_from), ("goal", q_to)):
@@ -102,6 +102,12 @@ def staged_move(q_from, q_to, v_max, a_max, lower, upper) -> Trajectory:
             raise InputError(f"the {name} of a move needs 6 finite joint values")
         if np.any(q < lower - 1e-9) or np.any(q > upper + 1e-9):
             raise InputError(f"the {name} of a move lies outside the joint limits")
+    return q_from, q_to
+
+
+def staged_move(q_from, q_to, v_max, a_max, lower, upper) -> Trajectory:
+    """SPEC 5.3's large move from q_from to q_to."""
+    q_from, q_to = check_move(q_from, q_to, lower, upper)
     waypoints = [q_from]
     q = q_from.copy()
     for joints, value in ((EXTENSION, min(q_from[2], q_to[2])), (SHOULDER, None), (WRIST, None), (EXTENSION, None)):
