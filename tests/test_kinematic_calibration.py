@@ -3,10 +3,16 @@ and projection the solve runs on, identifiability, recovery of a known table, th
 robot file, and a capture-and-solve on the simulator."""
 
 import json
+import os
+import signal
+import subprocess
+import sys
+import time
 
 import cv2
 import numpy as np
 import pytest
+import yaml
 
 from clasp_cli import transforms as tf
 from clasp_cli.calib import handeye as he
@@ -23,6 +29,7 @@ from clasp_cli.robot.model import read_robot_model
 from clasp_cli.sim.kinematic_error import simulated_arm
 from clasp_cli.sim.world import SimWorld
 from clasp_cli.site import load_site, with_robot_mounts
+from conftest import ROOT
 
 
 @pytest.fixture(scope="module")
@@ -420,3 +427,48 @@ def test_a_robot_files_handeye_section_is_validated(robot, tmp_path, section, ma
     path.write_text(section + robot.model.source.read_text())
     with pytest.raises(ConfigError, match=match):
         read_robot_model(path)
+
+
+@pytest.mark.parametrize("signum, code, why", [(signal.SIGTERM, 143, "SIGTERM"), (signal.SIGINT, 130, "Ctrl-C")])
+def test_a_signal_mid_capture_keeps_every_pose_taken_and_says_so_in_one_line(tmp_path, signum, code, why):
+    """SIGTERM (timeout, systemd) used to kill the command with no word; Ctrl-C printed
+    "aborted". Now either one is one line naming it and where the captures are, the exit code
+    says which, and every pose captured so far is in poses.yaml, readable."""
+    out = tmp_path / "k"
+    args = ["calib", "kinematics", "--camera", "eye-in-hand", "--poses", "12", "--holdout", "3", "--seed", "1"]
+    proc = subprocess.Popen(
+        [sys.executable, "-c", "from clasp_cli.cli.main import main; main()", *args, "--out", str(out)],
+        env={**os.environ, "CLASP_ROOT": str(ROOT)},
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    poses = out / "capture" / "eye-in-hand-fit" / "poses.yaml"
+    deadline = time.time() + 120
+    while time.time() < deadline and proc.poll() is None:
+        if poses.exists() and len((yaml.safe_load(poses.read_text()) or {}).get("poses", [])) >= 2:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signum)
+    assert proc.wait(timeout=60) == code
+    lines = [line for line in proc.stderr.read().splitlines() if "stopped" in line]
+    assert len(lines) == 1 and why in lines[0] and str(out) in lines[0]
+    taken = yaml.safe_load(poses.read_text())["poses"]
+    assert len(taken) >= 2 and all((poses.parent / p["image"]).is_file() for p in taken)
+    assert not (out / "result.json").exists() and not (out / "robot.calibrated.yaml").exists()
+
+
+def test_files_written_together_are_written_whole_when_a_signal_comes_between_them(tmp_path):
+    """A signal inside a held block waits for the block's end: both files are written, then the
+    command stops as the signal asked."""
+    from clasp_cli.cli.signals import Stopped, held, stop_on_signals
+
+    with pytest.raises(Stopped) as stopped:
+        with stop_on_signals() as came:
+            with held(came):
+                (tmp_path / "table.yaml").write_text("first")
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+                (tmp_path / "mounts.yaml").write_text("second")
+    assert stopped.value.exit_code == 130
+    assert (tmp_path / "table.yaml").read_text() == "first" and (tmp_path / "mounts.yaml").read_text() == "second"

@@ -28,6 +28,7 @@ from .options import (
 )
 from .output import emit_json, stderr, stdout
 from .runs import new_run_dir, write_json
+from .signals import Stopped, held, stop_on_signals
 
 
 def _sim_captures(
@@ -261,44 +262,51 @@ def kinematics_command(
 
     robot = load_robot(robot_file)
     run = new_run_dir("calib/kinematics", out, name or ("folders" if folders else f"sim-{seed}"), ctx.params)
-    if folders:
-        if repeats > 1:
-            raise click.UsageError("--repeats is for captures made here (without FOLDERS)")
-        cal, fs, s = _solve(
-            robot, site, rig_file, params_set, [Path(f) for f in folders], [Path(d) for d in validate_dirs]
-        )
-        written = _write_files(robot, cal, fs, s, run, save is not False, " ".join(folders))
-    else:
-        if not backend_class(backend).has_truth:
-            raise InputError("without capture folders this command captures on the simulator (--backend sim)")
-        cameras = CAMERAS if camera == "both" else (camera,)
-        runs = []
-        for r in range(repeats):
-            where = run / (f"repeat-{r}" if repeats > 1 else "capture")
-            fit, held, truth = _sim_captures(
-                robot,
-                site,
-                rig_file,
-                cameras,
-                parameters(robot.model, params_set),
-                poses,
-                holdout,
-                backend,
-                seed + r,
-                joint_noise_deg,
-                kinematic_error,
-                where,
-            )
-            runs.append(_solve(robot, site, rig_file, params_set, fit, held, truth))
-            if repeats > 1:
-                write_json(where / "result.json", runs[-1][2])
-        cal, fs, s = runs[0]
-        if repeats > 1:
-            s = {**s, "repeats": _spread([r[2] for r in runs], seed)}
-        written = _write_files(robot, cal, fs, s, run, bool(save), f"simulator: clasp calib kinematics --seed {seed}")
-    s["more_poses"] = _more_poses(robot, site, rig_file, cal, fs, run, seed)
-    write_json(run / "result.json", s)
-    kinematics_figure(run / "kinematics.png", s)
+    try:
+        with stop_on_signals() as came:
+            if folders:
+                if repeats > 1:
+                    raise click.UsageError("--repeats is for captures made here (without FOLDERS)")
+                fit, checks = [Path(f) for f in folders], [Path(d) for d in validate_dirs]
+                cal, fs, s = _solve(robot, site, rig_file, params_set, fit, checks)
+                save, source = save is not False, " ".join(folders)
+            else:
+                if not backend_class(backend).has_truth:
+                    raise InputError("without capture folders this command captures on the simulator (--backend sim)")
+                cameras = CAMERAS if camera == "both" else (camera,)
+                runs = []
+                for r in range(repeats):
+                    where = run / (f"repeat-{r}" if repeats > 1 else "capture")
+                    fit, checks, truth = _sim_captures(
+                        robot,
+                        site,
+                        rig_file,
+                        cameras,
+                        parameters(robot.model, params_set),
+                        poses,
+                        holdout,
+                        backend,
+                        seed + r,
+                        joint_noise_deg,
+                        kinematic_error,
+                        where,
+                    )
+                    runs.append(_solve(robot, site, rig_file, params_set, fit, checks, truth))
+                    if repeats > 1:
+                        write_json(where / "result.json", runs[-1][2])
+                cal, fs, s = runs[0]
+                if repeats > 1:
+                    s = {**s, "repeats": _spread([r[2] for r in runs], seed)}
+                save, source = bool(save), f"simulator: clasp calib kinematics --seed {seed}"
+            with held(came):  # the calibrated table and the mounts solved with it: all or none
+                written = _write_files(robot, cal, fs, s, run, save, source)
+            s["more_poses"] = _more_poses(robot, site, rig_file, cal, fs, run, seed)
+            write_json(run / "result.json", s)
+            kinematics_figure(run / "kinematics.png", s)
+    except Stopped as exc:
+        # every pose captured so far is kept (poses.yaml is rewritten atomically after each)
+        stderr.print(f"[yellow]stopped: {exc}; the captures so far are in {run}[/yellow]", soft_wrap=True)
+        ctx.exit(exc.exit_code)
     written[:0] = [str(run / "result.json"), str(run / "kinematics.png")]
     _show(s, as_json, run, written)
 

@@ -28,7 +28,8 @@ def stop_on_signals(came: dict | None = None):
         if "signum" in came:
             return
         came["signum"] = signum
-        raise Stopped(signum)
+        if not came.get("held"):
+            raise Stopped(signum)
 
     previous = {s: signal.signal(s, handler) for s in SIGNALS}
     try:
@@ -36,3 +37,16 @@ def stop_on_signals(came: dict | None = None):
     finally:
         for s, h in previous.items():
             signal.signal(s, h)
+
+
+@contextmanager
+def held(came: dict):
+    """Inside stop_on_signals(came): a signal that comes during this block is acted on at its
+    end, so that files written together are not left half of them new."""
+    came["held"] = True
+    try:
+        yield
+    finally:
+        came.pop("held")
+    if "signum" in came:
+        raise Stopped(came["signum"])
