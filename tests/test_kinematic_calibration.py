@@ -17,14 +17,13 @@ import yaml
 from clasp_cli import transforms as tf
 from clasp_cli.calib import handeye as he
 from clasp_cli.calib.bundle import View
-from clasp_cli.calib.dh_params import changed_chain, changed_model, parameters
+from clasp_cli.calib.dh_params import Chain, changed_model, parameters
 from clasp_cli.calib.kinematics import Folder, calibrate, identifiability, project
 from clasp_cli.calib.rig import load_rig
 from clasp_cli.cli import main
 from clasp_cli.errors import ClaspError, ConfigError
 from clasp_cli.robot import Robot, load_robot
 from clasp_cli.robot.calibrated_file import write_calibrated
-from clasp_cli.robot.chain import Chain
 from clasp_cli.robot.model import read_robot_model
 from clasp_cli.sim.kinematic_error import simulated_arm
 from clasp_cli.sim.world import SimWorld
@@ -87,7 +86,7 @@ def test_batched_kinematics_are_the_native_cores_on_changed_tables(robot, random
     params = parameters(robot.model, "dh")
     delta = np.random.default_rng(4).normal(size=len(params)) * 1e-3
     changed = Robot(changed_model(robot.model, params, delta)[0])
-    assert np.abs(changed_chain(robot.model, params, delta).fk(Q) - np.array([changed.fk(q) for q in Q])).max() < 1e-12
+    assert np.abs(Chain.changed(robot.model, params, delta).fk(Q) - np.array([changed.fk(q) for q in Q])).max() < 1e-12
 
 
 @pytest.mark.parametrize("terms", [4, 5, 8])
@@ -120,7 +119,7 @@ def test_a_known_table_is_recovered_from_noiseless_views(robot, setup):
     ]
     assert len(changed) >= 3, determined
     truth = np.array([(0.004 if p.field == "gain" else 0.003) if p.name in changed else 0.0 for p in params])
-    true_chain = changed_chain(robot.model, params, truth)
+    true_chain = Chain.changed(robot.model, params, truth)
     cal = calibrate(robot.model, params, [_folder(robot, setup, true_chain, poses)], setup.sigma_q)
     k = np.flatnonzero(cal.identifiability.identifiable)
     assert np.abs(cal.estimate[k] - truth[k]).max() < 1e-6

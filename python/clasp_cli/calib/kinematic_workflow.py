@@ -19,11 +19,11 @@ import numpy as np
 
 from .. import transforms as tf
 from ..errors import InputError
-from ..robot.chain import Chain
 from ..robot.model import JointSpec
 from ..robot.urdf import row_fixed_transform
 from .bundle import point_error_mm, rotation_sigma_deg, translation_sigma_mm
 from .capture_folder import read_capture
+from .dh_params import Chain
 from .kinematics import Folder, KinematicCalibration, held_out_tcp_errors_m
 from .solve import HandEyeResult, ViewCheck, corner_sigma_px, detect_views, solve
 

@@ -30,10 +30,9 @@ from scipy.optimize import least_squares
 
 from .. import transforms as tf
 from ..errors import ClaspError
-from ..robot.chain import Chain
 from ..robot.model import RobotModel
 from .bundle import TRUST_REGION, View
-from .dh_params import Param, changed_chain, changed_model
+from .dh_params import Chain, Param, changed_model
 
 # a parameter is determined when the poses tell it at least this many times better than its prior
 IDENTIFIABLE_GAIN = 3.0
@@ -147,7 +146,7 @@ class JointSolve:
         return X, Y, x[s + 12 : s + 12 + 6 * len(f.views)].reshape(-1, 6)
 
     def _chain(self, x) -> Chain:
-        return changed_chain(self.model, self.params, x[: self.n_p])
+        return Chain.changed(self.model, self.params, x[: self.n_p])
 
     def _folder_residuals(self, chain: Chain, x, k: int) -> np.ndarray:
         X, Y, dq = self._folder_unknowns(x, k)

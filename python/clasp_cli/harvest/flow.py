@@ -530,14 +530,13 @@ class HarvestFlow:
         approach pose straight on to the next cluster's scan pose when one follows here."""
         self._release()
         w, dev = self.work, self.dev
-        t0 = dev.clock.now()
+        moves, cause = [("short", w.plan.q_approach), ("large", w.q_scan)], ""
         if self.settings.motion == "fast" and self._another_here():
-            self.mover.straight(dev, w.plan.q_approach)
-            w.out.motion_s += dev.clock.now() - t0
-            return Outcome.AT_SCAN_POSE, "on from the approach pose to the next cluster's scan pose"
-        self.mover.through(dev, [("short", w.plan.q_approach), ("large", w.q_scan)])
+            moves, cause = moves[:1], "on from the approach pose to the next cluster's scan pose"
+        t0 = dev.clock.now()
+        self.mover.through(dev, moves)
         w.out.motion_s += dev.clock.now() - t0
-        return Outcome.AT_SCAN_POSE, ""
+        return Outcome.AT_SCAN_POSE, cause
 
     def _another_here(self) -> bool:
         """Whether the stop has another cluster to serve after this one."""
