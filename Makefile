@@ -27,10 +27,10 @@ debian-packages:
 $(VENV)/bin/python:
 	python3 -m venv $(VENV)
 
-# Build requirements go into the venv so that rebuilds reuse build/ (no isolated env).
+# Build requirements (pyproject.toml's) go into the venv so that rebuilds reuse build/ (no isolated env).
 $(STAMP): $(SOURCES) | debian-packages $(VENV)/bin/python
 	$(PIP) install -q --upgrade pip
-	$(PIP) install -q "scikit-build-core>=0.10" "pybind11>=2.12"
+	$(PIP) install -q "scikit-build-core>=0.10" "pybind11>=2.12" "mujoco==4.2.0"
 	$(PIP) install -q --no-build-isolation ".[test]"
 	touch $@
 
@@ -38,9 +38,9 @@ $(STAMP): $(SOURCES) | debian-packages $(VENV)/bin/python
 run: setup
 	$(VENV)/bin/clasp harvest --site tifton
 
-# The native module's type stubs, generated from the built module (a test checks they match it).
+# The native modules' type stubs, generated from the built modules (a test checks they match them).
 stubs: setup
-	$(VENV)/bin/pybind11-stubgen clasp_cli._native -o python
+	$(VENV)/bin/pybind11-stubgen clasp_cli._native clasp_cli._bands -o python
 
 # The linter and the formatter's check first: a tree that does not pass them is not tested.
 lint: setup

@@ -147,14 +147,15 @@ def test_every_registered_backend_is_a_backend_of_its_name():
         assert issubclass(cls, Backend) and cls.name == name
 
 
-def test_the_shipped_stubs_are_the_native_modules_own(tmp_path):
-    """python/clasp_cli/_native.pyi is what pybind11-stubgen makes of the built module
-    (`make stubs` writes it): a binding changed without its stub fails here."""
+@pytest.mark.parametrize("module, a_binding", [("_native", "def pose_residual_bounded("), ("_bands", "class Bands:")])
+def test_the_shipped_stubs_are_the_native_modules_own(tmp_path, module, a_binding):
+    """python/clasp_cli/_native.pyi and _bands.pyi are what pybind11-stubgen makes of the built
+    modules (`make stubs` writes them): a binding changed without its stub fails here."""
     subprocess.run(
-        [sys.executable, "-m", "pybind11_stubgen", "clasp_cli._native", "-o", str(tmp_path)],
+        [sys.executable, "-m", "pybind11_stubgen", f"clasp_cli.{module}", "-o", str(tmp_path)],
         check=True,
         capture_output=True,
     )
-    generated = (tmp_path / "clasp_cli" / "_native.pyi").read_text()
-    assert "def pose_residual_bounded(" in generated
-    assert generated == (PACKAGE / "_native.pyi").read_text()
+    generated = (tmp_path / "clasp_cli" / f"{module}.pyi").read_text()
+    assert a_binding in generated
+    assert generated == (PACKAGE / f"{module}.pyi").read_text()

@@ -7,6 +7,7 @@ import mujoco
 import numpy as np
 import pytest
 
+from clasp_cli import _bands
 from clasp_cli.control.gripper import GripperController
 from clasp_cli.control.harvest import HarvestMachine, Phase
 from clasp_cli.harvest.grip import grip_params
@@ -20,9 +21,11 @@ from clasp_cli.sim.gripper_physics import (
     CLUSTER_SWAY_N_PER_M,
     K_F_N_PER_A,
     R_WORLD_TOOL,
+    TIMESTEP,
     GraspContents,
     GripperBench,
     hand_aligned,
+    traction,
 )
 from clasp_cli.site import load_site
 
@@ -59,7 +62,7 @@ def test_a_cluster_gives_way_to_a_push_by_its_sway_stiffness(robot, lab_cluster)
     moved = R_WORLD_TOOL.T @ (bench.data.xipos[bodies].mean(axis=0) - start)
     # pushed along x_T at its centroid, the cluster moves about push / stiffness that way
     assert moved[0] == pytest.approx(push / CLUSTER_SWAY_N_PER_M, rel=0.3)
-    assert all(bb.attached for bb in bench.berries)  # a push is no pull: nothing came off
+    assert bench.attached.all()  # a push is no pull: nothing came off
 
 
 def test_recentring_shift_moves_towards_the_finger_that_found_the_cluster():
@@ -161,20 +164,36 @@ def test_open_fingers_draw_the_current_that_holds_their_weight(robot, roll_deg):
     assert np.sign(measured[0]) == -np.sign(measured[1])  # one finger is held back, the other up
 
 
-def band_normals(robot, contents, **bench_options):
-    """One controller cycle on `contents`: the controller and each tick's (left, right) force
-    the bands pulled with (what the physics passed to traction)."""
-    import clasp_cli.sim.gripper_physics as gp
+def band_contacts(bench):
+    """(band side, other geom, normal force) of the band contacts, read with MuJoCo's own
+    mj_contactForce (not the bands' sum of pyramid edges), the share along x_T kept."""
+    out = []
+    for i in range(bench.data.ncon):
+        c = bench.data.contact[i]
+        for end in (0, 1):
+            for side in (0, 1):
+                if c.geom[end] == bench.band_geom[side] and c.efc_address >= 0:
+                    f = np.zeros(6)
+                    mujoco.mj_contactForce(bench.model, bench.data, i, f)
+                    out.append((side, int(c.geom[1 - end]), f[0] * abs(c.frame[:3] @ R_WORLD_TOOL[:, 0])))
+    return out
 
+
+def band_normals(robot, contents, **bench_options):
+    """One controller cycle on `contents`: the controller and, each tick the bands rolled,
+    the (left, right) force pressing on their faces (band_contacts below)."""
+    bench = GripperBench(robot.model, 3, grasp=contents, **bench_options)
+    ctl = GripperController(grip_params(robot, load_site("lab")))
     normals = []
-    original = gp.traction
-    gp.traction = lambda n, d, grip=1.0: (normals.append(n), original(n, d, grip))[1]
-    try:
-        bench = GripperBench(robot.model, 3, grasp=contents, **bench_options)
-        ctl = GripperController(grip_params(robot, load_site("lab")))
-        run_cycle(BenchGripper(bench), BenchClock(bench), ctl, bench.vision_count, 20.0)
-    finally:
-        gp.traction = original
+
+    def on_tick(_state, _command):
+        if bench.bands_on:
+            face = np.zeros(2)
+            for side, _, n in band_contacts(bench):
+                face[side] += max(n, 0.0)
+            normals.append(face)
+
+    run_cycle(BenchGripper(bench), BenchClock(bench), ctl, bench.vision_count, 20.0, on_tick=on_tick)
     return ctl, np.array(normals).reshape(-1, 2)
 
 
@@ -199,21 +218,78 @@ def test_a_cluster_astride_the_band_edges_is_pulled_by_the_servo_force_alone(rob
 
 def test_each_band_twists_the_berries_it_pulls_off_in_turn(robot, lab_cluster):
     """A band shares its rolling between the berries it pulls hard enough: with every berry
-    loose (no detachment force) and needing R seconds of rolling, two bands free at most 2 t / R
-    berries in t seconds, however many they touch."""
-    bench = GripperBench(robot.model, 4, grasp=lab_cluster)
-    roll_off = 0.5
-    for bb in bench.berries:
-        bb.berry = dataclasses.replace(bb.berry, detach_force_n=0.0)
-        bb.roll_off_s = roll_off
+    loose (no detachment force), the two bands give at most 2 t seconds of rolling in t, so
+    the berries freed by then needed no more than that between them, however many they touch."""
+    loose = dataclasses.replace(
+        lab_cluster, berries=[dataclasses.replace(b, detach_force_n=0.0) for b in lab_cluster.berries]
+    )
+    bench = GripperBench(robot.model, 4, grasp=loose)
+    need = np.array([bb.roll_off_s for bb in bench.berries])
     bench.set_fingers(np.full(2, robot.model.gripper.finger_stroke_m), bench.mu_true + 0.015)
     bench.step(0.6)
-    touching = {int(geom) for side, geom, n in zip(*bench._contacts()) if n > 0}
-    assert len(touching & {bb.geom for bb in bench.berries}) > 4  # more than the bound below
+    touching = {geom for _, geom, n in band_contacts(bench) if n > 0}
+    assert len(touching & {bb.geom for bb in bench.berries}) > 4  # more than one band frees at once
     bench.set_bands(bench.band_speed)
     step = 0.05
     for k in range(1, 81):
         bench.step(step)
-        detached = sum(not bb.attached for bb in bench.berries)
-        assert detached <= 2 * k * step / roll_off
-    assert detached >= 3  # and they do come off
+        freed = ~bench.attached
+        assert need[freed].sum() <= 2 * k * step + 1e-9
+    assert freed.sum() >= 3  # and they do come off
+
+
+def test_the_bands_pull_the_sphere_by_the_traction_law_of_their_face_forces(robot):
+    """Each band's pull is min(mu_eff(d) grip N, F_sat(d)) of the force N pressing on its face,
+    as the contacts' forces are read by mj_contactForce before the step."""
+    d = 0.023
+    bench = GripperBench(robot.model, 5, sphere_d_m=d)
+    bench.set_fingers(np.full(2, robot.model.gripper.finger_stroke_m), bench.mu_true + 0.02)
+    bench.step(0.8)
+    bench.set_bands(bench.band_speed)
+    pulls = []
+    for _ in range(40):
+        bench.step(0.01)
+        face = np.zeros(2)
+        for side, geom, n in band_contacts(bench):
+            if n > 0 and geom == bench.sphere_geom:
+                face[side] += n
+        expected = sum(traction(face[side], d, bench.grip) for side in (0, 1))
+        _, pull = bench.bands.step(1, TIMESTEP)
+        pulls.append((expected, pull[0]))
+    expected, got = np.array(pulls).T
+    assert expected.min() > 0.5  # the sphere is squeezed and pulled
+    assert got == pytest.approx(expected, rel=1e-6)  # the edge sum is the contact's normal force
+    _, pull = bench.bands.step(10, 0.0)
+    assert not pull.any()  # bands that stand pull nothing
+
+
+@pytest.mark.parametrize(
+    "change, message",
+    [
+        ({"band_geom": (0, 10_000)}, "band or the sphere"),
+        ({"sphere_geom": -2}, "band or the sphere"),
+        ({"geom": [10_000]}, "not in the bench model"),
+        ({"weld": [10_000]}, "not in the bench model"),
+        ({"roll_off_s": [0.5, 0.5]}, "every berry"),
+    ],
+)
+def test_the_bands_refuse_what_is_not_in_the_bench_model(robot, lab_cluster, change, message):
+    bench = GripperBench(robot.model, 1, grasp=lab_cluster)
+    berry = bench.berries[0]
+    given = dict(
+        band_geom=tuple(bench.band_geom),
+        sphere_geom=-1,
+        geom=[berry.geom],
+        body=[berry.body],
+        weld=[berry.weld],
+        detach_force_n=[1.0],
+        roll_off_s=[0.5],
+        closing_axis=R_WORLD_TOOL[:, 0],
+        down_band=-R_WORLD_TOOL[:, 1],
+        mu=0.9,
+        saturation_n=2.3,
+    )
+    with pytest.raises(ValueError, match=message):
+        _bands.Bands(bench.model, bench.data, **{**given, **change})
+    with pytest.raises(ValueError, match=">= 0"):
+        bench.bands.step(-1, 0.0)

@@ -48,6 +48,7 @@ from xml.etree import ElementTree as ET
 import mujoco
 import numpy as np
 
+from .. import _bands
 from ..robot.model import FINGER_SIDES_X, RobotModel
 from .field import Berry, Cluster
 from .mjcf import FINGER_MASS_KG, fmt, gripper_bodies, quat_wxyz
@@ -106,12 +107,9 @@ def traction(normal_n: float, d_m: float, grip: float = 1.0) -> float:
 @dataclass
 class BenchBerry:
     berry: Berry
-    body: int
-    geom: int
-    weld: int
-    attached: bool = True
-    detached_at: float | None = None
-    taut_s: float = 0.0  # how long a pull above its detachment force has acted
+    body: int = -1
+    geom: int = -1
+    weld: int = -1
     roll_off_s: float = 0.0  # how long it takes to roll this berry off (drawn per berry)
 
 
@@ -256,6 +254,22 @@ class GripperBench:
         self.band_speed = BAND_SPEED_M_S
         self.fz_log = BenchLog()
         mujoco.mj_forward(self.model, self.data)
+        width = self.width_m or 0.0
+        self.bands = _bands.Bands(
+            self.model,
+            self.data,
+            band_geom=self.band_geom,
+            sphere_geom=self.sphere_geom,
+            geom=[bb.geom for bb in self.berries],
+            body=[bb.body for bb in self.berries],
+            weld=[bb.weld for bb in self.berries],
+            detach_force_n=[bb.berry.detach_force_n for bb in self.berries],
+            roll_off_s=[bb.roll_off_s for bb in self.berries],
+            closing_axis=R_WORLD_TOOL[:, 0],
+            down_band=R_WORLD_TOOL @ np.array([0.0, -1.0, 0.0]),
+            mu=mu_eff(width) * self.grip,
+            saturation_n=f_sat(width),
+        )
 
     def _add_berries(self, root, world, grasp: "GraspContents") -> None:
         """Each berry a body on a free joint at its tool-frame position, welded to its cluster's
@@ -297,7 +311,7 @@ class GripperBench:
             )
             hung = {"body2": f"c{b.cluster}"} if b.cluster in grasp.tops_tool else {}
             ET.SubElement(eq, "weld", name=f"w{b.id}", body1=f"b{b.id}", solref=WELD_SOLREF, **hung)
-            self.berries.append(BenchBerry(b, -1, -1, -1))
+            self.berries.append(BenchBerry(b))
 
     # -- the servo and band models -----------------------------------------------------------
     def set_fingers(self, position_m: np.ndarray, goal_current_a: np.ndarray) -> None:
@@ -323,71 +337,36 @@ class GripperBench:
     def finger_position(self) -> np.ndarray:
         return self.data.qpos[self.qadr].copy()
 
-    def _contacts(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(band side, other geom, force pressing on the band's face) of every band contact.
-
-        The normal force is what mj_contactForce gives, read for all band contacts at once: on
-        the bench's pyramidal friction cone it is the sum of the contact's 2 (dim - 1) pyramid
-        edge forces (one row when frictionless), added in the same order.
-        The face's share of a contact's normal force is its component along the closing axis
-        x_T: a berry squeezed against the band box's top, bottom or end face (a contact normal
-        along y_T or z_T) is not pressed into the band, and the finger servo does not feel it
-        either, so it adds nothing to the traction."""
-        contact = self.data.contact  # most contacts are berry on berry
-        index, end, side = np.nonzero(contact.geom[:, :, None] == self.band_geom)  # (contact, its end, band)
-        held = contact.efc_address[index] >= 0  # a contact left out of the constraints pushes nothing
-        index, end, side = index[held], end[held], side[held]
-        if index.size == 0:
-            return side, index, np.zeros(0)
-        rows = np.where(contact.dim[index] > 1, 2 * (contact.dim[index] - 1), 1)
-        starts = np.cumsum(rows) - rows
-        edges = np.repeat(contact.efc_address[index] - starts, rows) + np.arange(rows.sum())
-        normal = np.add.reduceat(self.data.efc_force[edges], starts)
-        on_face = np.abs(contact.frame[index, :3] @ R_WORLD_TOOL[:, 0])
-        return side, contact.geom[index, 1 - end], normal * on_face
+    @property
+    def attached(self) -> np.ndarray:
+        """Which berries (in self.berries' order) still hang on their pedicels."""
+        return self.bands.attached
 
     def step(self, duration_s: float) -> None:
-        """Advance the physics; the bands pull what they touch and berries let go."""
-        down_band = R_WORLD_TOOL @ np.array([0.0, -1.0, 0.0])
-        for _ in range(max(1, int(round(duration_s / TIMESTEP)))):
-            self.data.xfrc_applied[:] = 0
-            fz = 0.0
-            if self.bands_on:
-                normal = np.zeros(2)
-                touched: dict[int, set] = {0: set(), 1: set()}
-                for side, geom, n in zip(*self._contacts()):
-                    if n > 0:  # on the band's face (see _contacts)
-                        normal[side] += n
-                        touched[int(side)].add(int(geom))
-                pulls = [traction(normal[k], self.width_m, self.grip) for k in (0, 1)]
-                for side in (0, 1):
-                    if self.sphere_geom in touched[side]:
-                        fz += pulls[side]
-                    mine = [bb for bb in self.berries if bb.geom in touched[side]]
-                    taut = [bb for bb in mine if bb.attached and pulls[side] > bb.berry.detach_force_n]
-                    for bb in taut:
-                        # the band twists the berries it pulls hard enough in turn (see ROLL_OFF_S)
-                        bb.taut_s += TIMESTEP * self.band_speed / BAND_SPEED_M_S / len(taut)
-                        if bb.taut_s >= bb.roll_off_s:
-                            bb.attached = False
-                            bb.detached_at = float(self.data.time)
-                            self.data.eq_active[bb.weld] = 0
-                            self.model.body_gravcomp[bb.body] = 0.0  # it falls
-                    for bb in mine:
-                        if not bb.attached:  # the band carries it off towards the net
-                            self.data.xfrc_applied[bb.body, :3] += down_band * min(pulls[side], 0.05)
-            mujoco.mj_step(self.model, self.data)
-            if self.sphere_geom >= 0:
-                self.fz_log.t.append(float(self.data.time))
-                self.fz_log.fz.append(fz + self.rng.normal(0, FT_NOISE_N))
+        """Advance the physics; the bands pull what they touch and berries let go.
+
+        Each 2 ms step runs in clasp_cli._bands (cpp/mujoco/band_traction.cpp), which reads the
+        band contacts' normal forces as mj_contactForce does on this pyramidal cone (the sum of a
+        contact's pyramid edge forces), keeps the share along the closing axis x_T (a berry
+        squeezed against the band box's top, bottom or end face is not pressed into the band),
+        pulls each touched berry by traction(), rolls the ones pulled past their detachment
+        force in turn (ROLL_OFF_S) and carries the loose ones towards the net."""
+        n = max(1, int(round(duration_s / TIMESTEP)))
+        advance = TIMESTEP * self.band_speed / BAND_SPEED_M_S if self.bands_on else 0.0
+        t, pull = self.bands.step(n, advance)
+        if self.sphere_geom >= 0:
+            self.fz_log.t.extend(t.tolist())
+            self.fz_log.fz.extend((pull + self.rng.normal(0, FT_NOISE_N, n)).tolist())
 
     def vision_count(self, miss_rate: float = 0.2) -> int:
         """One frame's count of mature berries left on the cluster, with the detector's misses."""
-        return int(sum(bb.attached and bb.berry.mature and self.rng.random() > miss_rate for bb in self.berries))
+        return int(
+            sum(on and bb.berry.mature and self.rng.random() > miss_rate for bb, on in zip(self.berries, self.attached))
+        )
 
     def detached(self) -> dict:
         """The berries the bands took off, by maturity, and how many of each were held."""
-        gone = [bb for bb in self.berries if not bb.attached]
+        gone = [bb for bb, on in zip(self.berries, self.attached) if not on]
         mature = sum(bb.berry.mature for bb in gone)
         return {
             "mature_detached": mature,

@@ -195,7 +195,7 @@ class SimWorld:
         bench, self.gripper_bench = self.gripper_bench, None
         if bench is None:
             return
-        detached = [bb.berry.id for bb in bench.berries if not bb.attached]
+        detached = [bb.berry.id for bb, on in zip(bench.berries, bench.attached) if not on]
         self.picked.update(detached)
         self.canopy_model.geom_pos[self.geom_of_berry[detached], 2] = self.field.ground_z_m - 1.0  # out of every view
         mujoco.mj_kinematics(self.canopy_model, self.canopy_data)
