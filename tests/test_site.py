@@ -48,6 +48,8 @@ TIFTON = yaml.safe_load((ROOT / "calib" / "sites" / "tifton.yaml").read_text())
             lambda d: d.__setitem__("gripper_controller", {"current_offset_ma": 1e6}),
             ["gripper_controller", "'current_offset_ma' = 1e+06 is outside"],
         ),
+        (lambda d: d["detector"].__setitem__("slice_px", {"global": 8}), ["detector.slice_px", "'global'"]),
+        (lambda d: d["detector"].__setitem__("slice_px", {"zed": 320}), ["detector.slice_px", "unknown key 'zed'"]),
     ],
 )
 def test_malformed_site_files_name_file_key_and_reason(tmp_path, change, expected):

@@ -72,6 +72,8 @@ detector:                      # `--detector yolo`: the learned detector (models
   imgsz:                       # each camera's frames at the model's input, chosen on the validation splits (models/README.md)
     global: 3840
     eye_in_hand: 896
+  # slice_px: {global: 320}    # sliced inference (SAHI) in slices of this side, each at the frame's scale; off here:
+                               # with this model it found fewer mature berries in reach than the window (bench/README.md)
 
 gripper_controller: {}         # the controller's table (docs/gripper.md) as its defaults in control/gripper.py;
                                # list here only what this site changes (currents in mA, e.g. harvest_offset_ma: 30)

@@ -6,7 +6,7 @@ devices.handeye_file) and validated before anything moves."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -73,6 +73,8 @@ class DetectorSettings:
     weights: Path  # exported .onnx (ONNX Runtime) or .pt (PyTorch)
     conf: dict[str, float]  # per camera ("global", "eye_in_hand"): the confidence a box needs
     imgsz: dict[str, int]  # per camera: the frame's long side at the model's input
+    # per camera, where given: sliced inference in slices of this side (perception/sliced.py)
+    slice_px: dict[str, int] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -237,7 +239,7 @@ def _detector(path: Path, doc) -> DetectorSettings | None:
     if "detector" not in doc:
         return None
     d = mapping(path, "top level", doc, "detector")
-    unknown_keys(path, "detector", d, ("weights", "conf", "imgsz"))
+    unknown_keys(path, "detector", d, ("weights", "conf", "imgsz", "slice_px"))
     sizes, confs = mapping(path, "detector", d, "imgsz"), mapping(path, "detector", d, "conf")
     unknown_keys(path, "detector.imgsz", sizes, ("global", "eye_in_hand"))
     unknown_keys(path, "detector.conf", confs, ("global", "eye_in_hand"))
@@ -248,7 +250,10 @@ def _detector(path: Path, doc) -> DetectorSettings | None:
             raise fail(path, f"detector.imgsz.{cam}", f"must be a multiple of 32 (the model's stride), got {n:g}")
         imgsz[cam] = int(n)
         conf[cam] = number(path, "detector.conf", confs, cam, low=0, high=1)
-    return DetectorSettings(project_root() / text(path, "detector", d, "weights"), conf, imgsz)
+    slices = mapping(path, "detector", d, "slice_px") if "slice_px" in d else {}
+    unknown_keys(path, "detector.slice_px", slices, ("global", "eye_in_hand"))
+    slice_px = {cam: int(number(path, "detector.slice_px", slices, cam, low=64, high=4096)) for cam in slices}
+    return DetectorSettings(project_root() / text(path, "detector", d, "weights"), conf, imgsz, slice_px)
 
 
 def load_site(name_or_path: str | Path) -> Site:

@@ -10,7 +10,7 @@ from pathlib import Path
 import click
 
 from .options import backend_option, json_option, open_backend, robot_option, run_outputs, seed_option, site_option
-from .output import emit_json, stderr, stdout
+from .output import counted_progress, emit_json, stderr, stdout
 from .sim import parse_split
 
 
@@ -168,11 +168,13 @@ def train_command(data, model, imgsz, epochs, device, name, overrides):
     stderr.print(f"wrote {folder} (weights/best.pt)")
 
 
-def model_run_options(command):
+def model_run_options(command=None, model_required: bool = True):
     """What eval and predict share: the model, how it runs, where results go."""
+    if command is None:
+        return lambda c: model_run_options(c, model_required)
     for option in reversed(
         (
-            click.option("--model", required=True, help="Weights (.pt) or an exported .onnx."),
+            click.option("--model", required=model_required, help="Weights (.pt) or an exported .onnx."),
             click.option("--imgsz", type=int, default=1280, show_default=True),
             click.option("--device", default="cpu", show_default=True),
             run_outputs,
@@ -185,30 +187,59 @@ def model_run_options(command):
 @detect_group.command("eval")
 @click.option("--data", type=click.Path(dir_okay=False, exists=True), required=True)
 @click.option("--split", default="test", show_default=True, type=click.Choice(["train", "val", "test"]))
-@model_run_options
-def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
+@click.option(
+    "--camera",
+    type=click.Choice(["global", "eye_in_hand"]),
+    default=None,
+    help="Evaluate this camera's detector as the harvest runs it (the --site's weights, input size, "
+    "confidence floor and slicing), streamed one image at a time; instead of --model and --imgsz.",
+)
+@site_option(help="The site whose detector --camera evaluates (calib/sites/<name>.yaml) or a site file.")
+@model_run_options(model_required=False)
+def eval_command(ctx, model, data, split, camera, site, imgsz, device, out, name, as_json):
     """The published table on a split: per class and all, P/R/F1 at max F1, mAP50, mAP50-95.
 
-    Writes runs/detect-eval/<name>/eval.json, pr.png, confusion.png.
-    Example: clasp detect eval --model models/yolo26n-sim.pt --data datasets/sim/data.yaml
+    Writes runs/detect-eval/<name>/eval.json, pr.png (without --camera), confusion.png.
+    Examples: clasp detect eval --model models/berry-yolo26n.pt --data datasets/sim/data.yaml
+              clasp detect eval --site tifton --camera global --data datasets/sim-global/data.yaml
     """
     from rich.table import Table
 
-    from ..data.evaluation import evaluate
     from ..report.detect_figures import confusion_figure, pr_figure
     from .runs import new_run_dir, write_json
 
-    folder = new_run_dir("detect-eval", out, name or Path(model).stem, ctx.params)
-    with contextlib.redirect_stdout(sys.stderr):  # Ultralytics' progress bars: stdout is for --json
-        ev = evaluate(model, Path(data), split, imgsz, device, folder / "ultralytics")
+    if (camera is None) == (model is None):
+        raise click.UsageError("give --model (with --imgsz) or --camera (the site's detector), one of them")
+    if camera is not None:
+        from ..data.camera_evaluation import evaluate_camera
+        from ..site import load_site
+
+        the_site = load_site(site)
+        folder = new_run_dir("detect-eval", out, name or f"{the_site.name}-{camera}", ctx.params)
+        with counted_progress(f"{camera} detector", "images", transient=True) as bar:
+            task = bar.add_task("images", total=None)
+            ev = evaluate_camera(
+                the_site, camera, Path(data), split, lambda k, n: bar.update(task, completed=k, total=n)
+            )
+        title = f"{the_site.name} {camera} detector as the harvest runs it, on {split} (conf >= {ev['conf']})"
+    else:
+        from ..data.evaluation import evaluate
+
+        folder = new_run_dir("detect-eval", out, name or Path(model).stem, ctx.params)
+        with contextlib.redirect_stdout(sys.stderr):  # Ultralytics' progress bars: stdout is for --json
+            ev = evaluate(model, Path(data), split, imgsz, device, folder / "ultralytics")
+        title = f"{model} on {split} ({imgsz} px)"
     write_json(folder / "eval.json", ev)
-    pr_figure(folder / "pr.png", ev)
+    written = ["eval.json", "confusion.png"]
+    if "pr_curves" in ev:
+        pr_figure(folder / "pr.png", ev)
+        written.insert(1, "pr.png")
     confusion_figure(folder / "confusion.png", ev)
-    stderr.print(f"wrote {folder}/eval.json, pr.png, confusion.png")
+    stderr.print(f"wrote {folder}/{', '.join(written)}")
     if as_json:
         emit_json({k: v for k, v in ev.items() if k != "pr_curves"} | {"out": str(folder)})
         return
-    t = Table(title=f"{model} on {split} ({imgsz} px)")
+    t = Table(title=title)
     for c in ("class", "images", "instances", "P", "R", "F1", "mAP50", "mAP50-95"):
         t.add_column(c, justify="right")
     for cls, row in ev["classes"].items():
@@ -219,6 +250,8 @@ def eval_command(ctx, model, data, split, imgsz, device, out, name, as_json):
             *(f"{row[k]:.3f}" for k in ("p", "r", "f1", "map50", "map50_95")),
         )
     stdout.print(t)
+    if camera is not None:
+        stdout.print(f"mature berries found at the floor: {ev['mature_recall_at_floor']:.3f}")
 
 
 @detect_group.command("predict")

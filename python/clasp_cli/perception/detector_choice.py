@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ..errors import InputError
-from ..site import Site
+from ..site import DetectorSettings, Site
 from .detections import CameraDetectors
 from .oracle import OracleDetector
 
@@ -23,7 +23,14 @@ def camera_detectors(name: str, site: Site, seed: int) -> CameraDetectors:
         raise InputError(f"{site.source}: no detector section (weights, conf, imgsz), which --detector yolo needs")
     if not s.weights.is_file():
         raise InputError(f"{s.weights}: no such detector weights (models/README.md says how to make them)")
+    eye = camera_detector(s, "eye_in_hand")
+    return CameraDetectors(camera_detector(s, "global", model=eye.model), eye)
+
+
+def camera_detector(settings: DetectorSettings, camera: str, model=None):
+    """The learned detector as the harvest runs it on `camera`: the site's weights, input size,
+    confidence floor and slicing (`model`: the weights already loaded)."""
     from .yolo_detector import YoloDetector
 
-    eye = YoloDetector(s.weights, s.imgsz["eye_in_hand"], s.conf["eye_in_hand"])
-    return CameraDetectors(YoloDetector(s.weights, s.imgsz["global"], s.conf["global"], model=eye.model), eye)
+    s = settings
+    return YoloDetector(s.weights, s.imgsz[camera], s.conf[camera], model=model, slice_px=s.slice_px.get(camera))

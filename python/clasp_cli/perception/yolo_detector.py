@@ -31,6 +31,12 @@ class UltralyticsYolo:
         return b.xyxy.cpu().numpy(), b.cls.cpu().numpy().astype(int), b.conf.cpu().numpy()
 
 
+def at_scale(imgsz: int, side_px: int, frame_side_px: int) -> int:
+    """The input size that gives `side_px` of a frame whose long side goes in at `imgsz` the
+    same scale (a multiple of the stride, 32)."""
+    return max(32, int(np.ceil(imgsz * side_px / frame_side_px / 32)) * 32)
+
+
 @lru_cache(maxsize=4)
 def _loaded(weights: Path, mtime_ns: int, imgsz: int, device: str, threads: int | None):
     """The model loaded once per process and file version (an evaluation's worker runs session
@@ -43,41 +49,66 @@ def _loaded(weights: Path, mtime_ns: int, imgsz: int, device: str, threads: int 
 
 class YoloDetector:
     """`model`: these weights already loaded by another YoloDetector (one model, several input
-    sizes: a dynamic .onnx serves every camera)."""
+    sizes: a dynamic .onnx serves every camera). `slice_px`: cut what is detected in into
+    slices of this side (perception/sliced.py), each at the frame's scale; None: whole."""
 
-    def __init__(self, weights: Path, imgsz: int, conf: float = 0.25, device: str = "cpu", model=None):
+    def __init__(
+        self,
+        weights: Path,
+        imgsz: int,
+        conf: float = 0.25,
+        device: str = "cpu",
+        model=None,
+        slice_px: int | None = None,
+    ):
         self.weights, self.imgsz, self.conf, self.device = Path(weights), imgsz, conf, device
+        self.slice_px = slice_px
         if model is None:
             weights = self.weights.resolve()
             model = _loaded(weights, weights.stat().st_mtime_ns, imgsz, device, detector_threads())
         self.model = model
         self._last: tuple[tuple, list[Detection]] | None = None
 
+    def boxes(
+        self, rgb: np.ndarray, window: tuple[int, int, int, int] | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(xyxy boxes in the image's pixels, class ids, confidences) in `rgb`, or in its
+        `window` (x0, y0, x1, y1, inclusive) alone. The crop goes in at the image's scale
+        (imgsz shrunk with it), so a berry keeps its size in pixels at the model's input, and
+        so does each slice where the detector slices. Inference time grows faster than the
+        pixels: the tifton global frame at 3840 took 6.1 s, an 800 x 575 crop of it 1.0 s."""
+        h, w = rgb.shape[:2]
+        x0, y0, x1, y1 = window if window is not None else (0, 0, w - 1, h - 1)
+        crop = np.ascontiguousarray(rgb[y0 : y1 + 1, x0 : x1 + 1])
+        sliced = self.slice_px is not None and max(crop.shape[:2]) > self.slice_px
+        side = self.slice_px if sliced else max(crop.shape[:2])
+        imgsz = self.imgsz if side == max(h, w) else at_scale(self.imgsz, side, max(h, w))
+        if sliced:
+            from .sliced import sliced_boxes
+
+            xyxy, cls, conf = sliced_boxes(self.model, crop, self.slice_px, imgsz, self.conf)
+        else:
+            xyxy, cls, conf = self.model.boxes(crop, imgsz, self.conf)
+        return np.asarray(xyxy, float).reshape(-1, 4) + [x0, y0, x0, y0], np.asarray(cls, int), np.asarray(conf)
+
     def detect(self, frame: CameraFrame, window: tuple[int, int, int, int] | None = None) -> list[Detection]:
-        """Boxes in the frame, or in its `window` (x0, y0, x1, y1, inclusive) alone: the crop
-        goes in at the frame's scale (imgsz shrunk with it), so a berry keeps its size in
-        pixels at the model's input. Inference time grows faster than the pixels: the
-        tifton global frame at 3840 took 6.1 s, an 800 x 575 crop of it 1.0 s."""
+        """boxes() as Detections, their edges as inclusive pixel indices of the frame (as the
+        labels and the depth projection use them)."""
         h, w = frame.rgb.shape[:2]
         x0, y0, x1, y1 = window if window is not None else (0, 0, w - 1, h - 1)
-        crop = frame.rgb[y0 : y1 + 1, x0 : x1 + 1]
-        imgsz = self.imgsz
-        if window is not None:
-            imgsz = max(32, int(np.ceil(self.imgsz * max(crop.shape[:2]) / max(h, w) / 32)) * 32)
         # A frame the same as the last one, pixel for pixel (the camera still, the scene too:
         # a look's second frame often is), gets the same boxes without the model's time.
-        key = (window, imgsz, hashlib.blake2b(crop.tobytes(), digest_size=16).digest())
+        crop = frame.rgb[y0 : y1 + 1, x0 : x1 + 1]
+        key = (window, hashlib.blake2b(np.ascontiguousarray(crop).tobytes(), digest_size=16).digest())
         if self._last is not None and self._last[0] == key:
             return list(self._last[1])
         out = []
-        for (bx0, by0, bx1, by1), c, s in zip(*self.model.boxes(np.ascontiguousarray(crop), imgsz, self.conf)):
-            # edges to inclusive pixel indices of the whole frame, as the labels and the depth
-            # projection use them
+        for (bx0, by0, bx1, by1), c, s in zip(*self.boxes(frame.rgb, window)):
             box = (
-                x0 + max(0, int(np.floor(bx0))),
-                y0 + max(0, int(np.floor(by0))),
-                x0 + min(crop.shape[1] - 1, int(np.ceil(bx1)) - 1),
-                y0 + min(crop.shape[0] - 1, int(np.ceil(by1)) - 1),
+                max(x0, int(np.floor(bx0))),
+                max(y0, int(np.floor(by0))),
+                min(x1, int(np.ceil(bx1)) - 1),
+                min(y1, int(np.ceil(by1)) - 1),
             )
             if box[2] >= box[0] and box[3] >= box[1]:
                 out.append(Detection(box, int(c), float(s)))
