@@ -68,7 +68,12 @@ def test_the_site_gives_each_camera_its_input_size():
     dets = camera_detectors("yolo", site, seed=0)
     assert dets.global_camera.imgsz == site.detector.imgsz["global"] > dets.eye_in_hand.imgsz
     assert dets.eye_in_hand.weights == site.detector.weights
-    assert dets.global_camera.model is dets.eye_in_hand.model  # one model loaded, two input sizes
+    assert dets.global_camera.weights == dets.eye_in_hand.weights  # one model, two input sizes
+    # the reach windows change shape at every stop: ONNX Runtime's arena would keep the largest
+    arenas = [
+        d.model.session.get_session_options().enable_cpu_mem_arena for d in (dets.global_camera, dets.eye_in_hand)
+    ]
+    assert arenas == [False, True]
 
 
 def test_missing_weights_are_one_clear_error(tmp_path):

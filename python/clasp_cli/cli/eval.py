@@ -27,9 +27,11 @@ def run_session(spec, folder: str) -> dict:
     import time
     import traceback
 
+    from ..heap import bound_heap_arenas
     from ..sessions.run import write_result
     from .main import cli
 
+    bound_heap_arenas()  # a worker runs session after session (heap.py)
     where = Path(folder)
     where.mkdir(parents=True, exist_ok=True)
     t0 = time.time()

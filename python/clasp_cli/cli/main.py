@@ -8,6 +8,7 @@ import click
 
 from .. import __version__
 from ..errors import ClaspError
+from ..heap import bound_heap_arenas
 from .calib import calib_group
 from .calib_kinematics import kinematics_command
 from .detect import detect_group
@@ -46,6 +47,7 @@ cli.add_command(eval_group)
 
 
 def main(argv: list[str] | None = None) -> None:
+    bound_heap_arenas()
     try:
         # without standalone mode click returns a command's ctx.exit(code) instead of exiting
         code = cli.main(args=argv, standalone_mode=False)

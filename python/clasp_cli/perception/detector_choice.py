@@ -23,14 +23,21 @@ def camera_detectors(name: str, site: Site, seed: int) -> CameraDetectors:
         raise InputError(f"{site.source}: no detector section (weights, conf, imgsz), which --detector yolo needs")
     if not s.weights.is_file():
         raise InputError(f"{s.weights}: no such detector weights (models/README.md says how to make them)")
-    eye = camera_detector(s, "eye_in_hand")
-    return CameraDetectors(camera_detector(s, "global", model=eye.model), eye)
+    return CameraDetectors(camera_detector(s, "global"), camera_detector(s, "eye_in_hand"))
 
 
 def camera_detector(settings: DetectorSettings, camera: str, model=None):
     """The learned detector as the harvest runs it on `camera`: the site's weights, input size,
-    confidence floor and slicing (`model`: the weights already loaded)."""
+    confidence floor and slicing (`model`: the weights already loaded). The global stage's
+    input is the reach window, of a new shape at every stop."""
     from .yolo_detector import YoloDetector
 
     s = settings
-    return YoloDetector(s.weights, s.imgsz[camera], s.conf[camera], model=model, slice_px=s.slice_px.get(camera))
+    return YoloDetector(
+        s.weights,
+        s.imgsz[camera],
+        s.conf[camera],
+        model=model,
+        slice_px=s.slice_px.get(camera),
+        varying_shapes=camera == "global",
+    )

@@ -28,18 +28,22 @@ PAD_VALUE = 114
 
 class OnnxYolo:
     """A detect model's session; `threads` bounds ONNX Runtime's intra-op pool (its default
-    spans every core whatever OMP_NUM_THREADS says)."""
+    spans every core whatever OMP_NUM_THREADS says). `arena`: keep ONNX Runtime's memory
+    arena, which serves inputs of one shape faster but holds the largest input's memory."""
 
-    def __init__(self, path: Path, threads: int | None = None):
+    def __init__(self, path: Path, threads: int | None = None, arena: bool = True):
         import onnxruntime
 
         options = onnxruntime.SessionOptions()
         # ONNX Runtime keeps a memory plan for every input shape it has seen, and the global
         # stage's reach windows differ in shape at every stop: without the plans a 25-cluster
         # session peaked at 1.49 GB instead of 1.95, at the same speed and with the same
-        # boxes. Its arena still keeps the largest window's memory; without the arena a session
-        # stays at 0.54 GB, but an eye-in-hand frame costs 45 ms instead of 34 (bench/README.md).
+        # boxes. The arena keeps the largest input's working memory: an eye-in-hand frame costs
+        # 34 ms with it and 45 without, but a 25-stop session's reach windows raised its
+        # high-water mark from stop to stop (bench/README.md), so the global camera's session
+        # goes without (detector_choice).
         options.enable_mem_pattern = False
+        options.enable_cpu_mem_arena = arena
         if threads:
             options.intra_op_num_threads = threads
             options.inter_op_num_threads = 1

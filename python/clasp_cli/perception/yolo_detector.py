@@ -38,11 +38,11 @@ def at_scale(imgsz: int, side_px: int, frame_side_px: int) -> int:
 
 
 @lru_cache(maxsize=4)
-def _loaded(weights: Path, mtime_ns: int, imgsz: int, device: str, threads: int | None):
+def _loaded(weights: Path, mtime_ns: int, imgsz: int, device: str, threads: int | None, arena: bool):
     """The model loaded once per process and file version (an evaluation's worker runs session
     after session with the same weights); predictions do not change it."""
     if weights.suffix == ".onnx" and device == "cpu":
-        return OnnxYolo(weights, threads)
+        return OnnxYolo(weights, threads, arena)
     with contextlib.redirect_stdout(sys.stderr):
         return UltralyticsYolo(weights, imgsz, device)
 
@@ -50,7 +50,9 @@ def _loaded(weights: Path, mtime_ns: int, imgsz: int, device: str, threads: int 
 class YoloDetector:
     """`model`: these weights already loaded by another YoloDetector (one model, several input
     sizes: a dynamic .onnx serves every camera). `slice_px`: cut what is detected in into
-    slices of this side (perception/sliced.py), each at the frame's scale; None: whole."""
+    slices of this side (perception/sliced.py), each at the frame's scale; None: whole.
+    `varying_shapes`: inputs of a new shape at nearly every call (the global stage's reach
+    windows), for which ONNX Runtime keeps no arena (OnnxYolo)."""
 
     def __init__(
         self,
@@ -60,12 +62,14 @@ class YoloDetector:
         device: str = "cpu",
         model=None,
         slice_px: int | None = None,
+        varying_shapes: bool = False,
     ):
         self.weights, self.imgsz, self.conf, self.device = Path(weights), imgsz, conf, device
         self.slice_px = slice_px
         if model is None:
             weights = self.weights.resolve()
-            model = _loaded(weights, weights.stat().st_mtime_ns, imgsz, device, detector_threads())
+            mtime = weights.stat().st_mtime_ns
+            model = _loaded(weights, mtime, imgsz, device, detector_threads(), not varying_shapes)
         self.model = model
         self._last: tuple[tuple, list[Detection]] | None = None
 
