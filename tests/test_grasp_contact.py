@@ -24,8 +24,9 @@ from clasp_cli.sim.gripper_physics import (
     TIMESTEP,
     GraspContents,
     GripperBench,
+    f_sat,
     hand_aligned,
-    traction,
+    mu_eff,
 )
 from clasp_cli.site import load_site
 
@@ -253,7 +254,7 @@ def test_the_bands_pull_the_sphere_by_the_traction_law_of_their_face_forces(robo
         for side, geom, n in band_contacts(bench):
             if n > 0 and geom == bench.sphere_geom:
                 face[side] += n
-        expected = sum(traction(face[side], d, bench.grip) for side in (0, 1))
+        expected = sum(min(mu_eff(d) * bench.grip * face[side], f_sat(d)) for side in (0, 1))
         _, pull = bench.bands.step(1, TIMESTEP)
         pulls.append((expected, pull[0]))
     expected, got = np.array(pulls).T

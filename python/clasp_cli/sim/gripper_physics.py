@@ -100,10 +100,6 @@ def holding_current(gravity_tool: np.ndarray) -> np.ndarray:
     return -FINGER_MASS_KG * along_closing / K_F_N_PER_A
 
 
-def traction(normal_n: float, d_m: float, grip: float = 1.0) -> float:
-    return min(mu_eff(d_m) * grip * max(normal_n, 0.0), f_sat(d_m))
-
-
 @dataclass
 class BenchBerry:
     berry: Berry
@@ -349,8 +345,9 @@ class GripperBench:
         band contacts' normal forces as mj_contactForce does on this pyramidal cone (the sum of a
         contact's pyramid edge forces), keeps the share along the closing axis x_T (a berry
         squeezed against the band box's top, bottom or end face is not pressed into the band),
-        pulls each touched berry by traction(), rolls the ones pulled past their detachment
-        force in turn (ROLL_OFF_S) and carries the loose ones towards the net."""
+        pulls each touched berry by the band's traction min(mu_eff(d) grip N, F_sat(d)), rolls
+        the ones pulled past their detachment force in turn (ROLL_OFF_S) and carries the loose
+        ones towards the net."""
         n = max(1, int(round(duration_s / TIMESTEP)))
         advance = TIMESTEP * self.band_speed / BAND_SPEED_M_S if self.bands_on else 0.0
         t, pull = self.bands.step(n, advance)
