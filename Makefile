@@ -58,5 +58,6 @@ bench: setup
 	$(PY) bench/devices.py
 	$(PY) bench/harvest.py
 	$(PY) bench/detect.py
+	$(PY) bench/global_stage.py
 	$(PY) bench/motion.py
 	$(PY) bench/eval.py
