@@ -99,6 +99,8 @@ def test_the_cycle_finder_finds_a_cycle():
         "clasp_cli.perception.local_stage",
         "clasp_cli.perception.global_stage",
         "clasp_cli.perception.detector_choice",
+        "clasp_cli.perception.sliced",
+        "clasp_cli.data.camera_evaluation",
         "clasp_cli.harvest.loop",
         "clasp_cli.harvest.perceive",
         "clasp_cli.harvest.gripper_test",
