@@ -16,9 +16,9 @@ from clasp_cli.planning.grasp import grasp_target, recentring_shift
 from clasp_cli.robot import load_robot
 from clasp_cli.robot.model import FINGER_SIDES_X
 from clasp_cli.sim.adapters import BenchClock, BenchGripper
+from clasp_cli.sim.canopy_physics import CLUSTER_SWAY_N_PER_M
 from clasp_cli.sim.field import generate_field
 from clasp_cli.sim.gripper_physics import (
-    CLUSTER_SWAY_N_PER_M,
     K_F_N_PER_A,
     R_WORLD_TOOL,
     TIMESTEP,

@@ -38,6 +38,11 @@ KEYS = (
     "cycle_s_mean",
     "motion_s_median",
     "transit_s_median",
+    "arm_contacts",
+    "max_arm_contact_n",
+    "collateral_mature_lost",
+    "collateral_immature_lost",
+    "collateral_lost_frac",
     "sim_seconds",
     "wall_seconds",
 )
@@ -73,6 +78,20 @@ def test_short_session_reports_and_records(session):
         assert np.median(np.diff(t)) == pytest.approx(0.02, abs=1e-6)
     for f in ("summary.json", "clusters.csv", "timeline.png", "outcomes.png"):
         assert (out / f).stat().st_size > 0
+
+
+def test_a_short_session_meets_a_bush_that_pushes_back(session):
+    """The gripper goes into the bush to each cluster: the stepped canopy is touched, and what
+    the arm met adds up from the cluster rows to the summary."""
+    out, summary = session
+    rows = read_session(out)["clusters"]
+    assert summary["max_arm_contact_n"] > 0
+    assert summary["max_arm_contact_n"] == max(r["max_arm_contact_n"] for r in rows)
+    assert summary["arm_contacts"] == sum(r["arm_contacts"] for r in rows)
+    lost = summary["collateral_mature_lost"] + summary["collateral_immature_lost"]
+    assert lost == sum(r["collateral_mature"] + r["collateral_immature"] for r in rows)
+    on_presented = sum(r["mature_total"] + r["immature_total"] for r in rows if r["truth_cluster"] is not None)
+    assert summary["collateral_lost_frac"] == pytest.approx(lost / on_presented)
 
 
 def test_report_re_renders_the_same_figures(session):
@@ -391,6 +410,12 @@ def test_an_unknown_motion_is_refused_before_anything_runs(tmp_path):
     res = CliRunner().invoke(cli, ["harvest", "--motion", "teleport", "--out", str(tmp_path / "x")])
     assert res.exit_code == 2 and "--motion" in res.output
     assert not (tmp_path / "x").exists()
+
+
+def test_a_database_from_before_the_bush_pushed_back_reads_without_its_figures(session, tmp_path):
+    old = older_database(session, tmp_path, "ALTER TABLE clusters DROP COLUMN arm_contacts")
+    assert all(c["arm_contacts"] is None for c in read_session(old)["clusters"])
+    assert summarise(read_session(old)["clusters"], 1.0, 1.0, 1)["collateral_lost_frac"] is None
 
 
 def test_a_database_from_before_transit_times_reads_and_takes_them(session, tmp_path):

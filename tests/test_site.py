@@ -48,6 +48,19 @@ TIFTON = yaml.safe_load((ROOT / "calib" / "sites" / "tifton.yaml").read_text())
             lambda d: d.__setitem__("gripper_controller", {"current_offset_ma": 1e6}),
             ["gripper_controller", "'current_offset_ma' = 1e+06 is outside"],
         ),
+        (lambda d: d["canopy"].pop("mechanics"), ["canopy", "missing key 'mechanics'"]),
+        (
+            lambda d: d["canopy"]["mechanics"].__setitem__("cane_modulus_gpa", 1500),
+            ["canopy.mechanics", "'cane_modulus_gpa' = 1500 is outside"],  # MPa written as GPa
+        ),
+        (
+            lambda d: d["canopy"]["mechanics"].__setitem__("cane_segments", 5.5),
+            ["canopy.mechanics", "'cane_segments' must be a whole number"],
+        ),
+        (
+            lambda d: d["canopy"]["mechanics"].__setitem__("arm_contact_treshold_n", 3),
+            ["canopy.mechanics", "unknown key 'arm_contact_treshold_n'", "arm_contact_threshold_n"],
+        ),
         (lambda d: d["detector"].__setitem__("slice_px", {"global": 8}), ["detector.slice_px", "'global'"]),
         (lambda d: d["detector"].__setitem__("slice_px", {"zed": 320}), ["detector.slice_px", "unknown key 'zed'"]),
     ],

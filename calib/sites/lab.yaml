@@ -29,6 +29,12 @@ canopy:
   leaf_density_per_m3: 0
   leaf_length_mm: {mean: 55, sd: 10}
   leaf_width_ratio: 0.45
+  mechanics:                   # how the bush pushes back; sources in sim/canopy_physics.py
+    cane_modulus_gpa: 1.5      # green cane wood
+    wood_density_kg_m3: 900    # green wood, water included
+    cane_segments: 6           # capsules on spring joints per cane
+    damping_ratio: 0.1         # of each cane joint's own sway mode
+    arm_contact_threshold_n: 3 # a contact on the arm above this is a collision event
 
 light:
   hours: [12.0, 12.0]

@@ -38,6 +38,12 @@ canopy:                        # the bush section in front of the robot at each 
   leaf_density_per_m3: 6300    # with 60 mm leaves: about 40% of clusters visible from the global camera (SPEC 7)
   leaf_length_mm: {mean: 60, sd: 10}
   leaf_width_ratio: 0.45
+  mechanics:                   # how the bush pushes back; sources in sim/canopy_physics.py
+    cane_modulus_gpa: 1.5      # green cane wood
+    wood_density_kg_m3: 900    # green wood, water included
+    cane_segments: 6           # capsules on spring joints per cane
+    damping_ratio: 0.1         # of each cane joint's own sway mode
+    arm_contact_threshold_n: 3 # a contact on the arm above this is a collision event
 
 light:
   hours: [7.0, 19.0]           # harvesting through the day under changing light

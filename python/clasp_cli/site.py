@@ -31,6 +31,17 @@ class Cultivar:
 
 
 @dataclass(frozen=True)
+class CanopyMechanics:
+    """How the bush pushes back (sim/canopy_physics.py states where each value comes from)."""
+
+    cane_modulus_pa: float  # Young's modulus of green cane wood
+    wood_density_kg_m3: float
+    cane_segments: int  # capsules a cane is built of, each on a spring joint
+    damping_ratio: float  # of each cane joint's own sway mode
+    arm_contact_threshold_n: float  # a contact on the arm above this is a collision event
+
+
+@dataclass(frozen=True)
 class Canopy:
     front_x_m: float
     depth_m: float
@@ -45,6 +56,7 @@ class Canopy:
     leaf_density_per_m3: float
     leaf_length_m: Spread
     leaf_width_ratio: float
+    mechanics: CanopyMechanics
 
 
 @dataclass(frozen=True)
@@ -171,6 +183,7 @@ def _canopy(path, doc) -> Canopy:
         "leaf_density_per_m3",
         "leaf_length_mm",
         "leaf_width_ratio",
+        "mechanics",
     )
     unknown_keys(path, "canopy", c, keys)
     z = vector(path, "canopy", c, "cluster_z_m", 2)
@@ -191,6 +204,30 @@ def _canopy(path, doc) -> Canopy:
         number(path, "canopy", c, "leaf_density_per_m3", low=0),
         _spread(path, "canopy", c, "leaf_length_mm", 1e-3, low=5),
         number(path, "canopy", c, "leaf_width_ratio", low=0.05, high=1),
+        _mechanics(path, c),
+    )
+
+
+def _mechanics(path, canopy) -> CanopyMechanics:
+    m = mapping(path, "canopy", canopy, "mechanics")
+    where = "canopy.mechanics"
+    keys = (
+        "cane_modulus_gpa",
+        "wood_density_kg_m3",
+        "cane_segments",
+        "damping_ratio",
+        "arm_contact_threshold_n",
+    )
+    unknown_keys(path, where, m, keys)
+    segments = number(path, where, m, "cane_segments", low=2, high=20)
+    if segments != int(segments):
+        raise fail(path, where, f"'cane_segments' must be a whole number, got {segments:g}")
+    return CanopyMechanics(
+        number(path, where, m, "cane_modulus_gpa", low=0.01, high=30) * 1e9,
+        number(path, where, m, "wood_density_kg_m3", low=100, high=2000),
+        int(segments),
+        number(path, where, m, "damping_ratio", low=0.005, high=2),
+        number(path, where, m, "arm_contact_threshold_n", low=0.01, high=1000),
     )
 
 

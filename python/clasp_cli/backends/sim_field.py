@@ -93,7 +93,7 @@ class SimulatedField(Backend):
     def _truth(self, world):
         from ..sim.adapters import SimTruth
 
-        return SimTruth(world.field, world.picked)
+        return SimTruth(world.field, world.picked, world.contacts.log)
 
     # -- the gripper on its own ----------------------------------------------------------
     def _field(self, seed: int):

@@ -191,6 +191,7 @@ def _headline(report: dict) -> dict:
     keys = ("success_rate", "success_ci95", "mature_harvested_frac", "mature_ci95", "immature_detached_frac")
     keys += ("immature_ci95", "mature_coverage_frac", "coverage_ci95", "clusters_missed")
     keys += ("clusters_presented", "clusters_grasped", "sessions_failed")
+    keys += ("arm_contacts", "arm_contacts_per_cluster", "collateral_lost_frac", "collateral_ci95")
     flat = {
         f"{site}/{name}": {k: v[k] for k in keys} for site, s in report.items() for name, v in s["variants"].items()
     }
@@ -209,7 +210,8 @@ def _print(report: dict) -> None:
     for site, s in report.items():
         t = Table(title=f"evaluation: {site}")
         columns = ("variant", "sessions", "success (95% CI)", "mature harvested (95% CI)", "immature detached")
-        more = ("mature coverage (95% CI)", "within reach, not presented", "median cycle / motion", "berries/min")
+        more = ("mature coverage (95% CI)", "within reach, not presented", "collisions / cluster")
+        more += ("knocked off (95% CI)", "median cycle / motion", "berries/min")
         for col in (*columns, *more):
             t.add_column(col)
         for name, v in s["variants"].items():
@@ -221,6 +223,8 @@ def _print(report: dict) -> None:
                 _rate(v["immature_detached_frac"], v["immature_ci95"], 1),
                 _rate(v["mature_coverage_frac"], v["coverage_ci95"]),
                 "-" if v["clusters_missed"] is None else f"{v['clusters_missed']} of {v['clusters_in_reach']}",
+                "-" if v["arm_contacts"] is None else f"{v['arm_contacts_per_cluster']:.2f}",
+                _rate(v["collateral_lost_frac"], v["collateral_ci95"], 1),
                 _seconds(v["cycle_s_median"], v["time_per_cluster_s"]["motion_median"]),
                 "-" if v["berries_per_min_overall"] is None else f"{v['berries_per_min_overall']:.1f}",
             )

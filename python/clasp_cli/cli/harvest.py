@@ -11,6 +11,7 @@ from rich.table import Table
 
 from ..errors import ClaspError, InputError
 from ..harvest.arm_moves import MOTIONS
+from ..planning.clearance import PLANNERS
 from ..robot import load_robot
 from .options import (
     backend_option,
@@ -118,6 +119,18 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
             f"{summary['clusters_in_reach']} / {summary['clusters_missed']}",
             "72 surveyed, 29 in view",
         )
+    if summary["arm_contacts"] is not None:  # the simulator's: what the arm met in the bush
+        t.add_row(
+            "arm collision events / strongest contact",
+            f"{summary['arm_contacts']} / {summary['max_arm_contact_n']:.1f} N",
+            "",
+        )
+        t.add_row(
+            "berries knocked off by the arm: mature / immature",
+            f"{summary['collateral_mature_lost']} / {summary['collateral_immature_lost']}"
+            f" ({summary['collateral_lost_frac'] * 100:.1f}% of presented)",
+            "",
+        )
     tp = summary["time_per_cluster_s"]
     phases = ("perception_median", "motion_median", "transit_median", "gripping_median")
     t.add_row(
@@ -153,6 +166,14 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
     "staged: SPEC 5.3 as written (docs/motion.md).",
 )
 @click.option(
+    "--planner",
+    type=click.Choice(PLANNERS),
+    default=PLANNERS[0],
+    show_default=True,
+    help="aware: of the approaches SPEC 5.2 admits, the one whose insertion sweeps the least of the canopy "
+    "map the stop's views built; straight: the one of least swing (docs/harvest.md).",
+)
+@click.option(
     "--inject",
     metavar="FAULT[@SECONDS]",
     default=None,
@@ -175,6 +196,7 @@ def harvest_group(
     kinematic_error,
     side_looks,
     motion,
+    planner,
     inject,
     view,
     no_record,
@@ -219,7 +241,9 @@ def harvest_group(
     records.begin(folder.name, site, backend, seed, ctx.params, wall0)
     if injector is not None:
         injector.records = records
-    settings = HarvestSettings(stops=stops, clusters=clusters, side_looks_deg=side_look_yaws(side_looks), motion=motion)
+    settings = HarvestSettings(
+        stops=stops, clusters=clusters, side_looks_deg=side_look_yaws(side_looks), motion=motion, planner=planner
+    )
     viewer = open_recording(robot, folder, view, no_record)
     run = HarvestRun(robot, site_, backend_, det, records, settings, viewers=(viewer,) if viewer else ())
     stderr.print(f"recording to {folder}/session.db" + (" and session.rrd" if viewer and not no_record else ""))

@@ -70,6 +70,7 @@ def perceive_command(
         task = bar.add_task("stops", total=stops)
         res = perceive(
             robot,
+            site_,
             open_backend(backend, robot, site_, seed=seed, kinematic_error=kinematic_error),
             camera_detectors(detector, site_, seed),
             stops,
@@ -121,6 +122,12 @@ def perceive_command(
         f"{f(summary['width_err_mm_mean'], '{:+.1f}')} / "
         f"{f(summary['width_err_mm_median'], '{:+.1f}')} / "
         f"{f(summary['width_err_mm_sd'], '{:.1f}')} mm",
+        "",
+    )
+    t.add_row(
+        "canopy map in the approach corridors: occupied precision / recall / truth unknown",
+        f"{f(summary['map_occupied_precision'], '{:.0%}')} / {f(summary['map_occupied_recall'], '{:.0%}')} / "
+        f"{f(summary['map_true_unknown_frac'], '{:.0%}')}",
         "",
     )
     t.add_row("grasps planned", str(summary["planned"]), "")

@@ -111,14 +111,20 @@ class ForceSensor(Protocol):
 class FieldTruth(Protocol):
     """What the simulator knows of the field at a stop, for scoring only: nothing in the
     harvest's decisions reads it. `clusters` and `berries` are the simulator's own records
-    (id, centroid, axis, width_m, berries; id, mature); `picked` holds the berry ids in the net."""
+    (id, centroid, axis, width_m, berries; id, mature); `picked` holds the berry ids in the net;
+    `canopy`, what the arm met in the bush (sim/canopy_contact.py's CanopyLog: collision events
+    and the berries it knocked off)."""
 
     clusters: list
     berries: list
     picked: set
+    canopy: object
 
     def visible(self, frame: CameraFrame) -> dict[int, bool]:
         """Per cluster id: whether the frame shows enough of its berries to count as seen."""
+
+    def occupied(self, points: np.ndarray, tolerance_m: float) -> np.ndarray:
+        """Per point, whether a cane or a leaf of the bush at rest comes within tolerance_m of it."""
 
 
 @dataclass

@@ -16,7 +16,9 @@ from ..control.gripper import GripperCommand, GripperController, State
 from ..control.harvest import TABLE, HarvestMachine, Outcome, Phase, Step
 from ..devices.ports import GripperState, StopDevices, Stops
 from ..errors import ClaspError, ServoAlert
+from ..perception.canopy_map import CanopyMap, row_box
 from ..perception.detections import CameraDetectors
+from ..planning.clearance import PLANNERS, SweptClearance
 from ..planning.cluster_order import order_time, travel_order
 from ..planning.grasp import GraspPlan, plan_grasp_or_hanging, recentring_shift
 from ..planning.motion import Trajectory
@@ -47,6 +49,7 @@ MAX_RECENTRES = 2  # x_T shifts after a grip that only one finger found the clus
 MAX_SERVO_REBOOTS = 3  # a session's gripper servos rebooted after a hardware error; one more is a fault
 GRIPPING = (Phase.GRASP, Phase.HARVEST)  # where a gripper servo's shutdown is recovered, not a fault
 POSITION_WINDOW = 25  # the finger positions of the last half second of a cycle
+KEEP_OUT_MARGIN_M = 0.03  # beyond the cluster's half extent: what the approach is meant to meet
 
 
 @dataclass
@@ -76,6 +79,12 @@ class ClusterOutcome:
     motion_s: float = 0.0  # every arm move for this cluster, the transit to its scan pose included
     gripping_s: float = 0.0
     transit_s: float = 0.0  # the move to its scan pose, from the last cluster's pose or the start
+    # the simulator's, since the last cluster ended (TruthScorer): collision events on the arm,
+    # the strongest contact, and berries the arm or the gripper knocked off outside the grasp
+    arm_contacts: int = 0
+    max_arm_contact_n: float = 0.0
+    collateral_mature: int = 0
+    collateral_immature: int = 0
 
     def row(self) -> dict:
         return dict(vars(self))
@@ -112,6 +121,7 @@ class ClusterWork:
     shift_m: float | None = None  # the x_T shift the next re-centring moves by
     previous_shift_m: float | None = None
     grip: Grip | None = None
+    mapped: int = 0  # the look's frames already in the stop's canopy map
 
 
 @dataclass
@@ -125,6 +135,7 @@ class StopWork:
     next_k: int = 0
     served: int = 0
     coverage: StopCoverage | None = None  # the simulator's, for a stop finished (TruthScorer)
+    canopy_map: CanopyMap | None = None  # the bush as the stop's views have shown it
 
 
 @dataclass
@@ -137,6 +148,9 @@ class HarvestSettings:
     # cluster, clusters in the global stage's order); "fast": Ruckig's jerk-limited moves with
     # the stages blended, straight on from one cluster to the next, in the order of least travel
     motion: str = MOTIONS[0]
+    # "straight": the approach of least swing that SPEC 5.2 admits; "aware": of those it
+    # admits, the one whose insertion sweeps the least of the canopy map (planning/clearance.py)
+    planner: str = PLANNERS[0]
 
 
 class Listener:
@@ -320,6 +334,8 @@ class HarvestFlow:
     def global_scan(self):
         sw = self.stop_work
         sw.scan = global_scan(self.dev.global_camera, self.detectors.global_camera, self.reach)
+        sw.canopy_map = CanopyMap(row_box(self.site.canopy))
+        sw.canopy_map.integrate(sw.scan.frame, [d.box for d in sw.scan.detections])
         n = len(sw.scan.detections)
         if not sw.scan.candidates:
             return Outcome.NO_CANDIDATES, f"{n} detections, no mature region"
@@ -414,8 +430,26 @@ class HarvestFlow:
 
     def plan_grasp(self):
         w, s = self.work, self.work.shape
+        cmap = self.stop_work.canopy_map
+        for frame, dets in list(zip(w.look.frames, w.look.detections))[w.mapped :]:  # the looks, into the map
+            cmap.integrate(frame, [d.box for d in dets])
+        w.mapped = len(w.look.frames)
+        clearance = None
+        if self.settings.planner == "aware":
+            keep_out = (s.centroid, max(s.length_m, s.width_m) / 2 + KEEP_OUT_MARGIN_M)
+            T_cam = self.site.eye_in_hand_camera.T_believed
+            clearance = SweptClearance(
+                self.robot, cmap.state_at, T_cam, self.settings.standoff_m, keep_out, cmap.voxel_m
+            )
         w.plan, w.refused = plan_grasp_or_hanging(
-            self.robot, s.centroid, s.axis, s.length_m, s.width_m, self.dev.arm.state().q, self.settings.standoff_m
+            self.robot,
+            s.centroid,
+            s.axis,
+            s.length_m,
+            s.width_m,
+            self.dev.arm.state().q,
+            self.settings.standoff_m,
+            clearance,
         )
         if w.plan.admissibility is not None:
             w.out.beta_deg = float(np.degrees(w.plan.admissibility.beta_rad))

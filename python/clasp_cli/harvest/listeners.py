@@ -40,6 +40,7 @@ class TruthScorer(Listener):
     def stop_opened(self, flow, dev) -> None:
         self.truth, self.used = dev.truth, set()
         self.cluster, self.on_cluster = None, []
+        self.since = -np.inf  # what the arm met in the bush from then on is the next cluster's
 
     def cluster_started(self, flow, work: ClusterWork) -> None:
         self.cluster = nearest_truth(self.truth, work.region, self.used)
@@ -49,9 +50,10 @@ class TruthScorer(Listener):
         self.used.add(self.cluster.id)
         out = work.out
         out.truth_cluster = self.cluster.id
-        # a neighbour's grip may have taken some berries before: they are neither in its
-        # totals nor this harvest's
-        self.on_cluster = [self.truth.berries[b] for b in self.cluster.berries if b not in self.truth.picked]
+        # a neighbour's grip, or the arm brushing past, may have taken some berries before:
+        # they are neither in its totals nor this harvest's
+        gone = self.truth.picked | self.truth.canopy.shed.keys()
+        self.on_cluster = [self.truth.berries[b] for b in self.cluster.berries if b not in gone]
         out.mature_total = sum(b.mature for b in self.on_cluster)
         out.immature_total = sum(not b.mature for b in self.on_cluster)
 
@@ -65,6 +67,20 @@ class TruthScorer(Listener):
         # a stop cut short (a safe stop) leaves its candidates unserved, not missed
         if self.truth is not None and flow.machine.state == Phase.NEXT_STOP:
             stop.coverage = stop_coverage(self.truth, flow.reach, self.used)
+
+    def cluster_ended(self, flow, work: ClusterWork) -> None:
+        """The arm's contacts with the bush and the berries they knocked off since the last
+        cluster ended: the moves to this one and its work."""
+        if self.truth is None:
+            return
+        log, out, t = self.truth.canopy, work.out, work.out.t_end
+        stretches = [c for c in log.since(self.since) if c.t_start <= t]
+        out.arm_contacts = len(log.events(stretches))
+        out.max_arm_contact_n = max((c.peak_n for c in stretches), default=0.0)
+        shed = [self.truth.berries[b] for b, when in log.shed.items() if self.since < when <= t]
+        out.collateral_mature = sum(b.mature for b in shed)
+        out.collateral_immature = sum(not b.mature for b in shed)
+        self.since = t
 
     def grip_ended(self, flow, work: ClusterWork, t_end: float) -> None:
         if not work.grip.contact or self.cluster is None:

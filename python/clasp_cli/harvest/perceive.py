@@ -12,14 +12,19 @@ import numpy as np
 
 from ..control.harvest import PERCEPTION_TABLE, Outcome, Phase
 from ..devices.ports import Stops
+from ..perception.canopy_map import OCCUPIED, UNKNOWN
 from ..perception.detections import CameraDetectors
 from ..perception.geometry import axis_error_rad
 from ..perception.global_stage import candidate_recall
 from ..perception.ply import write_ply
 from ..robot import Robot
+from ..site import Site
 from .flow import ClusterWork, HarvestFlow, HarvestSettings, Listener
 from .listeners import nearest_truth
 from .scanning import SIDE_LOOK_YAW_DEG
+
+CORRIDOR_M = 0.06  # about the gripper's half width: the space the insertion sweeps
+CORRIDOR_BACK_M = 0.1  # behind the approach pose: the wrist and forearm's last stretch
 
 
 @dataclass
@@ -37,6 +42,11 @@ class ScanResult:
     as_hanging: bool = False  # planned for a hanging axis, the estimate's refused
     reasons: tuple = ()
     ply: str | None = None
+    # the stop's canopy map in the cluster's approach corridor against the bush's truth (voxels)
+    map_occupied: int = 0  # the map's occupied voxels there
+    map_true: int = 0  # voxels the bush really fills there
+    map_hits: int = 0  # both
+    map_true_unknown: int = 0  # truly filled, unknown to the map
 
 
 @dataclass
@@ -71,7 +81,7 @@ class PerceptionScorer(Listener):
         elif step.outcome is Outcome.ESTIMATED:
             self._errors(flow.work)
         elif step.source == Phase.PLAN_GRASP:
-            self._planned(flow.work)
+            self._planned(flow, flow.work)
 
     def _recall(self, flow, scan) -> None:
         visible = self.truth.visible(scan.frame)
@@ -102,15 +112,43 @@ class PerceptionScorer(Listener):
         r.axis_err_deg = float(np.degrees(axis_error_rad(shape.axis, near.axis)))
         r.width_err_mm = float((shape.width_m - near.width_m) * 1000)
 
-    def _planned(self, work: ClusterWork) -> None:
+    def _planned(self, flow, work: ClusterWork) -> None:
         r, plan, look, shape = self.scan, work.plan, work.look, work.shape
         r.planned, r.reasons = plan.ok, tuple(x.split(" (")[0].split(":")[0] for x in plan.reasons)
         r.as_hanging = work.refused is not None
         track = look.track_near(shape.centroid)
         cloud = np.vstack([c.centres for c in track.seen]) if track else np.zeros((0, 3))
+        self._map_in_corridor(flow.stop_work.canopy_map, plan.T_harvest, shape, flow.settings.standoff_m)
         r.ply = f"clouds/stop{r.stop}_scan{r.k}.ply"
         write_ply(self.out / r.ply, cloud)
         self.res.figure_inputs.append((look.frames[-1], look.detections[-1], cloud, shape, self.near))
+
+    def _map_in_corridor(self, cmap, T_harvest, shape, standoff_m: float) -> None:
+        """The map's voxels within CORRIDOR_M of the straight insertion to the harvest pose
+        (from CORRIDOR_BACK_M behind the approach pose), the cluster itself left out, against
+        what the bush fills: a voxel is truly filled when the bush comes within half a voxel of
+        its centre."""
+        z, end = T_harvest[:3, 2], T_harvest[:3, 3]
+        start = end - (standoff_m + CORRIDOR_BACK_M) * z
+        low = np.minimum(start, end) - CORRIDOR_M
+        high = np.maximum(start, end) + CORRIDOR_M
+        ijk = np.stack(
+            np.meshgrid(*[np.arange(a, b + 1) for a, b in zip(*(cmap.index(np.array([low, high]))[0]))], indexing="ij"),
+            axis=-1,
+        ).reshape(-1, 3)
+        ijk = ijk[np.all((ijk >= 0) & (ijk < cmap.n), axis=1)]
+        c = cmap.centres(ijk)
+        d = c - start
+        t = np.clip(d @ (end - start) / ((end - start) @ (end - start)), 0.0, 1.0)
+        near = np.linalg.norm(d - t[:, None] * (end - start), axis=1) <= CORRIDOR_M
+        near &= np.linalg.norm(c - shape.centroid, axis=1) > max(shape.length_m, shape.width_m) / 2 + 0.03
+        c, ijk = c[near], ijk[near]
+        state = cmap.states()[ijk[:, 0], ijk[:, 1], ijk[:, 2]]
+        true = self.truth.occupied(c, cmap.voxel_m / 2)
+        mapped = state == OCCUPIED
+        r = self.scan
+        r.map_occupied, r.map_true = int(mapped.sum()), int(true.sum())
+        r.map_hits, r.map_true_unknown = int((mapped & true).sum()), int((true & (state == UNKNOWN)).sum())
 
     def cluster_ended(self, flow, work: ClusterWork) -> None:
         self.scan.seen = work.shape is not None
@@ -122,6 +160,7 @@ class PerceptionScorer(Listener):
 
 def perceive(
     robot: Robot,
+    site: Site,
     backend: Stops,
     detectors: CameraDetectors,
     stops: int,
@@ -135,7 +174,7 @@ def perceive(
     scorer = PerceptionScorer(out, on_stop)
     HarvestFlow(
         robot,
-        None,
+        site,
         backend,
         detectors,
         HarvestSettings(stops=stops, side_looks_deg=side_looks_deg),
@@ -143,6 +182,19 @@ def perceive(
         PERCEPTION_TABLE,
     ).run()
     return scorer.res
+
+
+def _map_figures(scans: list[ScanResult]) -> dict:
+    """The canopy map in the approach corridors, pooled over the scans: of its occupied voxels,
+    the share the bush fills (precision); of those the bush fills, the share it marks occupied
+    (recall) and the share it knows nothing of (what no view reached)."""
+    mapped, true = sum(s.map_occupied for s in scans), sum(s.map_true for s in scans)
+    hits, unknown = sum(s.map_hits for s in scans), sum(s.map_true_unknown for s in scans)
+    return {
+        "map_occupied_precision": hits / mapped if mapped else None,
+        "map_occupied_recall": hits / true if true else None,
+        "map_true_unknown_frac": unknown / true if true else None,
+    }
 
 
 def perceive_summary(res: PerceiveResult) -> dict:
@@ -169,6 +221,7 @@ def perceive_summary(res: PerceiveResult) -> dict:
         "width_err_mm_mean": float(np.mean(we)) if we else None,
         "width_err_mm_median": _quantile(we, 50),
         "width_err_mm_sd": float(np.std(we, ddof=1)) if len(we) > 1 else None,
+        **_map_figures(seen),
         "planned": sum(s.planned for s in seen),
         "planned_as_hanging": sum(s.as_hanging for s in seen),
         "rejected": dict(rejected),

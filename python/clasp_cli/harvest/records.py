@@ -24,7 +24,8 @@ CREATE TABLE IF NOT EXISTS clusters (session INTEGER, stop INTEGER, k INTEGER, c
     outcome TEXT, reason TEXT, centroid_err_mm REAL, axis_err_deg REAL, length_mm REAL, width_mm REAL,
     beta_deg REAL, gamma_deg REAL, mature_total INTEGER, mature_harvested INTEGER, immature_total INTEGER,
     immature_detached INTEGER, t_start REAL, t_end REAL, perception_s REAL, motion_s REAL, gripping_s REAL,
-    transit_s REAL, PRIMARY KEY (session, stop, k));
+    transit_s REAL, arm_contacts INTEGER, max_arm_contact_n REAL, collateral_mature INTEGER,
+    collateral_immature INTEGER, PRIMARY KEY (session, stop, k));
 CREATE TABLE IF NOT EXISTS attempts (session INTEGER, stop INTEGER, k INTEGER, t_start REAL, t_end REAL,
     termination TEXT, grasped INTEGER, transitions TEXT);
 CREATE TABLE IF NOT EXISTS transitions (session INTEGER, t REAL, stop INTEGER, k INTEGER, source TEXT, target TEXT,
@@ -36,6 +37,7 @@ CREATE TABLE IF NOT EXISTS images (session INTEGER, stop INTEGER, k INTEGER, t R
 CREATE TABLE IF NOT EXISTS coverage (session INTEGER, stop INTEGER, clusters_in_reach INTEGER,
     clusters_missed INTEGER, mature_in_reach INTEGER, mature_harvested_in_reach INTEGER, PRIMARY KEY (session, stop));
 """
+CANOPY_FIELDS = ("arm_contacts", "max_arm_contact_n", "collateral_mature", "collateral_immature")
 CLUSTER_FIELDS = (
     "candidate",
     "truth_cluster",
@@ -57,6 +59,7 @@ CLUSTER_FIELDS = (
     "motion_s",
     "gripping_s",
     "transit_s",
+    *CANOPY_FIELDS,
 )
 
 
@@ -67,7 +70,8 @@ class SessionRecords:
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.executescript(SCHEMA)
         # a database of an earlier version lacks the columns added since
-        for table, column in (("sessions", "last_wall"), ("clusters", "transit_s")):
+        added = (("sessions", "last_wall"), ("clusters", "transit_s"), *(("clusters", c) for c in CANOPY_FIELDS))
+        for table, column in added:
             if column not in {row[1] for row in self.db.execute(f"PRAGMA table_info({table})")}:
                 self.db.execute(f"ALTER TABLE {table} ADD COLUMN {column} REAL")
         self.db.commit()
@@ -213,7 +217,8 @@ def read_session(path: Path) -> dict:
     db.close()
     for c in out["clusters"]:
         c["candidate"] = json.loads(c["candidate"]) if c["candidate"] else None
-        c.setdefault("transit_s", None)  # a database of an earlier version
+        for key in ("transit_s", *CANOPY_FIELDS):
+            c.setdefault(key, None)  # a database of an earlier version
     return out
 
 

@@ -76,11 +76,33 @@ def summarise(
             "gripping_median": _median([c["gripping_s"] for c in grasped]),
         },
         **coverage_summary(coverage if has_truth else None),
+        **canopy_summary(clusters, presented, has_truth),
         "centroid_err_mm_median": _median([c["centroid_err_mm"] for c in presented]),
         "axis_err_deg_median": _median([c["axis_err_deg"] for c in presented]),
         "sim_seconds": sim_seconds,
         "wall_seconds": wall_seconds,
         "field_trial": FIELD_TRIAL,
+    }
+
+
+def canopy_summary(clusters: list[dict], presented: list[dict], has_truth: bool) -> dict:
+    """What the arm met in the bush over every served cluster (the simulator's): collision
+    events, the strongest contact, and the berries knocked off outside the grasp, as a share
+    of the berries on the presented clusters. None where nothing knows it (the robot, or a
+    session recorded before the bush could push back)."""
+    known = [c for c in clusters if c.get("arm_contacts") is not None]
+    if not has_truth or not known:
+        keys = ("arm_contacts", "max_arm_contact_n", "collateral_mature_lost", "collateral_immature_lost")
+        return dict.fromkeys((*keys, "collateral_lost_frac"))
+    lost_m = int(sum(c["collateral_mature"] for c in known))
+    lost_i = int(sum(c["collateral_immature"] for c in known))
+    berries = sum(c["mature_total"] + c["immature_total"] for c in presented)
+    return {
+        "arm_contacts": int(sum(c["arm_contacts"] for c in known)),
+        "max_arm_contact_n": float(max(c["max_arm_contact_n"] for c in known)),
+        "collateral_mature_lost": lost_m,
+        "collateral_immature_lost": lost_i,
+        "collateral_lost_frac": (lost_m + lost_i) / berries if berries else 0.0,
     }
 
 

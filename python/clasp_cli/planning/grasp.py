@@ -14,6 +14,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..robot.model import FINGER_SIDES_X
+from .clearance import SweptClearance
 
 # "beta = 0" up to what the arm can set: task-mode IK trades a few degrees of beta against the
 # straight-insertion term, and the axis estimate itself is good to about 10 deg.
@@ -132,13 +133,25 @@ def _rotate_about(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
 # (smallest turn) that the arm reaches admissibly wins. Any normal to s is a valid z_T; the
 # wrist's +/-30 deg of roll often cannot zero beta on the straight line but can a little aside.
 APPROACH_SWINGS_DEG = (0.0, 10.0, -10.0, 20.0, -20.0, 30.0, -30.0)
+MIN_CLEARANCE_GAIN = 4.0  # occupied voxels' worth (planning/clearance.py's cost) an approach must save
 
 
-def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.ndarray, standoff_m: float) -> GraspPlan:
+def plan_grasp(
+    robot,
+    centroid,
+    s,
+    length_m: float,
+    width_m: float,
+    q_from: np.ndarray,
+    standoff_m: float,
+    clearance: SweptClearance | None = None,
+) -> GraspPlan:
     """Harvest and approach configurations for a cluster by task-mode IK (SPEC 2.1), judged by
     SPEC 5.2 on the orientation reached. Cluster axes are unoriented: y_T along s or -s,
     whichever the arm reaches with the smaller misalignment; z_T from the boom's line to the
-    cluster, or turned about s by APPROACH_SWINGS_DEG when that line is inadmissible.
+    cluster, or turned about s by APPROACH_SWINGS_DEG when that line is inadmissible. Given a
+    `clearance` (the collision-aware planner), every swing the arm reaches admissibly is a
+    candidate, and the one whose straight insertion sweeps the least of the canopy map wins.
 
     The position must be met within eps_p; the orientation is judged by admissibility rather
     than by IK's eps_R. The straight-insertion term pulls z_T towards the boom, so the reached
@@ -149,7 +162,7 @@ def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.n
     # Approach along the boom's line to the cluster, so that SPEC 2.1's straight-insertion
     # term agrees with the orientation asked for and the solver need not trade beta for it.
     pivot = robot.frames(np.clip(np.zeros(6), *robot.limits))[2][:3, 3]
-    best = None
+    best, good = None, []
     for swing in np.radians(APPROACH_SWINGS_DEG):
         for sign in (1.0, -1.0):
             T = grasp_target(sign * np.asarray(s, float), centroid, pivot, swing)
@@ -161,8 +174,16 @@ def plan_grasp(robot, centroid, s, length_m: float, width_m: float, q_from: np.n
             key = (reached, adm.ok, -beta - gamma)
             if best is None or key > best[0]:
                 best = (key, T, harvest, adm)
-        if best[0][0] and best[0][1]:
+            if reached and adm.ok:
+                good.append((key, T, harvest, adm))
+        if good and clearance is None:
             break
+    if clearance is not None and good:
+        # the least swept canopy, where it sweeps clearly less than the first tried (the
+        # smallest swing): a voxel or two is the map's noise, not an obstacle
+        costs = [clearance.cost(np.array(c[2].q)) for c in good]
+        k = int(np.argmin(costs))
+        best = good[k if costs[k] <= costs[0] - MIN_CLEARANCE_GAIN else 0]
     (reached, _, _), T, harvest, adm = best
     if not reached:
         return GraspPlan(
@@ -185,17 +206,24 @@ HANGING = np.array([0.0, 0.0, -1.0])  # a cluster's axis hanging straight down (
 
 
 def plan_grasp_or_hanging(
-    robot, centroid, s, length_m: float, width_m: float, q_from: np.ndarray, standoff_m: float
+    robot,
+    centroid,
+    s,
+    length_m: float,
+    width_m: float,
+    q_from: np.ndarray,
+    standoff_m: float,
+    clearance: SweptClearance | None = None,
 ) -> tuple[GraspPlan, str | None]:
     """plan_grasp for the estimated axis; where SPEC 5.2 refuses that axis (but the pose is
     reachable), for the cluster hanging straight down instead, with the refusal returned.
     One look's axis is least sure where it lies far from hanging, and clusters hang within
     some 25 deg of straight down (tifton's tilt 25 +/- 15 deg), which the gripper's opening
     tolerates (L sin(beta) + W <= g): a wrong guess costs a failed grip, a skip the cluster."""
-    plan = plan_grasp(robot, centroid, s, length_m, width_m, q_from, standoff_m)
+    plan = plan_grasp(robot, centroid, s, length_m, width_m, q_from, standoff_m, clearance)
     if not plan.axis_refused:
         return plan, None
-    hanging = plan_grasp(robot, centroid, HANGING, length_m, width_m, q_from, standoff_m)
+    hanging = plan_grasp(robot, centroid, HANGING, length_m, width_m, q_from, standoff_m, clearance)
     return (hanging, plan.reasons[0]) if hanging.ok else (plan, None)
 
 

@@ -103,6 +103,11 @@ def outcome_figure(path: Path, summary: dict, clusters: list[dict]) -> None:
         values.append(summary["clusters_missed"])
         colours.append(OUTCOME_COLOURS["missed"])
         title += f"\nmature coverage {summary['mature_coverage_frac'] * 100:.0f}% of {summary['mature_in_reach']}"
+    if summary.get("arm_contacts") is not None:  # the simulator's: what the arm met in the bush
+        title += (
+            f"\n{summary['arm_contacts']} arm collisions, "
+            f"{summary['collateral_lost_frac'] * 100:.1f}% of berries knocked off"
+        )
     a.barh(labels, values, color=colours)
     a.invert_yaxis()
     a.set_xlabel("clusters")

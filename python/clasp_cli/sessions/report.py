@@ -1,6 +1,7 @@
 """The evaluation's report from its results table: per site and variant, the success rate
 with its Wilson interval, mature harvested and immature detached with cluster-bootstrap
-intervals, time per cluster by phase and throughput; for every two variants on the same
+intervals, the arm's collisions and the berries it knocked off, time per cluster by phase and
+throughput; for every two variants on the same
 seeds, the paired difference in success (paired bootstrap over seeds, McNemar on the clusters
 both presented) and a sentence that says it."""
 
@@ -44,6 +45,7 @@ def variant_figures(rows: list[dict]) -> dict:
         "immature_ci95": _ci([r["immature_detached"] for r in grasped], [r["immature_total"] for r in grasped]),
         "not_grasped": dict(Counter(r["reason_class"] for r in presented if not r["grasped"]).most_common()),
         **_coverage(ok),
+        **_canopy([r for r in rows if r["kind"] == "cluster"]),
         "cycle_s_median": _median(r["t_end"] - r["t_start"] for r in presented),
         "cycle_s_mean": float(np.mean([r["t_end"] - r["t_start"] for r in presented])) if presented else None,
         "time_per_cluster_s": {
@@ -67,6 +69,31 @@ def _coverage(sessions: list[dict]) -> dict:
         "coverage_ci95": _ci([r["mature_harvested_in_reach"] for r in known], [r["mature_in_reach"] for r in known]),
         "clusters_in_reach": sum(r["clusters_in_reach"] for r in known) if known else None,
         "clusters_missed": sum(r["clusters_missed"] for r in known) if known else None,
+    }
+
+
+def _canopy(clusters: list[dict]) -> dict:
+    """What the arm met in the bush, pooled over every served cluster: collision events, and
+    the berries knocked off outside the grasp over those on the presented clusters, with a
+    session-bootstrap interval. None where the rows predate the pushing bush."""
+    known = [r for r in clusters if r.get("arm_contacts") is not None]
+    if not known:
+        keys = ("arm_contacts", "arm_contacts_per_cluster", "collateral_mature_lost", "collateral_immature_lost")
+        return dict.fromkeys((*keys, "collateral_lost_frac", "collateral_ci95"))
+    per_session: dict = defaultdict(lambda: [0, 0])
+    for r in known:
+        per_session[r["session"]][0] += r["collateral_mature"] + r["collateral_immature"]
+        if r["presented"]:
+            per_session[r["session"]][1] += r["mature_total"] + r["immature_total"]
+    lost, berries = (list(x) for x in zip(*per_session.values()))
+    events = sum(r["arm_contacts"] for r in known)
+    return {
+        "arm_contacts": int(events),
+        "arm_contacts_per_cluster": events / len(known),
+        "collateral_mature_lost": int(sum(r["collateral_mature"] for r in known)),
+        "collateral_immature_lost": int(sum(r["collateral_immature"] for r in known)),
+        "collateral_lost_frac": sum(lost) / sum(berries) if sum(berries) else None,
+        "collateral_ci95": _ci(lost, berries),
     }
 
 

@@ -8,7 +8,8 @@ import numpy as np
 
 from ..devices.ports import CameraFrame, GripperState, Intrinsics, JointState
 from ..errors import DeviceError, InputError
-from .field import Field
+from .canopy_contact import CanopyLog
+from .field import Field, occupied
 from .gripper_physics import CURRENT_NOISE_A, GripperBench, holding_current, unloaded_current
 from .render import CameraRenderer, cluster_visibility
 from .world import SimWorld
@@ -32,11 +33,15 @@ class SimClock:
 class SimTruth:
     """The FieldTruth port: the simulator's field at a stop and the berries in its net."""
 
-    def __init__(self, field: Field, picked: set):
+    def __init__(self, field: Field, picked: set, canopy: CanopyLog):
         self.field, self.clusters, self.berries, self.picked = field, field.clusters, field.berries, picked
+        self.canopy = canopy
 
     def visible(self, frame: CameraFrame) -> dict[int, bool]:
         return cluster_visibility(self.field, frame.extra["labels"])
+
+    def occupied(self, points: np.ndarray, tolerance_m: float) -> np.ndarray:
+        return occupied(self.field, points, tolerance_m)
 
 
 class SimArm:

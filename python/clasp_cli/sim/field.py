@@ -13,6 +13,7 @@ from ..site import Site
 
 MIN_DETACH_N = 0.05
 LEAF_SHELL_M = 0.15
+LEAF_THICKNESS_M = 0.0012  # a leaf's blade, as drawn (sim/mjcf.py leaf_mesh)
 
 
 @dataclass
@@ -103,6 +104,31 @@ class Field:
         }
 
 
+def occupied(f: Field, points: np.ndarray, tolerance_m: float) -> np.ndarray:
+    """Per point (N, 3), whether a cane or a leaf (a disc LEAF_THICKNESS_M thick, as
+    sim/mjcf.py draws it) of the bush at rest comes within `tolerance_m` of it: the truth a map
+    of the canopy is scored against (the berries are kept apart from it, as the map keeps
+    them)."""
+    from scipy.spatial import cKDTree
+
+    p = np.asarray(points, float).reshape(-1, 3)
+    out = np.zeros(len(p), bool)
+    for c in f.canes:
+        d = c.p1 - c.p0
+        t = np.clip((p - c.p0) @ d / (d @ d), 0.0, 1.0)
+        out |= np.linalg.norm(p - c.p0 - t[:, None] * d, axis=1) <= c.radius_m + tolerance_m
+    tree = cKDTree(p)
+    for leaf in f.leaves:
+        near = tree.query_ball_point(leaf.p, leaf.length_m / 2 + tolerance_m)
+        if near:
+            local = (p[near] - leaf.p) @ leaf.R  # along its length, its width, its normal
+            a, b = leaf.length_m / 2 + tolerance_m, leaf.width_m / 2 + tolerance_m
+            inside = (local[:, 0] / a) ** 2 + (local[:, 1] / b) ** 2 <= 1.0
+            inside &= np.abs(local[:, 2]) <= LEAF_THICKNESS_M / 2 + tolerance_m
+            out[np.asarray(near)[inside]] = True
+    return out
+
+
 def _draw(rng, s: Spread, low=None, high=None) -> float:
     v = rng.normal(s.mean, s.sd)
     if low is not None:
@@ -122,7 +148,7 @@ def _cross(a, b) -> np.ndarray:
     return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
 
 
-def _frame_with_axis(axis) -> np.ndarray:
+def frame_with_axis(axis) -> np.ndarray:
     """Two unit vectors perpendicular to axis (and to each other)."""
     helper = np.array([1.0, 0, 0]) if abs(axis[0]) < 0.9 else np.array([0, 1.0, 0])
     u = _unit(_cross(axis, helper))
@@ -132,7 +158,7 @@ def _frame_with_axis(axis) -> np.ndarray:
 def _cluster_berries(rng, n, d_mean, d_sd, axis):
     """Berries packed around the stem in rings of 2-4, each on a short pedicel; returns
     offsets from the cluster top and diameters."""
-    uv = _frame_with_axis(axis)
+    uv = frame_with_axis(axis)
     offsets, diams = [], []
     t = 0.6 * d_mean
     ring_angle = rng.uniform(0, 2 * math.pi)
@@ -200,7 +226,7 @@ def generate_field(site: Site, seed: int, stop: int = 0) -> Field:
         along = (P - cl.centroid) @ axis
         cl.length_m = float((along + r).max() - (along - r).min())
         across = P - cl.centroid - np.outer(along, axis)
-        uv = _frame_with_axis(axis)
+        uv = frame_with_axis(axis)
         spans = [(across @ uv[:, k] + r).max() - (across @ uv[:, k] - r).min() for k in range(2)]
         cl.width_m = float(max(spans))
         clusters.append(cl)

@@ -50,6 +50,7 @@ import numpy as np
 
 from .. import _bands
 from ..robot.model import FINGER_SIDES_X, RobotModel
+from .canopy_physics import BERRY_MASS_KG, CLUSTER_SWAY_DAMPING, cluster_sway_stiffness, joint_damping
 from .field import Berry, Cluster
 from .mjcf import FINGER_MASS_KG, fmt, gripper_bodies, quat_wxyz
 
@@ -64,9 +65,6 @@ UNLOADED_SPREAD_A = 0.003  # the two fingers differ
 CURRENT_NOISE_A = 0.0015
 FT_NOISE_N = 0.005  # Nano17 resolution scale
 ROLL_OFF_S = 0.7  # at BAND_SPEED_M_S
-CLUSTER_SWAY_N_PER_M = 50.0
-CLUSTER_SWAY_DAMPING = 0.2  # of critical: a pushed cluster settles within a swing or two
-BERRY_MASS_KG = 0.002
 BAND_SPEED_M_S = 0.06
 # 2 ms, the weld's time constant twice that (MuJoCo's stable least). 4 ms was tried for speed
 # (issue 25): the force sweep kept its slopes, saturations and knees to three digits and the
@@ -275,10 +273,9 @@ class GripperBench:
         for cid, top in grasp.tops_tool.items():
             mine = np.array([p for b, p in zip(grasp.berries, grasp.p_tool) if b.cluster == cid]).reshape(-1, 3)
             arm = float(np.linalg.norm(mine.mean(axis=0) - top)) if len(mine) else 0.0
-            # a push F at the centroid turns the cluster by F * arm / k: k = sway * arm^2 moves it F / sway
-            stiffness = CLUSTER_SWAY_N_PER_M * arm**2
+            stiffness = cluster_sway_stiffness(arm)
             inertia = BERRY_MASS_KG * len(mine) * arm**2
-            damping = CLUSTER_SWAY_DAMPING * 2 * np.sqrt(stiffness * inertia)
+            damping = joint_damping(stiffness, inertia, CLUSTER_SWAY_DAMPING)
             body = ET.SubElement(world, "body", name=f"c{cid}", pos=fmt(R_WORLD_TOOL @ top), gravcomp="1")
             ET.SubElement(body, "joint", type="ball", stiffness=f"{stiffness:.6g}", damping=f"{damping:.6g}")
             # the berries' inertia about the top, on the body itself: through the soft welds

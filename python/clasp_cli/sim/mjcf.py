@@ -19,7 +19,16 @@ from ..devices.camera_model import CameraModel
 from ..robot.model import FINGER_SIDES_X, RobotModel
 from ..robot.urdf import row_fixed_transform
 from ..site import Site
-from .field import Field
+from .canopy_physics import (
+    BERRY_MASS_KG,
+    CLUSTER_SWAY_DAMPING,
+    cane_joint_stiffness,
+    chain_inertias,
+    cluster_sway_stiffness,
+    joint_damping,
+    stabilising_armature,
+)
+from .field import LEAF_THICKNESS_M, Field, frame_with_axis
 
 CV_TO_MJ = np.diag([1.0, -1.0, -1.0])
 LINK_MASS_KG = (6.0, 3.5, 2.0, 0.45, 0.35, 0.9)  # plausible masses, joint order
@@ -30,6 +39,7 @@ FINGER_THICKNESS_M = 0.008
 ARM_COLLISION = {"contype": "1", "conaffinity": "0"}
 BUSH_COLLISION = {"contype": "0", "conaffinity": "1"}
 NO_COLLISION = {"contype": "0", "conaffinity": "0"}
+TIMESTEP_S = 0.002
 CLIP_EXTENT_M = 4.0  # the scene's stated extent: the cameras' clip planes at 0.01 and 50 times it
 
 MATURE_RGBA = np.array([0.20, 0.24, 0.42, 1.0])  # blue with bloom
@@ -41,7 +51,6 @@ LEAF_RGB = np.array([0.2, 0.42, 0.14])
 LEAF_SHADES = np.linspace(0.8, 1.15, 17)
 LEAF_SIDES = 10
 LEAF_ELLIPSOID_SIDES = 16  # the scene's numslices, with which leaves were drawn as ellipsoids
-LEAF_THICKNESS_M = 0.0012
 
 
 def fmt(v) -> str:
@@ -89,6 +98,14 @@ def camera_element(parent: ET.Element, name: str, T_parent_cam_cv: np.ndarray, c
 # finger, not an end stop that would carry its weight for it (and hide that from its current).
 FINGER_OPEN_SLACK_M = 0.003
 FINGER_MASS_KG = 0.12  # a finger with its band and the band's XC330
+# The palm closes the jaws' back, PALM_GAP_M behind the bands; the wrist's link ends on it.
+PALM_GAP_M = 0.003
+PALM_HALF_THICKNESS_M = 0.012
+
+
+def palm_back_m(robot: RobotModel) -> float:
+    """How far behind the TCP (along -z_T) the palm's back face lies."""
+    return robot.gripper.finger_height_m / 2 + PALM_GAP_M + 2 * PALM_HALF_THICKNESS_M
 
 
 def gripper_bodies(tool: ET.Element, robot: RobotModel, finger_gravcomp: bool = True) -> None:
@@ -99,8 +116,8 @@ def gripper_bodies(tool: ET.Element, robot: RobotModel, finger_gravcomp: bool = 
         "geom",
         name="palm",
         type="box",
-        pos=fmt([0, 0, -h / 2 - 0.015]),
-        size=fmt([half_open + FINGER_THICKNESS_M, c / 2, 0.012]),
+        pos=fmt([0, 0, -h / 2 - PALM_GAP_M - PALM_HALF_THICKNESS_M]),
+        size=fmt([half_open + FINGER_THICKNESS_M, c / 2, PALM_HALF_THICKNESS_M]),
         rgba="0.2 0.2 0.22 1",
         mass="0.3",
         **ARM_COLLISION,
@@ -177,13 +194,18 @@ def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndar
         )
         nxt = row_fixed_transform(j)
         r = ARM_RADIUS_M[i]
+        end = nxt[:3, 3]
+        if i == len(robot.joints) - 1:
+            # the last link reaches the palm's back, not the TCP between the fingers: the
+            # jaws are open space, where the cluster goes
+            end = end - nxt[:3, 2] * (palm_back_m(robot) + r)
         if j.type == "prismatic":  # the sliding beam, out to the next joint
             ET.SubElement(
                 body,
                 "geom",
                 name=f"{j.name}_beam",
                 type="capsule",
-                fromto=fmt([0, 0, 0.25, *nxt[:3, 3]]),
+                fromto=fmt([0, 0, 0.25, *end]),
                 size=f"{r}",
                 rgba="0.75 0.75 0.78 1",
                 mass=f"{LINK_MASS_KG[i]}",
@@ -195,7 +217,7 @@ def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndar
                 "geom",
                 name=f"{j.name}_geom",
                 type="capsule",
-                fromto=fmt([0, 0, 0, *nxt[:3, 3]]),
+                fromto=fmt([0, 0, 0, *end]),
                 size=f"{r}",
                 rgba="0.55 0.57 0.6 1",
                 mass=f"{LINK_MASS_KG[i]}",
@@ -253,7 +275,10 @@ def actuators(root: ET.Element, robot: RobotModel) -> None:
 def _root(name: str) -> ET.Element:
     root = ET.Element("mujoco", model=name)
     ET.SubElement(root, "compiler", angle="radian", autolimits="true")
-    ET.SubElement(root, "option", timestep="0.002", integrator="implicitfast")
+    option = ET.SubElement(root, "option", timestep=f"{TIMESTEP_S:g}", integrator="implicitfast")
+    # MuJoCo's sleeping islands: a cane or cluster at rest costs its dynamics nothing until
+    # the arm touches it (a stop's bush is ~130 degrees of freedom to the arm's 8)
+    ET.SubElement(option, "flag", sleep="enable")
     return root
 
 
@@ -286,11 +311,14 @@ def sun(site: Site, hour: float) -> tuple[np.ndarray, float]:
 class SceneMJCF:
     """One stop's scene as two MJCF models. `robot` is what MuJoCo steps: the arm with its
     gripper and cameras, the ground, the platform, the light, any extras (a calibration
-    board) and the leaves, merged into a mesh per shade (a mesh must be drawn from the model
-    whose render context holds it; 17 geoms cost a step nothing). `canopy` is the rest of the
-    bush (canes, twigs, berries), which touches nothing, so it is compiled apart and drawn into
-    every frame (sim/render.py) instead of having its geoms' poses recomputed at each physics
-    step (with the leaves as ~7000 ellipsoids, 51 of the 59 us a step took)."""
+    board), the leaves, merged into a mesh per shade (a mesh must be drawn from the model
+    whose render context holds it; 17 geoms cost a step nothing), and the canes and clusters
+    on their spring joints, hidden, in contact with the arm (canopy_bodies). `canopy` is the
+    bush as it is drawn: the same canes and clusters with the same joints, and the twigs,
+    touching nothing; it takes the stepped copy's joint positions before a frame
+    (SimWorld.pose_canopy) and is drawn into it (sim/render.py), culled to what the camera
+    sees (with the leaves as ~7000 ellipsoids in the stepped model, 51 of the 59 us a step
+    took went to recomputing their poses)."""
 
     robot: str
     robot_assets: dict[str, bytes]  # the leaves' meshes (.msh) by file name
@@ -380,6 +408,7 @@ def scene_mjcf(
     )  # the arm's base stands on it
     camera_element(world, "global", site.global_camera.T, global_cam)
     arm_bodies(world, robot, (site.eye_in_hand_camera.T, eye_cam))
+    canopy_bodies(world, site, f)
     meshes = leaf_geoms(asset, world, f)
     if extras is not None:
         extras(root)
@@ -388,24 +417,17 @@ def scene_mjcf(
 
 
 def canopy_mjcf(site: Site, f: Field) -> str:
-    """The canes, twigs and berries of one stop: geoms of the world body only, none of which
-    collides."""
+    """The canes, twigs and berries of one stop as they are drawn: the bodies and joints of
+    canopy_bodies, none of whose geoms collides."""
     root = ET.Element("mujoco", model=f"{site.name}-stop{f.stop}-canopy")
+    ET.SubElement(root, "compiler", angle="radian", autolimits="true")
     world = ET.SubElement(root, "worldbody")
     rng = np.random.default_rng([f.seed, f.stop, 7])
-    # Canes bend aside when the arm pushes in (as a real bush's do): they hide, they do not block.
-    for k, c in enumerate(f.canes):
-        ET.SubElement(
-            world,
-            "geom",
-            name=f"cane{k}",
-            type="capsule",
-            fromto=fmt([*c.p0, *c.p1]),
-            size=f"{c.radius_m:.5g}",
-            rgba="0.36 0.27 0.18 1",
-            **NO_COLLISION,
-        )
-    for k, c in enumerate(f.twigs):
+    rgba = {}
+    for b in f.berries:
+        base = MATURE_RGBA if b.mature else (SEMI_RGBA if b.semi_mature else IMMATURE_RGBA)
+        rgba[b.id] = np.clip(base + np.r_[rng.normal(0, 0.03, 3), 0], 0, 1)
+    for k, c in enumerate(f.twigs):  # the twigs the clusters hang from: they hide, they do not block
         ET.SubElement(
             world,
             "geom",
@@ -416,22 +438,101 @@ def canopy_mjcf(site: Site, f: Field) -> str:
             rgba="0.42 0.36 0.2 1",
             **NO_COLLISION,
         )
-    for b in f.berries:
-        base = MATURE_RGBA if b.mature else (SEMI_RGBA if b.semi_mature else IMMATURE_RGBA)
-        rgba = np.clip(base + np.r_[rng.normal(0, 0.03, 3), 0], 0, 1)
-        # Berries do not block the arm: a cluster gives way on its stem, which the gripper
-        # bench models when the fingers close (sim/gripper_physics.py).
-        ET.SubElement(
-            world,
-            "geom",
-            name=f"berry{b.id}",
-            type="sphere",
-            pos=fmt(b.p),
-            size=f"{b.diameter_m / 2:.5g}",
-            rgba=fmt(rgba),
-            **NO_COLLISION,
-        )
+    canopy_bodies(world, site, f, berry_rgba=rgba)
     return _text(root)
+
+
+CANE_RGBA = "0.36 0.27 0.18 1"
+PHYSICAL_GROUP = "3"  # the stepped copy of the bush: MuJoCo's default options draw groups 0-2 only
+
+
+def canopy_bodies(world: ET.Element, site: Site, f: Field, berry_rgba: dict | None = None) -> None:
+    """The stop's canes and clusters as bodies on spring joints (sim/canopy_physics.py). With
+    `berry_rgba` they are drawn and touch nothing (canopy_mjcf); without, they are the copy
+    the robot's model steps: hidden, in contact with the arm and the gripper. Both copies have
+    the same joints in the same order, so the drawn one takes the stepped one's positions."""
+    mech = site.canopy.mechanics
+    drawn = berry_rgba is not None
+    look = NO_COLLISION if drawn else {**BUSH_COLLISION, "group": PHYSICAL_GROUP}
+    for k, cane in enumerate(f.canes):
+        cane_chain(world, f"cane{k}", cane, mech, {**look, "rgba": CANE_RGBA} if drawn else look)
+    for c in f.clusters:
+        arm = float(np.linalg.norm(c.centroid - c.top))
+        stiffness = cluster_sway_stiffness(arm)
+        inertia = BERRY_MASS_KG * len(c.berries) * arm**2
+        body = ET.SubElement(world, "body", name=f"cluster{c.id}", pos=fmt(c.top), gravcomp="1")
+        ET.SubElement(
+            body,
+            "joint",
+            name=f"cluster{c.id}",
+            type="ball",
+            stiffness=f"{stiffness:.6g}",
+            damping=f"{joint_damping(stiffness, max(inertia, 1e-9), CLUSTER_SWAY_DAMPING):.6g}",
+        )
+        for i in c.berries:
+            b = f.berries[i]
+            ET.SubElement(
+                body,
+                "geom",
+                name=f"berry{b.id}",
+                type="sphere",
+                pos=fmt(b.p - c.top),
+                size=f"{b.diameter_m / 2:.5g}",
+                mass=f"{BERRY_MASS_KG}",
+                **({**look, "rgba": fmt(berry_rgba[b.id])} if drawn else look),
+            )
+
+
+def cane_chain(world: ET.Element, name: str, cane, mech, look: dict) -> None:
+    """A cane from its crown up: the stump, then `cane_segments` capsules, each on two hinges
+    across the cane at the middle of the segment it stands for (sim/canopy_physics.py)."""
+    length = float(np.linalg.norm(cane.p1 - cane.p0))
+    up = (cane.p1 - cane.p0) / length
+    n = mech.cane_segments
+    seg = length / n
+    frame = np.column_stack([frame_with_axis(up), up])
+    stiffness = cane_joint_stiffness(mech.cane_modulus_pa, cane.radius_m, seg)
+    inertias = chain_inertias(cane.radius_m, length, n, mech.wood_density_kg_m3)
+    size, density = f"{cane.radius_m:.5g}", f"{mech.wood_density_kg_m3:g}"
+    ET.SubElement(
+        world,
+        "geom",
+        name=f"{name}_stump",
+        type="capsule",
+        fromto=fmt([*cane.p0, *(cane.p0 + up * seg / 2)]),
+        size=size,
+        **look,
+    )
+    parent, pos, quat = world, cane.p0 + up * seg / 2, quat_wxyz(frame)
+    for i in range(n):
+        body = ET.SubElement(parent, "body", name=f"{name}_{i}", pos=fmt(pos), gravcomp="1")
+        if quat is not None:
+            body.set("quat", fmt(quat))
+        armature = stabilising_armature(stiffness, inertias[i], TIMESTEP_S)
+        damping = joint_damping(stiffness, inertias[i] + armature, mech.damping_ratio)
+        for axis, label in (("1 0 0", "x"), ("0 1 0", "y")):
+            ET.SubElement(
+                body,
+                "joint",
+                name=f"{name}_{i}{label}",
+                type="hinge",
+                axis=axis,
+                stiffness=f"{stiffness:.6g}",
+                damping=f"{damping:.6g}",
+                armature=f"{armature:.6g}",
+            )
+        top = seg if i < n - 1 else seg / 2
+        ET.SubElement(
+            body,
+            "geom",
+            name=f"{name}_{i}",
+            type="capsule",
+            fromto=fmt([0, 0, 0, 0, 0, top]),
+            size=size,
+            density=density,
+            **look,
+        )
+        parent, pos, quat = body, np.array([0.0, 0.0, top]), None
 
 
 def leaf_geoms(asset: ET.Element, world: ET.Element, f: Field) -> dict[str, bytes]:

@@ -150,11 +150,13 @@ class CameraRenderer:
         )
 
     def _update(self) -> None:
-        """The robot's model as it stands, then the canopy's geoms that the camera can see:
-        MuJoCo leaves out a geom of zero alpha, and one whose bounding sphere lies outside the
-        view would draw no pixel (the eye-in-hand camera sees a few hundred of ~7000)."""
+        """The robot's model as it stands (its stepped copy of the bush is in a group MuJoCo's
+        default options do not draw), then the drawn canopy's geoms, posed as the stepped
+        ones stand, that the camera can see: MuJoCo leaves out a geom of zero alpha, and one
+        whose bounding sphere lies outside the view would draw no pixel."""
         self._gl.make_current()
         world = self.world
+        world.pose_canopy()
         mujoco.mjv_updateScene(
             world.model, world.data, self._option, None, self._camera, mujoco.mjtCatBit.mjCAT_ALL, self._scene
         )

@@ -3,7 +3,7 @@ and simulated time. Deterministic for a (site, seed, stop)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import mujoco
 import numpy as np
@@ -12,15 +12,17 @@ from ..devices.camera_model import load_camera_model
 from ..robot import Robot
 from ..robot.actuator_profile import STREAM_HZ, ProfileFollower
 from ..site import Site
+from .canopy_contact import CanopyContacts
 from .field import Field, generate_field
 from .gripper_physics import R_WORLD_TOOL, GripperBench, in_the_jaws
 from .kinematic_error import SimulatedArm, exact_arm
-from .mjcf import scene_mjcf
+from .mjcf import CLIP_EXTENT_M, scene_mjcf
 
 CONTROL_HZ = STREAM_HZ
 # The arm counts as at rest below this joint speed (rad/s, m/s): with its setpoint still and
 # nothing in contact, the world would not change if stepped, and time advances without it.
 REST_SPEED = 1e-5
+OUT_OF_VIEW_M = 100 * CLIP_EXTENT_M  # past the cameras' far planes (50 times the extent)
 
 
 @dataclass(frozen=True)
@@ -85,9 +87,23 @@ class SimWorld:
         self.berry_of_geom = np.full(self.canopy_model.ngeom, -1, int)
         self.geom_of_berry = np.array([self.canopy_model.geom(f"berry{b.id}").id for b in self.field.berries], int)
         self.berry_of_geom[self.geom_of_berry] = np.arange(len(self.field.berries))
+        # the stepped bush (sim/mjcf.py canopy_bodies): its joints follow the arm's, in the
+        # drawn copy's order; its berries collide with the arm until shed or held by the bench
+        first = self.model.joint(self.canopy_model.joint(0).name).qposadr[0] if self.canopy_model.njnt else 0
+        self.canopy_qpos = slice(int(first), int(first) + self.canopy_model.nq)
+        self._posed = self.data.qpos[self.canopy_qpos].copy()
+        self.stepped_berry_geom = np.array([self.model.geom(f"berry{b.id}").id for b in self.field.berries], int)
+        self.contacts = CanopyContacts(
+            self.model,
+            f"{robot.names[0]}_link",
+            self.stepped_berry_geom,
+            [b.detach_force_n for b in self.field.berries],
+            site.canopy.mechanics.arm_contact_threshold_n,
+        )
         self.rng = np.random.default_rng([seed, stop, 0x5E75])
         self.gripper_bench: GripperBench | None = None
         self.picked: set[int] = set()  # berries detached and in the net
+        self.lost: set[int] = set()  # berries the arm or the gripper knocked off the bush
         self.skipped_ticks = 0  # control periods advanced without stepping (at_rest)
         self.grasps: list[GraspRecord] = []
 
@@ -113,10 +129,40 @@ class SimWorld:
             self.data.time += dt  # stepping would change nothing: the gripper's bench is its own physics
             self.skipped_ticks += 1
         else:
-            mujoco.mj_step(self.model, self.data, nstep=self.steps_per_tick)
+            self._step(self.steps_per_tick)
         if self.gripper_bench is not None:
             self.gripper_bench.step(dt)
             self.data.ctrl[self.finger_act] = self.gripper_bench.finger_position()
+
+    def _step(self, n: int) -> None:
+        """n physics steps, the arm's contacts with the bush read after each."""
+        for _ in range(n):
+            mujoco.mj_step(self.model, self.data)
+            if self.data.ncon:
+                self._shed(self.contacts.after_step(self.model, self.data))
+            else:
+                self.contacts.quiet(self.time)
+
+    def _shed(self, berries: list[int]) -> None:
+        """Berries a contact knocked off: they stop colliding and drop out of every view."""
+        if berries:
+            self._collide(berries, False)
+            for k in berries:
+                self._hide(k)
+            self.lost.update(berries)
+
+    def _hide(self, k: int) -> None:
+        # geom_pos is in its cluster's frame: this far along any direction is past every clip plane
+        self.canopy_model.geom_pos[self.geom_of_berry[k]] = [0.0, 0.0, -OUT_OF_VIEW_M]
+        self._posed[:] = np.nan  # posed again before the next frame
+
+    def pose_canopy(self) -> None:
+        """The drawn bush where the stepped one stands, before a frame."""
+        q = self.data.qpos[self.canopy_qpos]
+        if not np.array_equal(q, self._posed):
+            self.canopy_data.qpos[:] = q
+            mujoco.mj_kinematics(self.canopy_model, self.canopy_data)
+            self._posed = q.copy()
 
     def at_rest(self) -> bool:
         """The arm still, its setpoint still, the fingers where their actuators hold them, and
@@ -182,14 +228,17 @@ class SimWorld:
         return self.arm.robot.fk(self.data.qpos[self.qpos_adr])
 
     def begin_grasp(self, seed: int, unloaded_a: np.ndarray) -> None:
-        """Hand the berries in the jaws to a gripper bench (see SimGripper)."""
+        """Hand the berries in the jaws, where the approach left them, to a gripper bench (see
+        SimGripper); while it holds them they touch nothing in the world."""
         T = self.tool_pose()
-        left = [b for b in self.field.berries if b.id not in self.picked]
+        where = self.data.geom_xpos[self.stepped_berry_geom]
+        left = [replace(b, p=where[k].copy()) for k, b in enumerate(self.field.berries) if b.id not in self.gone]
         contents = in_the_jaws(self.robot.model, T, left, self.field.clusters)
         gravity = R_WORLD_TOOL @ T[:3, :3].T @ self.model.opt.gravity
         self.gripper_bench = GripperBench(
             self.robot.model, seed, grasp=contents, gravity_world=gravity, unloaded_a=unloaded_a
         )
+        self._collide([b.id for b in contents.berries], False)
 
     def end_grasp(self) -> None:
         bench, self.gripper_bench = self.gripper_bench, None
@@ -197,9 +246,20 @@ class SimWorld:
             return
         detached = [bb.berry.id for bb, on in zip(bench.berries, bench.attached) if not on]
         self.picked.update(detached)
-        self.canopy_model.geom_pos[self.geom_of_berry[detached], 2] = self.field.ground_z_m - 1.0  # out of every view
-        mujoco.mj_kinematics(self.canopy_model, self.canopy_data)
+        for k in detached:
+            self._hide(k)
+        self._collide([bb.berry.id for bb, on in zip(bench.berries, bench.attached) if on], True)
         self.grasps.append(GraspRecord(self.time, tuple(bb.berry.id for bb in bench.berries), tuple(detached)))
+
+    @property
+    def gone(self) -> set[int]:
+        """Berries off the bush: in the net, or knocked off by the arm."""
+        return self.picked | self.lost
+
+    def _collide(self, berries, on: bool) -> None:
+        g = self.stepped_berry_geom[np.asarray(berries, int)]
+        self.model.geom_contype[g] = 0
+        self.model.geom_conaffinity[g] = 1 if on else 0
 
     # -- cameras ----------------------------------------------------------------------------
     def camera_pose(self, name: str) -> np.ndarray:

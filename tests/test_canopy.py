@@ -1,0 +1,225 @@
+"""The bush pushes back: canes bend as beams, clusters shed the berries a contact pulls harder
+than their pedicels hold, the arm's contacts are collision events, and the drawn bush stands
+where the stepped one does."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from xml.etree import ElementTree as ET
+
+import mujoco
+import numpy as np
+import pytest
+
+from clasp_cli.harvest.flow import APPROACH_STANDOFF_M
+from clasp_cli.perception.canopy_map import CanopyMap, row_box
+from clasp_cli.planning.clearance import SweptClearance
+from clasp_cli.planning.grasp import plan_grasp
+from clasp_cli.sim.adapters import SimCamera
+from clasp_cli.sim.canopy_contact import CanopyContacts
+from clasp_cli.sim.canopy_physics import beam_deflection_m
+from clasp_cli.sim.field import Cane, Field, generate_field
+from clasp_cli.sim.mjcf import ARM_COLLISION, BUSH_COLLISION, cane_chain, canopy_bodies, palm_back_m
+from clasp_cli.sim.snapshot import scan_configuration
+from clasp_cli.sim.world import SimWorld
+
+
+def _scene(build, pusher_radius: float, pusher_start: np.ndarray, pusher_quat: str = "1 0 0 0"):
+    """A model with what `build` adds to its world body and a kinematic capsule (a mocap
+    body, as stiff as the arm under its servos) that the test moves."""
+    root = ET.Element("mujoco")
+    ET.SubElement(root, "compiler", angle="radian", autolimits="true")
+    ET.SubElement(root, "option", timestep="0.002", integrator="implicitfast")
+    world = ET.SubElement(root, "worldbody")
+    build(world)
+    pusher = ET.SubElement(
+        world, "body", name="pusher", mocap="true", pos=" ".join(map(str, pusher_start)), quat=pusher_quat
+    )
+    ET.SubElement(pusher, "geom", type="capsule", fromto="0 0 -0.15 0 0 0.15", size=str(pusher_radius), **ARM_COLLISION)
+    model = mujoco.MjModel.from_xml_string(ET.tostring(root, encoding="unicode"))
+    return model, mujoco.MjData(model)
+
+
+def _move(model, data, start, end, seconds, hold_s=0.0, each_step=None):
+    """The pusher from start to end at a steady speed, then held there."""
+    steps = int(seconds / model.opt.timestep)
+    for k in range(steps + int(hold_s / model.opt.timestep)):
+        data.mocap_pos[0] = start + (end - start) * min(1.0, (k + 1) / steps)
+        mujoco.mj_step(model, data)
+        if each_step is not None:
+            each_step()
+
+
+def _push_force(model, data) -> np.ndarray:
+    """The world-frame force of every contact on the pusher's geom, summed (on the pusher)."""
+    total, f = np.zeros(3), np.zeros(6)
+    pusher_geom = model.body("pusher").geomadr[0]
+    for i in range(data.ncon):
+        c = data.contact[i]
+        mujoco.mj_contactForce(model, data, i, f)
+        fw = c.frame.reshape(3, 3).T @ f[:3]  # on geom2, from geom1
+        total += fw if c.geom2 == pusher_geom else -fw
+    return total
+
+
+@pytest.mark.parametrize("radius_mm", [7.0, 12.0])  # a young cane and an old one (sim/field.py's range)
+def test_a_cane_pushed_at_a_point_deflects_as_the_beam_formula_says(tifton, radius_mm):
+    mech = tifton.canopy.mechanics
+    length, at = 1.2, 0.8  # the push 4 segments up: the chain's midpoint joints are 1.6% short there
+    cane = Cane(np.zeros(3), np.array([0.0, 0.0, length]), radius_mm / 1000)
+    r_push, depth = 0.03, 0.02
+    start = np.array([-(cane.radius_m + r_push + 0.01), 0.0, at])
+    across = "0.7071068 0.7071068 0 0"  # the capsule lying along y, across the cane
+    model, data = _scene(lambda w: cane_chain(w, "cane", cane, mech, BUSH_COLLISION), r_push, start, across)
+    end = start + np.array([0.01 + depth, 0.0, 0.0])
+    _move(model, data, start, end, seconds=1.0, hold_s=6.0)
+    force = -_push_force(model, data)  # on the cane
+    # where the cane's axis is at height `at`: in the segment whose joint lies below it
+    seg = length / mech.cane_segments
+    i = int(at / seg - 0.5)
+    body = model.body(f"cane_{i}").id
+    point = data.xpos[body] + data.xmat[body].reshape(3, 3) @ np.array([0.0, 0.0, at - (i + 0.5) * seg])
+    deflection = point[0]
+    assert force[0] > 0.05  # it pushed
+    assert deflection == pytest.approx(beam_deflection_m(force[0], at, mech.cane_modulus_pa, cane.radius_m), rel=0.05)
+    assert abs(point[1]) < 1e-3 * deflection + 1e-6  # bent in the plane it was pushed in
+
+
+def _one_cluster_field(site, seed: int = 3) -> tuple[Field, object]:
+    f = generate_field(site, seed)
+    c = max(f.clusters, key=lambda c: len(c.berries))
+    return replace(f, clusters=[c], canes=[], twigs=[], leaves=[]), c
+
+
+def _sweep(site, detach_n: np.ndarray):
+    """A forearm-sized capsule swept sideways through the cluster at its centroid's height:
+    the berries shed, and the strongest contact force each berry felt while on the cluster
+    (read apart from the monitor, contact by contact)."""
+    f, c = _one_cluster_field(site)
+    start = c.centroid + np.array([0.0, -0.12, 0.0])
+    model, data = _scene(lambda w: canopy_bodies(w, site, f), 0.03, start)
+    geoms = np.array([model.geom(f"berry{i}").id for i in c.berries])
+    contacts = CanopyContacts(model, "pusher", geoms, detach_n, threshold_n=3.0)
+    shed: list[int] = []
+    pull = np.zeros(len(geoms))
+    f6 = np.zeros(6)
+
+    def each_step():
+        for i in range(data.ncon):
+            k = np.flatnonzero((geoms == data.contact[i].geom1) | (geoms == data.contact[i].geom2))
+            if k.size:
+                mujoco.mj_contactForce(model, data, i, f6)
+                pull[k[0]] = max(pull[k[0]], np.linalg.norm(f6[:3]))
+        for k in contacts.after_step(model, data):
+            model.geom_contype[geoms[k]] = model.geom_conaffinity[geoms[k]] = 0
+            shed.append(k)
+
+    _move(model, data, start, start + np.array([0.0, 0.24, 0.0]), seconds=1.2, hold_s=0.3, each_step=each_step)
+    return shed, pull, contacts.log
+
+
+def test_a_swept_cluster_loses_the_berries_the_contact_pulls_off_and_keeps_the_others(tifton):
+    f, c = _one_cluster_field(tifton)
+    n = len(c.berries)
+    _, pull, _ = _sweep(tifton, np.full(n, 1e3))  # nothing comes off: how hard each was pulled
+    touched = np.flatnonzero(pull > 0.05)
+    assert touched.size >= 4
+    weak = touched[::2]
+    detach = np.full(n, 3 * pull.max())  # more than any contact gave
+    detach[weak] = 0.3 * pull[weak]
+    shed, pull_again, log = _sweep(tifton, detach)
+    assert len(shed) == len(set(shed))  # each once
+    assert set(shed) == set(np.flatnonzero(pull_again > detach).tolist())  # those pulled past their force
+    assert set(shed) <= set(weak.tolist())  # no berry that held more than any contact gave
+    assert len(shed) >= len(weak) / 2  # the others only when the cluster swung away from the forearm
+    assert log.stretches or log.touching  # the forearm's contact was recorded
+
+
+def test_the_drawn_bush_stands_where_the_stepped_one_does(robot, tifton):
+    w = SimWorld(robot, tifton, seed=5)
+    cane = w.model.joint("cane0_2x")
+    w.data.qpos[cane.qposadr[0]] = 0.2  # a cane bent over at its third joint
+    ball = w.model.joint("cluster0").qposadr[0]
+    w.data.qpos[ball : ball + 4] = [np.cos(0.3), np.sin(0.3), 0.0, 0.0]  # a cluster swung aside
+    mujoco.mj_kinematics(w.model, w.data)
+    w.pose_canopy()
+    for name in ("cane0_5", "cluster0"):
+        stepped, drawn = w.data.body(name).xpos, w.canopy_data.body(name).xpos
+        assert np.allclose(stepped, drawn, atol=1e-12)
+    moved = w.canopy_data.geom(f"berry{w.field.clusters[0].berries[-1]}").xpos
+    assert not np.allclose(moved, w.field.berries[w.field.clusters[0].berries[-1]].p, atol=1e-3)
+
+
+def test_the_arm_driven_into_a_thick_cane_is_a_collision_event_on_the_cane(robot, tifton):
+    """A cane placed across the tool's path as the extension drives out: the arm strikes it."""
+    field = replace(generate_field(tifton, 2), berries=[], clusters=[], leaves=[], twigs=[], canes=[])
+    q = np.array([0.0, 0.1, 0.05, 0.0, 0.0, 0.0])
+    probe = SimWorld(robot, tifton, seed=2, field=field, q0=q)
+    T = probe.tool_pose()
+    reach = T[:3, :3] @ np.array([0.0, 0.0, 1.0])  # the tool's approach axis
+    p = T[:3, 3] + 0.12 * reach
+    cane = Cane(np.array([p[0], p[1], field.ground_z_m]), np.array([p[0], p[1], p[2] + 0.4]), 0.015)
+    w = SimWorld(robot, tifton, seed=2, field=replace(field, canes=[cane]), q0=q)
+    w.command(q + np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]))
+    w.run_until(w.time + 3.0)
+    events = w.contacts.log.events(w.contacts.log.since(-1.0))
+    assert events, "the arm went through a 30 mm cane"
+    assert {e.struck for e in events} == {"cane"}
+    assert max(e.peak_n for e in events) > tifton.canopy.mechanics.arm_contact_threshold_n
+
+
+def test_the_wrist_ends_behind_the_palm_and_leaves_the_jaws_open(robot, tifton):
+    """The jaws are where the cluster goes: the last link stops at the palm's back face."""
+    w = SimWorld(robot, tifton, seed=1, q0=np.array([0.2, 0.3, 0.1, 0.2, -0.3, 0.4]))
+    tool = w.data.body("tool")
+    R, t = tool.xmat.reshape(3, 3), tool.xpos
+    g = w.data.geom("wrist_yaw_geom")
+    axis = g.xmat.reshape(3, 3)[:, 2]
+    half, radius = w.model.geom("wrist_yaw_geom").size[1], w.model.geom("wrist_yaw_geom").size[0]
+    ends = [R.T @ (g.xpos + s * half * axis - t) for s in (-1, 1)]
+    assert max(e[2] for e in ends) + radius <= -palm_back_m(robot.model) + 1e-9
+
+
+def test_the_aware_planner_goes_round_a_thick_cane_across_the_straight_approach(robot, tifton):
+    """A cluster with a 24 mm cane standing on its straight approach line, behind the approach
+    pose where the wrist and forearm pass: the map the global frame and a look build shows the
+    cane, and the aware planner turns the approach so that its swept volume clears it."""
+    field = generate_field(tifton, 4)
+    reach = [c for c in field.clusters if scan_configuration(robot, c.centroid) is not None]
+    c = reach[0]
+    bare = replace(field, canes=[], leaves=[])
+    length, width = c.length_m, c.width_m
+    straight = plan_grasp(robot, c.centroid, c.axis, length, width, np.zeros(6), APPROACH_STANDOFF_M)
+    assert straight.ok
+    T = robot.fk(straight.q_harvest)
+    p = T[:3, 3] - 0.18 * T[:3, 2]  # 18 cm back along the approach: the wrist and forearm's path
+    cane = Cane(np.array([p[0], p[1], bare.ground_z_m]), np.array([p[0], p[1], p[2] + 0.5]), 0.012)
+    w = SimWorld(robot, tifton, seed=4, field=replace(bare, canes=[cane]))
+    cmap = CanopyMap(row_box(tifton.canopy))
+    glob = SimCamera(w, "global", labels=False)
+    eye = SimCamera(w, "eye_in_hand", scale=0.5, labels=False)
+    try:
+        cmap.integrate(glob.grab())
+        w.set_configuration(scan_configuration(robot, c.centroid))
+        cmap.integrate(eye.grab())
+    finally:
+        glob.close()
+        eye.close()
+    clearance = SweptClearance(
+        robot,
+        cmap.state_at,
+        tifton.eye_in_hand_camera.T,
+        APPROACH_STANDOFF_M,
+        (c.centroid, max(length, width) / 2 + 0.03),
+        cmap.voxel_m,
+    )
+    aware = plan_grasp(robot, c.centroid, c.axis, length, width, np.zeros(6), APPROACH_STANDOFF_M, clearance)
+    assert aware.ok
+
+    def in_cane(q):  # swept samples inside the true cane (its axis within its radius)
+        pts = clearance.points(q)
+        return int(np.sum(np.hypot(pts[:, 0] - p[0], pts[:, 1] - p[1]) < cane.radius_m))
+
+    assert in_cane(straight.q_harvest) > 0  # the straight approach would strike it
+    assert in_cane(aware.q_harvest) == 0
+    assert clearance.cost(aware.q_harvest) < clearance.cost(straight.q_harvest)
