@@ -207,7 +207,7 @@ def test_the_aware_planner_goes_round_a_thick_cane_across_the_straight_approach(
         eye.close()
     clearance = SweptClearance(
         robot,
-        cmap.state_at,
+        cmap.obstacles_at,
         tifton.eye_in_hand_camera.T,
         APPROACH_STANDOFF_M,
         (c.centroid, max(length, width) / 2 + 0.03),

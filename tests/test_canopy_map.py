@@ -59,3 +59,13 @@ def test_what_a_later_view_cannot_see_keeps_what_an_earlier_saw(wall_map):
     assert wall_map.state_at(np.array([[0.405, 0.0, 0.0]]))[0] in (FREE, OCCUPIED)  # seen by both
     assert wall_map.state_at(np.array([[0.605, 0.0, 0.0]]))[0] == OCCUPIED  # the first view's wall
     assert wall_map.state_at(np.array([[2.0, 0.0, 0.0], [-5.0, 0.0, 0.0]])).tolist() == [UNKNOWN, UNKNOWN]  # outside
+
+
+def test_a_detected_berry_is_an_obstacle_to_plan_round_though_not_canopy():
+    m = CanopyMap(MapBox(np.array([0.2, -0.4, -0.4]), 0.8))
+    m.integrate(_wall_frame(0.6), berry_boxes=[(70, 50, 89, 69)])
+    at_berry = np.array([[0.6, 0.0, 0.0]])
+    assert m.state_at(at_berry)[0] != OCCUPIED
+    assert m.obstacles_at(at_berry)[0] == OCCUPIED
+    assert m.obstacles_at(np.array([[0.605, 0.2, 0.0]]))[0] == OCCUPIED  # the wall beside it
+    assert m.obstacles_at(np.array([[0.4, 0.1, 0.0]]))[0] == FREE  # the air before the wall

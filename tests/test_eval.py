@@ -124,8 +124,16 @@ def test_a_tiny_evaluation_end_to_end_on_local_ray(tmp_path):
         "WHERE kind = 'cluster' AND presented"
     ).fetchone()
     assert clusters == (oracle["clusters_presented"], oracle["clusters_grasped"])
-    for name in ("report.json", "success-tifton.png", "paired-tifton.png", "reasons-tifton.png"):
+    for name in ("report.json", "success-tifton.png", "paired-tifton.png", "reasons-tifton.png", "canopy-tifton.png"):
         assert (out / name).is_file()
+    # what the arm met in the bush, pooled from the cluster rows
+    events = db.execute(
+        f"SELECT sum(arm_contacts), count(*) FROM read_parquet('{figures['results']}') "
+        "WHERE kind = 'cluster' AND variant = 'oracle'"
+    ).fetchone()
+    assert oracle["arm_contacts"] == events[0]
+    assert oracle["arm_contacts_per_cluster"] == pytest.approx(events[0] / events[1])
+    assert 0.0 <= oracle["collateral_lost_frac"] <= 1.0
     # again: the finished sessions are not run again, the failed ones are
     again = json.loads(CliRunner().invoke(cli, args).stdout)
     assert (again["sessions_run"], again["sessions_skipped"], again["sessions_failed"]) == (2, 2, 2)

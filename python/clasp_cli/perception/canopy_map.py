@@ -7,8 +7,9 @@ over the bush. Each frame's depth is integrated along its rays: a voxel a ray pa
 is free (distance positive), one within `trunc` behind a surface is occupied, and one no ray
 reached, or only more than `trunc` behind a surface, stays unknown. A voxel holding a surface
 counts as occupied too (SURFACE_TSDF). Pixels inside a detected
-berry's box are left out of the volume (a berry is the target, not an obstacle) and give that
-berry's point instead."""
+berry's box are left out of the volume and give that berry's point instead: the berries are
+not canopy (the voxels whose centres those pixels see stay as other rays leave them, often
+unknown), and a planner takes them as obstacles apart (obstacles_at)."""
 
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ UNKNOWN, FREE, OCCUPIED = 0, 1, 2
 VOXEL_M = 0.02  # a cane is 14-24 mm across, a berry 12-18 mm, a leaf 60 mm long
 TRUNC_VOXELS = 2.0  # the occupied band behind a surface, in voxels (Open3D's usual 2-3)
 MAX_DEPTH_M = 3.0  # depth beyond this is the next row or the sky, not this bush
+BERRY_REACH_VOXELS = 1.0  # a swept point this near a detected berry's point would brush it
 # a voxel is occupied from the surface half a voxel in front of its centre on (the voxel that
 # holds a leaf's surface, not only those behind it), in the volume's tsdf units (of trunc)
 SURFACE_TSDF = 0.5 / TRUNC_VOXELS
@@ -128,6 +130,18 @@ class CanopyMap:
         out = np.full(len(ijk), UNKNOWN, np.uint8)
         s = self.states()
         out[inside] = s[ijk[inside, 0], ijk[inside, 1], ijk[inside, 2]]
+        return out
+
+    def obstacles_at(self, points: np.ndarray) -> np.ndarray:
+        """state_at, with the voxels of the detected berries (and their neighbours: a berry is
+        most of a voxel across, its cluster more) occupied too: for a planner, a neighbouring
+        cluster is something to go round, since a brushed berry falls."""
+        out = self.state_at(points)
+        if self.berry_points:
+            from scipy.spatial import cKDTree
+
+            near = cKDTree(np.asarray(self.berry_points)).query(np.asarray(points).reshape(-1, 3))[0]
+            out[near <= BERRY_REACH_VOXELS * self.voxel_m] = OCCUPIED
         return out
 
     def centres(self, ijk: np.ndarray) -> np.ndarray:

@@ -8,7 +8,8 @@ The swept volume of SPEC 5.3's straight insertion, sampled at the map's voxel si
   slides along itself, so what it sweeps is where it ends;
 - the eye-in-hand camera where it ends.
 Samples near the target cluster are left out (the gripper is meant to meet it). An occupied
-voxel costs 1, an unknown one UNKNOWN_COST (it may hide a cane as well as air)."""
+voxel (a cane, a leaf, a neighbouring cluster's berry: CanopyMap.obstacles_at) costs 1, an
+unknown one UNKNOWN_COST (it may hide a cane as well as air)."""
 
 from __future__ import annotations
 

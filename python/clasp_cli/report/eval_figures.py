@@ -1,6 +1,6 @@
 """An evaluation's figures: each seed's success rate by variant (a strip plot with the pooled
-rate and its interval), the paired differences per seed, and why presented clusters were not
-grasped, stacked by variant."""
+rate and its interval), the paired differences per seed, why presented clusters were not
+grasped, stacked by variant, and the arm's collisions and the berries it knocked off."""
 
 from __future__ import annotations
 
@@ -16,7 +16,8 @@ from ..sessions.report import per_seed_success  # noqa: E402
 
 
 def evaluation_figures(folder: Path, rows: list[dict], report: dict) -> list[str]:
-    """success.png, paired.png (with two variants or more) and reasons.png; their names."""
+    """success.png, paired.png (with two variants or more), reasons.png and, where the rows
+    know what the arm met in the bush, canopy.png; their names."""
     written = []
     for site, site_report in report.items():
         mine = [r for r in rows if r["site"] == site]
@@ -26,7 +27,28 @@ def evaluation_figures(folder: Path, rows: list[dict], report: dict) -> list[str
         if len(names) > 1:
             written.append(_paired_differences(folder / f"paired-{site}.png", site, site_report, by_variant))
         written.append(_reasons(folder / f"reasons-{site}.png", site, site_report))
+        if any(v["arm_contacts"] is not None for v in site_report["variants"].values()):
+            written.append(_canopy(folder / f"canopy-{site}.png", site, site_report))
     return written
+
+
+def _canopy(path: Path, site: str, site_report: dict) -> str:
+    """Per variant: the arm's collision events per served cluster, and the berries it knocked
+    off as a share of those on the presented clusters, with the session-bootstrap interval."""
+    names = [n for n, v in site_report["variants"].items() if v["arm_contacts"] is not None]
+    figs = [site_report["variants"][n] for n in names]
+    fig, (a, b) = plt.subplots(1, 2, figsize=(3.0 + 2.0 * len(names), 3.6))
+    a.bar(names, [f["arm_contacts_per_cluster"] for f in figs], color="#8d6e63")
+    a.set_ylabel("collision events per served cluster")
+    lost = [100 * (f["collateral_lost_frac"] or 0.0) for f in figs]
+    errors = [
+        [max(0.0, x - 100 * f["collateral_ci95"][0]) if f["collateral_ci95"] else 0.0 for x, f in zip(lost, figs)],
+        [max(0.0, 100 * f["collateral_ci95"][1] - x) if f["collateral_ci95"] else 0.0 for x, f in zip(lost, figs)],
+    ]
+    b.bar(names, lost, yerr=errors, capsize=4, color="#c62828")
+    b.set_ylabel("berries knocked off by the arm (% of presented)")
+    fig.suptitle(f"{site}: what the arm met in the bush", fontsize=10)
+    return _saved(fig, path)
 
 
 def _success_strip(path: Path, site: str, site_report: dict, by_variant: dict) -> str:
@@ -50,10 +72,7 @@ def _success_strip(path: Path, site: str, site_report: dict, by_variant: dict) -
     ax.set_ylabel("clusters grasped of presented, per seed (%)")
     ax.set_ylim(-2, 102)
     ax.set_title(f"{site}: success per seed (dots);\npooled, with its Wilson 95% interval (bar)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path.name
+    return _saved(fig, path)
 
 
 def _paired_differences(path: Path, site: str, site_report: dict, by_variant: dict) -> str:
@@ -71,10 +90,7 @@ def _paired_differences(path: Path, site: str, site_report: dict, by_variant: di
     ax.set_xticks(range(len(pairs)), [f"{c['b']}\nless {c['a']}" for c in pairs])
     ax.set_ylabel("success difference per seed (points)")
     ax.set_title(f"{site}: differences per seed (dots);\npooled, paired-bootstrap 95% interval (bar)", fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path.name
+    return _saved(fig, path)
 
 
 def _reasons(path: Path, site: str, site_report: dict) -> str:
@@ -94,6 +110,10 @@ def _reasons(path: Path, site: str, site_report: dict) -> str:
     ax.set_title(f"{site}: why clusters were not grasped", fontsize=9)
     if reasons:  # below the bars, not over them
         ax.legend(fontsize=7, loc="upper center", bbox_to_anchor=(0.5, -0.45), ncol=min(3, len(reasons)))
+    return _saved(fig, path)
+
+
+def _saved(fig, path: Path) -> str:
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
