@@ -412,6 +412,21 @@ def test_an_unknown_motion_is_refused_before_anything_runs(tmp_path):
     assert not (tmp_path / "x").exists()
 
 
+def test_an_aware_session_maps_the_bush_and_counts_its_replanned_approaches(tmp_path):
+    """The same short session with the collision-aware planner: it runs end to end on the
+    stop's canopy map, and its blocked approaches planned anew add up from the rows."""
+    out = tmp_path / "aware"
+    args = ["harvest", "--site", "tifton", "--seed", "1", "--stops", "1", "--clusters", "2", "--planner", "aware"]
+    res = CliRunner().invoke(cli, [*args, "--out", str(out), "--json"], catch_exceptions=False)
+    assert res.exit_code == 0, res.output
+    summary = json.loads(res.stdout)
+    rows = read_session(out)["clusters"]
+    assert summary["approach_replans"] == sum(r["approach_replans"] for r in rows)
+    assert all(r["approach_replans"] <= 1 for r in rows)  # once at most, then a reason
+    blocked_again = [r for r in rows if r["approach_replans"] and r["reason"].startswith("approach blocked")]
+    assert all("1 replanned" in r["reason"] for r in blocked_again)
+
+
 def test_a_database_from_before_the_bush_pushed_back_reads_without_its_figures(session, tmp_path):
     old = older_database(session, tmp_path, "ALTER TABLE clusters DROP COLUMN arm_contacts")
     assert all(c["arm_contacts"] is None for c in read_session(old)["clusters"])

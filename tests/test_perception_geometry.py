@@ -18,10 +18,12 @@ from clasp_cli.perception.geometry import (
 )
 from clasp_cli.perception.local_stage import RING_RADIUS_DIAMETERS, ROUND_RATIO, shape_from_views
 from clasp_cli.planning.grasp import (
+    APPROACH_SWINGS_DEG,
     HANGING,
     admissible,
     approach_axis,
     misalignment,
+    plan_grasp,
     plan_grasp_or_hanging,
     roll_aligning,
 )
@@ -206,6 +208,24 @@ def test_an_axis_the_wrist_cannot_follow_is_served_as_hanging(robot):
         robot, np.array([2.5, 0.0, 0.7]), np.array([0.0, 1.0, 0.0]), 0.06, 0.032, np.zeros(6), 0.08
     )
     assert not far.ok and refused is None and "out of reach" in far.reasons[0]
+
+
+def test_a_blocked_approach_is_planned_anew_round_the_cluster_and_not_tried_again(robot):
+    """The approach the planner took, excluded, gives another (a turn about the cluster axis),
+    to the same harvest position; with every approach excluded, none is left. The arm's boom
+    is the insertion, so task-mode IK pulls every turn back towards the boom's line: the
+    reached approach axes differ by far less than the turns asked for."""
+    centroid, s = np.array([0.9, 0.1, 0.7]), np.array([0.0, 0.0, -1.0])
+    first = plan_grasp(robot, centroid, s, 0.06, 0.03, np.zeros(6), 0.08)
+    assert first.ok and first.approach is not None
+    second = plan_grasp(robot, centroid, s, 0.06, 0.03, np.zeros(6), 0.08, exclude=frozenset({first.approach}))
+    assert second.ok and second.approach != first.approach
+    T1, T2 = robot.fk(first.q_harvest), robot.fk(second.q_harvest)
+    assert np.linalg.norm(T1[:3, 3] - T2[:3, 3]) <= robot.model.ik.position_m
+    assert not np.allclose(first.q_harvest, second.q_harvest, atol=1e-3)  # another way in
+    every = frozenset((swing, sign) for swing in APPROACH_SWINGS_DEG for sign in (1.0, -1.0))
+    none = plan_grasp(robot, centroid, s, 0.06, 0.03, np.zeros(6), 0.08, exclude=every)
+    assert not none.ok and none.reasons == ("no approach left untried",)
 
 
 def test_candidate_regions_group_by_radius():

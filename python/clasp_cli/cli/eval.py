@@ -191,7 +191,7 @@ def _headline(report: dict) -> dict:
     keys = ("success_rate", "success_ci95", "mature_harvested_frac", "mature_ci95", "immature_detached_frac")
     keys += ("immature_ci95", "mature_coverage_frac", "coverage_ci95", "clusters_missed")
     keys += ("clusters_presented", "clusters_grasped", "sessions_failed")
-    keys += ("arm_contacts", "arm_contacts_per_cluster", "collateral_lost_frac", "collateral_ci95")
+    keys += ("arm_contacts", "arm_contacts_per_cluster", "collateral_lost_frac", "collateral_ci95", "approach_replans")
     flat = {
         f"{site}/{name}": {k: v[k] for k in keys} for site, s in report.items() for name, v in s["variants"].items()
     }

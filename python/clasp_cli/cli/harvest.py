@@ -131,6 +131,8 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
             f" ({summary['collateral_lost_frac'] * 100:.1f}% of presented)",
             "",
         )
+    if summary["approach_replans"]:
+        t.add_row("blocked approaches planned anew", str(summary["approach_replans"]), "")
     tp = summary["time_per_cluster_s"]
     phases = ("perception_median", "motion_median", "transit_median", "gripping_median")
     t.add_row(

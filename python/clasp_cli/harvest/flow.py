@@ -50,6 +50,7 @@ MAX_SERVO_REBOOTS = 3  # a session's gripper servos rebooted after a hardware er
 GRIPPING = (Phase.GRASP, Phase.HARVEST)  # where a gripper servo's shutdown is recovered, not a fault
 POSITION_WINDOW = 25  # the finger positions of the last half second of a cycle
 KEEP_OUT_MARGIN_M = 0.03  # beyond the cluster's half extent: what the approach is meant to meet
+MAX_APPROACH_REPLANS = 1  # approaches tried anew after one was blocked (the aware planner)
 
 
 @dataclass
@@ -85,6 +86,7 @@ class ClusterOutcome:
     max_arm_contact_n: float = 0.0
     collateral_mature: int = 0
     collateral_immature: int = 0
+    approach_replans: int = 0  # blocked approaches that the aware planner planned anew
 
     def row(self) -> dict:
         return dict(vars(self))
@@ -122,6 +124,7 @@ class ClusterWork:
     previous_shift_m: float | None = None
     grip: Grip | None = None
     mapped: int = 0  # the look's frames already in the stop's canopy map
+    tried_approaches: frozenset = frozenset()  # GraspPlan.approach of each blocked approach
 
 
 @dataclass
@@ -429,28 +432,12 @@ class HarvestFlow:
         w.out.perception_s += self.dev.clock.now() - w.t_perception - moved
 
     def plan_grasp(self):
-        w, s = self.work, self.work.shape
+        w = self.work
         cmap = self.stop_work.canopy_map
         for frame, dets in list(zip(w.look.frames, w.look.detections))[w.mapped :]:  # the looks, into the map
             cmap.integrate(frame, [d.box for d in dets])
         w.mapped = len(w.look.frames)
-        clearance = None
-        if self.settings.planner == "aware":
-            keep_out = (s.centroid, max(s.length_m, s.width_m) / 2 + KEEP_OUT_MARGIN_M)
-            T_cam = self.site.eye_in_hand_camera.T_believed
-            clearance = SweptClearance(
-                self.robot, cmap.state_at, T_cam, self.settings.standoff_m, keep_out, cmap.voxel_m
-            )
-        w.plan, w.refused = plan_grasp_or_hanging(
-            self.robot,
-            s.centroid,
-            s.axis,
-            s.length_m,
-            s.width_m,
-            self.dev.arm.state().q,
-            self.settings.standoff_m,
-            clearance,
-        )
+        w.plan, w.refused = self._plan()
         if w.plan.admissibility is not None:
             w.out.beta_deg = float(np.degrees(w.plan.admissibility.beta_rad))
             w.out.gamma_deg = float(np.degrees(w.plan.admissibility.gamma_rad))
@@ -460,16 +447,53 @@ class HarvestFlow:
         as_hanging = f" (planned as hanging: the estimated axis was {w.refused.split(':')[0]})" if w.refused else ""
         return Outcome.PLANNED, f"beta {w.out.beta_deg:.1f} deg, gamma {w.out.gamma_deg:.1f} deg{as_hanging}"
 
+    def _plan(self, exclude: frozenset = frozenset()):
+        """The grasp plan for the cluster's estimate from where the arm is, with the aware
+        planner's clearance over the stop's map; approaches in `exclude` left out."""
+        s, cmap = self.work.shape, self.stop_work.canopy_map
+        clearance = None
+        if self.settings.planner == "aware":
+            keep_out = (s.centroid, max(s.length_m, s.width_m) / 2 + KEEP_OUT_MARGIN_M)
+            T_cam, standoff = self.site.eye_in_hand_camera.T_believed, self.settings.standoff_m
+            clearance = SweptClearance(self.robot, cmap.obstacles_at, T_cam, standoff, keep_out, cmap.voxel_m)
+        q = self.dev.arm.state().q
+        return plan_grasp_or_hanging(
+            self.robot, s.centroid, s.axis, s.length_m, s.width_m, q, self.settings.standoff_m, clearance, exclude
+        )
+
     def approach(self):
+        """The staged move to the approach pose, then the straight insertion. The arm held
+        short of the harvest pose has met something the map did not show: with the aware
+        planner it backs out to the approach pose and tries the best approach not yet tried,
+        once (MAX_APPROACH_REPLANS), then gives up with the reason."""
         w, dev = self.work, self.dev
+        while True:
+            t0 = dev.clock.now()
+            arrived = self.mover.through(dev, [("large", w.plan.q_approach), ("short", w.plan.q_harvest)])
+            w.out.motion_s += dev.clock.now() - t0
+            short = np.linalg.norm(self.robot.fk(dev.arm.state().q)[:3, 3] - self.robot.fk(w.plan.q_harvest)[:3, 3])
+            if arrived and short <= APPROACH_TOL_M:
+                return Outcome.AT_HARVEST_POSE, "on the replanned approach" if w.out.approach_replans else ""
+            if not self._replan_approach():
+                again = f", {w.out.approach_replans} replanned" if w.out.approach_replans else ""
+                w.out.outcome, w.out.reason = "failed", f"approach blocked ({short * 1000:.0f} mm short{again})"
+                return Outcome.BLOCKED, w.out.reason
+
+    def _replan_approach(self) -> bool:
+        """Back out along the blocked insertion, and the next best approach (aware planner)."""
+        w, dev = self.work, self.dev
+        if self.settings.planner != "aware" or w.out.approach_replans >= MAX_APPROACH_REPLANS:
+            return False
         t0 = dev.clock.now()
-        arrived = self.mover.through(dev, [("large", w.plan.q_approach), ("short", w.plan.q_harvest)])
+        self.mover.through(dev, [("short", w.plan.q_approach)])
         w.out.motion_s += dev.clock.now() - t0
-        reached = np.linalg.norm(self.robot.fk(dev.arm.state().q)[:3, 3] - self.robot.fk(w.plan.q_harvest)[:3, 3])
-        if not arrived or reached > APPROACH_TOL_M:
-            w.out.outcome, w.out.reason = "failed", f"approach blocked ({reached * 1000:.0f} mm short)"
-            return Outcome.BLOCKED, w.out.reason
-        return Outcome.AT_HARVEST_POSE, ""
+        w.tried_approaches = w.tried_approaches | {w.plan.approach}
+        plan, refused = self._plan(w.tried_approaches)
+        if not plan.ok:
+            return False
+        w.plan, w.refused = plan, refused
+        w.out.approach_replans += 1
+        return True
 
     def grasp(self):
         """Close until both fingers hold the cluster (the cycle pauses there for the harvest),

@@ -25,7 +25,7 @@ CREATE TABLE IF NOT EXISTS clusters (session INTEGER, stop INTEGER, k INTEGER, c
     beta_deg REAL, gamma_deg REAL, mature_total INTEGER, mature_harvested INTEGER, immature_total INTEGER,
     immature_detached INTEGER, t_start REAL, t_end REAL, perception_s REAL, motion_s REAL, gripping_s REAL,
     transit_s REAL, arm_contacts INTEGER, max_arm_contact_n REAL, collateral_mature INTEGER,
-    collateral_immature INTEGER, PRIMARY KEY (session, stop, k));
+    collateral_immature INTEGER, approach_replans INTEGER, PRIMARY KEY (session, stop, k));
 CREATE TABLE IF NOT EXISTS attempts (session INTEGER, stop INTEGER, k INTEGER, t_start REAL, t_end REAL,
     termination TEXT, grasped INTEGER, transitions TEXT);
 CREATE TABLE IF NOT EXISTS transitions (session INTEGER, t REAL, stop INTEGER, k INTEGER, source TEXT, target TEXT,
@@ -60,6 +60,7 @@ CLUSTER_FIELDS = (
     "gripping_s",
     "transit_s",
     *CANOPY_FIELDS,
+    "approach_replans",
 )
 
 
@@ -70,7 +71,8 @@ class SessionRecords:
         self.db.execute("PRAGMA journal_mode=WAL")
         self.db.executescript(SCHEMA)
         # a database of an earlier version lacks the columns added since
-        added = (("sessions", "last_wall"), ("clusters", "transit_s"), *(("clusters", c) for c in CANOPY_FIELDS))
+        added = (("sessions", "last_wall"), ("clusters", "transit_s"), ("clusters", "approach_replans"))
+        added += tuple(("clusters", c) for c in CANOPY_FIELDS)
         for table, column in added:
             if column not in {row[1] for row in self.db.execute(f"PRAGMA table_info({table})")}:
                 self.db.execute(f"ALTER TABLE {table} ADD COLUMN {column} REAL")
@@ -217,7 +219,7 @@ def read_session(path: Path) -> dict:
     db.close()
     for c in out["clusters"]:
         c["candidate"] = json.loads(c["candidate"]) if c["candidate"] else None
-        for key in ("transit_s", *CANOPY_FIELDS):
+        for key in ("transit_s", "approach_replans", *CANOPY_FIELDS):
             c.setdefault(key, None)  # a database of an earlier version
     return out
 

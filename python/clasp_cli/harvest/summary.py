@@ -17,6 +17,11 @@ def _median(values) -> float | None:
     return float(np.median(v)) if v else None
 
 
+def _total(values) -> int | None:
+    v = [x for x in values if x is not None]
+    return int(sum(v)) if v else None
+
+
 def is_presented(truth_cluster: int | None, has_truth: bool) -> bool:
     """A served candidate presents a cluster when the simulator matches it to one; on the
     robot nothing can tell a spurious candidate, so every one served counts."""
@@ -68,6 +73,8 @@ def summarise(
         "cycle_s_mean": float(np.mean(cycle_s)) if cycle_s else None,
         "motion_s_median": _median([c["motion_s"] for c in presented]),
         "transit_s_median": _median([c.get("transit_s") for c in presented]),
+        # blocked approaches planned anew (--planner aware); None in a session recorded before
+        "approach_replans": _total([c.get("approach_replans") for c in clusters]),
         "time_per_cluster_s": {
             "total_median": _median(per_cluster_s),
             "perception_median": _median([c["perception_s"] for c in clusters]),

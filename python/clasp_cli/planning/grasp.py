@@ -104,6 +104,7 @@ class GraspPlan:
     q_approach: np.ndarray | None  # `standoff_m` back along z_T from it
     T_harvest: np.ndarray  # the tool pose asked for
     admissibility: Admissibility | None  # of the tool orientation the arm actually reaches
+    approach: tuple[float, float] | None = None  # (swing in deg, sign of s) of the approach taken
 
     @property
     def axis_refused(self) -> bool:
@@ -145,6 +146,7 @@ def plan_grasp(
     q_from: np.ndarray,
     standoff_m: float,
     clearance: SweptClearance | None = None,
+    exclude: frozenset = frozenset(),
 ) -> GraspPlan:
     """Harvest and approach configurations for a cluster by task-mode IK (SPEC 2.1), judged by
     SPEC 5.2 on the orientation reached. Cluster axes are unoriented: y_T along s or -s,
@@ -152,6 +154,8 @@ def plan_grasp(
     cluster, or turned about s by APPROACH_SWINGS_DEG when that line is inadmissible. Given a
     `clearance` (the collision-aware planner), every swing the arm reaches admissibly is a
     candidate, and the one whose straight insertion sweeps the least of the canopy map wins.
+    Approaches in `exclude` ((swing in deg, sign) of GraspPlan.approach: one already tried and
+    blocked) are not candidates.
 
     The position must be met within eps_p; the orientation is judged by admissibility rather
     than by IK's eps_R. The straight-insertion term pulls z_T towards the boom, so the reached
@@ -163,9 +167,11 @@ def plan_grasp(
     # term agrees with the orientation asked for and the solver need not trade beta for it.
     pivot = robot.frames(np.clip(np.zeros(6), *robot.limits))[2][:3, 3]
     best, good = None, []
-    for swing in np.radians(APPROACH_SWINGS_DEG):
+    for swing_deg in APPROACH_SWINGS_DEG:
         for sign in (1.0, -1.0):
-            T = grasp_target(sign * np.asarray(s, float), centroid, pivot, swing)
+            if (swing_deg, sign) in exclude:
+                continue
+            T = grasp_target(sign * np.asarray(s, float), centroid, pivot, np.radians(swing_deg))
             harvest = robot.ik(T, q0=q_from, mode="task")
             R_reached = robot.fk(harvest.q)[:3, :3]
             beta, gamma = misalignment(s, R_reached)
@@ -173,9 +179,9 @@ def plan_grasp(
             reached = harvest.position_error_m <= eps_p
             key = (reached, adm.ok, -beta - gamma)
             if best is None or key > best[0]:
-                best = (key, T, harvest, adm)
+                best = (key, T, harvest, adm, (swing_deg, sign))
             if reached and adm.ok:
-                good.append((key, T, harvest, adm))
+                good.append((key, T, harvest, adm, (swing_deg, sign)))
         if good and clearance is None:
             break
     if clearance is not None and good:
@@ -184,7 +190,9 @@ def plan_grasp(
         costs = [clearance.cost(np.array(c[2].q)) for c in good]
         k = int(np.argmin(costs))
         best = good[k if costs[k] <= costs[0] - MIN_CLEARANCE_GAIN else 0]
-    (reached, _, _), T, harvest, adm = best
+    if best is None:
+        return GraspPlan(False, ("no approach left untried",), None, None, np.eye(4), None)
+    (reached, _, _), T, harvest, adm, taken = best
     if not reached:
         return GraspPlan(
             False, (f"harvest pose out of reach ({harvest.position_error_m * 1000:.0f} mm off)",), None, None, T, adm
@@ -199,7 +207,7 @@ def plan_grasp(
         return GraspPlan(
             False, (f"approach pose out of reach ({approach.position_error_m * 1000:.0f} mm off)",), None, None, T, adm
         )
-    return GraspPlan(True, (), np.array(harvest.q), np.array(approach.q), T, adm)
+    return GraspPlan(True, (), np.array(harvest.q), np.array(approach.q), T, adm, taken)
 
 
 HANGING = np.array([0.0, 0.0, -1.0])  # a cluster's axis hanging straight down (base frame, z up)
@@ -214,16 +222,17 @@ def plan_grasp_or_hanging(
     q_from: np.ndarray,
     standoff_m: float,
     clearance: SweptClearance | None = None,
+    exclude: frozenset = frozenset(),
 ) -> tuple[GraspPlan, str | None]:
     """plan_grasp for the estimated axis; where SPEC 5.2 refuses that axis (but the pose is
     reachable), for the cluster hanging straight down instead, with the refusal returned.
     One look's axis is least sure where it lies far from hanging, and clusters hang within
     some 25 deg of straight down (tifton's tilt 25 +/- 15 deg), which the gripper's opening
     tolerates (L sin(beta) + W <= g): a wrong guess costs a failed grip, a skip the cluster."""
-    plan = plan_grasp(robot, centroid, s, length_m, width_m, q_from, standoff_m, clearance)
+    plan = plan_grasp(robot, centroid, s, length_m, width_m, q_from, standoff_m, clearance, exclude)
     if not plan.axis_refused:
         return plan, None
-    hanging = plan_grasp(robot, centroid, HANGING, length_m, width_m, q_from, standoff_m, clearance)
+    hanging = plan_grasp(robot, centroid, HANGING, length_m, width_m, q_from, standoff_m, clearance, exclude)
     return (hanging, plan.reasons[0]) if hanging.ok else (plan, None)
 
 

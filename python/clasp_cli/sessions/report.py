@@ -46,6 +46,7 @@ def variant_figures(rows: list[dict]) -> dict:
         "not_grasped": dict(Counter(r["reason_class"] for r in presented if not r["grasped"]).most_common()),
         **_coverage(ok),
         **_canopy([r for r in rows if r["kind"] == "cluster"]),
+        "approach_replans": int(sum(r.get("approach_replans") or 0 for r in rows if r["kind"] == "cluster")),
         "cycle_s_median": _median(r["t_end"] - r["t_start"] for r in presented),
         "cycle_s_mean": float(np.mean([r["t_end"] - r["t_start"] for r in presented])) if presented else None,
         "time_per_cluster_s": {

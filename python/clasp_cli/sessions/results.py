@@ -28,6 +28,7 @@ SESSION_FIELDS = (
     "collateral_mature_lost",
     "collateral_immature_lost",
     "collateral_lost_frac",
+    "approach_replans",
     "sim_seconds",
     "wall_seconds",
     "interrupted",
