@@ -223,7 +223,7 @@ def test_a_blocked_approach_is_planned_anew_round_the_cluster_and_not_tried_agai
     T1, T2 = robot.fk(first.q_harvest), robot.fk(second.q_harvest)
     assert np.linalg.norm(T1[:3, 3] - T2[:3, 3]) <= robot.model.ik.position_m
     assert not np.allclose(first.q_harvest, second.q_harvest, atol=1e-3)  # another way in
-    every = frozenset((swing, sign) for swing in APPROACH_SWINGS_DEG for sign in (1.0, -1.0))
+    every = frozenset((swing, sign, "task") for swing in APPROACH_SWINGS_DEG for sign in (1.0, -1.0))
     none = plan_grasp(robot, centroid, s, 0.06, 0.03, np.zeros(6), 0.08, exclude=every)
     assert not none.ok and none.reasons == ("no approach left untried",)
 

@@ -104,7 +104,7 @@ class GraspPlan:
     q_approach: np.ndarray | None  # `standoff_m` back along z_T from it
     T_harvest: np.ndarray  # the tool pose asked for
     admissibility: Admissibility | None  # of the tool orientation the arm actually reaches
-    approach: tuple[float, float] | None = None  # (swing in deg, sign of s) of the approach taken
+    approach: tuple | None = None  # (swing in deg, sign of s, IK mode) of the approach taken
 
     @property
     def axis_refused(self) -> bool:
@@ -153,9 +153,11 @@ def plan_grasp(
     whichever the arm reaches with the smaller misalignment; z_T from the boom's line to the
     cluster, or turned about s by APPROACH_SWINGS_DEG when that line is inadmissible. Given a
     `clearance` (the collision-aware planner), every swing the arm reaches admissibly is a
-    candidate, and the one whose straight insertion sweeps the least of the canopy map wins.
-    Approaches in `exclude` ((swing in deg, sign) of GraspPlan.approach: one already tried and
-    blocked) are not candidates.
+    candidate, solved both in task mode and in pose mode (the turn asked for exactly, with the
+    wrist's whole range: task mode's straight-insertion term pulls every turn back towards the
+    boom's line, to within a few degrees of it), and the one whose insertion sweeps the least
+    of the canopy map wins. Approaches in `exclude` ((swing in deg, sign, IK mode) of
+    GraspPlan.approach: one already tried and blocked) are not candidates.
 
     The position must be met within eps_p; the orientation is judged by admissibility rather
     than by IK's eps_R. The straight-insertion term pulls z_T towards the boom, so the reached
@@ -166,22 +168,26 @@ def plan_grasp(
     # Approach along the boom's line to the cluster, so that SPEC 2.1's straight-insertion
     # term agrees with the orientation asked for and the solver need not trade beta for it.
     pivot = robot.frames(np.clip(np.zeros(6), *robot.limits))[2][:3, 3]
+    modes = ("task", "pose") if clearance is not None else ("task",)
     best, good = None, []
     for swing_deg in APPROACH_SWINGS_DEG:
         for sign in (1.0, -1.0):
-            if (swing_deg, sign) in exclude:
-                continue
             T = grasp_target(sign * np.asarray(s, float), centroid, pivot, np.radians(swing_deg))
-            harvest = robot.ik(T, q0=q_from, mode="task")
-            R_reached = robot.fk(harvest.q)[:3, :3]
-            beta, gamma = misalignment(s, R_reached)
-            adm = admissible(length_m, width_m, beta, gamma, g.opening_m, g.band_contact_length_m)
-            reached = harvest.position_error_m <= eps_p
-            key = (reached, adm.ok, -beta - gamma)
-            if best is None or key > best[0]:
-                best = (key, T, harvest, adm, (swing_deg, sign))
-            if reached and adm.ok:
-                good.append((key, T, harvest, adm, (swing_deg, sign)))
+            q0 = q_from
+            for mode in modes:
+                harvest = robot.ik(T, q0=q0, mode=mode)
+                q0 = harvest.q  # pose mode starts from the task solution, next to it
+                if (swing_deg, sign, mode) in exclude:
+                    continue
+                R_reached = robot.fk(harvest.q)[:3, :3]
+                beta, gamma = misalignment(s, R_reached)
+                adm = admissible(length_m, width_m, beta, gamma, g.opening_m, g.band_contact_length_m)
+                reached = harvest.position_error_m <= eps_p
+                key = (reached, adm.ok, -beta - gamma)
+                if best is None or key > best[0]:
+                    best = (key, T, harvest, adm, (swing_deg, sign, mode))
+                if reached and adm.ok:
+                    good.append((key, T, harvest, adm, (swing_deg, sign, mode)))
         if good and clearance is None:
             break
     if clearance is not None and good:
@@ -202,7 +208,7 @@ def plan_grasp(
     # The approach pose keeps the harvest orientation: back along the z_T actually reached.
     T_approach = robot.fk(harvest.q)
     T_approach[:3, 3] -= standoff_m * T_approach[:3, 2]
-    approach = robot.ik(T_approach, q0=harvest.q, mode="task")
+    approach = robot.ik(T_approach, q0=harvest.q, mode=taken[2])
     if approach.position_error_m > eps_p:
         return GraspPlan(
             False, (f"approach pose out of reach ({approach.position_error_m * 1000:.0f} mm off)",), None, None, T, adm
