@@ -3,8 +3,9 @@ stretches, collision events among them, and the berries they shed (sim/canopy_ph
 gives the mechanics).
 
 A contact stretch is a run of steps in which the arm (the gripper and the cameras included)
-touches anything, with gaps shorter than QUIET_S; its force is the sum of its contacts' forces, and the stretch is a
-collision event when that peaks above the site's `arm_contact_threshold_n`. A berry whose
+touches anything, with gaps shorter than QUIET_S; its force is the sum of its contacts'
+forces, and the stretch is a collision event when that peaks above the site's
+`arm_contact_threshold_n`. A berry whose
 summed contact force from the arm exceeds its detachment force is shed: it no longer collides,
 and the world takes it out of view."""
 
@@ -63,20 +64,13 @@ class CanopyContacts:
     """The arm's contact forces against the bush, step by step."""
 
     def __init__(self, model: mujoco.MjModel, arm_root: str, berry_geoms: np.ndarray, detach_n, threshold_n: float):
-        root = model.body(arm_root).id
-        bodies = np.arange(model.nbody)
-        in_arm = np.zeros(model.nbody, bool)
-        for b in bodies:  # a body belongs to the arm when the arm's root is among its ancestors
-            p = b
-            while p > 0 and p != root:
-                p = model.body_parentid[p]
-            in_arm[b] = p == root
-        self.arm_geom = in_arm[model.geom_bodyid]
-        self.kind = np.full(model.ngeom, STRUCK.index("cane"), int)
-        self.kind[model.geom_bodyid == 0] = STRUCK.index("ground")  # the world's own geoms
-        for g in range(model.ngeom):
-            if model.geom(g).name.startswith("cane"):
-                self.kind[g] = STRUCK.index("cane")
+        # the arm is the tree of bodies under its root body (the world's child it hangs from)
+        self.arm_geom = model.body_rootid[model.geom_bodyid] == model.body(arm_root).id
+        # the world's own geoms are the ground, but for the canes' stumps; every other body is a cane's
+        # segment or a cluster (whose berries are marked below)
+        world = model.geom_bodyid == 0
+        stump = np.array([model.geom(g).name.startswith("cane") for g in range(model.ngeom)], bool)
+        self.kind = np.where(world & ~stump, STRUCK.index("ground"), STRUCK.index("cane"))
         self.berry_of_geom = np.full(model.ngeom, -1, int)
         self.berry_of_geom[berry_geoms] = np.arange(len(berry_geoms))
         self.kind[berry_geoms] = STRUCK.index("cluster")

@@ -103,7 +103,6 @@ class SimWorld:
         self.rng = np.random.default_rng([seed, stop, 0x5E75])
         self.gripper_bench: GripperBench | None = None
         self.picked: set[int] = set()  # berries detached and in the net
-        self.lost: set[int] = set()  # berries the arm or the gripper knocked off the bush
         self.skipped_ticks = 0  # control periods advanced without stepping (at_rest)
         self.grasps: list[GraspRecord] = []
 
@@ -149,7 +148,6 @@ class SimWorld:
             self._collide(berries, False)
             for k in berries:
                 self._hide(k)
-            self.lost.update(berries)
 
     def _hide(self, k: int) -> None:
         # geom_pos is in its cluster's frame: this far along any direction is past every clip plane
@@ -253,8 +251,8 @@ class SimWorld:
 
     @property
     def gone(self) -> set[int]:
-        """Berries off the bush: in the net, or knocked off by the arm."""
-        return self.picked | self.lost
+        """Berries off the bush: in the net, or knocked off by the arm (the contacts' log)."""
+        return self.picked | self.contacts.log.shed.keys()
 
     def _collide(self, berries, on: bool) -> None:
         g = self.stepped_berry_geom[np.asarray(berries, int)]
