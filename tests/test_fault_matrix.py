@@ -65,7 +65,9 @@ def _session(tmp_path, name):
 def test_every_fault_in_the_matrix_ends_safely(tmp_path, name):
     fault = FAULTS[name]
     r, report, transitions, clusters = _session(tmp_path, name)
-    assert report["fault"]["name"] == name and report["fault"]["fired_s"] is not None, report["fault"]
+    # a session that ended before the fault's moment says why: its interruption and last lines
+    why = (report["fault"], report["interrupted"], r.stderr[-1500:])
+    assert report["fault"]["name"] == name and report["fault"]["fired_s"] is not None, why
     assert report["fault"]["injection_error"] is None
     assert report["stopped_safely"], report["final_state"]
     assert "Traceback" not in r.stderr

@@ -16,7 +16,7 @@ from ..control.gripper import GripperCommand, GripperController, State
 from ..control.harvest import TABLE, HarvestMachine, Outcome, Phase, Step
 from ..devices.ports import GripperState, StopDevices, Stops
 from ..errors import ClaspError, ServoAlert
-from ..perception.canopy_map import CanopyMap, row_box
+from ..perception.canopy_map import CanopyMap, open3d, row_box
 from ..perception.detections import CameraDetectors
 from ..planning.clearance import PLANNERS, SweptClearance
 from ..planning.cluster_order import order_time, travel_order
@@ -193,6 +193,7 @@ class HarvestFlow:
         self.machine = HarvestMachine(table)
         self.mover = ArmMover(robot, settings.motion, on_move=lambda *move: self._notify("arm_moved", *move))
         self.reach = reach_map(robot.model)
+        open3d()  # now, not in the first stop's global scan with the devices' watchdogs running
         self.dev: StopDevices | None = None
         self.stop_work: StopWork | None = None
         self.work: ClusterWork | None = None

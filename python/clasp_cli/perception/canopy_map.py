@@ -13,6 +13,7 @@ unknown), and a planner takes them as obstacles apart (obstacles_at)."""
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -57,6 +58,16 @@ def row_box(canopy) -> MapBox:
     return MapBox.around(low, high)
 
 
+@functools.cache
+def open3d():
+    """Open3D, imported on first use: about 1 s (several on a loaded machine), which no command
+    that makes no map should pay. A harvest calls this before its first stop opens: the import
+    holds the main thread, and a signal during it breaks the import instead of stopping safely."""
+    import open3d as o3d
+
+    return o3d
+
+
 @dataclass
 class CanopyMap:
     box: MapBox
@@ -65,8 +76,7 @@ class CanopyMap:
     looks: int = 0
 
     def __post_init__(self):
-        import open3d as o3d  # here: 0.7 s to import, which no command that makes no map should pay
-
+        o3d = open3d()
         self.n = int(np.ceil(self.box.edge_m / self.voxel_m))
         self._volume = o3d.pipelines.integration.UniformTSDFVolume(
             self.n * self.voxel_m,
@@ -92,8 +102,7 @@ class CanopyMap:
                 p_cam = np.array([(u - k.cx) * z / k.fx, (v - k.cy) * z / k.fy, z, 1.0])
                 self.berry_points.append((frame.T_base_cam @ p_cam)[:3])
             patch[:] = 0.0
-        import open3d as o3d
-
+        o3d = open3d()
         h, w = depth.shape
         rgbd = o3d.geometry.RGBDImage.create_from_color_and_depth(
             o3d.geometry.Image(np.zeros((h, w, 3), np.uint8)),
