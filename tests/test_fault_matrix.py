@@ -78,10 +78,13 @@ def test_every_fault_in_the_matrix_ends_safely(tmp_path, name):
         assert not any(t[1] == "safe_stop" for t in transitions)
         return
     assert r.returncode == EXIT.get(name, 2), r.stderr[-2000:]
-    assert report["interrupted"] and CAUSE[name] in report["interrupted"], report["interrupted"]
+    # case apart: a hung host trips whichever watchdog runs out first, the servos' ("bus
+    # watchdog") or the stepper firmware's ("WATCHDOG"), and either names the cause
+    cause = CAUSE[name].lower()
+    assert report["interrupted"] and cause in report["interrupted"].lower(), report["interrupted"]
     if name not in EXIT:
         error_lines = [line for line in r.stderr.splitlines() if line.startswith("error:")]
-        assert len(error_lines) == 1 and CAUSE[name] in error_lines[0], r.stderr[-2000:]
+        assert len(error_lines) == 1 and cause in error_lines[0].lower(), r.stderr[-2000:]
     if name != "disk-full":  # a full disk takes no more records: the safe stop is on the line and in summary.json
         assert [t[1] for t in transitions[-2:]] == ["safe_stop", "done"], transitions[-3:]
 
