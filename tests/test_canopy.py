@@ -11,9 +11,10 @@ import mujoco
 import numpy as np
 import pytest
 
+from clasp_cli.harvest.arm_moves import ArmMover
 from clasp_cli.harvest.flow import APPROACH_STANDOFF_M
-from clasp_cli.perception.canopy_map import CanopyMap, row_box
-from clasp_cli.planning.clearance import SweptClearance
+from clasp_cli.perception.canopy_map import FREE, OCCUPIED, CanopyMap, row_box
+from clasp_cli.planning.clearance import ArmBody, SweptClearance, TransitClearance
 from clasp_cli.planning.grasp import plan_grasp
 from clasp_cli.sim.adapters import SimCamera
 from clasp_cli.sim.canopy_contact import CanopyContacts
@@ -223,3 +224,65 @@ def test_the_aware_planner_goes_round_a_thick_cane_across_the_straight_approach(
     assert in_cane(straight.q_harvest) > 0  # the straight approach would strike it
     assert in_cane(aware.q_harvest) == 0
     assert clearance.cost(aware.q_harvest) < clearance.cost(straight.q_harvest)
+
+
+class _BlobMap:
+    """A map of 2 cm voxels, free but for one occupied ball: the transit tests' known scene."""
+
+    voxel_m = 0.02
+
+    def __init__(self, centre, radius_m):
+        self.centre, self.radius_m = np.asarray(centre, float), radius_m
+        self.origin, self.n = self.centre - 0.6, 60  # a 1.2 m cube round the ball
+
+    def index(self, points):
+        ijk = np.floor((np.asarray(points, float).reshape(-1, 3) - self.origin) / self.voxel_m).astype(int)
+        return ijk, np.all((ijk >= 0) & (ijk < self.n), axis=1)
+
+    def centres(self, ijk):
+        return self.origin + (np.asarray(ijk) + 0.5) * self.voxel_m
+
+    def states_at(self, points):
+        inside = np.linalg.norm(np.asarray(points) - self.centre, axis=1) <= self.radius_m
+        return np.where(inside, OCCUPIED, FREE).astype(np.uint8)
+
+
+def _transit_over(robot, tifton, blob):
+    body = ArmBody(robot, tifton.eye_in_hand_camera.T, blob.voxel_m)
+    return TransitClearance(body, blob.states_at, blob.index, blob.centres)
+
+
+@pytest.mark.parametrize("motion", ["fast", "staged"])
+def test_a_transit_swings_retracted_past_what_the_map_shows(robot, tifton, motion):
+    """A swing between two poses 25 cm out, with an occupied ball where the tool passes
+    mid-swing at that extension: SPEC 5.3's move (retracted only to the nearer end) sweeps it;
+    the map-checked transit swings the arm retracted far enough that the tool keeps out of
+    the ball by more than the gripper's least half-size (its fingertips' reach ahead of the
+    tool point), and still ends where it was sent."""
+    mover = ArmMover(robot, motion)
+    q_from, q_to = np.array([-0.5, 0.3, 0.25, 0.0, -0.3, 0.0]), np.array([0.4, 0.3, 0.25, 0.0, -0.3, 0.0])
+    plain = mover.plan_large(q_from, q_to)
+    mid = robot.fk(plain.path[np.argmin(np.abs(plain.path[:, 0] - (q_from[0] + q_to[0]) / 2))])[:3, 3]
+    blob = _BlobMap(mid, 0.05)
+    mover.transit = _transit_over(robot, tifton, blob)
+    assert mover.transit.cost(plain.path) > 0
+    chosen = mover.plan_transit(q_from, q_to)
+    assert mover.transit.cost(chosen.path) == 0
+    tool = robot.frame_origins(chosen.path)[:, -1]
+    assert np.linalg.norm(tool - blob.centre, axis=1).min() > blob.radius_m + robot.model.gripper.finger_height_m / 2
+    swinging = np.abs(chosen.path[:, 0] - (q_from[0] + q_to[0]) / 2) < 0.05
+    assert chosen.path[swinging, 2].max() < q_from[2] - 0.05  # retracted deeper than SPEC 5.3's move
+    np.testing.assert_allclose(chosen.path[-1], q_to, atol=1e-9)
+
+
+def test_a_path_sweeps_newly_only_what_its_start_does_not_already_meet(robot, tifton):
+    """The side looks' check: standing still in an occupied ball sweeps nothing new; moving
+    through one does."""
+    q = np.array([0.0, 0.3, 0.2, 0.0, -0.3, 0.0])
+    tool = robot.fk(q)[:3, 3]
+    here = _transit_over(robot, tifton, _BlobMap(tool, 0.05))
+    assert here.cost(q[None]) > 0 and here.newly_occupied(np.stack([q, q])) == 0
+    q_far = q.copy()
+    q_far[0] += 0.6
+    path = ArmMover(robot, "fast").plan_large(q_far, q).path  # ends in the ball, starts clear of it
+    assert here.newly_occupied(path) > 0

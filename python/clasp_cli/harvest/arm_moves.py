@@ -2,7 +2,9 @@
 short straight ones), and waiting until it is there. `motion` chooses how a move is planned:
 "staged", SPEC 5.3 literally (each stage a trapezoid, one after another), or "fast"
 (planning.fast_motion: jerk-limited Ruckig profiles, the stages blended where the corridor
-allows)."""
+allows). With a `transit` clearance over the canopy map (the collision-aware planner), a
+large move is chosen among the extensions its shoulder may swing at: the one whose path sweeps
+the least of the map, the quickest among near-equals."""
 
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import InputError
+from ..planning.clearance import TransitClearance
 from ..planning.fast_motion import Limits, fast_move, jerk_limited
 from ..planning.motion import Trajectory, concatenate, staged_move, straight_move
 from ..robot import Robot
@@ -22,6 +25,8 @@ MOTIONS = ("fast", "staged")
 # move's jerk-limited profile ends with none, so the next look begins once the arm reports it
 # has stopped (perception overlapping the settle: docs/motion.md has the accuracy, measured).
 SETTLE_S = {"staged": 0.3, "fast": 0.0}
+TRANSIT_RETRACTIONS = 4  # extensions a transit's swing is tried at: from the nearer end's to fully retracted
+TRANSIT_TIE = 1.0  # occupied voxels' worth (planning/clearance.py) within which the quicker transit is taken
 LATE_FACTOR, LATE_S = 1.5, 2.0  # how long after its plan a move may still arrive
 ARRIVAL_TOL_RAD, ARRIVAL_TOL_M = 0.01, 0.002  # joint error at which a move counts as arrived
 
@@ -41,6 +46,7 @@ class ArmMover:
         self.robot, self.motion, self.on_move = robot, motion, on_move
         self.lo, self.hi = robot.limits
         self.limits = Limits.of(robot.model)
+        self.transit: TransitClearance | None = None
         self.arrival_tol = np.array(
             [ARRIVAL_TOL_M if j.type == "prismatic" else ARRIVAL_TOL_RAD for j in robot.model.joints]
         )
@@ -66,13 +72,27 @@ class ArmMover:
         self.on_move(start, traj, dev.clock.now(), s.q)
         return bool(np.all(np.abs(s.q - traj.path[-1]) < self.arrival_tol))
 
-    def _here(self, dev) -> np.ndarray:
+    def here(self, dev) -> np.ndarray:
         return dev.arm.state().q.clip(self.lo, self.hi)
 
-    def plan_large(self, q_from, q_to) -> Trajectory:
+    def plan_large(self, q_from, q_to, retract: float | None = None, blend: bool = True) -> Trajectory:
         if self.motion == "fast":
-            return fast_move(self.robot, q_from, q_to, self.limits).trajectory
-        return staged_move(q_from, q_to, self.limits.v, self.limits.a, self.lo, self.hi)
+            return fast_move(self.robot, q_from, q_to, self.limits, retract, blend).trajectory
+        return staged_move(q_from, q_to, self.limits.v, self.limits.a, self.lo, self.hi, retract)
+
+    def plan_transit(self, q_from, q_to) -> Trajectory:
+        """The large move to run: against the map where there is one (`transit`), chosen
+        among the extensions the shoulder may swing at and, with fast motion, the stages
+        blended or in turn (a blend extends while the shoulder still swings: sideways)."""
+        if self.transit is None:
+            return self.plan_large(q_from, q_to)
+        nearer = min(q_from[2], q_to[2])
+        retractions = np.unique(np.linspace(max(nearer, self.lo[2]), self.lo[2], TRANSIT_RETRACTIONS))[::-1]
+        blends = (True, False) if self.motion == "fast" else (True,)
+        moves = [self.plan_large(q_from, q_to, r, b) for r in retractions for b in blends]
+        costs = [self.transit.cost(m.path) for m in moves]
+        near_best = [m for m, c in zip(moves, costs) if c <= min(costs) + TRANSIT_TIE]
+        return min(near_best, key=lambda m: m.duration)
 
     def plan_short(self, q_from, q_to) -> Trajectory:
         if self.motion == "fast":
@@ -81,20 +101,20 @@ class ArmMover:
 
     def staged(self, dev, q_to) -> bool:
         """A large move (SPEC 5.3's stages)."""
-        return self.follow(dev, self.plan_large(self._here(dev), q_to))
+        return self.follow(dev, self.plan_transit(self.here(dev), q_to))
 
     def straight(self, dev, q_to) -> bool:
         """A short move, all joints at once."""
-        return self.follow(dev, self.plan_short(self._here(dev), q_to))
+        return self.follow(dev, self.plan_short(self.here(dev), q_to))
 
     def through(self, dev, moves: list[tuple[str, np.ndarray]]) -> bool:
         """Moves in turn, each ("large" | "short", goal): with fast motion sent as one
         trajectory, as nothing is done between them (an approach pose passed on the way in)."""
         if self.motion == "staged":
             return all((self.staged if kind == "large" else self.straight)(dev, q) for kind, q in moves)
-        parts, q_from = [], self._here(dev)
+        parts, q_from = [], self.here(dev)
         for kind, q in moves:
             q = np.asarray(q, float)
-            parts.append((self.plan_large if kind == "large" else self.plan_short)(q_from, q))
+            parts.append((self.plan_transit if kind == "large" else self.plan_short)(q_from, q))
             q_from = q
         return self.follow(dev, concatenate(parts))

@@ -18,7 +18,7 @@ from ..devices.ports import GripperState, StopDevices, Stops
 from ..errors import ClaspError, ServoAlert
 from ..perception.canopy_map import CanopyMap, open3d, row_box
 from ..perception.detections import CameraDetectors
-from ..planning.clearance import PLANNERS, SweptClearance
+from ..planning.clearance import PLANNERS, ArmBody, SweptClearance, TransitClearance
 from ..planning.cluster_order import order_time, travel_order
 from ..planning.grasp import GraspPlan, plan_grasp_or_hanging, recentring_shift
 from ..planning.motion import Trajectory
@@ -43,6 +43,7 @@ from .scanning import (
 from .summary import is_presented
 
 APPROACH_STANDOFF_M = 0.08  # approach pose this far back along z_T from the harvest pose
+LOOK_MOVE_MAX_OCCUPIED = 2  # occupied map voxels the move to a side look may newly sweep (aware planner)
 APPROACH_TOL_M = 0.01  # TCP this far from the planned harvest position: the approach was blocked
 GRIPPER_LIMIT_S = 90.0
 MAX_RECENTRES = 2  # x_T shifts after a grip that only one finger found the cluster in
@@ -123,7 +124,7 @@ class ClusterWork:
     shift_m: float | None = None  # the x_T shift the next re-centring moves by
     previous_shift_m: float | None = None
     grip: Grip | None = None
-    mapped: int = 0  # the look's frames already in the stop's canopy map
+    mapped: tuple = (None, 0)  # (a look, how many of its frames are in the stop's canopy map)
     tried_approaches: frozenset = frozenset()  # GraspPlan.approach of each blocked approach
 
 
@@ -152,7 +153,8 @@ class HarvestSettings:
     # the stages blended, straight on from one cluster to the next, in the order of least travel
     motion: str = MOTIONS[0]
     # "straight": the approach of least swing that SPEC 5.2 admits; "aware": of those it
-    # admits, the one whose insertion sweeps the least of the canopy map (planning/clearance.py)
+    # admits, the one whose insertion sweeps the least of the canopy map (planning/clearance.py),
+    # and each large move at the extension whose swing sweeps the least of it (harvest/arm_moves.py)
     planner: str = PLANNERS[0]
 
 
@@ -287,6 +289,7 @@ class HarvestFlow:
         """The phases of one stop, until it is done with (next stop) or the session is."""
         self.k, self.work = None, None
         self.stop_work = StopWork(stop, self.dev.clock.now())
+        self.mover.transit = None  # until this stop's map is begun: the last stop's lies elsewhere
         while self.machine.state not in (Phase.NEXT_STOP, Phase.DONE):
             try:
                 outcome, cause = self.handlers[self.machine.state]()
@@ -340,10 +343,16 @@ class HarvestFlow:
         sw.scan = global_scan(self.dev.global_camera, self.detectors.global_camera, self.reach)
         sw.canopy_map = CanopyMap(row_box(self.site.canopy))
         sw.canopy_map.integrate(sw.scan.frame, [d.box for d in sw.scan.detections])
+        if self.settings.planner == "aware":
+            self.mover.transit = self._transit_clearance(sw.canopy_map)
         n = len(sw.scan.detections)
         if not sw.scan.candidates:
             return Outcome.NO_CANDIDATES, f"{n} detections, no mature region"
         return Outcome.CANDIDATES, f"{len(sw.scan.candidates)} regions from {n} detections"
+
+    def _transit_clearance(self, cmap: CanopyMap) -> TransitClearance:
+        body = ArmBody(self.robot, self.site.eye_in_hand_camera.T_believed, cmap.voxel_m)
+        return TransitClearance(body, cmap.obstacles_at, cmap.index, cmap.centres)
 
     def select(self):
         sw = self.stop_work
@@ -421,6 +430,7 @@ class HarvestFlow:
             w.look,
             w.shape,
             self.settings.side_looks_deg,
+            self._side_look_clear,
         )
         self._perceived()
         w.out.length_mm, w.out.width_mm = w.shape.length_m * 1000, w.shape.width_m * 1000
@@ -432,12 +442,30 @@ class HarvestFlow:
         moved = w.out.motion_s - w.motion_at_look
         w.out.perception_s += self.dev.clock.now() - w.t_perception - moved
 
+    def _map_look(self) -> None:
+        """The cluster's look's frames, those not in it yet, into the stop's canopy map."""
+        w = self.work
+        if w.look is None:
+            return
+        done = w.mapped[1] if w.mapped[0] is w.look else 0
+        for frame, dets in list(zip(w.look.frames, w.look.detections))[done:]:
+            self.stop_work.canopy_map.integrate(frame, [d.box for d in dets])
+        w.mapped = (w.look, len(w.look.frames))
+
+    def _side_look_clear(self, q) -> bool:
+        """Whether a side look's pose may be taken: with the aware planner, the straight move
+        to it must newly sweep no more than LOOK_MOVE_MAX_OCCUPIED voxels of what the map (the
+        looks so far included) shows occupied. The side looks are optional, unlike the wrist
+        search: a cluster the search must find is worth the brush."""
+        if self.mover.transit is None:
+            return True
+        self._map_look()
+        path = self.mover.plan_short(self.mover.here(self.dev), q).path
+        return self.mover.transit.newly_occupied(path) <= LOOK_MOVE_MAX_OCCUPIED
+
     def plan_grasp(self):
         w = self.work
-        cmap = self.stop_work.canopy_map
-        for frame, dets in list(zip(w.look.frames, w.look.detections))[w.mapped :]:  # the looks, into the map
-            cmap.integrate(frame, [d.box for d in dets])
-        w.mapped = len(w.look.frames)
+        self._map_look()
         w.plan, w.refused = self._plan()
         if w.plan.admissibility is not None:
             w.out.beta_deg = float(np.degrees(w.plan.admissibility.beta_rad))

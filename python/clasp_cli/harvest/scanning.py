@@ -133,19 +133,21 @@ def side_looks(
     look: LocalLook,
     shape: ClusterShape,
     yaws_deg=SIDE_LOOK_YAW_DEG,
+    clear: Callable[[np.ndarray], bool] = lambda q: True,
 ) -> tuple[ClusterShape, int]:
     """Look at the cluster estimated as `shape` again from yaw offsets about it (beside the
     look's own), into the look's tracks; the fused estimate and how many side looks were
-    taken (a pose the arm cannot take within RELAXED_M is left out). The camera orbits the
-    cluster at the scan's standoff, in the free space the scan pose was planned in: `move_to`
-    may be a short straight move rather than SPEC 5.3's staged one."""
+    taken (a pose the arm cannot take within RELAXED_M is left out, and one the move to which
+    is not `clear`). The camera orbits the cluster at the scan's standoff, near the space the
+    scan pose was planned in: `move_to` may be a short straight move rather than SPEC 5.3's
+    staged one."""
     pitch, yaw0 = look.offset_deg
     roll = natural_roll(robot)
     taken = 0
     for yaw in yaws_deg:
         target = scan_target(shape.centroid, roll_rad=roll, yaw_rad=np.radians(yaw0 + yaw), pitch_rad=np.radians(pitch))
         res = robot.ik(target, q0=q_now(), mode="pose")
-        if res.position_error_m > RELAXED_M:
+        if res.position_error_m > RELAXED_M or not clear(np.array(res.q)):
             continue
         move_to(np.array(res.q))
         look_again(look, camera, detector, SIDE_LOOK_FRAMES)

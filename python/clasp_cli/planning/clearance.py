@@ -1,15 +1,19 @@
-"""How much of the canopy an approach would sweep through, on the robot's map of it
+"""How much of the canopy a motion would sweep through, on the robot's map of it
 (perception/canopy_map.py): the collision-aware planner's measure.
 
-The swept volume of SPEC 5.3's straight insertion, sampled at the map's voxel size:
-- the gripper (fingers, palm and the open jaws between them) along z_T, from `standoff_m`
-  back to the harvest pose;
-- the forearm, the extension's beam from where it leaves the elevation joint to the wrist: it
-  slides along itself, so what it sweeps is where it ends;
-- the eye-in-hand camera where it ends.
-Samples near the target cluster are left out (the gripper is meant to meet it). An occupied
-voxel (a cane, a leaf, a neighbouring cluster's berry: CanopyMap.obstacles_at) costs 1, an
-unknown one UNKNOWN_COST (it may hide a cane as well as air)."""
+The arm's body, sampled at the map's voxel size (ArmBody):
+- the gripper (fingers, palm and the open jaws between them);
+- the forearm, the extension's beam from where it leaves the elevation joint to the wrist;
+- the eye-in-hand camera.
+Two motions are measured on it:
+- SPEC 5.3's straight insertion (SweptClearance): the gripper swept along z_T from
+  `standoff_m` back to the harvest pose; the beam slides along itself, so what it sweeps is
+  where it ends, and the camera too. Samples near the target cluster are left out (the gripper
+  is meant to meet it).
+- A large move's path (TransitClearance): the body at each sample, every voxel it passes
+  through counted once.
+An occupied voxel (a cane, a leaf, a neighbouring cluster's berry: CanopyMap.obstacles_at)
+costs 1, an unknown one UNKNOWN_COST (it may hide a cane as well as air)."""
 
 from __future__ import annotations
 
@@ -24,6 +28,53 @@ UNKNOWN_COST = 0.25
 BEAM_START_M = 0.25  # the beam's near end past the elevation joint (sim/mjcf.py draws it so)
 BEAM_RADIUS_M = 0.03
 CAMERA_HALF_M = 0.03
+PALM_BACK_M = 0.027  # the palm's back face behind the fingers' base (sim/mjcf.py)
+
+
+def _grid(*axes) -> np.ndarray:
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+class ArmBody:
+    """The arm's samples in the base frame at a configuration; `reach_back_m` stretches the
+    gripper's box back along -z_T (an insertion's sweep)."""
+
+    def __init__(self, robot, T_tool_cam: np.ndarray, step_m: float, reach_back_m: float = 0.0):
+        self.robot, self.T_tool_cam, self.step_m = robot, T_tool_cam, step_m
+        g = robot.model.gripper
+        half_x = g.opening_m / 2 + 0.008  # the fingers' outer faces
+        z_back = -(reach_back_m + g.finger_height_m / 2 + PALM_BACK_M)
+        self._gripper = _grid(
+            np.arange(-half_x, half_x + 1e-9, step_m),
+            np.arange(-g.band_contact_length_m / 2, g.band_contact_length_m / 2 + 1e-9, step_m),
+            np.arange(z_back, g.finger_height_m / 2 + 1e-9, step_m),
+        )
+        c = np.arange(-CAMERA_HALF_M, CAMERA_HALF_M + 1e-9, step_m)
+        self._camera = _grid(c, c, c)
+
+    def points(self, q: np.ndarray) -> np.ndarray:
+        frames = self.robot.frames(q)
+        T = frames[-1]
+        gripper = self._gripper @ T[:3, :3].T + T[:3, 3]
+        T_cam = T @ self.T_tool_cam
+        camera = self._camera @ T_cam[:3, :3].T + T_cam[:3, 3]
+        return np.concatenate([gripper, self._beam(frames), camera])
+
+    def _beam(self, frames: np.ndarray) -> np.ndarray:
+        start = frames[2][:3, 3] + BEAM_START_M * frames[2][:3, 2]
+        end = frames[5][:3, 3]
+        n = max(2, int(np.linalg.norm(end - start) / self.step_m) + 1)
+        axis = start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)
+        u = (end - start) / max(np.linalg.norm(end - start), 1e-9)
+        a = np.cross(u, [0.0, 0.0, 1.0] if abs(u[2]) < 0.9 else [1.0, 0.0, 0.0])
+        a /= np.linalg.norm(a)
+        b = np.cross(u, a)
+        ring = [BEAM_RADIUS_M * (np.cos(t) * a + np.sin(t) * b) for t in np.linspace(0, 2 * np.pi, 6, endpoint=False)]
+        return np.concatenate([axis] + [axis + r for r in ring])
+
+
+def _cost(states: np.ndarray) -> float:
+    return float(np.sum(states == OCCUPIED) + UNKNOWN_COST * np.sum(states == UNKNOWN))
 
 
 class SweptClearance:
@@ -36,41 +87,46 @@ class SweptClearance:
         keep_out: tuple[np.ndarray, float],
         step_m: float,
     ):
-        self.robot, self.states_at, self.T_tool_cam = robot, states_at, T_tool_cam
-        self.standoff_m, self.keep_out, self.step_m = standoff_m, keep_out, step_m
-        g = robot.model.gripper
-        half_x = g.opening_m / 2 + 0.008  # the fingers' outer faces
-        z_back = -(standoff_m + g.finger_height_m / 2 + 0.027)  # the palm's back face at the approach pose
-        axes = [
-            np.arange(-half_x, half_x + 1e-9, step_m),
-            np.arange(-g.band_contact_length_m / 2, g.band_contact_length_m / 2 + 1e-9, step_m),
-            np.arange(z_back, g.finger_height_m / 2 + 1e-9, step_m),
-        ]
-        self._gripper = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        c = np.arange(-CAMERA_HALF_M, CAMERA_HALF_M + 1e-9, step_m)
-        self._camera = np.stack(np.meshgrid(c, c, c, indexing="ij"), axis=-1).reshape(-1, 3)
+        self.states_at, self.keep_out = states_at, keep_out
+        self.body = ArmBody(robot, T_tool_cam, step_m, reach_back_m=standoff_m)
 
     def points(self, q_harvest: np.ndarray) -> np.ndarray:
         """The swept volume's samples in the base frame, the keep-out sphere left out."""
-        frames = self.robot.frames(q_harvest)
-        T = frames[-1]
-        gripper = self._gripper @ T[:3, :3].T + T[:3, 3]
-        T_cam = T @ self.T_tool_cam
-        camera = self._camera @ T_cam[:3, :3].T + T_cam[:3, 3]
-        start = frames[2][:3, 3] + BEAM_START_M * frames[2][:3, 2]
-        end = frames[5][:3, 3]
-        n = max(2, int(np.linalg.norm(end - start) / self.step_m) + 1)
-        axis = start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)
-        u = (end - start) / max(np.linalg.norm(end - start), 1e-9)
-        a = np.cross(u, [0.0, 0.0, 1.0] if abs(u[2]) < 0.9 else [1.0, 0.0, 0.0])
-        a /= np.linalg.norm(a)
-        b = np.cross(u, a)
-        ring = [BEAM_RADIUS_M * (np.cos(t) * a + np.sin(t) * b) for t in np.linspace(0, 2 * np.pi, 6, endpoint=False)]
-        beam = np.concatenate([axis] + [axis + r for r in ring])
-        p = np.concatenate([gripper, beam, camera])
+        p = self.body.points(q_harvest)
         centre, radius = self.keep_out
         return p[np.linalg.norm(p - centre, axis=1) > radius]
 
     def cost(self, q_harvest: np.ndarray) -> float:
-        s = self.states_at(self.points(q_harvest))
-        return float(np.sum(s == OCCUPIED) + UNKNOWN_COST * np.sum(s == UNKNOWN))
+        return _cost(self.states_at(self.points(q_harvest)))
+
+
+class TransitClearance:
+    """A large move's sweep over the map: the voxels the body passes through along the path,
+    each counted once. `voxels_of(points)` gives the map's voxel indices (k, 3) and whether
+    each lies in the map: outside the map's box there is no canopy (perception/canopy_map.py
+    row_box: the box holds the row and margins round it), so only voxels inside count."""
+
+    def __init__(self, body: ArmBody, states_at, voxels_of, centres_of):
+        self.body, self.states_at, self.voxels_of, self.centres_of = body, states_at, voxels_of, centres_of
+
+    def cost(self, path: np.ndarray) -> float:
+        return _cost(self.swept(path))
+
+    def swept(self, path: np.ndarray) -> np.ndarray:
+        """The state of each voxel the body passes through along the path."""
+        points = np.concatenate([self.body.points(q) for q in self._samples(path)])
+        ijk, inside = self.voxels_of(points)
+        swept = np.unique(ijk[inside], axis=0)
+        return self.states_at(self.centres_of(swept)) if len(swept) else np.zeros(0, np.uint8)
+
+    def newly_occupied(self, path: np.ndarray) -> int:
+        """Occupied voxels the path sweeps that the body at its start does not already meet."""
+        return int(np.sum(self.swept(path) == OCCUPIED) - np.sum(self.swept(path[:1]) == OCCUPIED))
+
+    def _samples(self, path: np.ndarray) -> np.ndarray:
+        """The path thinned to about a voxel of tool travel between samples (and its ends)."""
+        tool = self.body.robot.frame_origins(path)[:, -1]
+        travel = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(tool, axis=0), axis=1))])
+        marks = np.arange(0.0, travel[-1] + 1e-9, self.body.step_m)
+        keep = np.unique(np.concatenate([np.searchsorted(travel, marks), [len(path) - 1]]).clip(0, len(path) - 1))
+        return path[keep]

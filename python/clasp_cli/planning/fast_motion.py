@@ -24,7 +24,7 @@ from ruckig import Trajectory as RuckigTrajectory
 
 from ..errors import InputError
 from ..robot.actuator_profile import leading_setpoints, predicted_execution
-from .motion import EXTENSION, SAMPLE_HZ, Trajectory, check_move
+from .motion import EXTENSION, SAMPLE_HZ, Trajectory, check_move, transfer_extension
 
 TRANSFER = (0, 1, 3, 4, 5)  # shoulder and wrist together, the extension held retracted
 OVERLAPS = (1.0, 0.75, 0.5, 0.25)  # share of a stage the next may overlap, tried in turn
@@ -145,11 +145,11 @@ class StagedProfiles:
         return self.evaluate(t)[0]
 
 
-def staged_profiles(q_from, q_to, limits: Limits) -> StagedProfiles:
+def staged_profiles(q_from, q_to, limits: Limits, retract: float | None = None) -> StagedProfiles:
     """The three stages one after another (SPEC 5.3's order); `overlapped` blends them."""
     q_from, q_to = np.asarray(q_from, float), np.asarray(q_to, float)
     retracted = q_from.copy()
-    retracted[2] = min(q_from[2], q_to[2])
+    retracted[2] = transfer_extension(q_from, q_to, retract)
     moved = q_to.copy()
     moved[2] = retracted[2]
     retract = JointProfile(q_from, retracted, EXTENSION, limits)
@@ -217,12 +217,14 @@ class FastMove:
     overlap: float  # the share of each stage the next overlapped (0: the stages in turn)
 
 
-def fast_move(robot, q_from, q_to, limits: Limits) -> FastMove:
-    """SPEC 5.3's large move with its stages blended as far as the corridor allows."""
+def fast_move(robot, q_from, q_to, limits: Limits, retract: float | None = None, blend: bool = True) -> FastMove:
+    """SPEC 5.3's large move with its stages blended as far as the corridor allows (with
+    `blend`; else in turn); the extension at `retract` (or the nearer end's) while the
+    shoulder swings."""
     lower, upper = robot.limits
     q_from, q_to = check_move(q_from, q_to, lower, upper)
-    staged = staged_profiles(q_from, q_to, limits)
-    if sum(p.duration > 0 for p in staged.stages) < 2:
+    staged = staged_profiles(q_from, q_to, limits, retract)
+    if not blend or sum(p.duration > 0 for p in staged.stages) < 2:
         return FastMove(_sampled(staged, limits, lower, upper), staged, 0.0)  # one stage: nothing to blend
     corridor = Corridor(robot, staged)
     for overlap in OVERLAPS:

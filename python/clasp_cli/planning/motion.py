@@ -105,12 +105,21 @@ def check_move(q_from, q_to, lower, upper) -> tuple[np.ndarray, np.ndarray]:
     return q_from, q_to
 
 
-def staged_move(q_from, q_to, v_max, a_max, lower, upper) -> Trajectory:
-    """SPEC 5.3's large move from q_from to q_to."""
+def transfer_extension(q_from, q_to, retract: float | None) -> float:
+    """Where the extension stays while the shoulder swings: retracted to `retract`, and at
+    least as far as the nearer of the two ends (SPEC 5.3)."""
+    nearer = min(q_from[2], q_to[2])
+    return nearer if retract is None else min(nearer, retract)
+
+
+def staged_move(q_from, q_to, v_max, a_max, lower, upper, retract: float | None = None) -> Trajectory:
+    """SPEC 5.3's large move from q_from to q_to, the extension at `retract` (or the nearer
+    end's) while the shoulder swings."""
     q_from, q_to = check_move(q_from, q_to, lower, upper)
     waypoints = [q_from]
     q = q_from.copy()
-    for joints, value in ((EXTENSION, min(q_from[2], q_to[2])), (SHOULDER, None), (WRIST, None), (EXTENSION, None)):
+    held = transfer_extension(q_from, q_to, retract)
+    for joints, value in ((EXTENSION, held), (SHOULDER, None), (WRIST, None), (EXTENSION, None)):
         q = q.copy()
         for j in joints:
             q[j] = value if value is not None else q_to[j]
