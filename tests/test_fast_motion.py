@@ -86,6 +86,26 @@ def test_a_synchronised_move_takes_the_slowest_joints_time_and_tends_to_the_trap
     assert jerk_limited(a, b, limits, *robot.limits).duration > trapezoid
 
 
+@pytest.mark.parametrize("blend", [True, False])
+def test_a_swing_retracted_deeper_than_either_end_goes_in_and_out_within_the_limits(robot, limits, blend):
+    """The collision-aware transit's swing at the extension fully in (harvest/arm_moves.py):
+    the extension retracts and extends again in one move, every sample within the limits
+    (no jump to the retracted value), and the shoulder swings only while it is fully in."""
+    lo, hi = robot.limits
+    for a, b in random_moves(robot, 6, seed=3):
+        a[2], b[2] = 0.2, 0.3
+        move = fast_move(robot, a, b, limits, retract=lo[2], blend=blend)
+        t = np.arange(0.0, move.profiles.duration + H, H)
+        q = move.profiles.positions(t)
+        assert_within_limits(q, limits, lo, hi)
+        assert np.allclose(move.trajectory.path[0], a) and np.allclose(move.trajectory.path[-1], b)
+        if not blend:
+            j = list(TRANSFER)
+            left, arrived = np.abs(q[:, j] - a[j]).max(axis=1) > 1e-9, np.abs(q[:, j] - b[j]).max(axis=1) < 1e-9
+            swinging = left & ~arrived
+            assert swinging.any() and np.all(np.abs(q[swinging, 2] - lo[2]) < 1e-9)
+
+
 def test_stages_keep_spec_5_3s_order_when_they_run_in_turn(robot, limits):
     """Overlap 0: the shoulder and wrist move only while the extension is retracted, and the
     extension extends only after they have arrived."""

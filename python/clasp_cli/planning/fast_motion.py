@@ -121,24 +121,29 @@ class StagedProfiles:
 
     def overlapped(self, overlap: float) -> StagedProfiles:
         """Each stage begun when `overlap` of the one before remains (0: in turn)."""
-        retract, transfer, _ = self.stages
+        retract, transfer, extend = self.stages
         t_transfer = (1.0 - overlap) * retract.duration
-        return StagedProfiles(self.stages, (0.0, t_transfer, t_transfer + (1.0 - overlap) * transfer.duration))
+        t_extend = t_transfer + (1.0 - overlap) * transfer.duration
+        if retract.joints and extend.joints:  # the extension goes in and out again: one after the other
+            t_extend = max(t_extend, retract.duration)
+        return StagedProfiles(self.stages, (0.0, t_transfer, t_extend))
 
     @property
     def duration(self) -> float:
         return max(s + p.duration for s, p in zip(self.starts, self.stages))
 
     def evaluate(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # Every joint moves in one stage only (the extension retracts or extends, never both),
-        # so a sample takes each joint from the stage that moves it.
+        # The shoulder and wrist move in the transfer only; the extension in the retract, the
+        # extend, or both (a swing retracted deeper than either end), the extend's travel
+        # added to where the retract leaves it.
         retract, transfer, extend = self.stages
         pos, vel = retract.evaluate(t - self.starts[0])
         p, v = transfer.evaluate(t - self.starts[1])
         pos[:, TRANSFER], vel[:, TRANSFER] = p[:, TRANSFER], v[:, TRANSFER]
         if extend.joints:
             p, v = extend.evaluate(t - self.starts[2])
-            pos[:, 2], vel[:, 2] = p[:, 2], v[:, 2]
+            pos[:, 2] += p[:, 2] - extend.q_from[2]
+            vel[:, 2] += v[:, 2]
         return pos, vel
 
     def positions(self, t: np.ndarray) -> np.ndarray:
