@@ -53,24 +53,33 @@ class ArmBody:
         self._camera = _grid(c, c, c)
 
     def points(self, q: np.ndarray) -> np.ndarray:
-        frames = self.robot.frames(q)
-        T = frames[-1]
-        gripper = self._gripper @ T[:3, :3].T + T[:3, 3]
+        return self.points_along(np.asarray(q, float)[None])
+
+    def points_along(self, path: np.ndarray) -> np.ndarray:
+        """The samples at every configuration of a path (S, 6), all together (M, 3)."""
+        frames = np.stack([self.robot.frames(q) for q in path])  # (S, 7, 4, 4)
+        T = frames[:, -1]
+        gripper = np.einsum("sij,pj->spi", T[:, :3, :3], self._gripper) + T[:, None, :3, 3]
         T_cam = T @ self.T_tool_cam
-        camera = self._camera @ T_cam[:3, :3].T + T_cam[:3, 3]
-        return np.concatenate([gripper, self._beam(frames), camera])
+        camera = np.einsum("sij,pj->spi", T_cam[:, :3, :3], self._camera) + T_cam[:, None, :3, 3]
+        return np.concatenate([gripper, self._beam(frames), camera], axis=1).reshape(-1, 3)
 
     def _beam(self, frames: np.ndarray) -> np.ndarray:
-        start = frames[2][:3, 3] + BEAM_START_M * frames[2][:3, 2]
-        end = frames[5][:3, 3]
-        n = max(2, int(np.linalg.norm(end - start) / self.step_m) + 1)
-        axis = start + np.linspace(0.0, 1.0, n)[:, None] * (end - start)
-        u = (end - start) / max(np.linalg.norm(end - start), 1e-9)
-        a = np.cross(u, [0.0, 0.0, 1.0] if abs(u[2]) < 0.9 else [1.0, 0.0, 0.0])
-        a /= np.linalg.norm(a)
+        """The beam's axis from BEAM_START_M past the elevation joint to the wrist, and six
+        lines round it at its radius, at the longest beam's spacing for every sample."""
+        start = frames[:, 2, :3, 3] + BEAM_START_M * frames[:, 2, :3, 2]
+        span = frames[:, 5, :3, 3] - start
+        length = np.linalg.norm(span, axis=1)
+        n = max(2, int(length.max() / self.step_m) + 1)
+        axis = start[:, None] + np.linspace(0.0, 1.0, n)[None, :, None] * span[:, None]
+        u = span / np.maximum(length, 1e-9)[:, None]
+        up = np.where(np.abs(u[:, 2:3]) < 0.9, [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+        a = np.cross(u, up)
+        a /= np.linalg.norm(a, axis=1, keepdims=True)
         b = np.cross(u, a)
-        ring = [BEAM_RADIUS_M * (np.cos(t) * a + np.sin(t) * b) for t in np.linspace(0, 2 * np.pi, 6, endpoint=False)]
-        return np.concatenate([axis] + [axis + r for r in ring])
+        turns = np.linspace(0, 2 * np.pi, 6, endpoint=False)
+        ring = BEAM_RADIUS_M * (np.cos(turns)[None, :, None] * a[:, None] + np.sin(turns)[None, :, None] * b[:, None])
+        return np.concatenate([axis] + [axis + ring[:, k, None] for k in range(len(turns))], axis=1)
 
 
 def _cost(states: np.ndarray) -> float:
@@ -114,9 +123,11 @@ class TransitClearance:
 
     def swept(self, path: np.ndarray) -> np.ndarray:
         """The state of each voxel the body passes through along the path."""
-        points = np.concatenate([self.body.points(q) for q in self._samples(path)])
+        points = self.body.points_along(self._samples(path))
         ijk, inside = self.voxels_of(points)
-        swept = np.unique(ijk[inside], axis=0)
+        # each voxel once: its indices (inside the map, so 0 <= i < 2^20) packed into one integer
+        key = np.unique((ijk[inside] << [40, 20, 0]).sum(axis=1))
+        swept = (key[:, None] >> [40, 20, 0]) & 0xFFFFF
         return self.states_at(self.centres_of(swept)) if len(swept) else np.zeros(0, np.uint8)
 
     def newly_occupied(self, path: np.ndarray) -> int:
