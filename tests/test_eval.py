@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -171,6 +172,19 @@ def test_sigterm_stops_the_evaluation_and_keeps_what_finished(tmp_path):
     assert (again["sessions_run"], again["sessions_skipped"]) == (0, len(finished))
 
 
+def _descends_from(pid: int, ancestor: int) -> bool:
+    """Whether `ancestor` is among pid's parents (Linux /proc)."""
+    while pid > 1:
+        try:
+            stat = Path(f"/proc/{pid}/stat").read_text()
+        except OSError:
+            return False
+        pid = int(stat.rsplit(")", 1)[1].split()[1])  # the field after the state: the parent's pid
+        if pid == ancestor:
+            return True
+    return False
+
+
 def test_a_worker_killed_mid_session_has_its_session_run_again(tmp_path):
     """SIGKILL to the Ray worker running a session (the out-of-memory killer's way): Ray runs
     the task again in a new worker, and the evaluation ends with every session finished."""
@@ -183,7 +197,12 @@ def test_a_worker_killed_mid_session_has_its_session_run_again(tmp_path):
     while killed is None and time.time() < deadline and proc.poll() is None:
         if list(out.glob("sessions/*/args.json")):  # a session has begun in a worker
             ps = subprocess.run(["ps", "-eo", "pid,args"], capture_output=True, text=True).stdout.splitlines()
-            workers = [int(line.split()[0]) for line in ps if "ray::run_session" in line]
+            # this evaluation's workers only: another Ray on the machine has its own
+            workers = [
+                int(line.split()[0])
+                for line in ps
+                if "ray::run_session" in line and _descends_from(int(line.split()[0]), proc.pid)
+            ]
             if workers:
                 os.kill(workers[0], signal.SIGKILL)
                 killed = workers[0]
