@@ -20,7 +20,7 @@ from clasp_cli.sim.adapters import SimCamera
 from clasp_cli.sim.canopy_contact import CanopyContacts
 from clasp_cli.sim.canopy_physics import beam_deflection_m
 from clasp_cli.sim.field import Cane, Field, generate_field
-from clasp_cli.sim.mjcf import ARM_COLLISION, BUSH_COLLISION, cane_chain, canopy_bodies, palm_back_m
+from clasp_cli.sim.mjcf import ARM_COLLISION, BUSH_COLLISION, cane_chain, canopy_bodies
 from clasp_cli.sim.snapshot import scan_configuration
 from clasp_cli.sim.world import SimWorld
 
@@ -178,7 +178,7 @@ def test_the_wrist_ends_behind_the_palm_and_leaves_the_jaws_open(robot, tifton):
     axis = g.xmat.reshape(3, 3)[:, 2]
     half, radius = w.model.geom("wrist_yaw_geom").size[1], w.model.geom("wrist_yaw_geom").size[0]
     ends = [R.T @ (g.xpos + s * half * axis - t) for s in (-1, 1)]
-    assert max(e[2] for e in ends) + radius <= -palm_back_m(robot.model) + 1e-9
+    assert max(e[2] for e in ends) + radius <= -robot.model.gripper.palm_back_m + 1e-9
 
 
 def test_the_aware_planner_goes_round_a_thick_cane_across_the_straight_approach(robot, tifton):

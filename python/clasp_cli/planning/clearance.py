@@ -22,13 +22,13 @@ from typing import Callable
 import numpy as np
 
 from ..perception.canopy_map import OCCUPIED, UNKNOWN
+from ..robot.model import FINGER_THICKNESS_M
 
 PLANNERS = ("straight", "aware")
 UNKNOWN_COST = 0.25
 BEAM_START_M = 0.25  # the beam's near end past the elevation joint (sim/mjcf.py draws it so)
 BEAM_RADIUS_M = 0.03
 CAMERA_HALF_M = 0.03
-PALM_BACK_M = 0.027  # the palm's back face behind the fingers' base (sim/mjcf.py)
 
 
 def _grid(*axes) -> np.ndarray:
@@ -42,8 +42,8 @@ class ArmBody:
     def __init__(self, robot, T_tool_cam: np.ndarray, step_m: float, reach_back_m: float = 0.0):
         self.robot, self.T_tool_cam, self.step_m = robot, T_tool_cam, step_m
         g = robot.model.gripper
-        half_x = g.opening_m / 2 + 0.008  # the fingers' outer faces
-        z_back = -(reach_back_m + g.finger_height_m / 2 + PALM_BACK_M)
+        half_x = g.opening_m / 2 + FINGER_THICKNESS_M  # the fingers' outer faces
+        z_back = -(reach_back_m + g.palm_back_m)
         self._gripper = _grid(
             np.arange(-half_x, half_x + 1e-9, step_m),
             np.arange(-g.band_contact_length_m / 2, g.band_contact_length_m / 2 + 1e-9, step_m),

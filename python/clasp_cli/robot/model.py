@@ -64,6 +64,14 @@ class ActuatorSpec:
 FINGER_SIDES_X = (1.0, -1.0)
 
 
+# The gripper's body beyond what the robot file gives: each finger's plate, and the palm that
+# closes the jaws' back PALM_GAP_M behind the bands (the simulator draws them so, and the
+# collision-aware planner sweeps them).
+FINGER_THICKNESS_M = 0.008
+PALM_GAP_M = 0.003
+PALM_HALF_THICKNESS_M = 0.012
+
+
 @dataclass(frozen=True)
 class GripperSpec:
     opening_m: float
@@ -75,6 +83,11 @@ class GripperSpec:
     mount_roll: float  # rad, the gripper turned about z_T on the last joint's flange
     finger_m_per_rad: float  # band-surface travel per radian of the finger servo
     band_m_per_rad: float  # band-surface travel per radian of the band servo (gearing x roller)
+
+    @property
+    def palm_back_m(self) -> float:
+        """How far behind the TCP (along -z_T) the palm's back face lies."""
+        return self.finger_height_m / 2 + PALM_GAP_M + 2 * PALM_HALF_THICKNESS_M
 
     @property
     def finger_stroke_m(self) -> float:

@@ -5,9 +5,8 @@ gives the mechanics).
 A contact stretch is a run of steps in which the arm (the gripper and the cameras included)
 touches anything, with gaps shorter than QUIET_S; its force is the sum of its contacts'
 forces, and the stretch is a collision event when that peaks above the site's
-`arm_contact_threshold_n`. A berry whose
-summed contact force from the arm exceeds its detachment force is shed: it no longer collides,
-and the world takes it out of view."""
+`arm_contact_threshold_n`. A berry whose summed contact force from the arm exceeds its
+detachment force is shed: it no longer collides, and the world takes it out of view."""
 
 from __future__ import annotations
 

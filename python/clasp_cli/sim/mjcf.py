@@ -16,7 +16,7 @@ from xml.etree import ElementTree as ET
 import numpy as np
 
 from ..devices.camera_model import CameraModel
-from ..robot.model import FINGER_SIDES_X, RobotModel
+from ..robot.model import FINGER_SIDES_X, FINGER_THICKNESS_M, PALM_GAP_M, PALM_HALF_THICKNESS_M, RobotModel
 from ..robot.urdf import row_fixed_transform
 from ..site import Site
 from .canopy_physics import (
@@ -33,7 +33,6 @@ from .field import LEAF_THICKNESS_M, Field, frame_with_axis
 CV_TO_MJ = np.diag([1.0, -1.0, -1.0])
 LINK_MASS_KG = (6.0, 3.5, 2.0, 0.45, 0.35, 0.9)  # plausible masses, joint order
 ARM_RADIUS_M = (0.06, 0.045, 0.03, 0.025, 0.022, 0.02)
-FINGER_THICKNESS_M = 0.008
 # Collision classes: the arm touches the bush and the ground, never itself; the bush never
 # touches itself; leaves only occlude.
 ARM_COLLISION = {"contype": "1", "conaffinity": "0"}
@@ -98,14 +97,6 @@ def camera_element(parent: ET.Element, name: str, T_parent_cam_cv: np.ndarray, c
 # finger, not an end stop that would carry its weight for it (and hide that from its current).
 FINGER_OPEN_SLACK_M = 0.003
 FINGER_MASS_KG = 0.12  # a finger with its band and the band's XC330
-# The palm closes the jaws' back, PALM_GAP_M behind the bands; the wrist's link ends on it.
-PALM_GAP_M = 0.003
-PALM_HALF_THICKNESS_M = 0.012
-
-
-def palm_back_m(robot: RobotModel) -> float:
-    """How far behind the TCP (along -z_T) the palm's back face lies."""
-    return robot.gripper.finger_height_m / 2 + PALM_GAP_M + 2 * PALM_HALF_THICKNESS_M
 
 
 def gripper_bodies(tool: ET.Element, robot: RobotModel, finger_gravcomp: bool = True) -> None:
@@ -198,7 +189,7 @@ def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndar
         if i == len(robot.joints) - 1:
             # the last link reaches the palm's back, not the TCP between the fingers: the
             # jaws are open space, where the cluster goes
-            end = end - nxt[:3, 2] * (palm_back_m(robot) + r)
+            end = end - nxt[:3, 2] * (robot.gripper.palm_back_m + r)
         if j.type == "prismatic":  # the sliding beam, out to the next joint
             ET.SubElement(
                 body,
