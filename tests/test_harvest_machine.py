@@ -305,3 +305,57 @@ def test_perception_ends_each_cluster_with_its_plan():
         m.report(0.0, o)
     assert m.report(0.0, Outcome.PLANNED) == Phase.NEXT_CLUSTER
     assert HarvestMachine().table[(Phase.PLAN_GRASP, Outcome.PLANNED)] == Phase.APPROACH
+
+
+class LeanedOnArm:
+    """An Arm port that goes where it is sent, but for its extension (joint 3), which something
+    in the bush holds `held_m` short of each trajectory's last sample; a clock that sleeping
+    moves on."""
+
+    def __init__(self, q, held_m: float):
+        self.q, self.held_m, self.t = np.asarray(q, float), held_m, 0.0
+
+    def now(self):
+        return self.t
+
+    def sleep_until(self, t):
+        self.t = max(self.t, t)
+
+    def follow(self, times, path):
+        self.q = np.array(path[-1], float)
+        self.q[2] -= self.held_m
+
+    def state(self):
+        from clasp_cli.devices.ports import JointState
+
+        return JointState(self.t, self.q.copy(), np.zeros(6), moving=False)
+
+    def stop(self):
+        pass
+
+
+@pytest.mark.parametrize("held_mm, at_pose", [(0.0, True), (4.0, True), (25.0, False)])
+def test_an_arm_held_a_few_millimetres_short_is_at_the_harvest_pose_and_one_held_far_short_is_blocked(
+    robot, tifton, held_mm, at_pose
+):
+    """A cane leaning on the boom holds the extension past the mover's 2 mm arrival tolerance
+    (ARRIVAL_TOL_M) with the gripper still round the cluster: the approach goes on to the
+    grasp. Held farther than POSE_TOL_M (10 mm), the approach is blocked, with how far short."""
+    from types import SimpleNamespace
+
+    from clasp_cli.harvest.arm_moves import ARRIVAL_TOL_M
+    from clasp_cli.harvest.flow import POSE_TOL_M, ClusterOutcome, ClusterWork, HarvestFlow, HarvestSettings
+
+    assert ARRIVAL_TOL_M * 1000 < 4.0 < POSE_TOL_M * 1000 < 25.0  # the cases lie either side of each
+    q_harvest = np.array([0.1, 0.3, 0.25, 0.0, -0.3, 0.0])
+    q_approach = q_harvest - [0, 0, 0.08, 0, 0, 0]
+    flow = HarvestFlow(robot, tifton, None, None, HarvestSettings(planner="straight"), [])
+    arm = LeanedOnArm(q_approach, held_mm / 1000)
+    flow.dev = SimpleNamespace(arm=arm, clock=arm)
+    flow.work = ClusterWork(0, 0, np.zeros(3), q_approach, ClusterOutcome(0, 0, [0, 0, 0], None))
+    flow.work.plan = SimpleNamespace(q_approach=q_approach, q_harvest=q_harvest)
+    outcome, reason = flow.approach()
+    if at_pose:
+        assert outcome is Outcome.AT_HARVEST_POSE and flow.work.out.outcome == "skipped"
+    else:
+        assert outcome is Outcome.BLOCKED and reason == "approach blocked (25 mm short)"

@@ -44,7 +44,10 @@ from .summary import is_presented
 
 APPROACH_STANDOFF_M = 0.08  # approach pose this far back along z_T from the harvest pose
 LOOK_MOVE_MAX_OCCUPIED = 2  # occupied map voxels the move to a side look may newly sweep (aware planner)
-APPROACH_TOL_M = 0.01  # TCP this far from the planned harvest position: the approach was blocked
+# TCP farther than this from a planned pose (the harvest pose, a scan pose) once the arm has
+# stopped: it was held short. Within it the arm is there, although a cane leaning on it can
+# hold a stepper joint a few millimetres past the mover's per-joint arrival tolerance.
+POSE_TOL_M = 0.01
 GRIPPER_LIMIT_S = 90.0
 MAX_RECENTRES = 2  # x_T shifts after a grip that only one finger found the cluster in
 MAX_SERVO_REBOOTS = 3  # a session's gripper servos rebooted after a hardware error; one more is a fault
@@ -337,6 +340,10 @@ class HarvestFlow:
         self.work.out.motion_s += self.dev.clock.now() - t0
         return ok
 
+    def _short_of(self, q_goal) -> float:
+        """How far the TCP, where the arm stopped, is from where `q_goal` puts it."""
+        return float(np.linalg.norm(self.robot.fk(self.dev.arm.state().q)[:3, 3] - self.robot.fk(q_goal)[:3, 3]))
+
     # -- the stop's phases --------------------------------------------------------------------------
     def global_scan(self):
         sw = self.stop_work
@@ -391,9 +398,9 @@ class HarvestFlow:
     def move_to_scan(self):
         w = self.work
         t0 = self.dev.clock.now()
-        reached = self._move(w.q_scan)
+        self._move(w.q_scan)
         w.out.transit_s = self.dev.clock.now() - t0
-        if not reached:
+        if self._short_of(w.q_scan) > POSE_TOL_M:
             w.out.reason = "scan pose not reached"
             return Outcome.BLOCKED, "the arm did not reach the scan pose"
         return Outcome.ARRIVED, ""
@@ -498,10 +505,10 @@ class HarvestFlow:
         w, dev = self.work, self.dev
         while True:
             t0 = dev.clock.now()
-            arrived = self.mover.through(dev, [("large", w.plan.q_approach), ("short", w.plan.q_harvest)])
+            self.mover.through(dev, [("large", w.plan.q_approach), ("short", w.plan.q_harvest)])
             w.out.motion_s += dev.clock.now() - t0
-            short = np.linalg.norm(self.robot.fk(dev.arm.state().q)[:3, 3] - self.robot.fk(w.plan.q_harvest)[:3, 3])
-            if arrived and short <= APPROACH_TOL_M:
+            short = self._short_of(w.plan.q_harvest)
+            if short <= POSE_TOL_M:
                 return Outcome.AT_HARVEST_POSE, "on the replanned approach" if w.out.approach_replans else ""
             if not self._replan_approach():
                 again = f", {w.out.approach_replans} replanned" if w.out.approach_replans else ""
@@ -604,10 +611,15 @@ class HarvestFlow:
         T = self.robot.fk(q)
         T[:3, 3] += shift * T[:3, 0]
         res = self.robot.ik(T, q0=q, mode="task")
-        moved = res.position_error_m <= self.robot.model.ik.position_m and self.mover.straight(dev, np.array(res.q))
-        w.out.motion_s += dev.clock.now() - t0
-        if not moved:
+        if res.position_error_m > self.robot.model.ik.position_m:
             w.out.reason = f"no bilateral contact; re-centring {shift * 1000:+.0f} mm along x_T out of reach"
+            return Outcome.BLOCKED, w.out.reason
+        self.mover.straight(dev, np.array(res.q))
+        w.out.motion_s += dev.clock.now() - t0
+        short = self._short_of(res.q)
+        if short > min(POSE_TOL_M, abs(shift) / 2):  # a shift held back by more than half is no shift
+            held = f"held {short * 1000:.0f} mm short"
+            w.out.reason = f"no bilateral contact; re-centring {shift * 1000:+.0f} mm along x_T {held}"
             return Outcome.BLOCKED, w.out.reason
         w.previous_shift_m = shift
         return Outcome.RECENTRED, f"TCP moved {shift * 1000:+.1f} mm along x_T"
