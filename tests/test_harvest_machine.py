@@ -359,3 +359,28 @@ def test_an_arm_held_a_few_millimetres_short_is_at_the_harvest_pose_and_one_held
         assert outcome is Outcome.AT_HARVEST_POSE and flow.work.out.outcome == "skipped"
     else:
         assert outcome is Outcome.BLOCKED and reason == "approach blocked (25 mm short)"
+
+
+@pytest.mark.parametrize("stuck", [False, True])
+def test_a_recentring_the_bush_holds_back_is_blocked(robot, tifton, stuck):
+    """A re-centring the arm made counts; one the bush held where it was (the arm's TCP not
+    moved along x_T by half the shift) is blocked with where it stopped, not taken as done."""
+    from types import SimpleNamespace
+
+    from clasp_cli.harvest.flow import ClusterOutcome, ClusterWork, HarvestFlow, HarvestSettings
+
+    class StuckArm(LeanedOnArm):
+        def follow(self, times, path):
+            pass
+
+    q = np.array([0.1, 0.3, 0.25, 0.0, -0.3, 0.0])
+    flow = HarvestFlow(robot, tifton, None, None, HarvestSettings(), [])
+    arm = (StuckArm if stuck else LeanedOnArm)(q, 0.0)
+    flow.dev = SimpleNamespace(arm=arm, clock=arm)
+    flow.work = ClusterWork(0, 0, np.zeros(3), q, ClusterOutcome(0, 0, [0, 0, 0], None), shift_m=0.012)
+    outcome, reason = flow.recentre()
+    moved = (robot.fk(arm.q)[:3, 3] - robot.fk(q)[:3, 3]) @ robot.fk(q)[:3, 0]
+    if stuck:
+        assert outcome is Outcome.BLOCKED and reason.endswith("+12 mm along x_T held after +0 mm")
+    else:
+        assert outcome is Outcome.RECENTRED and abs(moved - 0.012) < 0.002

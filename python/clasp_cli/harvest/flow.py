@@ -608,7 +608,8 @@ class HarvestFlow:
             shift = -w.previous_shift_m / 2  # overshot: the cluster's centre lies between the last two TCPs
         t0 = dev.clock.now()
         q = dev.arm.state().q
-        T = self.robot.fk(q)
+        here = self.robot.fk(q)
+        T = here.copy()
         T[:3, 3] += shift * T[:3, 0]
         res = self.robot.ik(T, q0=q, mode="task")
         if res.position_error_m > self.robot.model.ik.position_m:
@@ -616,9 +617,9 @@ class HarvestFlow:
             return Outcome.BLOCKED, w.out.reason
         self.mover.straight(dev, np.array(res.q))
         w.out.motion_s += dev.clock.now() - t0
-        short = self._short_of(res.q)
-        if short > min(POSE_TOL_M, abs(shift) / 2):  # a shift held back by more than half is no shift
-            held = f"held {short * 1000:.0f} mm short"
+        moved = float((self.robot.fk(dev.arm.state().q)[:3, 3] - here[:3, 3]) @ here[:3, 0])
+        if moved / shift < 0.5:  # a shift held back by more than half is no shift
+            held = f"held after {moved * 1000:+.0f} mm"
             w.out.reason = f"no bilateral contact; re-centring {shift * 1000:+.0f} mm along x_T {held}"
             return Outcome.BLOCKED, w.out.reason
         w.previous_shift_m = shift
