@@ -136,6 +136,31 @@ def test_a_swept_cluster_loses_the_berries_the_contact_pulls_off_and_keeps_the_o
     assert log.stretches or log.touching  # the forearm's contact was recorded
 
 
+def test_berries_handed_back_inside_the_jaws_stay_on_until_the_gripper_has_backed_off_them(robot, tifton):
+    """The bench holds a grasp while the world's berries touch nothing; handed back with the
+    world's fingers still through them (the most the two can disagree), they are not knocked
+    off by that overlap, and collide with the arm again once it has backed off them."""
+    from clasp_cli.sim.adapters import SimGripper
+
+    f, c = _one_cluster_field(tifton)
+    # the world numbers its berries 0..n-1: the cluster's alone, numbered anew
+    berries = [replace(f.berries[k], id=j, cluster=0) for j, k in enumerate(c.berries)]
+    c = replace(c, id=0, berries=list(range(len(berries))))
+    f = replace(f, berries=berries, clusters=[c])
+    plan = plan_grasp(robot, c.centroid, c.axis, c.length_m, c.width_m, np.zeros(6), APPROACH_STANDOFF_M)
+    w = SimWorld(robot, tifton, seed=3, field=f, q0=plan.q_harvest)
+    SimGripper(w).set_fingers(np.full(2, robot.model.gripper.finger_stroke_m), np.full(2, 1.0))
+    held = [bb.berry.id for bb in w.gripper_bench.berries]
+    w.run_until(w.time + 1.5)  # the fingers close on the bench's berries, and through the world's
+    w.end_grasp()
+    assert held and w.rejoining.size, "no berry overlapped the closed jaws: nothing tested"
+    w.data.ctrl[w.finger_act] = 0.0
+    w.command(plan.q_approach - np.array([0.0, 0.0, 0.1, 0.0, 0.0, 0.0]))
+    w.run_until(w.time + 3.0)
+    assert not w.contacts.log.shed, "berries knocked off by the hand-back"
+    assert w.rejoining.size == 0 and np.all(w.model.geom_conaffinity[w.stepped_berry_geom[held]] == 1)
+
+
 def test_the_drawn_bush_stands_where_the_stepped_one_does(robot, tifton):
     w = SimWorld(robot, tifton, seed=5)
     cane = w.model.joint("cane0_2x")

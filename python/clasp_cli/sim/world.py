@@ -101,6 +101,10 @@ class SimWorld:
             site.canopy.mechanics.arm_contact_threshold_n,
         )
         self.rng = np.random.default_rng([seed, stop, 0x5E75])
+        # the arm's geoms that collide, each with its bounding radius: what a handed-back berry
+        # must be clear of before it collides again (_rejoin)
+        self.arm_collider = np.flatnonzero(self.contacts.arm_geom & (self.model.geom_contype > 0))
+        self.rejoining = np.zeros(0, int)  # berries the bench handed back, not yet clear of the arm
         self.gripper_bench: GripperBench | None = None
         self.picked: set[int] = set()  # berries detached and in the net
         self.skipped_ticks = 0  # control periods advanced without stepping (at_rest)
@@ -132,6 +136,8 @@ class SimWorld:
         if self.gripper_bench is not None:
             self.gripper_bench.step(dt)
             self.data.ctrl[self.finger_act] = self.gripper_bench.finger_position()
+        if self.rejoining.size:
+            self._rejoin()
 
     def _step(self, n: int) -> None:
         """n physics steps, the arm's contacts with the bush read after each."""
@@ -236,7 +242,9 @@ class SimWorld:
         self.gripper_bench = GripperBench(
             self.robot.model, seed, grasp=contents, gravity_world=gravity, unloaded_a=unloaded_a
         )
-        self._collide([b.id for b in contents.berries], False)
+        held = [b.id for b in contents.berries]
+        self._collide(held, False)
+        self.rejoining = np.setdiff1d(self.rejoining, held)
 
     def end_grasp(self) -> None:
         bench, self.gripper_bench = self.gripper_bench, None
@@ -246,8 +254,32 @@ class SimWorld:
         self.picked.update(detached)
         for k in detached:
             self._hide(k)
-        self._collide([bb.berry.id for bb, on in zip(bench.berries, bench.attached) if on], True)
+        attached = [bb.berry.id for bb, on in zip(bench.berries, bench.attached) if on]
+        self.rejoining = np.union1d(self.rejoining, attached).astype(int)
+        self._rejoin()
         self.grasps.append(GraspRecord(self.time, tuple(bb.berry.id for bb in bench.berries), tuple(detached)))
+
+    def _rejoin(self) -> None:
+        """Handed-back berries collide again once clear of the arm. The bench held them while
+        the world's cluster, touching nothing, hung where its springs took it, so it may
+        overlap the open jaws by several millimetres: colliding at once, that overlap would be
+        a contact force no gripper exerts (in the bench the fingers opened off the berries)
+        and would knock them off. In the field they stay on their stems until the gripper that
+        surrounds them has backed off them; here too, and from then on they meet it again."""
+        berries = self.stepped_berry_geom[self.rejoining]
+        arm = self.arm_collider
+        gap = (
+            np.linalg.norm(self.data.geom_xpos[berries, None] - self.data.geom_xpos[None, arm], axis=2)
+            - self.model.geom_rbound[berries, None]
+            - self.model.geom_rbound[None, arm]
+        )
+        near = gap <= 0  # bounding spheres overlap: asked exactly
+        clear = np.ones(len(berries), bool)
+        for i, j in zip(*np.nonzero(near)):
+            if clear[i] and mujoco.mj_geomDistance(self.model, self.data, int(berries[i]), int(arm[j]), 0.0, None) < 0:
+                clear[i] = False
+        self._collide(self.rejoining[clear], True)
+        self.rejoining = self.rejoining[~clear]
 
     @property
     def gone(self) -> set[int]:
