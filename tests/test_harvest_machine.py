@@ -361,32 +361,6 @@ def test_an_arm_held_a_few_millimetres_short_is_at_the_harvest_pose_and_one_held
         assert outcome is Outcome.BLOCKED and reason == "approach blocked (25 mm short)"
 
 
-@pytest.mark.parametrize("held_mm", [0.0, 25.0])
-def test_an_arm_held_short_of_its_scan_pose_stops_pushing_and_looks_from_there(robot, tifton, held_mm):
-    """The scan pose is where the camera looks from, not a place the arm must reach: held by
-    a cane farther than POSE_TOL_M short of it, the arm is stopped where it is (no more
-    pushing) and the cluster's look goes on from there, with how far short in the cause."""
-    from types import SimpleNamespace
-
-    from clasp_cli.harvest.flow import ClusterOutcome, ClusterWork, HarvestFlow, HarvestSettings
-
-    class StoppableArm(LeanedOnArm):
-        stopped = False
-
-        def stop(self):
-            self.stopped = True
-
-    q_scan = np.array([0.1, 0.3, 0.25, 0.0, -0.3, 0.0])
-    flow = HarvestFlow(robot, tifton, None, None, HarvestSettings(), [])
-    arm = StoppableArm(q_scan - [0.2, 0.1, 0.1, 0, 0, 0], held_mm / 1000)
-    flow.dev = SimpleNamespace(arm=arm, clock=arm)
-    flow.work = ClusterWork(0, 0, np.zeros(3), q_scan, ClusterOutcome(0, 0, [0, 0, 0], None))
-    outcome, cause = flow.move_to_scan()
-    assert outcome is Outcome.ARRIVED and flow.work.out.reason == ""
-    assert arm.stopped == (held_mm > 0)
-    assert cause == ("held 25 mm short of the scan pose: looking from there" if held_mm else "")
-
-
 @pytest.mark.parametrize("stuck", [False, True])
 def test_a_recentring_the_bush_holds_back_is_blocked(robot, tifton, stuck):
     """A re-centring the arm made counts; one the bush held where it was (the arm's TCP not

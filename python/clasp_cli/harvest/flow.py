@@ -400,13 +400,9 @@ class HarvestFlow:
         t0 = self.dev.clock.now()
         self._move(w.q_scan)
         w.out.transit_s = self.dev.clock.now() - t0
-        short = self._short_of(w.q_scan)
-        if short > POSE_TOL_M:
-            # Held on the way by something the map did not show (a cane on the boom): the arm
-            # stops pushing, and the eye-in-hand camera looks from there, as the look and the
-            # plan work from wherever the arm is; the wrist search follows if it sees nothing.
-            self.dev.arm.stop()
-            return Outcome.ARRIVED, f"held {short * 1000:.0f} mm short of the scan pose: looking from there"
+        if self._short_of(w.q_scan) > POSE_TOL_M:
+            w.out.reason = "scan pose not reached"
+            return Outcome.BLOCKED, "the arm did not reach the scan pose"
         return Outcome.ARRIVED, ""
 
     def local_scan(self):
