@@ -361,6 +361,26 @@ def test_an_arm_held_a_few_millimetres_short_is_at_the_harvest_pose_and_one_held
         assert outcome is Outcome.BLOCKED and reason == "approach blocked (25 mm short)"
 
 
+@pytest.mark.parametrize("held_mm", [0.0, 25.0])
+def test_an_arm_held_short_of_its_scan_pose_skips_the_cluster_with_how_far_short(robot, tifton, held_mm):
+    """Held farther than POSE_TOL_M short of the scan pose, the cluster is skipped and its
+    reason says by how much (what a reader needs to tell a cane from a near miss)."""
+    from types import SimpleNamespace
+
+    from clasp_cli.harvest.flow import ClusterOutcome, ClusterWork, HarvestFlow, HarvestSettings
+
+    q_scan = np.array([0.1, 0.3, 0.25, 0.0, -0.3, 0.0])
+    flow = HarvestFlow(robot, tifton, None, None, HarvestSettings(), [])
+    arm = LeanedOnArm(q_scan - [0.2, 0.1, 0.1, 0, 0, 0], held_mm / 1000)
+    flow.dev = SimpleNamespace(arm=arm, clock=arm)
+    flow.work = ClusterWork(0, 0, np.zeros(3), q_scan, ClusterOutcome(0, 0, [0, 0, 0], None))
+    outcome, _ = flow.move_to_scan()
+    if held_mm:
+        assert outcome is Outcome.BLOCKED and flow.work.out.reason == "scan pose not reached (25 mm short)"
+    else:
+        assert outcome is Outcome.ARRIVED and flow.work.out.reason == ""
+
+
 @pytest.mark.parametrize("stuck", [False, True])
 def test_a_recentring_the_bush_holds_back_is_blocked(robot, tifton, stuck):
     """A re-centring the arm made counts; one the bush held where it was (the arm's TCP not

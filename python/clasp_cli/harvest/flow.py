@@ -400,8 +400,9 @@ class HarvestFlow:
         t0 = self.dev.clock.now()
         self._move(w.q_scan)
         w.out.transit_s = self.dev.clock.now() - t0
-        if self._short_of(w.q_scan) > POSE_TOL_M:
-            w.out.reason = "scan pose not reached"
+        short = self._short_of(w.q_scan)
+        if short > POSE_TOL_M:
+            w.out.reason = f"scan pose not reached ({short * 1000:.0f} mm short)"
             return Outcome.BLOCKED, "the arm did not reach the scan pose"
         return Outcome.ARRIVED, ""
 
