@@ -135,11 +135,6 @@ def _rotate_about(v: np.ndarray, axis: np.ndarray, angle: float) -> np.ndarray:
 # wrist's +/-30 deg of roll often cannot zero beta on the straight line but can a little aside.
 APPROACH_SWINGS_DEG = (0.0, 10.0, -10.0, 20.0, -20.0, 30.0, -30.0)
 MIN_CLEARANCE_GAIN = 4.0  # occupied voxels' worth (planning/clearance.py's cost) an approach must save
-# An approach that presses the palm into the cluster's near berries (off_the_palm) counts as
-# this many occupied voxels: as much as a turn must save, so that a turn keeping the cluster
-# off the palm wins over a straighter one that sweeps no more canopy, and a thick cane still
-# outweighs it.
-PALM_PRESS = MIN_CLEARANCE_GAIN
 
 
 def plan_grasp(
@@ -196,14 +191,9 @@ def plan_grasp(
         if good and clearance is None:
             break
     if clearance is not None and good:
-        # The least swept canopy, where it sweeps clearly less than the first tried (the
-        # smallest swing): a voxel or two is the map's noise. The clearance leaves the
-        # cluster's own sphere out; an approach that presses the palm into it costs PALM_PRESS.
-        costs = [
-            clearance.cost(np.array(c[2].q))
-            + (0.0 if off_the_palm(length_m, width_m, c[3].gamma_rad, g) else PALM_PRESS)
-            for c in good
-        ]
+        # the least swept canopy, where it sweeps clearly less than the first tried (the
+        # smallest swing): a voxel or two is the map's noise, not an obstacle
+        costs = [clearance.cost(np.array(c[2].q)) for c in good]
         k = int(np.argmin(costs))
         best = good[k if costs[k] <= costs[0] - MIN_CLEARANCE_GAIN else 0]
     if best is None:
@@ -224,16 +214,6 @@ def plan_grasp(
             False, (f"approach pose out of reach ({approach.position_error_m * 1000:.0f} mm off)",), None, None, T, adm
         )
     return GraspPlan(True, (), np.array(harvest.q), np.array(approach.q), T, adm, taken)
-
-
-def off_the_palm(length_m: float, width_m: float, gamma_rad: float, gripper) -> bool:
-    """Whether a cluster centred at the TCP, turned gamma in the neutral plane, stays clear of
-    the palm: its depth along z_T (L sin(gamma) + W) within the jaws' depth in front of the
-    palm's face. SPEC 5.2 admits gamma up to L sin(gamma) + W <= c, the band's 100 mm, while
-    the fingers are 45 mm high: a cluster admitted at 40 deg reaches back past the palm's face,
-    and the insertion pushes the palm into its near berries (on dev seed 207, 13 of the 36
-    berries knocked off in the session were its own, by the palm, on the approach)."""
-    return length_m * abs(np.sin(gamma_rad)) + width_m <= 2 * gripper.palm_front_m
 
 
 HANGING = np.array([0.0, 0.0, -1.0])  # a cluster's axis hanging straight down (base frame, z up)

@@ -85,15 +85,9 @@ class GripperSpec:
     band_m_per_rad: float  # band-surface travel per radian of the band servo (gearing x roller)
 
     @property
-    def palm_front_m(self) -> float:
-        """How far behind the TCP (along -z_T) the palm's front face lies: a cluster centred at
-        the TCP that reaches farther back than this is pressed by the palm."""
-        return self.finger_height_m / 2 + PALM_GAP_M
-
-    @property
     def palm_back_m(self) -> float:
         """How far behind the TCP (along -z_T) the palm's back face lies."""
-        return self.palm_front_m + 2 * PALM_HALF_THICKNESS_M
+        return self.finger_height_m / 2 + PALM_GAP_M + 2 * PALM_HALF_THICKNESS_M
 
     @property
     def finger_stroke_m(self) -> float:
