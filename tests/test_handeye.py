@@ -347,3 +347,27 @@ def test_a_yaw_only_plan_is_refused_as_one_axis(robot, setup, sim_capture, tmp_p
     # the planner's own poses turn about several axes
     plan = he.make_plan(robot, s, 8, 1)
     assert turn_axes_spread_deg(np.array([robot.fk(q) for q in plan.poses])) > 20.0
+
+
+@pytest.mark.parametrize("distance_m, ambiguous", [(0.35, False), (2.5, True)])
+def test_a_far_small_board_whose_two_planar_poses_fit_alike_is_left_out(distance_m, ambiguous):
+    """A 12 x 9 cm grid tilted 30 deg, its corners with 0.2 px of noise: near, perspective
+    tells its tilt and IPPE's first pose is the true one; 2.5 m away it is nearly an
+    orthographic view, where a plane's tilt and its mirror fit alike (the planar-pose
+    ambiguity), and the view is refused rather than taken either way."""
+    import cv2
+
+    from clasp_cli.calib.solve import planar_pose
+
+    K, dist = np.array([[900.0, 0, 640], [0, 900.0, 360], [0, 0, 1]]), np.zeros(5)
+    grid = np.stack(np.meshgrid(np.arange(5), np.arange(4)), -1).reshape(-1, 2) * 0.03
+    obj = np.column_stack([grid - grid.mean(0), np.zeros(len(grid))])
+    rvec, tvec = np.array([np.radians(30), np.radians(10), 0.0]), np.array([0.05, -0.02, distance_m])
+    px, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
+    px = px.reshape(-1, 2) + np.random.default_rng(0).normal(0, 0.2, (len(obj), 2))
+    pose, why = planar_pose(obj, px, K, dist)
+    if ambiguous:
+        assert pose is None and why.startswith("ambiguous board pose")
+    else:
+        R = cv2.Rodrigues(pose[0])[0].T @ cv2.Rodrigues(rvec)[0]
+        assert np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))) < 2.0

@@ -18,6 +18,12 @@ from .closed_forms import Problem, Solution, ax_xb_residuals, best, closed_forms
 
 MIN_CORNERS = 12
 MAX_PNP_RMS_PX = 1.0
+# A planar board seen far off and obliquely has two poses that fit its corners almost alike
+# (IPPE returns both); a sub-pixel change in the image then picks the other, degrees away, and
+# the closed forms take it as it comes. A view whose second pose fits less than this many times
+# worse than its first is ambiguous and left out (a simulated eye-to-hand capture: 1.0-1.3 on
+# the far view whose pose swung 4 deg between two renderings, 24 and more on the clear ones).
+MIN_POSE_AMBIGUITY_RATIO = 2.0
 MIN_VIEWS = 4
 MIN_SIGMA_PX = 0.02  # corner noise is never taken as smaller than this
 # AX = XB fixes the mount only from turns about two axes or more: with every turn about one
@@ -57,6 +63,18 @@ class HandEyeResult:
         return sum(v.rejected is None for v in self.views)
 
 
+def planar_pose(obj: np.ndarray, corners_px: np.ndarray, K: np.ndarray, dist: np.ndarray):
+    """The board's pose from its corners by IPPE, (rvec, tvec) and None; or None and why not
+    (no pose, or two that fit alike: MIN_POSE_AMBIGUITY_RATIO)."""
+    n, rvecs, tvecs, errors = cv2.solvePnPGeneric(obj, corners_px, K, dist, flags=cv2.SOLVEPNP_IPPE)
+    if not n:
+        return None, "PnP failed"
+    errors = np.ravel(errors)
+    if n == 2 and errors[1] < MIN_POSE_AMBIGUITY_RATIO * errors[0]:
+        return None, f"ambiguous board pose: two poses fit its corners alike ({errors[0]:.2f}, {errors[1]:.2f} px)"
+    return (rvecs[0], tvecs[0]), None
+
+
 def detect_views(capture: Capture, min_corners: int = MIN_CORNERS, max_rms_px: float = MAX_PNP_RMS_PX):
     """Per pose: its check, and (view, T_cam_board) for those kept."""
     det = BoardDetector(capture.board)
@@ -77,11 +95,11 @@ def detect_views(capture: Capture, min_corners: int = MIN_CORNERS, max_rms_px: f
             check.rejected = f"{check.corners} corners found (fewer than {min_corners})"
             continue
         obj = corners3d[found.ids]
-        ok, rvec, tvec = cv2.solvePnP(obj, found.corners_px, K, dist, flags=cv2.SOLVEPNP_IPPE)
-        if not ok:
-            check.rejected = "PnP failed"
+        pose, why = planar_pose(obj, found.corners_px, K, dist)
+        if pose is None:
+            check.rejected = why
             continue
-        rvec, tvec = cv2.solvePnPRefineLM(obj, found.corners_px, K, dist, rvec, tvec)
+        rvec, tvec = cv2.solvePnPRefineLM(obj, found.corners_px, K, dist, *pose)
         uv, _ = cv2.projectPoints(obj, rvec, tvec, K, dist)
         check.pnp_rms_px = float(np.sqrt(np.mean((uv.reshape(-1, 2) - found.corners_px) ** 2)))
         if check.pnp_rms_px > max_rms_px:
