@@ -101,8 +101,8 @@ class SimWorld:
             site.canopy.mechanics.arm_contact_threshold_n,
         )
         self.rng = np.random.default_rng([seed, stop, 0x5E75])
-        # the arm's geoms that collide, each with its bounding radius: what a handed-back berry
-        # must be clear of before it collides again (_rejoin)
+        # the arm's geoms that collide: what a handed-back berry must be clear of before it
+        # collides again (_rejoin)
         self.arm_collider = np.flatnonzero(self.contacts.arm_geom & (self.model.geom_contype > 0))
         self.rejoining = np.zeros(0, int)  # berries the bench handed back, not yet clear of the arm
         self.gripper_bench: GripperBench | None = None
