@@ -24,6 +24,7 @@ from clasp_cli.calib.solve import solve
 from clasp_cli.cli import main
 from clasp_cli.devices import handeye_file as hf
 from clasp_cli.errors import ClaspError, ConfigError
+from clasp_cli.harvest.flow import POSE_TOL_M
 from clasp_cli.site import load_site
 
 # A mount and a board pose chosen here, not read from the project's files.
@@ -274,12 +275,12 @@ def test_sim_one_go_against_the_true_mount(camera, tmp_path, capsys):
     for name in ("tsai", "park", "horaud", "andreff", "daniilidis", "shah", "li"):
         assert name in out["methods"]
         m = out["methods"][name]
-        assert m["discarded"] or ("rot_err_deg" in m and "trans_err_mm" in m)
-        # marked from the A X = X B misfit alone; the truth says whether the mark was deserved
-        if m["unreliable"]:
-            assert m["rot_err_deg"] > 1.0 or m["trans_err_mm"] > 10.0, (name, m)
-        elif not m["discarded"]:
-            assert m["rot_err_deg"] < 1.0 and m["trans_err_mm"] < 10.0, (name, m)
+        if m["discarded"]:
+            continue
+        # marked from the A X = X B misfit alone; the truth says whether the mark was deserved:
+        # an answer that would put a berry further off than the harvest's arrival tolerance is unfit
+        fit = m["rot_err_deg"] < 1.0 and m["point_err_mm"] < POSE_TOL_M * 1000
+        assert fit != bool(m["unreliable"]), (name, m)
     assert (tmp_path / camera / "handeye.png").stat().st_size > 10_000
 
 

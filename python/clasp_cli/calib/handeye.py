@@ -226,13 +226,27 @@ def summary(result: HandEyeResult, truth: np.ndarray | None = None) -> dict:
         "methods": {},
         "warnings": result.warnings,
     }
+    # how far off the truth a point on the optical axis at the working distance lands: what a
+    # misplaced mount does to a berry. For eye-to-hand the mount is the camera's pose 1.5 m from
+    # what it sees, and its rotation and translation errors partly cancel there (seed 2: Shah
+    # 3.0 mm off in the mount, 1.6 mm at the berry).
+    at_work = np.array([0.0, 0.0, result.working_distance_m, 1.0])
+
+    def against_truth(T: np.ndarray) -> dict:
+        rot, trans = tf.errors(T, truth)
+        return {
+            "rot_err_deg": rot,
+            "trans_err_mm": trans,
+            "point_err_mm": float(np.linalg.norm((T - truth) @ at_work) * 1000),
+        }
+
     for name, row in result.methods.items():
         entry = {k: v for k, v in row.items() if k != "T"}
         if truth is not None and row.get("T") is not None:
-            entry["rot_err_deg"], entry["trans_err_mm"] = tf.errors(np.array(row["T"]), truth)
+            entry.update(against_truth(np.array(row["T"])))
         out["methods"][name] = entry
     if truth is not None:
-        out["rot_err_deg"], out["trans_err_mm"] = tf.errors(result.X, truth)
+        out.update(against_truth(result.X))
         closed = [
             m
             for n, m in out["methods"].items()

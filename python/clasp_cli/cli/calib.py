@@ -140,7 +140,7 @@ def _show(s: dict, folder: Path, as_json: bool) -> None:
     table = Table(title=f"{s['camera']}: {s['frame']} from {s['poses_used']} of {s['poses']} views")
     cols = ["method", "AX=XB rot [deg]", "AX=XB trans [mm]", "reproj. RMS [px]"]
     if truth:
-        cols += ["rot err [deg]", "trans err [mm]"]
+        cols += ["rot err [deg]", "trans err [mm]", "at work dist. [mm]"]
     for c in cols:
         table.add_column(c, justify="right")
     for name, m in s["methods"].items():
@@ -150,7 +150,7 @@ def _show(s: dict, folder: Path, as_json: bool) -> None:
         label = f"{name} *" if m.get("unreliable") else name
         row = [label, f"{m['ax_xb_rot_deg']:.3f}", f"{m['ax_xb_trans_mm']:.2f}", f"{m['reprojection_rms_px']:.3f}"]
         if truth:
-            row += [f"{m['rot_err_deg']:.4f}", f"{m['trans_err_mm']:.3f}"]
+            row += [f"{m['rot_err_deg']:.4f}", f"{m['trans_err_mm']:.3f}", f"{m['point_err_mm']:.3f}"]
         table.add_row(*row, style="bold" if name == s["method"] else "yellow" if m.get("unreliable") else None)
     stdout.print(table)
     u = s["uncertainty"]
