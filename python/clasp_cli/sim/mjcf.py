@@ -9,6 +9,8 @@ joint i+1. MuJoCo's camera looks along its -z with y up; the site gives OpenCV o
 from __future__ import annotations
 
 import math
+
+import math
 from dataclasses import dataclass
 from typing import Callable
 from xml.etree import ElementTree as ET
@@ -236,20 +238,37 @@ def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndar
         camera_element(tool, "eye_in_hand", T_tool_cam, model)
 
 
+# A stepper's rotor reaches its pull-out torque one full step (1.8 deg) behind where its
+# driver has put the field; through the arm's ~40:1 gearboxes (47:1 and 40:1) that is about
+# 0.8 mrad at the joint. A stepper joint is that stiff up to its stall torque (the robot
+# file's), and slips beyond it: a cane leaning on the boom with 30 N moves it a fraction of a
+# millimetre, where a servo of the Dynamixels' 2500 N m/rad gave way 10-20 mm at the TCP (on dev
+# seed 208: 23 N m on the elevation held it 9 mrad short). The elevation's self-locking worm
+# would not be back-driven past its stall as modelled here; the belt-driven azimuth would.
+STEPPER_STALL_ANGLE_RAD = math.radians(1.8) / 40
+
+
 def actuators(root: ET.Element, robot: RobotModel) -> None:
     """Position servos on every joint: the profile follower in world.py feeds their setpoints
-    (steppers: the firmware's trapezoid; Dynamixels: their profile), stiff enough to track it."""
+    (steppers: the firmware's trapezoid; Dynamixels: their profile), stiff enough to track it;
+    a stepper's as stiff as its rotor holds (STEPPER_STALL_ANGLE_RAD), up to its stall torque."""
     act = ET.SubElement(root, "actuator")
-    for j in robot.joints:
-        kp = 4000 if j.type == "prismatic" else 2500
+    for j, a in zip(robot.joints, robot.actuators):
+        limit = {}
+        if a.kind == "stepper":
+            kp = a.stall_effort / STEPPER_STALL_ANGLE_RAD
+            limit = {"forcelimited": "true", "forcerange": exact([-a.stall_effort, a.stall_effort])}
+        else:
+            kp = 4000 if j.type == "prismatic" else 2500
         ET.SubElement(
             act,
             "position",
             name=j.name,
             joint=j.name,
-            kp=f"{kp}",
+            kp=f"{kp:g}",
             kv=f"{kp / 25:g}",
             ctrlrange=exact([j.lower, j.upper]),
+            **limit,
         )
     for side in ("left", "right"):
         ET.SubElement(

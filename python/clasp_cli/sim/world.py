@@ -126,22 +126,28 @@ class SimWorld:
                 self._trajectory = None
             else:
                 self.profile.set_target(np.array([np.interp(t, times, path[:, k]) for k in range(path.shape[1])]))
+        was = self.data.ctrl[self.arm_act].copy()
         self.profile.tick(dt)
-        self.data.ctrl[self.arm_act] = self.gain * self.profile.q
+        ctrl = self.gain * self.profile.q
         if self.at_rest():
+            self.data.ctrl[self.arm_act] = ctrl
             self.data.time += dt  # stepping would change nothing: the gripper's bench is its own physics
             self.skipped_ticks += 1
         else:
-            self._step(self.steps_per_tick)
+            self._step(self.steps_per_tick, was, ctrl)
         if self.gripper_bench is not None:
             self.gripper_bench.step(dt)
             self.data.ctrl[self.finger_act] = self.gripper_bench.finger_position()
         if self.rejoining.size:
             self._rejoin()
 
-    def _step(self, n: int) -> None:
-        """n physics steps, the arm's contacts with the bush read after each."""
-        for _ in range(n):
+    def _step(self, n: int, ctrl_from: np.ndarray, ctrl_to: np.ndarray) -> None:
+        """n physics steps, the arm's setpoints moved from `ctrl_from` to `ctrl_to` over them
+        (a stepper's driver moves the rotor pulse by pulse, not in 50 Hz jumps: a stiff joint
+        would follow each jump at once and move in a staircase), the arm's contacts with the
+        bush read after each step."""
+        for i in range(1, n + 1):
+            self.data.ctrl[self.arm_act] = ctrl_from + (ctrl_to - ctrl_from) * (i / n)
             mujoco.mj_step(self.model, self.data)
             if self.data.ncon:
                 self._shed(self.contacts.after_step(self.model, self.data))
