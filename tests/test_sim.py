@@ -144,6 +144,28 @@ def test_depth_noise_follows_the_spec_figures(world):
         cam.close()
 
 
+@pytest.mark.parametrize("joint", ["azimuth", "elevation"])
+def test_a_stepper_joint_holds_a_load_below_its_stall_torque_and_slips_above_it(robot, lab, joint):
+    """A stepper's rotor reaches its pull-out torque one full step (1.8 deg) behind its field:
+    through the ~40:1 gearboxes of calib/robot.yaml's steppers, under a milliradian at the
+    joint. Half the stall torque (robot.yaml's) applied at the joint moves it less than that;
+    one and a half times the stall torque makes it slip well past it."""
+    k = [j.name for j in robot.model.joints].index(joint)
+    stall = robot.model.actuators[k].stall_effort
+    full_step_at_joint = np.radians(1.8) / 40
+    moved = {}
+    for load in (0.5, 1.5):
+        w = SimWorld(robot, lab, seed=0)
+        q0 = np.array([0.2, 0.6, 0.1, 0.0, -0.3, 0.0])
+        w.set_configuration(q0)
+        w.data.qfrc_applied[w.dof_adr[k]] = load * stall
+        for _ in range(int(0.5 / w.model.opt.timestep)):  # the servo holding its setpoint q0
+            mujoco.mj_step(w.model, w.data)
+        moved[load] = abs(w.joint_positions()[k] - q0[k])
+    assert moved[0.5] < 0.5 * full_step_at_joint
+    assert moved[1.5] > 10 * full_step_at_joint
+
+
 def test_arm_reaches_targets_within_limits_and_speed(robot, lab):
     w = SimWorld(robot, lab, seed=0)
     arm, clock = SimArm(w), SimClock(w)

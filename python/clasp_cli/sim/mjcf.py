@@ -9,8 +9,6 @@ joint i+1. MuJoCo's camera looks along its -z with y up; the site gives OpenCV o
 from __future__ import annotations
 
 import math
-
-import math
 from dataclasses import dataclass
 from typing import Callable
 from xml.etree import ElementTree as ET
