@@ -12,9 +12,9 @@ import numpy as np
 import pytest
 
 from clasp_cli.harvest.arm_moves import ArmMover
-from clasp_cli.harvest.flow import APPROACH_STANDOFF_M
+from clasp_cli.harvest.flow import APPROACH_STANDOFF_M, OWN_MARGIN_M
 from clasp_cli.perception.canopy_map import FREE, OCCUPIED, CanopyMap, row_box
-from clasp_cli.planning.clearance import ArmBody, SweptClearance, TransitClearance
+from clasp_cli.planning.clearance import ArmBody, OwnCluster, SweptClearance, TransitClearance
 from clasp_cli.planning.grasp import plan_grasp
 from clasp_cli.sim.adapters import SimCamera
 from clasp_cli.sim.canopy_contact import CanopyContacts
@@ -236,7 +236,7 @@ def test_the_aware_planner_goes_round_a_thick_cane_across_the_straight_approach(
         cmap.obstacles_at,
         tifton.eye_in_hand_camera.T,
         APPROACH_STANDOFF_M,
-        (c.centroid, max(length, width) / 2 + 0.03),
+        OwnCluster(c.centroid, c.axis, length, width, OWN_MARGIN_M),
         cmap.voxel_m,
     )
     aware = plan_grasp(robot, c.centroid, c.axis, length, width, np.zeros(6), APPROACH_STANDOFF_M, clearance)
@@ -249,6 +249,33 @@ def test_the_aware_planner_goes_round_a_thick_cane_across_the_straight_approach(
     assert in_cane(straight.q_harvest) > 0  # the straight approach would strike it
     assert in_cane(aware.q_harvest) == 0
     assert clearance.cost(aware.q_harvest) < clearance.cost(straight.q_harvest)
+
+
+def test_a_neighbours_berries_in_the_jaws_way_count_and_the_served_clusters_own_do_not(robot, tifton):
+    """The map's berry points: the served cluster's own (inside its estimated capsule) are what
+    the gripper is meant to meet; a neighbour's, 45 mm beside it along the closure axis, is in
+    the jaws' way (they open 116 mm across). The sphere the clearance used to leave out
+    (max(L, W) / 2 + 30 mm about the centroid) held the neighbour too, and the planner could
+    not see it."""
+    centroid, s, length, width = np.array([0.9, 0.1, 0.7]), np.array([0.0, 0.0, -1.0]), 0.05, 0.03
+    plan = plan_grasp(robot, centroid, s, length, width, np.zeros(6), APPROACH_STANDOFF_M)
+    assert plan.ok
+    x_T = robot.fk(plan.q_harvest)[:3, 0]
+    own = [centroid + s * t + x_T * 0.012 * side for t in (-0.02, 0.0, 0.02) for side in (-1, 1)]
+    neighbour = [centroid + 0.045 * x_T + s * t for t in (-0.015, 0.0, 0.015)]
+    assert max(np.linalg.norm(p - centroid) for p in neighbour) < max(length, width) / 2 + 0.03
+
+    def cost(berries):
+        cmap = CanopyMap(row_box(tifton.canopy))  # nothing seen: every voxel unknown but the berries
+        cmap.berry_points = list(berries)
+        cluster = OwnCluster(centroid, s, length, width, OWN_MARGIN_M)
+        clearance = SweptClearance(
+            robot, cmap.obstacles_at, tifton.eye_in_hand_camera.T, APPROACH_STANDOFF_M, cluster, cmap.voxel_m
+        )
+        return clearance.cost(plan.q_harvest)
+
+    assert cost(own) == cost([])
+    assert cost(own + neighbour) > cost(own)
 
 
 class _BlobMap:

@@ -18,7 +18,7 @@ from ..devices.ports import GripperState, StopDevices, Stops
 from ..errors import ClaspError, ServoAlert
 from ..perception.canopy_map import CanopyMap, open3d, row_box
 from ..perception.detections import CameraDetectors
-from ..planning.clearance import PLANNERS, ArmBody, SweptClearance, TransitClearance
+from ..planning.clearance import PLANNERS, ArmBody, OwnCluster, SweptClearance, TransitClearance
 from ..planning.cluster_order import order_time, travel_order
 from ..planning.grasp import GraspPlan, plan_grasp_or_hanging, recentring_shift
 from ..planning.motion import Trajectory
@@ -53,7 +53,7 @@ MAX_RECENTRES = 2  # x_T shifts after a grip that only one finger found the clus
 MAX_SERVO_REBOOTS = 3  # a session's gripper servos rebooted after a hardware error; one more is a fault
 GRIPPING = (Phase.GRASP, Phase.HARVEST)  # where a gripper servo's shutdown is recovered, not a fault
 POSITION_WINDOW = 25  # the finger positions of the last half second of a cycle
-KEEP_OUT_MARGIN_M = 0.03  # beyond the cluster's half extent: what the approach is meant to meet
+OWN_MARGIN_M = 0.02  # beyond the cluster's estimated half extents: what the approach is meant to meet
 MAX_APPROACH_REPLANS = 1  # approaches tried anew after one was blocked (the aware planner)
 
 
@@ -490,9 +490,9 @@ class HarvestFlow:
         s, cmap = self.work.shape, self.stop_work.canopy_map
         clearance = None
         if self.settings.planner == "aware":
-            keep_out = (s.centroid, max(s.length_m, s.width_m) / 2 + KEEP_OUT_MARGIN_M)
+            own = OwnCluster(s.centroid, s.axis, s.length_m, s.width_m, OWN_MARGIN_M)
             T_cam, standoff = self.site.eye_in_hand_camera.T_believed, self.settings.standoff_m
-            clearance = SweptClearance(self.robot, cmap.obstacles_at, T_cam, standoff, keep_out, cmap.voxel_m)
+            clearance = SweptClearance(self.robot, cmap.obstacles_at, T_cam, standoff, own, cmap.voxel_m)
         q = self.dev.arm.state().q
         return plan_grasp_or_hanging(
             self.robot, s.centroid, s.axis, s.length_m, s.width_m, q, self.settings.standoff_m, clearance, exclude

@@ -141,15 +141,19 @@ class CanopyMap:
         out[inside] = s[ijk[inside, 0], ijk[inside, 1], ijk[inside, 2]]
         return out
 
-    def obstacles_at(self, points: np.ndarray) -> np.ndarray:
+    def obstacles_at(self, points: np.ndarray, spared=None) -> np.ndarray:
         """state_at, with the voxels of the detected berries (and their neighbours: a berry is
         most of a voxel across, its cluster more) occupied too: for a planner, a neighbouring
-        cluster is something to go round, since a brushed berry falls."""
+        cluster is something to go round, since a brushed berry falls. `spared(points)` marks
+        berries that are no obstacle (the served cluster's own)."""
         out = self.state_at(points)
-        if self.berry_points:
+        berries = np.asarray(self.berry_points).reshape(-1, 3)
+        if spared is not None and len(berries):
+            berries = berries[~spared(berries)]
+        if len(berries):
             from scipy.spatial import cKDTree
 
-            near = cKDTree(np.asarray(self.berry_points)).query(np.asarray(points).reshape(-1, 3))[0]
+            near = cKDTree(berries).query(np.asarray(points).reshape(-1, 3))[0]
             out[near <= BERRY_REACH_VOXELS * self.voxel_m] = OCCUPIED
         return out
 

@@ -8,8 +8,9 @@ The arm's body, sampled at the map's voxel size (ArmBody):
 Two motions are measured on it:
 - SPEC 5.3's straight insertion (SweptClearance): the gripper swept along z_T from
   `standoff_m` back to the harvest pose; the beam slides along itself, so what it sweeps is
-  where it ends, and the camera too. Samples near the target cluster are left out (the gripper
-  is meant to meet it).
+  where it ends, and the camera too. Samples inside the served cluster's own volume (OwnCluster)
+  are left out, and so are its berries' points: the gripper is meant to meet them. Its
+  neighbours' berries, beside it in the jaws' way, count.
 - A large move's path (TransitClearance): the body at each sample, every voxel it passes
   through counted once.
 An occupied voxel (a cane, a leaf, a neighbouring cluster's berry: CanopyMap.obstacles_at)
@@ -86,27 +87,43 @@ def _cost(states: np.ndarray) -> float:
     return float(np.sum(states == OCCUPIED) + UNKNOWN_COST * np.sum(states == UNKNOWN))
 
 
+class OwnCluster:
+    """The served cluster's volume as estimated: a capsule along its axis, `margin_m` beyond
+    its half length and half width (what the estimate may be off by)."""
+
+    def __init__(self, centroid, axis, length_m: float, width_m: float, margin_m: float):
+        self.centroid, self.axis = np.asarray(centroid, float), np.asarray(axis, float) / np.linalg.norm(axis)
+        self.half_length, self.radius = length_m / 2 + margin_m, width_m / 2 + margin_m
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        d = np.asarray(points, float).reshape(-1, 3) - self.centroid
+        along = np.clip(d @ self.axis, -self.half_length, self.half_length)
+        return np.linalg.norm(d - along[:, None] * self.axis, axis=1) <= self.radius
+
+
 class SweptClearance:
+    """`obstacles_at(points, spared)`: the map's states, with the berries `spared` marks left
+    out of its obstacles (perception/canopy_map.py CanopyMap.obstacles_at)."""
+
     def __init__(
         self,
         robot,
-        states_at: Callable[[np.ndarray], np.ndarray],
+        obstacles_at: Callable[..., np.ndarray],
         T_tool_cam: np.ndarray,
         standoff_m: float,
-        keep_out: tuple[np.ndarray, float],
+        own: OwnCluster,
         step_m: float,
     ):
-        self.states_at, self.keep_out = states_at, keep_out
+        self.obstacles_at, self.own = obstacles_at, own
         self.body = ArmBody(robot, T_tool_cam, step_m, reach_back_m=standoff_m)
 
     def points(self, q_harvest: np.ndarray) -> np.ndarray:
-        """The swept volume's samples in the base frame, the keep-out sphere left out."""
+        """The swept volume's samples in the base frame, the served cluster's own volume left out."""
         p = self.body.points(q_harvest)
-        centre, radius = self.keep_out
-        return p[np.linalg.norm(p - centre, axis=1) > radius]
+        return p[~self.own.contains(p)]
 
     def cost(self, q_harvest: np.ndarray) -> float:
-        return _cost(self.states_at(self.points(q_harvest)))
+        return _cost(self.obstacles_at(self.points(q_harvest), self.own.contains))
 
 
 class TransitClearance:
