@@ -166,6 +166,28 @@ def test_a_stepper_joint_holds_a_load_below_its_stall_torque_and_slips_above_it(
     assert moved[1.5] > 10 * full_step_at_joint
 
 
+@pytest.mark.parametrize("joint", ["extension", "wrist_pitch"])
+def test_a_dynamixel_joint_pushes_no_harder_than_its_stall_torque(robot, lab, joint):
+    """The Dynamixels' position servos are stiff, but the servo gives no more than its stall
+    torque (calib/robot.yaml, from the e-manual; the extension's through its belt): half of it
+    at the joint is held as the servo's stiffness says, one and a half times it drives the
+    joint far past where that stiffness alone would stop it."""
+    k = [j.name for j in robot.model.joints].index(joint)
+    stall = robot.model.actuators[k].stall_effort
+    moved, w = {}, None
+    for load in (0.5, 1.5):
+        w = SimWorld(robot, lab, seed=0)
+        q0 = np.array([0.2, 0.6, 0.1, 0.0, -0.3, 0.0])
+        w.set_configuration(q0)
+        w.data.qfrc_applied[w.dof_adr[k]] = load * stall
+        for _ in range(int(0.5 / w.model.opt.timestep)):
+            mujoco.mj_step(w.model, w.data)
+        moved[load] = abs(w.joint_positions()[k] - q0[k])
+    kp = w.model.actuator_gainprm[w.arm_act[k], 0] * w.gain[k]  # per unit of the joint variable
+    assert moved[0.5] < 1.5 * 0.5 * stall / kp
+    assert moved[1.5] > 5 * 1.5 * stall / kp  # the extension runs into its end stop, 0.3 m on
+
+
 def test_arm_reaches_targets_within_limits_and_speed(robot, lab):
     w = SimWorld(robot, lab, seed=0)
     arm, clock = SimArm(w), SimClock(w)

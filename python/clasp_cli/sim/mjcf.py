@@ -249,13 +249,13 @@ STEPPER_STALL_ANGLE_RAD = math.radians(1.8) / 40
 def actuators(root: ET.Element, robot: RobotModel) -> None:
     """Position servos on every joint: the profile follower in world.py feeds their setpoints
     (steppers: the firmware's trapezoid; Dynamixels: their profile), stiff enough to track it;
-    a stepper's as stiff as its rotor holds (STEPPER_STALL_ANGLE_RAD), up to its stall torque."""
+    a stepper's as stiff as its rotor holds (STEPPER_STALL_ANGLE_RAD). Every one gives no more
+    than its stall torque (the robot file's): past it, what the arm meets drives it back."""
     act = ET.SubElement(root, "actuator")
     for j, a in zip(robot.joints, robot.actuators):
-        limit = {}
+        limit = {"forcelimited": "true", "forcerange": exact([-a.stall_effort, a.stall_effort])}
         if a.kind == "stepper":
             kp = a.stall_effort / STEPPER_STALL_ANGLE_RAD
-            limit = {"forcelimited": "true", "forcerange": exact([-a.stall_effort, a.stall_effort])}
         else:
             kp = 4000 if j.type == "prismatic" else 2500
         ET.SubElement(
