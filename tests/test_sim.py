@@ -144,24 +144,32 @@ def test_depth_noise_follows_the_spec_figures(world):
         cam.close()
 
 
+def _moved_under(robot, lab, joint: str, loads) -> tuple[dict, float, float]:
+    """How far the joint moves in 0.5 s under each load (times its stall torque) applied at
+    it, the servo holding its setpoint; with the stall torque and the servo's stiffness."""
+    k = [j.name for j in robot.model.joints].index(joint)
+    stall = robot.model.actuators[k].stall_effort
+    moved, w = {}, None
+    for load in loads:
+        w = SimWorld(robot, lab, seed=0)
+        q0 = np.array([0.2, 0.6, 0.1, 0.0, -0.3, 0.0])
+        w.set_configuration(q0)
+        w.data.qfrc_applied[w.dof_adr[k]] = load * stall
+        for _ in range(int(0.5 / w.model.opt.timestep)):
+            mujoco.mj_step(w.model, w.data)
+        moved[load] = abs(w.joint_positions()[k] - q0[k])
+    kp = w.model.actuator_gainprm[w.arm_act[k], 0] * w.gain[k]  # per unit of the joint variable
+    return moved, stall, kp
+
+
 @pytest.mark.parametrize("joint", ["azimuth", "elevation"])
 def test_a_stepper_joint_holds_a_load_below_its_stall_torque_and_slips_above_it(robot, lab, joint):
     """A stepper's rotor reaches its pull-out torque one full step (1.8 deg) behind its field:
     through the ~40:1 gearboxes of calib/robot.yaml's steppers, under a milliradian at the
     joint. Half the stall torque (robot.yaml's) applied at the joint moves it less than that;
     one and a half times the stall torque makes it slip well past it."""
-    k = [j.name for j in robot.model.joints].index(joint)
-    stall = robot.model.actuators[k].stall_effort
+    moved, _, _ = _moved_under(robot, lab, joint, (0.5, 1.5))
     full_step_at_joint = np.radians(1.8) / 40
-    moved = {}
-    for load in (0.5, 1.5):
-        w = SimWorld(robot, lab, seed=0)
-        q0 = np.array([0.2, 0.6, 0.1, 0.0, -0.3, 0.0])
-        w.set_configuration(q0)
-        w.data.qfrc_applied[w.dof_adr[k]] = load * stall
-        for _ in range(int(0.5 / w.model.opt.timestep)):  # the servo holding its setpoint q0
-            mujoco.mj_step(w.model, w.data)
-        moved[load] = abs(w.joint_positions()[k] - q0[k])
     assert moved[0.5] < 0.5 * full_step_at_joint
     assert moved[1.5] > 10 * full_step_at_joint
 
@@ -172,18 +180,7 @@ def test_a_dynamixel_joint_pushes_no_harder_than_its_stall_torque(robot, lab, jo
     torque (calib/robot.yaml, from the e-manual; the extension's through its belt): half of it
     at the joint is held as the servo's stiffness says, one and a half times it drives the
     joint far past where that stiffness alone would stop it."""
-    k = [j.name for j in robot.model.joints].index(joint)
-    stall = robot.model.actuators[k].stall_effort
-    moved, w = {}, None
-    for load in (0.5, 1.5):
-        w = SimWorld(robot, lab, seed=0)
-        q0 = np.array([0.2, 0.6, 0.1, 0.0, -0.3, 0.0])
-        w.set_configuration(q0)
-        w.data.qfrc_applied[w.dof_adr[k]] = load * stall
-        for _ in range(int(0.5 / w.model.opt.timestep)):
-            mujoco.mj_step(w.model, w.data)
-        moved[load] = abs(w.joint_positions()[k] - q0[k])
-    kp = w.model.actuator_gainprm[w.arm_act[k], 0] * w.gain[k]  # per unit of the joint variable
+    moved, stall, kp = _moved_under(robot, lab, joint, (0.5, 1.5))
     assert moved[0.5] < 1.5 * 0.5 * stall / kp
     assert moved[1.5] > 5 * 1.5 * stall / kp  # the extension runs into its end stop, 0.3 m on
 

@@ -241,8 +241,8 @@ def arm_bodies(parent: ET.Element, robot: RobotModel, eye_in_hand: tuple[np.ndar
 # 0.8 mrad at the joint. A stepper joint is that stiff up to its stall torque (the robot
 # file's), and slips beyond it: a cane leaning on the boom with 30 N moves it a fraction of a
 # millimetre, where a servo of the Dynamixels' 2500 N m/rad gave way 10-20 mm at the TCP (on dev
-# seed 208: 23 N m on the elevation held it 9 mrad short). The elevation's self-locking worm
-# would not be back-driven past its stall as modelled here; the belt-driven azimuth would.
+# seed 208: 23 N m on the elevation held it 9 mrad short). Approximation: past its stall the
+# elevation is back-driven here like the belt-driven azimuth, where its self-locking worm holds.
 STEPPER_STALL_ANGLE_RAD = math.radians(1.8) / 40
 
 
@@ -253,7 +253,6 @@ def actuators(root: ET.Element, robot: RobotModel) -> None:
     than its stall torque (the robot file's): past it, what the arm meets drives it back."""
     act = ET.SubElement(root, "actuator")
     for j, a in zip(robot.joints, robot.actuators):
-        limit = {"forcelimited": "true", "forcerange": exact([-a.stall_effort, a.stall_effort])}
         if a.kind == "stepper":
             kp = a.stall_effort / STEPPER_STALL_ANGLE_RAD
         else:
@@ -266,7 +265,8 @@ def actuators(root: ET.Element, robot: RobotModel) -> None:
             kp=f"{kp:g}",
             kv=f"{kp / 25:g}",
             ctrlrange=exact([j.lower, j.upper]),
-            **limit,
+            forcelimited="true",
+            forcerange=exact([-a.stall_effort, a.stall_effort]),
         )
     for side in ("left", "right"):
         ET.SubElement(
