@@ -20,7 +20,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 EXIT = {"sigint": 128 + signal.SIGINT, "sigterm": 128 + signal.SIGTERM}
 # Where a row needs its own moment: the overload is armed early and fires at the first contact.
-AT_S = {"dxl-overload": 4.0}
+AT_S = {"dxl-overload": 4.0, "dxl-overload-release": 4.0}
 # What the one line (or the records) must name, row by row: the cause, not just "an error".
 CAUSE = {
     "dxl-burst": "status packet",
@@ -102,6 +102,17 @@ def test_an_overload_mid_grip_is_recovered_and_the_cluster_fails(tmp_path):
     assert ("failed", "gripper servo fault (finger_left: overload)") in clusters
     servos = report["final_state"]["servos"]
     assert servos["finger_left"]["hardware_error"] == 0  # rebooted, not power-cycled
+
+
+def test_a_shutdown_first_heard_as_the_grip_is_let_go_is_recovered_as_mid_grip(tmp_path):
+    """The host may hear of a finger's shutdown only at its next word with that servo, the
+    release that opens the fingers after the grip: the grip's fault still, not the session's."""
+    r, report, transitions, clusters = _session(tmp_path, "dxl-overload-release")
+    faults = [t for t in transitions if t[2] == "servo fault"]
+    assert faults and faults[0][0] in ("recentre", "inspect", "retreat"), transitions
+    assert r.returncode == 0 and transitions[-1][1] == "done", r.stderr[-2000:]
+    assert ("failed", "gripper servo fault (finger_left: overload)") in clusters
+    assert report["final_state"]["servos"]["finger_left"]["hardware_error"] == 0
 
 
 def test_the_readme_table_is_the_matrix():

@@ -61,7 +61,7 @@ class Outcome(str, Enum):
     RECENTRED = "re-centred"
     TERMINATED = "terminated"
     INSPECTED = "inspected"
-    SERVO_FAULT = "servo fault"  # a gripper servo shut down mid-grip and was rebooted
+    SERVO_FAULT = "servo fault"  # a gripper servo shut down while a grip was held or let go, and was rebooted
     AT_SCAN_POSE = "at scan pose"
     SAFE = "safe"
     FAULT = "fault"
@@ -96,9 +96,12 @@ TABLE: dict[tuple[Phase, Outcome], Phase] = {
     (Ph.GRASP, Out.SERVO_FAULT): Ph.RETREAT,
     (Ph.RECENTRE, Out.RECENTRED): Ph.GRASP,
     (Ph.RECENTRE, Out.BLOCKED): Ph.RETREAT,
+    (Ph.RECENTRE, Out.SERVO_FAULT): Ph.RETREAT,
     (Ph.HARVEST, Out.TERMINATED): Ph.INSPECT,
     (Ph.HARVEST, Out.SERVO_FAULT): Ph.RETREAT,
     (Ph.INSPECT, Out.INSPECTED): Ph.RETREAT,
+    (Ph.INSPECT, Out.SERVO_FAULT): Ph.RETREAT,
+    (Ph.RETREAT, Out.SERVO_FAULT): Ph.RETREAT,
     (Ph.RETREAT, Out.AT_SCAN_POSE): Ph.NEXT_CLUSTER,
     (Ph.NEXT_STOP, Out.NEXT): Ph.GLOBAL_SCAN,
     (Ph.NEXT_STOP, Out.NO_MORE_STOPS): Ph.DONE,

@@ -51,7 +51,6 @@ POSE_TOL_M = 0.01
 GRIPPER_LIMIT_S = 90.0
 MAX_RECENTRES = 2  # x_T shifts after a grip that only one finger found the cluster in
 MAX_SERVO_REBOOTS = 3  # a session's gripper servos rebooted after a hardware error; one more is a fault
-GRIPPING = (Phase.GRASP, Phase.HARVEST)  # where a gripper servo's shutdown is recovered, not a fault
 POSITION_WINDOW = 25  # the finger positions of the last half second of a cycle
 OWN_MARGIN_M = 0.02  # beyond the cluster's estimated half extents: what the approach is meant to meet
 MAX_APPROACH_REPLANS = 1  # approaches tried anew after one was blocked (the aware planner)
@@ -297,7 +296,10 @@ class HarvestFlow:
             try:
                 outcome, cause = self.handlers[self.machine.state]()
             except ServoAlert as alert:
-                if self.machine.state not in GRIPPING or len(self.servo_reboots) >= MAX_SERVO_REBOOTS:
+                # recovered while a grip is held or being let go (the host may first hear of a
+                # shutdown mid-grip as it opens the fingers); anywhere else it is a fault
+                held = self.work is not None and self.work.grip is not None
+                if not held or len(self.servo_reboots) >= MAX_SERVO_REBOOTS:
                     raise
                 outcome, cause = self._recover(alert)
             self.go(outcome, cause)

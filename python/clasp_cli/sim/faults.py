@@ -53,6 +53,14 @@ def _overload(rig: StopRig) -> None:
     rig.chain.servos[rig.servo_ids["finger_left"]].overload_above_a = OVERLOAD_AT_A
 
 
+def _overload_on_release(rig: StopRig) -> None:
+    # a finger's goal at its open end (its ticks grow as it closes); imported here, where the
+    # emulators already run, since they bring in the simulator that parsing --inject does not need
+    from .emulators.gripper_servos import ZERO
+
+    rig.chain.servos[rig.servo_ids["finger_left"]].overload_on_goal = lambda before, after: after <= ZERO < before
+
+
 def _hang(rig: StopRig) -> None:
     def hold():
         for lock in rig.host_locks:
@@ -147,6 +155,14 @@ FAULTS = {
             "the cluster failed, the session goes on",
             "recovered",
             _overload,
+        ),
+        Fault(
+            "dxl-overload-release",
+            "a finger servo: overload as the fingers open after a grip (a stem caught in the finger)",
+            "the servo shuts down where the grip is let go; recovered as mid-grip: rebooted, "
+            "the cluster failed, the session goes on",
+            "recovered",
+            _overload_on_release,
         ),
         Fault(
             "host-hang",

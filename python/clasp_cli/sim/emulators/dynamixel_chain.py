@@ -101,6 +101,7 @@ class EmulatedServo:
         self.memory = bytearray(TABLE_SIZE)
         self.hardware_error = 0
         self.overload_above_a: float | None = None  # a fault armed: overload once the load reaches this
+        self.overload_on_goal: Callable[[int, int], bool] | None = None  # a fault armed: overload at such a goal move
         self.speed = 0.0  # ticks/s: the profile's present speed (the register holds it rounded)
         self.fraction = 0.0  # ticks moved but not yet a whole tick on the encoder
         self._set("model_number", model.number)
@@ -169,14 +170,19 @@ class EmulatedServo:
                 return ERR_DATA_RANGE  # goals are read-only after the bus watchdog tripped
             if name == "torque_enable" and value and self.hardware_error:
                 return ERR_ACCESS  # shut down until rebooted
+        goal_before = self.get("goal_position")
         self.memory[address : address + len(data)] = data
+        if self.overload_on_goal is not None and self.get("torque_enable"):
+            if self.overload_on_goal(goal_before, self.get("goal_position")):
+                self.overload_on_goal = None
+                self.shut_down(HW_OVERLOAD)
         return 0
 
     def reboot(self) -> None:
         """The Reboot instruction: the hardware error cleared and the RAM area (torque, goals,
         the bus watchdog) back to its power-on values; the EEPROM (modes, limits) is kept."""
         self.hardware_error = 0
-        self.overload_above_a = None
+        self.overload_above_a = self.overload_on_goal = None
         for name, it in ITEMS.items():
             if it.writable and not it.eeprom:
                 self._set(name, 0)
