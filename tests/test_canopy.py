@@ -176,22 +176,62 @@ def test_the_drawn_bush_stands_where_the_stepped_one_does(robot, tifton):
     assert not np.allclose(moved, w.field.berries[w.field.clusters[0].berries[-1]].p, atol=1e-3)
 
 
-def test_the_arm_driven_into_a_thick_cane_is_a_collision_event_on_the_cane(robot, tifton):
-    """A cane placed across the tool's path as the extension drives out: the arm strikes it."""
+def _cane_across_the_extension(robot, tifton):
+    """A field with one 30 mm cane 12 cm ahead of the tool, and the arm's start there."""
     field = replace(generate_field(tifton, 2), berries=[], clusters=[], leaves=[], twigs=[], canes=[])
     q = np.array([0.0, 0.1, 0.05, 0.0, 0.0, 0.0])
-    probe = SimWorld(robot, tifton, seed=2, field=field, q0=q)
-    T = probe.tool_pose()
-    reach = T[:3, :3] @ np.array([0.0, 0.0, 1.0])  # the tool's approach axis
-    p = T[:3, 3] + 0.12 * reach
+    T = SimWorld(robot, tifton, seed=2, field=field, q0=q).tool_pose()
+    p = T[:3, 3] + 0.12 * (T[:3, :3] @ np.array([0.0, 0.0, 1.0]))  # along the tool's approach axis
     cane = Cane(np.array([p[0], p[1], field.ground_z_m]), np.array([p[0], p[1], p[2] + 0.4]), 0.015)
-    w = SimWorld(robot, tifton, seed=2, field=replace(field, canes=[cane]), q0=q)
+    return replace(field, canes=[cane]), q
+
+
+def test_the_arm_driven_into_a_thick_cane_is_a_collision_event_on_the_cane(robot, tifton):
+    """A cane placed across the tool's path as the extension drives out: the arm strikes it."""
+    field, q = _cane_across_the_extension(robot, tifton)
+    w = SimWorld(robot, tifton, seed=2, field=field, q0=q)
     w.command(q + np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]))
     w.run_until(w.time + 3.0)
     events = w.contacts.log.events(w.contacts.log.since(-1.0))
     assert events, "the arm went through a 30 mm cane"
     assert {e.struck for e in events} == {"cane"}
     assert max(e.peak_n for e in events) > tifton.canopy.mechanics.arm_contact_threshold_n
+
+
+def test_a_watched_move_stops_on_the_extensions_load_where_it_meets_a_cane(robot, tifton):
+    """The insertion driven into a thick cane lying across the jaws 12 cm ahead, watched as the
+    aware planner's approach is: the extension's load (its servo's Present Load; on the
+    simulator its actuator's force) passes the robot file's contact limit, the arm stops and
+    the servo holds where it is, so the cane takes well under the unwatched move's push, which
+    presses on at the servo's stall. In free space the same watched move runs to its end."""
+    from types import SimpleNamespace
+
+    from clasp_cli.sim.adapters import SimArm, SimClock
+
+    field = replace(generate_field(tifton, 2), berries=[], clusters=[], leaves=[], twigs=[], canes=[])
+    q = np.array([0.0, 0.1, 0.05, 0.0, 0.0, 0.0])
+    q_to = q + np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])
+    T = SimWorld(robot, tifton, seed=2, field=field, q0=q).tool_pose()
+    p, x = T[:3, 3] + 0.12 * T[:3, 2], T[:3, 0]  # on the approach axis z_T; the cane along the closure axis
+    canes = [Cane(p - 0.15 * x, p + 0.15 * x, 0.015)]
+    ext = robot.model.actuators[2]
+    assert robot.model.joints[2].name == "extension" and ext.contact_effort < ext.stall_effort
+
+    def run(field, watch):
+        w = SimWorld(robot, tifton, seed=2, field=field, q0=q)
+        dev = SimpleNamespace(arm=SimArm(w), clock=SimClock(w))
+        mover = ArmMover(robot, "fast")
+        arrived = mover.follow(dev, mover.plan_short(q, q_to), watch=watch)
+        w.run_until(w.time + 0.5)
+        events = w.contacts.log.events(w.contacts.log.since(-1.0))
+        return arrived, mover.contact, max((e.peak_n for e in events), default=0.0)
+
+    watched, unwatched = run(replace(field, canes=canes), True), run(replace(field, canes=canes), False)
+    assert not watched[0] and not unwatched[0]  # the cane holds both short of the goal
+    assert watched[1].startswith("extension") and float(watched[1].split()[1]) > ext.contact_effort
+    assert unwatched[1] is None and unwatched[2] > 0.9 * ext.stall_effort  # pressed on at the stall
+    assert watched[2] < 0.6 * unwatched[2], (watched, unwatched)
+    assert run(field, True)[:2] == (True, None)
 
 
 def test_the_wrist_ends_behind_the_palm_and_leaves_the_jaws_open(robot, tifton):

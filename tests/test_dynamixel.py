@@ -341,10 +341,17 @@ def test_the_arms_dynamixel_joints_in_joint_units_with_limits():
             return all(abs(pos[n] - v) < 2e-3 for n, v in sent.items())
 
         assert eventually(arrived, timeout=5.0)
-        pos, _ = joints.state()
+        pos, _, _ = joints.state()
         assert pos["wrist_yaw"] == pytest.approx(0.2, abs=2e-3) and pos["wrist_pitch"] == pytest.approx(
             np.radians(-60), abs=2e-3
         )
+        # Present Load is 0.1 % of the servo's maximum a unit (the XC430's e-manual): a quarter
+        # of it on the extension is a quarter of the robot file's 80 N, signed as the joint moves
+        ext = robot.actuators[[j.name for j in robot.joints].index("extension")]
+        chain.servos[bus.servos["extension"].id].set_present("present_current", 250)
+        _, _, loads = joints.state()
+        sign = np.sign(bus.servos["extension"].scale)
+        assert loads["extension"] == pytest.approx(sign * 0.25 * ext.stall_effort) and ext.stall_effort == 80
         bus.close()
         assert all(s.get("torque_enable") == 0 for s in chain.servos.values())  # torque off on exit
 

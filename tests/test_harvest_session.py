@@ -424,7 +424,7 @@ def test_an_aware_session_maps_the_bush_and_counts_its_replanned_approaches(tmp_
     assert summary["approach_replans"] == sum(r["approach_replans"] for r in rows)
     assert all(r["approach_replans"] <= 1 for r in rows)  # once at most, then a reason
     blocked_again = [r for r in rows if r["approach_replans"] and r["reason"].startswith("approach blocked")]
-    assert all("1 replanned" in r["reason"] for r in blocked_again)
+    assert all("; replanned: " in r["reason"] for r in blocked_again)  # both tries, each with how far short
 
 
 def test_a_database_from_before_the_bush_pushed_back_reads_without_its_figures(session, tmp_path):

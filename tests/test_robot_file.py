@@ -67,6 +67,14 @@ def broken(change):
             lambda d: d["actuators"]["extension"].__setitem__("stall_force_n", -80),
             ["actuators.extension", "'stall_force_n' = -80 is outside"],
         ),
+        (  # a contact limit at or past the stall is never reached: the move would press on
+            lambda d: d["actuators"]["extension"].__setitem__("contact_force_n", 120),
+            ["actuators.extension", "'contact_force_n' = 120 is outside"],
+        ),
+        (  # the stepper firmware reports no load to compare with it
+            lambda d: d["actuators"]["elevation"].__setitem__("contact_torque_nm", 5),
+            ["actuators.elevation", "a stepper reports no load"],
+        ),
         (
             lambda d: d["actuators"]["azimuth"].__setitem__("kind", "hydraulic"),
             ["actuators.azimuth", "'kind' must be one of"],

@@ -16,6 +16,9 @@ class JointState:
     qd: np.ndarray  # (6,) rad/s / m/s
     moving: bool  # some joint is still following a command
     faults: tuple[str, ...] = ()
+    # (6,) N m / N: the load each joint's drive reports (a Dynamixel's Present Load), NaN for a
+    # joint whose drive reports none (the steppers); None from a port that reads no loads
+    effort: np.ndarray | None = None
 
 
 @dataclass(frozen=True)

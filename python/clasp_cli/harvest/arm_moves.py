@@ -4,7 +4,9 @@ short straight ones), and waiting until it is there. `motion` chooses how a move
 (planning.fast_motion: jerk-limited Ruckig profiles, the stages blended where the corridor
 allows). With a `transit` clearance over the canopy map (the collision-aware planner), a
 large move is chosen among the extensions its shoulder may swing at: the one whose path sweeps
-the least of the map, the quickest among near-equals."""
+the least of the map, the quickest among near-equals. A move run with `watch` is stopped where
+a joint's drive reports a load past the robot file's contact limit for it (the arm met
+something), and `contact` says which and how hard."""
 
 from __future__ import annotations
 
@@ -29,6 +31,7 @@ TRANSIT_RETRACTIONS = 4  # extensions a transit's swing is tried at: from the ne
 TRANSIT_TIE = 1.0  # occupied voxels' worth (planning/clearance.py) within which the quicker transit is taken
 LATE_FACTOR, LATE_S = 1.5, 2.0  # how long after its plan a move may still arrive
 ARRIVAL_TOL_RAD, ARRIVAL_TOL_M = 0.01, 0.002  # joint error at which a move counts as arrived
+WATCH_S = 0.02  # how often a watched move reads the joints' loads: each sample the stream sends
 
 
 MoveObserver = Callable[[float, Trajectory, float, np.ndarray], None]
@@ -50,12 +53,20 @@ class ArmMover:
         self.arrival_tol = np.array(
             [ARRIVAL_TOL_M if j.type == "prismatic" else ARRIVAL_TOL_RAD for j in robot.model.joints]
         )
+        self.contact_limit = np.array([a.contact_effort for a in robot.model.actuators])
+        self.contact: str | None = None  # the last watched move's stop on a contact: joint and load
 
-    def follow(self, dev, traj: Trajectory) -> bool:
-        """Run a trajectory to its end; True when the arm arrived at its last sample."""
+    def follow(self, dev, traj: Trajectory, watch: bool = False) -> bool:
+        """Run a trajectory to its end; True when the arm arrived at its last sample. With
+        `watch`, stopped where it meets something (`contact`); the controllers' trailing is
+        waited for as after any move."""
         dev.arm.follow(traj.times, traj.streamed)
         start = dev.clock.now()
-        dev.clock.sleep_until(start + traj.duration + SETTLE_S[self.motion])
+        self.contact = None
+        if watch:
+            self._watch(dev, start + traj.duration)
+        # a move stopped on a contact settles from where it stopped, not from its plan's end
+        dev.clock.sleep_until((dev.clock.now() if self.contact else start + traj.duration) + SETTLE_S[self.motion])
         # Real controllers may trail their plan: wait on until the arm has stopped (a joint
         # still creeping in must not be left to itself while the host looks away), or clearly
         # is not going to.
@@ -71,6 +82,21 @@ class ArmMover:
             s = dev.arm.state()
         self.on_move(start, traj, dev.clock.now(), s.q)
         return bool(np.all(np.abs(s.q - traj.path[-1]) < self.arrival_tol))
+
+    def _watch(self, dev, end: float) -> None:
+        """Read the joints' loads until `end`; halt the arm at the first past its limit."""
+        while dev.clock.now() < end:
+            dev.clock.sleep_until(min(end, dev.clock.now() + WATCH_S))
+            effort = dev.arm.state().effort
+            if effort is None:
+                return  # a port that reads no loads: nothing to watch
+            over = np.abs(np.nan_to_num(effort)) > self.contact_limit
+            if over.any():
+                dev.arm.stop()
+                k = int(np.argmax(np.where(over, np.abs(effort) / self.contact_limit, 0.0)))
+                joint = self.robot.model.joints[k]
+                self.contact = f"{joint.name} {abs(effort[k]):.1f} {'N' if joint.type == 'prismatic' else 'N m'}"
+                return
 
     def here(self, dev) -> np.ndarray:
         return dev.arm.state().q.clip(self.lo, self.hi)
@@ -107,14 +133,16 @@ class ArmMover:
         """A short move, all joints at once."""
         return self.follow(dev, self.plan_short(self.here(dev), q_to))
 
-    def through(self, dev, moves: list[tuple[str, np.ndarray]]) -> bool:
+    def through(self, dev, moves: list[tuple[str, np.ndarray]], watch: bool = False) -> bool:
         """Moves in turn, each ("large" | "short", goal): with fast motion sent as one
-        trajectory, as nothing is done between them (an approach pose passed on the way in)."""
+        trajectory, as nothing is done between them (an approach pose passed on the way in).
+        Watched, the first contact ends them all."""
+        plans = {"large": self.plan_transit, "short": self.plan_short}
         if self.motion == "staged":
-            return all((self.staged if kind == "large" else self.straight)(dev, q) for kind, q in moves)
+            return all(self.follow(dev, plans[kind](self.here(dev), q), watch) for kind, q in moves)
         parts, q_from = [], self.here(dev)
         for kind, q in moves:
             q = np.asarray(q, float)
-            parts.append((self.plan_transit if kind == "large" else self.plan_short)(q_from, q))
+            parts.append(plans[kind](q_from, q))
             q_from = q
-        return self.follow(dev, concatenate(parts))
+        return self.follow(dev, concatenate(parts), watch)

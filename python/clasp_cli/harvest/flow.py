@@ -503,19 +503,22 @@ class HarvestFlow:
     def approach(self):
         """The staged move to the approach pose, then the straight insertion. The arm held
         short of the harvest pose has met something the map did not show: with the aware
-        planner it backs out to the approach pose and tries the best approach not yet tried,
-        once (MAX_APPROACH_REPLANS), then gives up with the reason."""
+        planner the move is watched and stopped where a joint's load tells the contact
+        (harvest/arm_moves.py), and the arm backs out to the approach pose and tries the best
+        approach not yet tried, once (MAX_APPROACH_REPLANS), then gives up with the reason."""
         w, dev = self.work, self.dev
+        watch, met = self.settings.planner == "aware", []
         while True:
             t0 = dev.clock.now()
-            self.mover.through(dev, [("large", w.plan.q_approach), ("short", w.plan.q_harvest)])
+            self.mover.through(dev, [("large", w.plan.q_approach), ("short", w.plan.q_harvest)], watch)
             w.out.motion_s += dev.clock.now() - t0
             short = self._short_of(w.plan.q_harvest)
             if short <= POSE_TOL_M:
-                return Outcome.AT_HARVEST_POSE, "on the replanned approach" if w.out.approach_replans else ""
+                return Outcome.AT_HARVEST_POSE, f"on the replanned approach (the first {met[0]})" if met else ""
+            contact = f", stopped on {self.mover.contact}" if self.mover.contact else ""
+            met.append(f"{short * 1000:.0f} mm short{contact}")
             if not self._replan_approach():
-                again = f", {w.out.approach_replans} replanned" if w.out.approach_replans else ""
-                w.out.outcome, w.out.reason = "failed", f"approach blocked ({short * 1000:.0f} mm short{again})"
+                w.out.outcome, w.out.reason = "failed", f"approach blocked ({'; replanned: '.join(met)})"
                 return Outcome.BLOCKED, w.out.reason
 
     def _replan_approach(self) -> bool:

@@ -57,6 +57,9 @@ class ActuatorSpec:
     max_accel: float
     max_jerk: float
     stall_effort: float
+    # the load beyond which a move has met something (the mover stops it: harvest/arm_moves.py);
+    # inf where none is watched (a stepper reports no load)
+    contact_effort: float = math.inf
 
 
 # Which side of the closure axis x_T each finger servo sits on (finger 0 = left, 1 = right):
@@ -186,6 +189,7 @@ MAX_ACCEL = {"deg": 20000.0, "mm": 20000.0}
 MAX_JERK = {"deg": 2.0e7, "mm": 2.0e7}
 # and no actuator of it holds more than a few hundred N m (or N)
 STALL_KEY = {"deg": "stall_torque_nm", "mm": "stall_force_n"}
+CONTACT_KEY = {"deg": "contact_torque_nm", "mm": "contact_force_n"}
 MAX_STALL = {"deg": 500.0, "mm": 5000.0}
 
 
@@ -201,16 +205,22 @@ def _actuators(path: Path, section, joints: tuple[JointSpec, ...]) -> tuple[Actu
             raise fail(path, "actuators", f"missing actuator for joint '{j.name}'")
         unit = "deg" if j.type == "revolute" else "mm"
         speed_key, accel_key, jerk_key = f"max_speed_{unit}_s", f"max_accel_{unit}_s2", f"max_jerk_{unit}_s3"
-        unknown_keys(path, where, a, ("kind", "model", speed_key, accel_key, jerk_key, STALL_KEY[unit]))
+        stall_key, contact_key = STALL_KEY[unit], CONTACT_KEY[unit]
+        unknown_keys(path, where, a, ("kind", "model", speed_key, accel_key, jerk_key, stall_key, contact_key))
         to_si = math.radians if j.type == "revolute" else (lambda mm: mm / 1000.0)
+        kind = text(path, where, a, "kind", ACTUATOR_KINDS)
+        stall = number(path, where, a, stall_key, low=1e-3, high=MAX_STALL[unit])
+        if contact_key in a and kind == "stepper":
+            raise fail(path, where, f"'{contact_key}': a stepper reports no load to watch")
         out.append(
             ActuatorSpec(
-                text(path, where, a, "kind", ACTUATOR_KINDS),
+                kind,
                 text(path, where, a, "model"),
                 to_si(number(path, where, a, speed_key, low=1e-6, high=MAX_SPEED[unit])),
                 to_si(number(path, where, a, accel_key, low=1e-6, high=MAX_ACCEL[unit])),
                 to_si(number(path, where, a, jerk_key, low=1e-6, high=MAX_JERK[unit])),
-                number(path, where, a, STALL_KEY[unit], low=1e-3, high=MAX_STALL[unit]),
+                stall,
+                number(path, where, a, contact_key, low=1e-3, high=stall, default=math.inf),
             )
         )
     return tuple(out)

@@ -50,7 +50,7 @@ class SimArm:
 
     def state(self) -> JointState:
         w = self.world
-        return JointState(w.time, w.joint_positions(), w.joint_velocities(), w.moving())
+        return JointState(w.time, w.joint_positions(), w.joint_velocities(), w.moving(), (), w.joint_efforts())
 
     def command(self, q_target: np.ndarray) -> np.ndarray:
         """Returns the target actually commanded (clipped to the joint limits)."""

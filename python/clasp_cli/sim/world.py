@@ -51,6 +51,7 @@ class SimWorld:
         self.robot, self.site, self.seed, self.stop = robot, site, seed, stop
         self.arm = arm or exact_arm(robot)
         self.gain = self.arm.gain
+        self._load_sensed = np.array([a.kind == "dynamixel" for a in self.robot.model.actuators])
         self.field = field or generate_field(site, seed, stop)
         self.global_model = load_camera_model(site.global_camera.model)
         self.eye_model = load_camera_model(site.eye_in_hand_camera.model)
@@ -82,6 +83,7 @@ class SimWorld:
         self.data.ctrl[self.arm_act] = self.gain * q_start
         self.steps_per_tick = max(1, int(round(1.0 / (CONTROL_HZ * self.model.opt.timestep))))
         self._trajectory = None  # (t0, times, path)
+        self._servos_held: np.ndarray | None = None  # where stop_arm left the Dynamixel joints (NaN: a stepper)
         mujoco.mj_forward(self.model, self.data)
         # berries by their geoms in the canopy's model, and back
         self.berry_of_geom = np.full(self.canopy_model.ngeom, -1, int)
@@ -129,6 +131,8 @@ class SimWorld:
         was = self.data.ctrl[self.arm_act].copy()
         self.profile.tick(dt)
         ctrl = self.gain * self.profile.q
+        if self._servos_held is not None:
+            ctrl = np.where(np.isnan(self._servos_held), ctrl, self.gain * self._servos_held)
         if self.at_rest():
             self.data.ctrl[self.arm_act] = ctrl
             self.data.time += dt  # stepping would change nothing: the gripper's bench is its own physics
@@ -197,8 +201,16 @@ class SimWorld:
     def joint_velocities(self) -> np.ndarray:
         return self.data.qvel[self.dof_adr] / self.gain
 
+    def joint_efforts(self) -> np.ndarray:
+        """What the drives report of their load (the robot file's units): each Dynamixel
+        joint's actuator force, as its Present Load gives it; NaN for a stepper, whose firmware
+        reads none."""
+        effort = self.data.actuator_force[self.arm_act] * self.gain
+        return np.where(self._load_sensed, effort, np.nan)
+
     def command(self, q: np.ndarray) -> np.ndarray:
         self._trajectory = None
+        self._resume()
         return self.profile.set_target(q)
 
     def follow(self, times, path) -> None:
@@ -206,11 +218,23 @@ class SimWorld:
         if path.ndim != 2 or path.shape != (len(times), 6) or np.any(np.diff(times) < 0):
             raise ValueError("a trajectory needs increasing times and a (len(times), 6) path")
         lo, hi = self.robot.limits
+        self._resume()
         self._trajectory = (self.time, times, np.clip(path, lo, hi))
 
     def stop_arm(self) -> None:
+        """The steppers decelerate on their pulses' profile; a Dynamixel told to hold takes
+        its present position as its goal (devices/hw/dynamixel_arm.py), so a servo held back
+        by a cane stops pushing it rather than press on towards a setpoint ahead of it."""
         self._trajectory = None
         self.profile.hold()
+        self._servos_held = np.where(self._load_sensed, self.joint_positions(), np.nan)
+
+    def _resume(self) -> None:
+        """The next move starts where the held servos are (their profiles restart there)."""
+        if self._servos_held is not None:
+            q = np.where(np.isnan(self._servos_held), self.profile.q, self._servos_held)
+            self.profile = ProfileFollower(q, self.profile.vmax, self.profile.amax, *self.robot.limits)
+            self._servos_held = None
 
     def moving(self) -> bool:
         return self._trajectory is not None or self.profile.moving or bool(np.abs(self.joint_velocities()).max() > 1e-3)
@@ -228,6 +252,7 @@ class SimWorld:
         self.data.qpos[self.qpos_adr] = self.gain * q
         self.data.qvel[:] = 0
         self.profile = ProfileFollower(q, self.profile.vmax, self.profile.amax, lo, hi)
+        self._servos_held = None
         self.data.ctrl[self.arm_act] = q
         self._trajectory = None
         mujoco.mj_forward(self.model, self.data)

@@ -45,16 +45,17 @@ class HardwareArm:
             raise fault
         with self.io_lock:
             sp, sv, steppers_moving = self.steppers.state()
-            dp, dv = self.dynamixels.state()
+            dp, dv, dl = self.dynamixels.state()
         pos, vel = {**sp, **dp}, {**sv, **dv}
         q = np.array([pos[n] for n in self.names])
+        effort = np.array([dl.get(n, np.nan) for n in self.names])  # the stepper firmware reports no load
         qd = np.array([vel[n] for n in self.names])
         streaming = self._thread is not None and self._thread.is_alive()
         # Still on its way while the last goal sent is not reached: a slow joint near its goal
         # reports almost no speed.
         en_route = self._last_sent is not None and bool(np.any(np.abs(q - self._last_sent) > ARRIVED))
         moving = streaming or en_route or steppers_moving or bool(np.any(np.abs(qd) > 1e-3))
-        return JointState(self.clock.now(), q, qd, moving, ())
+        return JointState(self.clock.now(), q, qd, moving, (), effort)
 
     def command(self, q_target: np.ndarray) -> None:
         self._stop_stream()

@@ -31,6 +31,7 @@ from .dynamixel_tables import (
     FEEDBACK_ADDRESS,
     FEEDBACK_SIZE,
     ITEMS,
+    LOAD_UNIT,
     MODEL_BY_NUMBER,
     TICKS_PER_REV,
     VELOCITY_UNIT_RPM,
@@ -68,6 +69,7 @@ class Feedback:
     position: float  # joint unit
     velocity: float  # joint unit per s
     current_a: float | None  # signed, positive driving the joint positive; None without current sensing (XC430, 2XC430)
+    load: float | None = None  # signed fraction of the servo's maximum torque, where address 126 is Present Load
 
 
 def set_low_latency(port_name: str) -> str:
@@ -325,10 +327,12 @@ class DynamixelBus:
             current = int.from_bytes(raw[0:2], "little", signed=True)
             velocity = int.from_bytes(raw[2:6], "little", signed=True)
             position = int.from_bytes(raw[6:10], "little", signed=True)
+            sign = math.copysign(1.0, s.scale)
             out[s.name] = Feedback(
                 (position - s.zero_tick) * RAD_PER_TICK * s.scale,
                 velocity * RAD_S_PER_UNIT * s.scale,
-                current * CURRENT_UNIT_A * math.copysign(1.0, s.scale) if s.model.has_current else None,
+                current * CURRENT_UNIT_A * sign if s.model.has_current else None,
+                None if s.model.has_current else current * LOAD_UNIT * sign,
             )
         return out
 

@@ -34,9 +34,12 @@ class DynamixelJoints:
         self.bus.write_goals("profile_acceleration", acc)
         self.bus.write_goals("profile_velocity", vel)
 
-    def state(self) -> tuple[dict[str, float], dict[str, float]]:
+    def state(self) -> tuple[dict[str, float], dict[str, float], dict[str, float]]:
+        """Positions, velocities, and loads at the joint (N m or N: Present Load as a
+        fraction of the servo's maximum, times the robot file's stall effort at the joint)."""
         fb = self.bus.feedback(self.names)
-        return {n: fb[n].position for n in self.names}, {n: fb[n].velocity for n in self.names}
+        loads = {n: fb[n].load * self.actuators[n].stall_effort if fb[n].load is not None else math.nan for n in fb}
+        return {n: fb[n].position for n in self.names}, {n: fb[n].velocity for n in self.names}, loads
 
     def command(self, targets: dict[str, float]) -> dict[str, float]:
         """Goal positions, clipped to the joint limits; returns what was sent."""
@@ -46,5 +49,5 @@ class DynamixelJoints:
 
     def hold(self) -> None:
         """Stop where they are."""
-        positions, _ = self.state()
+        positions, _, _ = self.state()
         self.command(positions)
