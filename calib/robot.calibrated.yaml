@@ -61,7 +61,7 @@ joints:
 actuators:
   azimuth:     {kind: stepper,   model: NEMA23-47:1-belt, max_speed_deg_s: 30,  max_accel_deg_s2: 60,  max_jerk_deg_s3: 300,  stall_torque_nm: 47}
   elevation:   {kind: stepper,   model: NEMA23-40:1-worm, max_speed_deg_s: 20,  max_accel_deg_s2: 40,  max_jerk_deg_s3: 200,  stall_torque_nm: 25}
-  extension:   {kind: dynamixel, model: XC430-W150,       max_speed_mm_s: 150,  max_accel_mm_s2: 400, max_jerk_mm_s3: 4000, stall_force_n: 80, contact_force_n: 6}
+  extension:   {kind: dynamixel, model: XC430-W150,       max_speed_mm_s: 150,  max_accel_mm_s2: 400, max_jerk_mm_s3: 4000, stall_force_n: 80, contact_force_n: 40}
   wrist_roll:  {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400, max_jerk_deg_s3: 4000, stall_torque_nm: 1.8}
   wrist_pitch: {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400, max_jerk_deg_s3: 4000, stall_torque_nm: 1.8}
   wrist_yaw:   {kind: dynamixel, model: XC430-W150,       max_speed_deg_s: 120, max_accel_deg_s2: 400, max_jerk_deg_s3: 4000, stall_torque_nm: 1.6}

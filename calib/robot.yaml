@@ -31,15 +31,17 @@ joints:
 #   gearbox at a typical efficiency: the 47:1 planetary at 0.8 (47 N m), the 40:1 worm at 0.5
 #   (25 N m). Set the real robot's.
 # - contact_force_n / contact_torque_nm (Dynamixel joints only; the steppers report no load):
-#   the Present Load above which a move has met something and is stopped. The extension's: its
-#   free moves need up to 3.4 N on the simulator (dev seed 206, 1800 moving ticks free of any
-#   contact), a cane met end-on 6-13 N. The wrist's free moves reach their servos' stall at
-#   the start of a move, so no load there tells a contact: none is watched. Set the real
-#   robot's from its own free moves (its belt and slides add friction).
+#   the Present Load past which a watched move (the aware planner's approach) is held back by
+#   something it cannot push aside, and is stopped before the servo presses on at its stall.
+#   The extension's: half its stall. On the simulator its free moves need up to 3.4 N and
+#   approaches that push leaves and canes aside and still arrive 6-20 N (dev seed 206); a
+#   6 N limit stopped those and cost 19 of 136 grasps on dev seeds 206-211. The wrist's free
+#   moves reach their servos' stall as they start, so no load there tells a block: none is
+#   watched. Set the real robot's from its own moves (its belt and slides add friction).
 actuators:
   azimuth:     {kind: stepper,   model: NEMA23-47:1-belt, max_speed_deg_s: 30,  max_accel_deg_s2: 60,  max_jerk_deg_s3: 300,  stall_torque_nm: 47}
   elevation:   {kind: stepper,   model: NEMA23-40:1-worm, max_speed_deg_s: 20,  max_accel_deg_s2: 40,  max_jerk_deg_s3: 200,  stall_torque_nm: 25}
-  extension:   {kind: dynamixel, model: XC430-W150,       max_speed_mm_s: 150,  max_accel_mm_s2: 400, max_jerk_mm_s3: 4000, stall_force_n: 80, contact_force_n: 6}
+  extension:   {kind: dynamixel, model: XC430-W150,       max_speed_mm_s: 150,  max_accel_mm_s2: 400, max_jerk_mm_s3: 4000, stall_force_n: 80, contact_force_n: 40}
   wrist_roll:  {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400, max_jerk_deg_s3: 4000, stall_torque_nm: 1.8}
   wrist_pitch: {kind: dynamixel, model: 2XC430-W250,      max_speed_deg_s: 120, max_accel_deg_s2: 400, max_jerk_deg_s3: 4000, stall_torque_nm: 1.8}
   wrist_yaw:   {kind: dynamixel, model: XC430-W150,       max_speed_deg_s: 120, max_accel_deg_s2: 400, max_jerk_deg_s3: 4000, stall_torque_nm: 1.6}

@@ -230,7 +230,8 @@ def test_a_watched_move_stops_on_the_extensions_load_where_it_meets_a_cane(robot
     assert not watched[0] and not unwatched[0]  # the cane holds both short of the goal
     assert watched[1].startswith("extension") and float(watched[1].split()[1]) > ext.contact_effort
     assert unwatched[1] is None and unwatched[2] > 0.9 * ext.stall_effort  # pressed on at the stall
-    assert watched[2] < 0.6 * unwatched[2], (watched, unwatched)
+    # stopped at the first reading past the limit: the push never came halfway on to the stall
+    assert watched[2] < (ext.contact_effort + ext.stall_effort) / 2, (watched, unwatched)
     assert run(field, True)[:2] == (True, None)
 
 
