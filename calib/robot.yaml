@@ -36,8 +36,10 @@ joints:
 #   The extension's: half its stall. On the simulator its free moves need up to 3.4 N and
 #   approaches that push leaves and canes aside and still arrive 6-20 N (dev seed 206); a
 #   6 N limit stopped those and cost 19 of 136 grasps on dev seeds 206-211. The wrist's free
-#   moves reach their servos' stall as they start, so no load there tells a block: none is
-#   watched. Set the real robot's from its own moves (its belt and slides add friction).
+#   moves reach their servos' stall for a tick now and then as they speed up or slow down
+#   (40 of 9320 free moving ticks, dev seed 206), so no limit below the stall tells a block
+#   there: none is watched. Set the real robot's from its own moves (its belt and slides add
+#   friction).
 actuators:
   azimuth:     {kind: stepper,   model: NEMA23-47:1-belt, max_speed_deg_s: 30,  max_accel_deg_s2: 60,  max_jerk_deg_s3: 300,  stall_torque_nm: 47}
   elevation:   {kind: stepper,   model: NEMA23-40:1-worm, max_speed_deg_s: 20,  max_accel_deg_s2: 40,  max_jerk_deg_s3: 200,  stall_torque_nm: 25}
