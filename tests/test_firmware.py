@@ -259,6 +259,10 @@ def test_the_arm_port_on_both_controllers(board):
         while time.monotonic() < end and (arm.state().moving or np.abs(arm.state().q - goal).max() > 2e-3):
             time.sleep(0.05)
         assert np.abs(arm.state().q - goal).max() < 2e-3 and not arm.fault
+        # the loads: the Dynamixels' Present Load at the joint, none from the stepper firmware
+        effort = arm.state().effort
+        steppers = [a.kind == "stepper" for a in acts]
+        assert np.all(np.isnan(effort[steppers])) and np.all(np.isfinite(effort[np.logical_not(steppers)]))
 
 
 def test_a_fast_move_on_both_controllers_executes_the_plan(board):
