@@ -176,20 +176,20 @@ def test_the_drawn_bush_stands_where_the_stepped_one_does(robot, tifton):
     assert not np.allclose(moved, w.field.berries[w.field.clusters[0].berries[-1]].p, atol=1e-3)
 
 
-def _cane_across_the_extension(robot, tifton):
-    """A field with one 30 mm cane 12 cm ahead of the tool, and the arm's start there."""
+def _bare_field_ahead_of_the_tool(robot, tifton):
+    """An empty field, the arm's start in it, and the point 12 cm ahead of the tool along its
+    approach axis z_T, with the tool's pose there."""
     field = replace(generate_field(tifton, 2), berries=[], clusters=[], leaves=[], twigs=[], canes=[])
     q = np.array([0.0, 0.1, 0.05, 0.0, 0.0, 0.0])
     T = SimWorld(robot, tifton, seed=2, field=field, q0=q).tool_pose()
-    p = T[:3, 3] + 0.12 * (T[:3, :3] @ np.array([0.0, 0.0, 1.0]))  # along the tool's approach axis
-    cane = Cane(np.array([p[0], p[1], field.ground_z_m]), np.array([p[0], p[1], p[2] + 0.4]), 0.015)
-    return replace(field, canes=[cane]), q
+    return field, q, T[:3, 3] + 0.12 * T[:3, 2], T
 
 
 def test_the_arm_driven_into_a_thick_cane_is_a_collision_event_on_the_cane(robot, tifton):
     """A cane placed across the tool's path as the extension drives out: the arm strikes it."""
-    field, q = _cane_across_the_extension(robot, tifton)
-    w = SimWorld(robot, tifton, seed=2, field=field, q0=q)
+    field, q, p, _ = _bare_field_ahead_of_the_tool(robot, tifton)
+    cane = Cane(np.array([p[0], p[1], field.ground_z_m]), np.array([p[0], p[1], p[2] + 0.4]), 0.015)
+    w = SimWorld(robot, tifton, seed=2, field=replace(field, canes=[cane]), q0=q)
     w.command(q + np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0]))
     w.run_until(w.time + 3.0)
     events = w.contacts.log.events(w.contacts.log.since(-1.0))
@@ -208,11 +208,9 @@ def test_a_watched_move_stops_on_the_extensions_load_where_it_meets_a_cane(robot
 
     from clasp_cli.sim.adapters import SimArm, SimClock
 
-    field = replace(generate_field(tifton, 2), berries=[], clusters=[], leaves=[], twigs=[], canes=[])
-    q = np.array([0.0, 0.1, 0.05, 0.0, 0.0, 0.0])
+    field, q, p, T = _bare_field_ahead_of_the_tool(robot, tifton)
     q_to = q + np.array([0.0, 0.0, 0.3, 0.0, 0.0, 0.0])
-    T = SimWorld(robot, tifton, seed=2, field=field, q0=q).tool_pose()
-    p, x = T[:3, 3] + 0.12 * T[:3, 2], T[:3, 0]  # on the approach axis z_T; the cane along the closure axis
+    x = T[:3, 0]  # the cane along the closure axis, across the jaws
     canes = [Cane(p - 0.15 * x, p + 0.15 * x, 0.015)]
     ext = robot.model.actuators[2]
     assert robot.model.joints[2].name == "extension" and ext.contact_effort < ext.stall_effort

@@ -48,8 +48,8 @@ class HardwareArm:
             dp, dv, dl = self.dynamixels.state()
         pos, vel = {**sp, **dp}, {**sv, **dv}
         q = np.array([pos[n] for n in self.names])
-        effort = np.array([dl.get(n, np.nan) for n in self.names])  # the stepper firmware reports no load
         qd = np.array([vel[n] for n in self.names])
+        effort = np.array([dl.get(n, np.nan) for n in self.names])  # the stepper firmware reports no load
         streaming = self._thread is not None and self._thread.is_alive()
         # Still on its way while the last goal sent is not reached: a slow joint near its goal
         # reports almost no speed.
