@@ -16,6 +16,7 @@ from clasp_cli.perception.ply import read_ply, write_ply
 KEYS = (
     "clusters",
     "candidate_recall",
+    "candidate_precision",
     "local_detect_rate",
     "centroid_err_mm_median",
     "centroid_err_mm_p90",
@@ -49,7 +50,7 @@ def test_perceive_scores_a_stop_against_ground_truth(tmp_path):
     assert res.exit_code == 0, res.output
     s = json.loads(res.stdout)
     assert all(k in s for k in KEYS)
-    assert s["clusters"] >= 1 and 0 < s["candidate_recall"] <= 1
+    assert s["clusters"] >= 1 and 0 < s["candidate_recall"] <= 1 and 0 < s["candidate_precision"] <= 1
     # the oracle at SPEC 4's rates and a 3-frame look: errors of the order the field trial's camera gives at 0.3 m
     assert s["centroid_err_mm_median"] < 25 and s["axis_err_deg_median"] < 45
     # the width's bias, as the site's grip_width_mm.estimate_bias takes it: the scans' mean error

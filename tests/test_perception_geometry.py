@@ -242,6 +242,32 @@ def test_candidate_regions_group_by_radius():
     assert candidate_regions(np.zeros((0, 3))) == []
 
 
+def test_a_berry_seen_through_leaves_is_placed_at_its_own_depth_not_the_leaves():
+    from clasp_cli.devices.ports import CameraFrame
+    from clasp_cli.perception.global_stage import BERRY_RADIUS_M, detection_points
+
+    # Two 16 px berry boxes 1.2 m ahead (camera frame = base frame), each pixel with the ZED's
+    # 18 mm of depth noise there: one in plain view with the next row's leaves 0.3 m behind
+    # its corners; one whose central half is two thirds leaf, 0.25 m in front of it.
+    rng = np.random.default_rng(4)
+    depth = np.full((360, 640), 1.5, np.float32)
+    plain, hidden = (100, 100, 115, 115), (300, 100, 315, 115)
+    yy, xx = np.mgrid[100:116, 100:116]
+    disc = (yy - 107.5) ** 2 + (xx - 107.5) ** 2 <= 8**2
+    depth[100:116, 100:116][disc] = 1.2
+    depth[100:116, 300:316] = 1.2
+    depth[103:113, 303:310] = 0.95  # the leaf over 70 of the central half's 100 pixels
+    depth += rng.normal(0, 0.018, depth.shape).astype(np.float32)
+    frame = CameraFrame(0.0, np.zeros((360, 640, 3), np.uint8), depth, INTR, np.eye(4))
+    pts, used = detection_points(frame, [plain, hidden])
+    assert used == [0, 1]
+    # each at the berry's surface moved back by its radius (along the ray: z within a few mm)
+    assert np.allclose(pts[:, 2], 1.2 + BERRY_RADIUS_M, atol=0.02)
+    # a box holding the leaf alone is the leaf's, wherever it is
+    leaf, _ = detection_points(frame, [(303, 103, 309, 112)])
+    assert abs(leaf[0, 2] - 0.95 - BERRY_RADIUS_M) < 0.03
+
+
 def test_scan_planning_feasibility_reasons_and_order(robot):
     from clasp_cli.planning.scan import MOTION_WEIGHTS, STRICT_M, plan_scans
 

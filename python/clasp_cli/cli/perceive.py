@@ -106,6 +106,7 @@ def perceive_command(
 
     t.add_row("clusters scanned (matched to truth)", str(summary["clusters"]), "")
     t.add_row("candidate recall (global camera, in reach)", f(summary["candidate_recall"], "{:.1%}"), "")
+    t.add_row("candidate precision (on a true cluster)", f(summary["candidate_precision"], "{:.1%}"), "")
     t.add_row("local detection rate", f(summary["local_detect_rate"], "{:.1%}"), "")
     t.add_row(
         "centroid error median / p90",

@@ -54,6 +54,8 @@ class PerceiveResult:
     scans: list[ScanResult] = field(default_factory=list)
     visible_global: int = 0
     recall: list[float] = field(default_factory=list)
+    candidates: int = 0  # the global stage's candidate regions, over the stops
+    candidates_on_clusters: int = 0  # of them, those a true cluster lies near (listeners.TRUTH_MATCH_M)
     rejected_scans: Counter = field(default_factory=Counter)
     figure_inputs: list = field(default_factory=list)  # (frame, detections, cloud, shape, truth) per seen scan
 
@@ -94,6 +96,9 @@ class PerceptionScorer(Listener):
             and flow.reach.contains(c.centroid)[0]
         ]
         self.res.visible_global += len(truth_visible)
+        # a candidate on no cluster sends the arm into the bush for nothing (docs/perception.md)
+        self.res.candidates += len(scan.candidates)
+        self.res.candidates_on_clusters += sum(nearest_truth(self.truth, c.p_base) is not None for c in scan.candidates)
         if truth_visible:
             self.res.recall.append((candidate_recall(scan.candidates, truth_visible), len(truth_visible)))
 
@@ -211,6 +216,7 @@ def perceive_summary(res: PerceiveResult) -> dict:
         "clusters": len(matched),
         "visible_global": res.visible_global,
         "candidate_recall": sum(r * n for r, n in res.recall) / weights if weights else None,
+        "candidate_precision": res.candidates_on_clusters / res.candidates if res.candidates else None,
         "local_detect_rate": len(seen) / len(matched) if matched else None,
         "centroid_err_mm_median": _quantile(ce, 50),
         "centroid_err_mm_p90": _quantile(ce, 90),

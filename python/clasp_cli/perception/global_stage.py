@@ -14,6 +14,10 @@ from .geometry import backproject, project, towards_centres
 
 BERRY_RADIUS_M = 0.0075  # surface to centre (SPEC 4's berries: 12-18 mm)
 REGION_RADIUS_M = 0.06  # berries this close belong to one region (configurable)
+# Depths in one box this far apart are different surfaces (a leaf in front of the berry): the
+# ZED's depth noise is 18 mm (one sigma) at the 1.2 m the row's far side lies at.
+SURFACE_GAP_M = 0.05
+MIN_SURFACE_SHARE = 0.2  # of a box's central pixels with depth: less is a speck, not the berry
 
 
 @dataclass(frozen=True)
@@ -41,11 +45,26 @@ def reach_window(
     return max(0, int(u0) - grow), max(0, int(v0) - grow), min(w - 1, int(u1) + grow), min(h - 1, int(v1) + grow)
 
 
+def berry_depth(z: np.ndarray) -> float:
+    """The depth of the berry a box was drawn round, from the depths of the box's central half:
+    of the surfaces they fall into (runs of depths without a gap of SURFACE_GAP_M), the farthest
+    that holds MIN_SURFACE_SHARE of them. A leaf that hides part of the berry lies in front of
+    it, while what lies behind the berry shows only outside its disc, which the central half
+    leaves out."""
+    z = np.sort(np.asarray(z, float))
+    surfaces = np.split(z, np.flatnonzero(np.diff(z) > SURFACE_GAP_M) + 1)
+    large = [s for s in surfaces if len(s) >= MIN_SURFACE_SHARE * len(z)]
+    return float(np.median(large[-1] if large else z))
+
+
 def detection_points(frame: CameraFrame, boxes, berry_radius_m: float = BERRY_RADIUS_M) -> tuple[np.ndarray, list[int]]:
-    """A base-frame point per box with usable depth (the box centre at the median depth of the
+    """A base-frame point per box with usable depth (the box centre at the berry's depth in the
     box's central half, moved back by the berry radius), and the indices of the boxes that
     gave one. The central half: a box drawn round a partly hidden berry also holds the leaves
-    that hide it, nearer than the berry; its centre is most likely the berry itself."""
+    that hide it, nearer than the berry; its centre is most likely the berry itself. Where
+    leaves still cover part of it, the berry is the farthest surface there (berry_depth): the
+    median had put candidates 0.1-0.35 m short of their clusters, in front of the bush, on
+    rays through a gap in the leaves (21 of the 180 candidates served on dev seeds 206-211)."""
     intr = frame.intrinsics
     pts, used = [], []
     for k, (x0, y0, x1, y1) in enumerate(boxes):
@@ -54,7 +73,7 @@ def detection_points(frame: CameraFrame, boxes, berry_radius_m: float = BERRY_RA
         z = patch[np.isfinite(patch)]
         if z.size == 0:
             continue  # no depth there (an edge hole, out of range): the box gives no point
-        depth = float(np.median(z))
+        depth = berry_depth(z)
         u, v = (x0 + x1) / 2, (y0 + y1) / 2  # the box centre (inclusive pixel bounds)
         p_cam = np.array([(u - intr.cx) * depth / intr.fx, (v - intr.cy) * depth / intr.fy, depth])
         p_cam = towards_centres(p_cam[None], berry_radius_m)[0]
