@@ -106,6 +106,19 @@ def test_a_swing_retracted_deeper_than_either_end_goes_in_and_out_within_the_lim
             assert swinging.any() and np.all(np.abs(q[swinging, 2] - lo[2]) < 1e-9)
 
 
+def test_a_wrist_nudge_between_a_retraction_and_its_extension_is_planned(robot, limits):
+    """The transit planner asks for a retraction on every large move, the wrist search's too:
+    a transfer stage far shorter than the corridor's sampling (a milliradian of wrist) is
+    still planned, within the limits, and ends where it was sent."""
+    lo, hi = robot.limits
+    a = np.array([0.1, 0.8, 0.3, 0.0, -0.2, 0.0])
+    b = a + [0.0, 0.0, 0.0, 0.0, 0.001, 0.0]
+    move = fast_move(robot, a, b, limits, retract=lo[2])
+    q = move.profiles.positions(np.arange(0.0, move.profiles.duration + H, H))
+    assert_within_limits(q, limits, lo, hi)
+    assert np.allclose(move.trajectory.path[-1], b) and q[:, 2].min() < a[2] - 0.2
+
+
 def test_stages_keep_spec_5_3s_order_when_they_run_in_turn(robot, limits):
     """Overlap 0: the shoulder and wrist move only while the extension is retracted, and the
     extension extends only after they have arrived."""

@@ -180,9 +180,12 @@ class Corridor:
     def __init__(self, robot, staged: StagedProfiles):
         self.robot = robot
         n = max(2, int(np.ceil(staged.duration * SAMPLE_HZ / SWEPT_EVERY)) + 1)
-        times = np.linspace(0.0, staged.duration, n)
+        # the transfer's ends too: a transfer shorter than the sampling (the wrist turned a
+        # little between a retraction and its extension) would otherwise hold no sample
+        ends = staged.starts[1] + np.array([0.0, staged.stages[1].duration])
+        times = np.union1d(np.linspace(0.0, staged.duration, n), ends)
         self.swept = self._points(staged.positions(times))  # (2, N, 3): boom tip, tool
-        transfer = (times >= staged.starts[1]) & (times <= staged.starts[1] + staged.stages[1].duration)
+        transfer = (times >= ends[0]) & (times <= ends[1])
         self.radius = np.linalg.norm(self.swept[:, transfer, :2], axis=2).max(axis=1) + 1e-6
 
     def _points(self, path: np.ndarray) -> np.ndarray:
