@@ -382,8 +382,9 @@ def test_a_database_from_before_coverage_reads_without_it(session, tmp_path):
 def test_fast_motion_goes_on_from_cluster_to_cluster_and_staged_returns_to_the_scan_pose(session, tmp_path):
     """The same stop with `--motion staged`: SPEC 5.3 as written returns to the scan pose after
     every cluster and moves for longer; the fast session (the default) goes on from each
-    cluster's approach pose to the next one's scan pose, and its phases add up to no more than
-    each cluster's time (moves between looks are motion, not perception)."""
+    cluster's approach pose to the next one's scan pose, its clusters take less time outside
+    their grips, and its phases add up to no more than each cluster's time (moves between
+    looks are motion, not perception)."""
     fast_out, fast = session
     out = tmp_path / "staged"
     args = ["harvest", "--site", "tifton", "--seed", "1", "--stops", "1", "--clusters", "2", "--motion", "staged"]
@@ -391,7 +392,11 @@ def test_fast_motion_goes_on_from_cluster_to_cluster_and_staged_returns_to_the_s
     assert res.exit_code == 0, res.output
     staged = json.loads(res.stdout)
     assert fast["motion_s_median"] < staged["motion_s_median"]
-    assert fast["cycle_s_median"] < staged["cycle_s_median"]
+
+    def outside_the_grip(folder):  # a grip's length is the cluster's physics, not the motion's
+        return np.median([c["t_end"] - c["t_start"] - c["gripping_s"] for c in read_session(folder)["clusters"]])
+
+    assert outside_the_grip(fast_out) < outside_the_grip(out)
 
     def retreats(folder):
         return [t["cause"] for t in read_session(folder)["transitions"] if t["source"] == "retreat"]
