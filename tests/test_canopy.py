@@ -13,9 +13,12 @@ import pytest
 
 from clasp_cli.harvest.arm_moves import ArmMover
 from clasp_cli.harvest.flow import APPROACH_STANDOFF_M, OWN_MARGIN_M
+from clasp_cli.harvest.scanning import MATCH_REGION_M, clear_scan_pose
 from clasp_cli.perception.canopy_map import FREE, OCCUPIED, CanopyMap, row_box
 from clasp_cli.planning.clearance import ArmBody, OwnCluster, SweptClearance, TransitClearance
 from clasp_cli.planning.grasp import plan_grasp
+from clasp_cli.planning.scan import plan_scans
+from clasp_cli.robot.targets import SCAN_STANDOFF_M
 from clasp_cli.sim.adapters import SimCamera
 from clasp_cli.sim.canopy_contact import CanopyContacts
 from clasp_cli.sim.canopy_physics import beam_deflection_m
@@ -337,10 +340,13 @@ class _BlobMap:
         inside = np.linalg.norm(np.asarray(points) - self.centre, axis=1) <= self.radius_m
         return np.where(inside, OCCUPIED, FREE).astype(np.uint8)
 
+    berry_met = CanopyMap.berry_met
+    berry_points: list = []
+
 
 def _transit_over(robot, tifton, blob):
     body = ArmBody(robot, tifton.eye_in_hand_camera.T, blob.voxel_m)
-    return TransitClearance(body, blob.states_at, blob.index, blob.centres)
+    return TransitClearance(body, blob.states_at, blob.index, blob.centres, blob.berry_met)
 
 
 @pytest.mark.parametrize("motion", ["fast", "staged"])
@@ -377,3 +383,101 @@ def test_a_path_sweeps_newly_only_what_its_start_does_not_already_meet(robot, ti
     q_far[0] += 0.6
     path = ArmMover(robot, "fast").plan_large(q_far, q).path  # ends in the ball, starts clear of it
     assert here.newly_occupied(path) > 0
+
+
+def test_a_scan_pose_whose_move_would_brush_a_neighbours_berries_is_turned_clear_of_them(robot, tifton):
+    """A neighbouring cluster's detected berries where a finger would stand at a region's
+    scan pose: the move there brushes them, and the pose taken instead (20 deg off the scan
+    approach) brushes none, still 140 mm from the region and facing it. With nothing in the
+    way the planned pose is kept."""
+    region = np.array([1.15, 0.0, 0.5])
+    q_from = np.array([0.0, 1.2, 0.1, 0.0, 0.0, 0.0])
+    (scan,), _, _ = plan_scans(robot, [region], q_from)
+    blob = _BlobMap(region, 0.0)
+    mover = ArmMover(robot, "fast")
+    mover.transit = _transit_over(robot, tifton, blob)
+    own = lambda p: np.linalg.norm(p - region, axis=1) <= MATCH_REGION_M  # noqa: E731
+
+    def berries_met(q):
+        return mover.transit.berries_met(mover.plan_transit(q_from, q).path, own)
+
+    assert clear_scan_pose(robot, region, scan.q, berries_met) == (pytest.approx(scan.q), (0.0, 0.0), 0)
+    T_scan = robot.fk(scan.q)
+    finger = T_scan[:3, 3] + 0.05 * T_scan[:3, 0]  # where a finger stands at the planned pose
+    blob.berry_points = [finger + d * T_scan[:3, 1] for d in (-0.02, 0.0, 0.02)]
+    assert berries_met(scan.q) == 3
+    q, offset, met = clear_scan_pose(robot, region, scan.q, berries_met)
+    assert met == 0 and offset != (0.0, 0.0) and berries_met(q) == 0
+    T = robot.fk(q)
+    to_region = region - T[:3, 3]
+    assert np.linalg.norm(to_region) == pytest.approx(SCAN_STANDOFF_M, abs=0.015)
+    assert np.degrees(np.arccos(T[:3, 2] @ to_region / np.linalg.norm(to_region))) < 10
+
+
+def test_the_wrist_search_looks_from_the_poses_that_brush_nothing_first(robot):
+    """SPEC 5.1's wrist search with nothing in view: it looks from every pose the arm can
+    take, those whose move is not clear last, each group in SPEC 5.1's order."""
+    from clasp_cli.devices.ports import CameraFrame, Intrinsics
+    from clasp_cli.harvest.scanning import WRIST_SEARCH_DEG, wrist_search
+    from clasp_cli.robot.targets import natural_roll, scan_target
+
+    region = np.array([1.15, 0.0, 0.5])
+    (scan,), _, _ = plan_scans(robot, [region], np.array([0.0, 1.2, 0.1, 0.0, 0.0, 0.0]))
+    poses = []
+    for pitch, yaw in WRIST_SEARCH_DEG:
+        target = scan_target(region, roll_rad=natural_roll(robot), yaw_rad=np.radians(yaw), pitch_rad=np.radians(pitch))
+        res = robot.ik(target, q0=scan.q, mode="pose")
+        if res.position_error_m <= 0.015:
+            poses.append(np.array(res.q))
+    assert len(poses) >= 4
+    brushing = poses[:2]  # say the first two brush a neighbour
+    frame = CameraFrame(
+        0.0,
+        np.zeros((48, 64, 3), np.uint8),
+        np.ones((48, 64), np.float32),
+        Intrinsics(64, 48, 50, 50, 32, 24),
+        np.eye(4),
+    )
+
+    class Blind:
+        def grab(self):
+            return frame
+
+        def detect(self, frame, window=None):
+            return []
+
+    moved = []
+    found = wrist_search(
+        robot,
+        moved.append,
+        lambda: scan.q,
+        Blind(),
+        Blind(),
+        region,
+        clear=lambda q: not any(np.allclose(q, b) for b in brushing),
+    )
+    assert found == (None, None)
+    assert len(moved) == len(poses)
+    expected = poses[2:] + brushing
+    assert all(np.allclose(m, e) for m, e in zip(moved, expected))
+
+
+def test_the_first_wrist_search_look_is_along_the_global_cameras_line_of_sight(robot, tifton):
+    """The leaves the global camera saw the region's berries past are not on its line of
+    sight: at the offset sight_offset_deg gives, the eye-in-hand camera looks along that line,
+    at the region. A line the wrist cannot look along within 40 deg gives none."""
+    from clasp_cli.harvest.scanning import sight_offset_deg
+    from clasp_cli.robot.targets import natural_roll, scan_target
+
+    T_tool_cam = tifton.eye_in_hand_camera.T
+    zed = tifton.global_camera.T[:3, 3]
+    for region in (np.array([1.0, 0.0, 0.6]), np.array([1.1, 0.4, 0.3])):
+        pitch, yaw = sight_offset_deg(robot, region, zed, T_tool_cam)
+        T_cam = scan_target(region, roll_rad=natural_roll(robot), yaw_rad=np.radians(yaw), pitch_rad=np.radians(pitch))
+        T_cam = T_cam @ T_tool_cam
+        sight = (region - zed) / np.linalg.norm(region - zed)
+        assert np.degrees(np.arccos(min(1.0, T_cam[:3, 2] @ sight))) < 2.0
+        to_region = region - T_cam[:3, 3]
+        miss = np.linalg.norm(to_region - (to_region @ T_cam[:3, 2]) * T_cam[:3, 2])
+        assert miss < 0.01  # the axis passes the region: it is where it meets z_T, the scan's standoff ahead
+    assert sight_offset_deg(robot, np.array([1.0, 0.0, 0.6]), np.array([1.0, 0.0, 2.0]), T_tool_cam) is None

@@ -69,3 +69,14 @@ def test_a_detected_berry_is_an_obstacle_to_plan_round_though_not_canopy():
     assert m.obstacles_at(at_berry)[0] == OCCUPIED
     assert m.obstacles_at(np.array([[0.605, 0.2, 0.0]]))[0] == OCCUPIED  # the wall beside it
     assert m.obstacles_at(np.array([[0.4, 0.1, 0.0]]))[0] == FREE  # the air before the wall
+
+
+def test_the_berry_a_point_would_brush_is_named_and_a_spared_one_is_not():
+    m = CanopyMap(MapBox(np.array([0.2, -0.4, -0.4]), 0.8))
+    m.berry_points = [np.array([0.6, 0.0, 0.0]), np.array([0.6, 0.2, 0.0])]
+    points = np.array([[0.61, 0.0, 0.0], [0.6, 0.21, 0.01], [0.6, 0.1, 0.0]])  # near each, and between
+    assert m.berry_met(points).tolist() == [0, 1, -1]
+    spare_first = lambda b: np.abs(b[:, 1]) < 0.05  # noqa: E731
+    assert m.berry_met(points, spare_first).tolist() == [-1, 1, -1]
+    assert m.obstacles_at(points, spare_first)[0] != OCCUPIED and m.obstacles_at(points, spare_first)[1] == OCCUPIED
+    assert CanopyMap(m.box).berry_met(points).tolist() == [-1, -1, -1]  # no berries seen

@@ -31,13 +31,16 @@ from .coverage import StopCoverage
 from .grip import grip_params
 from .gripper_cycle import GripCycle
 from .scanning import (
+    MATCH_REGION_M,
     SIDE_LOOK_YAW_DEG,
     GlobalScan,
     LocalLook,
+    clear_scan_pose,
     global_scan,
     local_look,
     mature_in_view,
     side_looks,
+    sight_offset_deg,
     wrist_search,
 )
 from .summary import is_presented
@@ -115,6 +118,7 @@ class ClusterWork:
     region: np.ndarray
     q_scan: np.ndarray
     out: ClusterOutcome
+    scan_offset_deg: tuple = (0.0, 0.0)  # (pitch, yaw) of the scan pose taken from the scan approach
     t_perception: float = 0.0  # when the local look began
     motion_at_look: float = 0.0  # the cluster's motion_s then: moves between looks are motion
     look: LocalLook | None = None
@@ -361,7 +365,7 @@ class HarvestFlow:
 
     def _transit_clearance(self, cmap: CanopyMap) -> TransitClearance:
         body = ArmBody(self.robot, self.site.eye_in_hand_camera.T_believed, cmap.voxel_m)
-        return TransitClearance(body, cmap.obstacles_at, cmap.index, cmap.centres)
+        return TransitClearance(body, cmap.obstacles_at, cmap.index, cmap.centres, cmap.berry_met)
 
     def select(self):
         sw = self.stop_work
@@ -400,18 +404,37 @@ class HarvestFlow:
     def move_to_scan(self):
         w = self.work
         t0 = self.dev.clock.now()
+        turned = self._clear_scan_pose() if self.mover.transit is not None else ""
         self._move(w.q_scan)
         w.out.transit_s = self.dev.clock.now() - t0
         short = self._short_of(w.q_scan)
         if short > POSE_TOL_M:
             w.out.reason = f"scan pose not reached ({short * 1000:.0f} mm short)"
             return Outcome.BLOCKED, "the arm did not reach the scan pose"
-        return Outcome.ARRIVED, ""
+        return Outcome.ARRIVED, turned
+
+    def _clear_scan_pose(self) -> str:
+        """With the aware planner, the scan pose turned off the scan approach where the move to
+        the planned one would brush a detected berry of another cluster (a brushed berry falls;
+        leaves and canes bend aside): harvest/scanning.py clear_scan_pose. Says how, if it did."""
+        w = self.work
+        w.q_scan, w.scan_offset_deg, met = clear_scan_pose(self.robot, w.region, w.q_scan, self._berries_met)
+        if w.scan_offset_deg != (0.0, 0.0):
+            pitch, yaw = w.scan_offset_deg
+            return f"scan approach turned {pitch:+.0f} deg pitch, {yaw:+.0f} deg yaw: brushing {met} detected berries"
+        return f"brushing {met} detected berries of other clusters: no scan approach brushes fewer" if met else ""
+
+    def _berries_met(self, q) -> int:
+        """How many detected berries of other clusters than the served region's (within
+        MATCH_REGION_M of it: the gripper is to meet those) the large move from here to q brushes."""
+        region = self.work.region
+        path = self.mover.plan_transit(self.mover.here(self.dev), q).path
+        return self.mover.transit.berries_met(path, lambda p: np.linalg.norm(p - region, axis=1) <= MATCH_REGION_M)
 
     def local_scan(self):
         w, dev = self.work, self.dev
         w.t_perception, w.motion_at_look = dev.clock.now(), w.out.motion_s
-        w.look = local_look(dev.eye_camera, self.detectors.eye_in_hand, w.region)
+        w.look = local_look(dev.eye_camera, self.detectors.eye_in_hand, w.region, offset_deg=w.scan_offset_deg)
         w.shape = w.look.cluster_near(w.region)
         if w.shape is None:
             return Outcome.NOTHING_SEEN, f"no cluster near the region in {len(w.look.frames)} frames"
@@ -420,7 +443,16 @@ class HarvestFlow:
     def wrist_search(self):
         w, dev = self.work, self.dev
         shape, look = wrist_search(
-            self.robot, self._move, lambda: dev.arm.state().q, dev.eye_camera, self.detectors.eye_in_hand, w.region
+            self.robot,
+            self._move,
+            lambda: dev.arm.state().q,
+            dev.eye_camera,
+            self.detectors.eye_in_hand,
+            w.region,
+            self._wrist_pose_clear,
+            sight_offset_deg(
+                self.robot, w.region, self.site.global_camera.T_believed[:3, 3], self.site.eye_in_hand_camera.T_believed
+            ),
         )
         if shape is None:
             self._perceived()
@@ -461,6 +493,15 @@ class HarvestFlow:
         for frame, dets in list(zip(w.look.frames, w.look.detections))[done:]:
             self.stop_work.canopy_map.integrate(frame, [d.box for d in dets])
         w.mapped = (w.look, len(w.look.frames))
+
+    def _wrist_pose_clear(self, q) -> bool:
+        """Whether the wrist search may look from a pose early: with the aware planner, where
+        the move there brushes no detected berry of another cluster (the looks so far in the
+        map); the others are looked from last (harvest/scanning.py wrist_search)."""
+        if self.mover.transit is None:
+            return True
+        self._map_look()
+        return self._berries_met(q) == 0
 
     def _side_look_clear(self, q) -> bool:
         """Whether a side look's pose may be taken: with the aware planner, the straight move

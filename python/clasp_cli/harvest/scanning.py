@@ -22,6 +22,10 @@ LOCAL_FRAMES = 3  # frames per look at most: "several consecutive frames" (SPEC 
 MATCH_REGION_M = 0.10  # a tracked cluster this close to the candidate region is the one scanned
 # The wrist search (SPEC 5.1 step 3): (pitch, yaw) offsets from the scan approach, up to 40 deg.
 WRIST_SEARCH_DEG = ((20, 0), (-20, 0), (0, 20), (0, -20), (40, 0), (-40, 0), (0, 40), (0, -40))
+SIGHT_TOL_DEG = 2.0  # how near the global camera's line of sight a look along it must come
+# Where the move to a scan pose would brush a detected berry of another cluster (the aware
+# planner), the scan approaches tried instead: the wrist search's first ring, 20 deg off.
+CLEAR_SCAN_OFFSETS_DEG = WRIST_SEARCH_DEG[:4]
 # Side looks (beyond SPEC 5.1): one look sees the near third of a cluster (a median 5 of 16
 # berries), whose mean scatters along the axis by about 7 mm. Looks from yaw offsets about the
 # cluster, at the scan's standoff, see other berries; their frames join the scan's tracks. One
@@ -100,6 +104,48 @@ def look_again(look: LocalLook, camera: Camera, detector, frames: int = 1) -> No
         look.tracker.update(found)
 
 
+def clear_scan_pose(
+    robot, p_region: np.ndarray, q_planned: np.ndarray, berries_met: Callable[[np.ndarray], int]
+) -> tuple[np.ndarray, tuple[float, float], int]:
+    """The scan pose to take for a region: the planned one, or where the move there would
+    brush detected berries of other clusters (`berries_met(q)`: how many the move to q
+    brushes), the pose at the first of CLEAR_SCAN_OFFSETS_DEG that the arm takes (within
+    RELAXED_M) and that brushes fewer, none if one does. Its (pitch, yaw) offset from the scan
+    approach, and the berries its move brushes."""
+    best = (berries_met(q_planned), np.asarray(q_planned, float), (0.0, 0.0))
+    roll = natural_roll(robot)
+    for pitch, yaw in CLEAR_SCAN_OFFSETS_DEG:
+        if best[0] == 0:
+            break
+        target = scan_target(p_region, roll_rad=roll, yaw_rad=np.radians(yaw), pitch_rad=np.radians(pitch))
+        res = robot.ik(target, q0=q_planned, mode="pose")
+        if res.position_error_m > RELAXED_M:
+            continue
+        met = berries_met(np.array(res.q))
+        if met < best[0]:
+            best = (met, np.array(res.q), (float(pitch), float(yaw)))
+    return best[1], best[2], best[0]
+
+
+def sight_offset_deg(robot, p_region: np.ndarray, seen_from: np.ndarray, T_tool_cam: np.ndarray):
+    """The (pitch, yaw) offset from the scan approach at which the eye-in-hand camera looks at
+    the region along the line it was seen on from `seen_from` (the global camera): the one
+    line known to pass the leaves. None where that takes more than the wrist search's 40 deg."""
+    from scipy.optimize import least_squares
+
+    sight = np.asarray(p_region, float) - np.asarray(seen_from, float)
+    sight /= np.linalg.norm(sight)
+    roll, limit = natural_roll(robot), np.radians(max(max(map(abs, o)) for o in WRIST_SEARCH_DEG))
+
+    def camera_axis(x):
+        return (scan_target(p_region, roll_rad=roll, pitch_rad=x[0], yaw_rad=x[1]) @ T_tool_cam)[:3, 2]
+
+    fit = least_squares(lambda x: camera_axis(x) - sight, [0.0, 0.0], bounds=([-limit] * 2, [limit] * 2))
+    if np.degrees(np.arccos(np.clip(camera_axis(fit.x) @ sight, -1, 1))) > SIGHT_TOL_DEG:
+        return None
+    return float(np.degrees(fit.x[0])), float(np.degrees(fit.x[1]))
+
+
 def wrist_search(
     robot,
     move_to: Callable[[np.ndarray], object],
@@ -107,17 +153,26 @@ def wrist_search(
     camera: Camera,
     detector,
     p_region: np.ndarray,
+    clear: Callable[[np.ndarray], bool] = lambda q: True,
+    sight_deg: tuple[float, float] | None = None,
 ) -> tuple[ClusterShape | None, LocalLook | None]:
     """SPEC 5.1 step 3: step the wrist through pitch and yaw offsets from the scan approach, up
-    to 40 deg, looking again at each, until a cluster near the region is in view."""
+    to 40 deg, looking again at each, until a cluster near the region is in view: first the
+    offset `sight_deg` (sight_offset_deg: along the global camera's line of sight), then SPEC
+    5.1's. The poses the move to which is not `clear` (judged from the scan pose) come after
+    the others, each group in that order: a cluster the search must find is worth a brush,
+    but not before the poses that brush nothing have been looked from."""
     roll = natural_roll(robot)
-    for pitch, yaw in WRIST_SEARCH_DEG:
+    q_scan, poses = q_now(), []
+    for pitch, yaw in ([sight_deg] if sight_deg is not None else []) + list(WRIST_SEARCH_DEG):
         target = scan_target(p_region, roll_rad=roll, yaw_rad=np.radians(yaw), pitch_rad=np.radians(pitch))
-        res = robot.ik(target, q0=q_now(), mode="pose")
-        if res.position_error_m > RELAXED_M:
-            continue
-        move_to(np.array(res.q))
-        look = local_look(camera, detector, p_region, offset_deg=(pitch, yaw))
+        res = robot.ik(target, q0=q_scan, mode="pose")
+        if res.position_error_m <= RELAXED_M:
+            poses.append(((pitch, yaw), np.array(res.q)))
+    poses.sort(key=lambda pose: not clear(pose[1]))
+    for offset, q in poses:
+        move_to(q)
+        look = local_look(camera, detector, p_region, offset_deg=offset)
         shape = look.cluster_near(p_region)
         if shape is not None:
             return shape, look

@@ -147,14 +147,22 @@ class CanopyMap:
         cluster is something to go round, since a brushed berry falls. `spared(points)` marks
         berries that are no obstacle (the served cluster's own)."""
         out = self.state_at(points)
+        out[self.berry_met(points, spared) >= 0] = OCCUPIED
+        return out
+
+    def berry_met(self, points: np.ndarray, spared=None) -> np.ndarray:
+        """Per point, the index (into berry_points) of a detected berry it would brush (within
+        BERRY_REACH_VOXELS), or -1; the berries `spared(points)` marks are left out."""
+        points = np.asarray(points, float).reshape(-1, 3)
+        out = np.full(len(points), -1)
         berries = np.asarray(self.berry_points).reshape(-1, 3)
-        if spared is not None and len(berries):
-            berries = berries[~spared(berries)]
-        if len(berries):
+        keep = np.flatnonzero(~spared(berries)) if spared is not None and len(berries) else np.arange(len(berries))
+        if len(keep) and len(points):
             from scipy.spatial import cKDTree
 
-            near = cKDTree(berries).query(np.asarray(points).reshape(-1, 3))[0]
-            out[near <= BERRY_REACH_VOXELS * self.voxel_m] = OCCUPIED
+            near, k = cKDTree(berries[keep]).query(points)
+            hit = near <= BERRY_REACH_VOXELS * self.voxel_m
+            out[hit] = keep[k[hit]]
         return out
 
     def centres(self, ijk: np.ndarray) -> np.ndarray:

@@ -130,10 +130,18 @@ class TransitClearance:
     """A large move's sweep over the map: the voxels the body passes through along the path,
     each counted once. `voxels_of(points)` gives the map's voxel indices (k, 3) and whether
     each lies in the map: outside the map's box there is no canopy (perception/canopy_map.py
-    row_box: the box holds the row and margins round it), so only voxels inside count."""
+    row_box: the box holds the row and margins round it), so only voxels inside count.
+    `berry_met(points, spared)` gives the detected berry each point would brush, or -1
+    (CanopyMap.berry_met)."""
 
-    def __init__(self, body: ArmBody, states_at, voxels_of, centres_of):
+    def __init__(self, body: ArmBody, states_at, voxels_of, centres_of, berry_met):
         self.body, self.states_at, self.voxels_of, self.centres_of = body, states_at, voxels_of, centres_of
+        self.berry_met = berry_met
+
+    def berries_met(self, path: np.ndarray, spared=None) -> int:
+        """How many detected berries (less those `spared` marks) the body brushes along the path."""
+        met = self.berry_met(self.body.points_along(self._samples(path)), spared)
+        return len(np.unique(met[met >= 0]))
 
     def cost(self, path: np.ndarray) -> float:
         return _cost(self.swept(path))
