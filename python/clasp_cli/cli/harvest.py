@@ -173,7 +173,8 @@ def print_summary(summary: dict, clusters: list[dict]) -> None:
     default=PLANNERS[0],
     show_default=True,
     help="aware: of the approaches SPEC 5.2 admits, the one whose insertion sweeps the least of the canopy "
-    "map the stop's views built, and each large move swung at the extension that sweeps the least of it; "
+    "map the stop's views built, each large move swung at the extension that sweeps the least of it, and "
+    "scan poses turned off the neighbouring clusters' detected berries; "
     "straight: the approach of least swing, SPEC 5.3's moves (docs/harvest.md).",
 )
 @click.option(
