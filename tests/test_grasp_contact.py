@@ -294,3 +294,17 @@ def test_the_bands_refuse_what_is_not_in_the_bench_model(robot, lab_cluster, cha
         _bands.Bands(bench.model, bench.data, **{**given, **change})
     with pytest.raises(ValueError, match=">= 0"):
         bench.bands.step(-1, 0.0)
+
+
+def test_a_small_cluster_centred_in_the_jaws_is_harvested(robot):
+    """Tifton's six-berry cluster of seed 1 (30 mm wide), hand-aligned: the bands give around it,
+    and the fingers reach full closure pressing it under the contact margin. Counted as held
+    there, it is harvested; counted as nothing between the fingers, the grip ended empty."""
+    from clasp_cli.backends import BackendOptions, GripperLoad, open_backend
+    from clasp_cli.harvest.gripper_test import gripper_test
+
+    site = load_site("tifton")
+    rigs = open_backend("sim", robot, site, BackendOptions(seed=1))
+    res = gripper_test(robot, site, rigs, GripperLoad(1, cluster=14), sweep=site.sweep).summary
+    assert res["termination"] in ("vision", "current", "stalled")
+    assert res["mature_detached"] >= 1

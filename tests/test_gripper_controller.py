@@ -278,23 +278,62 @@ def test_a_finger_closing_fully_on_nothing_ends_the_cycle():
     assert ctl.state == State.CLOSE
 
 
-class LightAtFullClosure(Plant):
-    """Finger 0 reaches full closure pressing lightly on a cluster the other finger pushed into
-    the middle: its current sits 3 mA under the threshold and spikes over it one tick in five."""
+class AtFullClosure(Plant):
+    """`fingers` reach full closure with their current `above` the unloaded one, spiking 7 mA
+    higher one tick in five (over the threshold at `above` = 0.012: they dither there)."""
+
+    def __init__(self, above: float, fingers=(0,), **kw):
+        super().__init__(**kw)
+        self.above, self.fingers, self.ticks = above, fingers, 0
 
     def current(self, alpha):
         i = super().current(alpha)
-        self.ticks = getattr(self, "ticks", 0) + 1
-        if alpha[0] >= 0.95:
-            i[0] = MU[0] + GripperParams().approach_margin_a + (0.004 if self.ticks % 5 == 0 else -0.003)
+        self.ticks += 1
+        for f in self.fingers:
+            if alpha[f] >= 0.95:
+                i[f] = MU[f] + self.above + (0.007 if self.ticks % 5 == 0 else 0.0)
         return i
 
 
-def test_a_finger_dithering_at_full_closure_without_contact_ends_the_cycle():
+def test_a_finger_dithering_at_full_closure_on_nothing_ends_the_cycle():
     ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
-    run(ctl, LightAtFullClosure(contact=(2.0, 0.35)), 2.0 + 1.5, t)
+    run(ctl, AtFullClosure(0.0, contact=(2.0, 0.35)), 2.0 + 1.5, t)
     assert ctl.state == State.DONE and ctl.termination == "empty"  # not a 40 s timeout
     assert "finger 0 closed fully" in ctl.transitions[-1].cause
+
+
+@pytest.mark.parametrize("other_meets_at, held", [(0.93, True), (0.35, False)])
+def test_a_finger_pressing_at_full_closure_holds_what_the_other_finger_holds_in_the_middle(other_meets_at, held):
+    """12 mA over its unloaded current: under the 15 mA contact margin, over the 8 mA release
+    margin. With the other finger in contact near full closure too, a small cluster is squeezed
+    in the middle: held. With the other in contact far out, the cluster was pushed to one side:
+    the grip ends empty, for the re-centring."""
+    ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
+    run(ctl, AtFullClosure(0.012, contact=(2.0, other_meets_at)), 2.0 + 1.5, t)
+    if held:
+        assert ctl.state == State.HARVEST and ctl.contact.all()
+        assert [tr.target for tr in ctl.transitions[-2:]] == [State.CONFIRM, State.HARVEST]
+    else:
+        assert ctl.state == State.DONE and ctl.termination == "empty"
+        assert ctl.contact.tolist() == [False, True]
+
+
+def test_as_published_a_finger_pressing_at_full_closure_holds_nothing():
+    ctl, t = calibrated(GripperParams(empty_hold_s=1.0, hold_at_full_closure=0))
+    run(ctl, AtFullClosure(0.012, contact=(2.0, 0.93)), 2.0 + 1.5, t)
+    assert ctl.state == State.DONE and ctl.termination == "empty"
+
+
+@pytest.mark.parametrize("value, says", [(2, "outside"), (0.5, "whole")])
+def test_a_bad_full_closure_switch_is_one_line(value, says):
+    with pytest.raises(ConfigError, match=f"hold_at_full_closure.*{says}"):
+        GripperParams.from_mapping({"hold_at_full_closure": value}, "site.yaml")
+
+
+def test_both_fingers_pressing_at_full_closure_hold_the_cluster():
+    ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
+    run(ctl, AtFullClosure(0.012, fingers=(0, 1), contact=(2.0, 2.0)), 2.0 + 1.5, t)
+    assert ctl.state == State.HARVEST and ctl.contact.all()
 
 
 @pytest.mark.parametrize("value, says", [(-1, "outside"), ("x", "finite number"), (1e9, "outside"), (2.5, "whole")])

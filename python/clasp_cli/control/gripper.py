@@ -13,6 +13,10 @@ The present current rises when a cluster resists closure and stands in for force
              exceeds I_th,i (a spike is not contact). Contact is latched: while the finger
              dithers, its average sits at the threshold, so it stays in contact until the
              average falls back within release_margin of mu_i (nothing resists any more).
+             Beyond SPEC 5.4: a finger at full closure still pressing above release_margin
+             holds the cluster where the other finger, near full closure too, holds or
+             presses it (the bands give around a small cluster, whose squeeze can stay under
+             I_cal all the way in).
   CONFIRM    both fingers in contact, held contact_confirm_s
   HARVEST    bands roll; I_bar_i <- lambda I_bar_i + (1 - lambda) I_i from the onset, and
              I_th,i = I_bar_i + delta. The bands start grip_settle_s after each entry: the
@@ -51,7 +55,12 @@ class State(str, Enum):
 
 
 FULLY_CLOSED_STEPS = 3  # closure steps short of 1 that still count as fully closed (see _close)
-INT_FIELDS = frozenset({"window_samples", "vision_frames", "vision_mature_threshold", "vision_stall_checks"})
+# How far short of full closure (a share of the travel: 4.6 mm) the other finger may stand for
+# a cluster pressed at full closure to count as held in the middle (see _close).
+SQUEEZED_IN_MIDDLE = 0.1
+INT_FIELDS = frozenset(
+    {"window_samples", "vision_frames", "vision_mature_threshold", "vision_stall_checks", "hold_at_full_closure"}
+)
 # Physical bounds of the site keys that have one: an XC330 stalls at about 1.8 A; a controller
 # ticking faster than the bus's 1 Mbps round trip, or waiting for hours, is a typo.
 SITE_KEY_MAX = {
@@ -61,6 +70,7 @@ SITE_KEY_MAX = {
     "vision_frames": 100,
     "vision_mature_threshold": 1000,
     "vision_stall_checks": 100,
+    "hold_at_full_closure": 1,
     "approach_margin_ma": 1800,
     "harvest_offset_ma": 1800,
     "release_margin_ma": 1800,
@@ -93,6 +103,9 @@ class GripperParams:
     # the check before (none came off in a whole vision period: the bands do not reach the ones
     # left), instead of closing again until the timeout; 0 never stops so.
     vision_stall_checks: int = 1
+    # Beyond SPEC 5.4: 1, a finger at full closure still pressing above the release margin holds
+    # the cluster where the other finger holds or presses it too (see _close); 0, as published.
+    hold_at_full_closure: int = 1
     calibration_s: float = 0.5
     current_offset_a: float = 0.010  # harvest goal current above mu_i: the grip (from `clasp force sweep`)
     approach_current_offset_a: float = (
@@ -121,6 +134,7 @@ class GripperParams:
         "vision_frames": ("vision_frames", 1),
         "vision_mature_threshold": ("vision_mature_threshold", 1),
         "vision_stall_checks": ("vision_stall_checks", 1),
+        "hold_at_full_closure": ("hold_at_full_closure", 1),
         "calibration_s": ("calibration_s", 1.0),
         "current_offset_ma": ("current_offset_a", 1e-3),
         "overcurrent_ma": ("overcurrent_a", 1e-3),
@@ -321,12 +335,20 @@ class GripperController:
     def _close(self, t, current, avg, s) -> GripperCommand:
         self._regulate(current)
         contact = self._update_contact(avg)
-        # A finger went all the way without meeting anything: nothing (left) between them. One
-        # pressing lightly at full closure (a cluster pushed into the middle by the other finger)
-        # steps back a closure step or two on every noise spike above its threshold while its
-        # window average stays below: it counts as fully closed too, or it would wait for the
-        # timeout.
-        closed = (self.alpha >= 1.0 - FULLY_CLOSED_STEPS * self.p.closure_step) & ~contact
+        # A finger at full closure steps back a closure step or two on every noise spike above
+        # its threshold while its window average stays below: it counts as fully closed.
+        full = self.alpha >= 1.0 - FULLY_CLOSED_STEPS * self.p.closure_step
+        # Fully closed and still pressing, above the release margin: the bands give around a
+        # small cluster, and the squeeze of a few berries stays under the contact margin all the
+        # way in. Where the other finger holds or presses too, near full closure itself, the
+        # cluster is between them in the middle (farther out, it was pushed to one side: the
+        # re-centring's case).
+        held = contact | (full & (avg > self.mu + self.p.release_margin_a))
+        middle = self.alpha.min() >= 1.0 - SQUEEZED_IN_MIDDLE
+        if self.p.hold_at_full_closure and middle and held.all():
+            self.contact = contact = held
+        # A finger went all the way without meeting anything: nothing (left) between them.
+        closed = full & ~contact
         if contact.all():
             self._go(t, State.CONFIRM, "both fingers in contact")
         elif self._held(bool(np.any(closed)), t, self.p.empty_hold_s):

@@ -32,8 +32,9 @@ Calibration constants and the figure that fixes each (SPEC 6):
   touches: throughput follows the cluster's size. The figure that fixes it is the field's
   hand-aligned 32 berries/min (SPEC 7): `clasp gripper selectivity --site tifton --seeds 1:5`
   (71 clusters) harvests 33.0 mature berries per minute of harvest, pooled, at 90.3% mature
-  and 3.1% immature detached, under SPEC 5.4's own termination (the site's gripper_controller
-  with vision_stall_checks: 0; the controller's stall stop ends stuck grips sooner).
+  and 3.1% immature detached, under SPEC 5.4's own controller (the site's gripper_controller
+  with vision_stall_checks: 0 and hold_at_full_closure: 0; the controller's stall stop ends
+  stuck grips sooner, and its hold at full closure harvests small clusters).
 - CLUSTER_SWAY_N_PER_M = 50: how hard a cluster resists a sideways push at its centroid. SPEC
   gives no figure; a fruiting twig 2.5 mm thick and 5-10 cm long, as green wood (E about
   2 GPa), bends at 10-90 N/m (3EI/L^3). Attached berries are carried weightless (gravcomp):
