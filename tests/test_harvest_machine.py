@@ -381,6 +381,57 @@ def test_an_arm_held_short_of_its_scan_pose_skips_the_cluster_with_how_far_short
         assert outcome is Outcome.ARRIVED and flow.work.out.reason == ""
 
 
+class HookedOnce(LeanedOnArm):
+    """Held `held_m` short on its first move only (a cane across a finger, which the way back
+    unhooks)."""
+
+    def follow(self, times, path):
+        super().follow(times, path)
+        self.held_m = 0.0
+
+
+class HeldTowards(LeanedOnArm):
+    """Held `held_m` short of `goal` whichever way it goes there; free elsewhere."""
+
+    goal = None
+
+    def follow(self, times, path):
+        self.q = np.array(path[-1], float)
+        if np.allclose(self.q, self.goal):
+            self.q[2] -= self.held_m
+
+
+@pytest.mark.parametrize(
+    "arm_kind, outcome, says",
+    [
+        (HookedOnce, Outcome.ARRIVED, "reached withdrawn after a block"),
+        (HeldTowards, Outcome.BLOCKED, "the arm did not reach the scan pose; backed out twice"),
+        (LeanedOnArm, Outcome.BLOCKED, "the arm did not reach the scan pose; backing out stopped 25 mm short too"),
+    ],
+)
+def test_a_blocked_transit_backs_out_and_tries_once_more_withdrawn(robot, tifton, arm_kind, outcome, says):
+    """Whatever stopped the arm short of a scan pose holds on to it: it goes back to where the
+    move began, then once more with the extension fully retracted for the swing; blocked again,
+    it backs out again before the next cluster. Each says what happened."""
+    from types import SimpleNamespace
+
+    from clasp_cli.harvest.flow import ClusterOutcome, ClusterWork, HarvestFlow, HarvestSettings
+
+    q_scan = np.array([0.1, 0.3, 0.25, 0.0, -0.3, 0.0])
+    q_start = q_scan - [0.2, 0.1, 0.1, 0, 0, 0]
+    flow = HarvestFlow(robot, tifton, None, None, HarvestSettings(), [])
+    arm = arm_kind(q_start, 0.025)
+    arm.goal = q_scan
+    flow.dev = SimpleNamespace(arm=arm, clock=arm)
+    flow.work = ClusterWork(0, 0, np.zeros(3), q_scan, ClusterOutcome(0, 0, [0, 0, 0], None))
+    got, cause = flow.move_to_scan()
+    assert got is outcome and cause.endswith(says)
+    if arm_kind is HookedOnce:
+        assert np.abs(arm.q - q_scan).max() < 1e-9
+    elif arm_kind is HeldTowards:
+        assert np.abs(arm.q - q_start).max() < 1e-9  # out of the bush for the next cluster
+
+
 @pytest.mark.parametrize("stuck", [False, True])
 def test_a_recentring_the_bush_holds_back_is_blocked(robot, tifton, stuck):
     """A re-centring the arm made counts; one the bush held where it was (the arm's TCP not

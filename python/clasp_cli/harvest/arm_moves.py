@@ -120,6 +120,11 @@ class ArmMover:
         near_best = [m for m, c in zip(moves, costs) if c <= min(costs) + TRANSIT_TIE]
         return min(near_best, key=lambda m: m.duration)
 
+    def withdrawn(self, dev, q_to) -> bool:
+        """A large move with the extension fully retracted for the swing and the stages in
+        turn: SPEC 5.3's move at its most cautious, out of the bush before the shoulder turns."""
+        return self.follow(dev, self.plan_large(self.here(dev), q_to, self.lo[2], blend=False))
+
     def plan_short(self, q_from, q_to) -> Trajectory:
         if self.motion == "fast":
             return jerk_limited(q_from, q_to, self.limits, self.lo, self.hi)

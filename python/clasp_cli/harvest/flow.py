@@ -339,10 +339,11 @@ class HarvestFlow:
         self.stop_work.served += 1
         self._notify("cluster_ended", work)
 
-    def _move(self, q_to, straight: bool = False) -> bool:
-        """A staged (or straight) move, its time on the served cluster's motion."""
+    def _move(self, q_to, straight: bool = False, withdrawn: bool = False) -> bool:
+        """A staged (or straight, or withdrawn) move, its time on the served cluster's motion."""
         t0 = self.dev.clock.now()
-        ok = (self.mover.straight if straight else self.mover.staged)(self.dev, q_to)
+        move = self.mover.straight if straight else self.mover.withdrawn if withdrawn else self.mover.staged
+        ok = move(self.dev, q_to)
         self.work.out.motion_s += self.dev.clock.now() - t0
         return ok
 
@@ -404,14 +405,31 @@ class HarvestFlow:
     def move_to_scan(self):
         w = self.work
         t0 = self.dev.clock.now()
-        turned = self._clear_scan_pose() if self.mover.transit is not None else ""
+        cause = turned = self._clear_scan_pose() if self.mover.transit is not None else ""
+        q_from = self.mover.here(self.dev)
         self._move(w.q_scan)
-        w.out.transit_s = self.dev.clock.now() - t0
         short = self._short_of(w.q_scan)
         if short > POSE_TOL_M:
+            cause = self._back_out(q_from)
+            if not cause:  # out again: once more, fully withdrawn while the shoulder swings
+                self._move(w.q_scan, withdrawn=True)
+                short = self._short_of(w.q_scan)
+                cause = ", ".join(filter(None, [turned, "reached withdrawn after a block"]))
+                if short > POSE_TOL_M:
+                    cause = self._back_out(q_from) or "backed out twice"
+        w.out.transit_s = self.dev.clock.now() - t0
+        if short > POSE_TOL_M:
             w.out.reason = f"scan pose not reached ({short * 1000:.0f} mm short)"
-            return Outcome.BLOCKED, "the arm did not reach the scan pose"
-        return Outcome.ARRIVED, turned
+            return Outcome.BLOCKED, f"the arm did not reach the scan pose; {cause}"
+        return Outcome.ARRIVED, cause
+
+    def _back_out(self, q_from) -> str:
+        """Back to where a blocked transit began. What stopped the arm (a cane across a finger)
+        holds on to it: the next move from there would drag the cane along and stop short as
+        well, cluster after cluster. Says what went wrong, if anything."""
+        self._move(q_from)
+        short = self._short_of(q_from)
+        return f"backing out stopped {short * 1000:.0f} mm short too" if short > POSE_TOL_M else ""
 
     def _clear_scan_pose(self) -> str:
         """With the aware planner, the scan pose turned off the scan approach where the move to
