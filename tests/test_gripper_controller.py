@@ -313,6 +313,7 @@ def test_a_finger_pressing_at_full_closure_holds_what_the_other_finger_holds_in_
     if held:
         assert ctl.state == State.HARVEST and ctl.contact.all()
         assert [tr.target for tr in ctl.transitions[-2:]] == [State.CONFIRM, State.HARVEST]
+        assert "0" in ctl.transitions[-2].cause and ctl.transitions[-2].cause.endswith("pressing at full closure")
     else:
         assert ctl.state == State.DONE and ctl.termination == "empty"
         assert ctl.contact.tolist() == [False, True]
@@ -334,6 +335,7 @@ def test_both_fingers_pressing_at_full_closure_hold_the_cluster():
     ctl, t = calibrated(GripperParams(empty_hold_s=1.0))
     run(ctl, AtFullClosure(0.012, fingers=(0, 1), contact=(2.0, 2.0)), 2.0 + 1.5, t)
     assert ctl.state == State.HARVEST and ctl.contact.all()
+    assert ctl.transitions[-2].cause.endswith("fingers 0 and 1 pressing at full closure")
 
 
 @pytest.mark.parametrize("value, says", [(-1, "outside"), ("x", "finite number"), (1e9, "outside"), (2.5, "whole")])

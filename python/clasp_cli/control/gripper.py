@@ -104,7 +104,8 @@ class GripperParams:
     # left), instead of closing again until the timeout; 0 never stops so.
     vision_stall_checks: int = 1
     # Beyond SPEC 5.4: 1, a finger at full closure still pressing above the release margin holds
-    # the cluster where the other finger holds or presses it too (see _close); 0, as published.
+    # the cluster where the other finger, near full closure too, holds or presses it (see
+    # _close); 0, as published.
     hold_at_full_closure: int = 1
     calibration_s: float = 0.5
     current_offset_a: float = 0.010  # harvest goal current above mu_i: the grip (from `clasp force sweep`)
@@ -345,12 +346,15 @@ class GripperController:
         # re-centring's case).
         held = contact | (full & (avg > self.mu + self.p.release_margin_a))
         middle = self.alpha.min() >= 1.0 - SQUEEZED_IN_MIDDLE
-        if self.p.hold_at_full_closure and middle and held.all():
+        pressing = ""
+        if self.p.hold_at_full_closure and middle and held.all() and not contact.all():
+            fingers = " and ".join(str(i) for i in np.flatnonzero(held & ~contact))
+            pressing = f", {'fingers' if ' and ' in fingers else 'finger'} {fingers} pressing at full closure"
             self.contact = contact = held
         # A finger went all the way without meeting anything: nothing (left) between them.
         closed = full & ~contact
         if contact.all():
-            self._go(t, State.CONFIRM, "both fingers in contact")
+            self._go(t, State.CONFIRM, "both fingers in contact" + pressing)
         elif self._held(bool(np.any(closed)), t, self.p.empty_hold_s):
             finger = int(np.argmax(closed))
             self.alpha[:] = 0.0
