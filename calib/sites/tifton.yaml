@@ -67,8 +67,8 @@ cameras:
 force_sweep: calib/force/sim_sweep.json   # grip setpoint by cluster width (calib/force/README.md)
 grip_width_mm:                 # the width the setpoint is read at: the estimate weighed against a survey
   survey: {mean: 32.2, sd: 2.2}   # the row's clusters, measured across (here the simulated row's: seeds 100-119, 789 clusters)
-  estimate_sd: 3.2             # one scan's width error, and its mean (`clasp perceive --stops 8` seeds 11-13,
-  estimate_bias: -1.7          # 62 clusters): the cloud tends to miss an outermost berry, so it reads narrow
+  estimate_sd: 5.2             # the harvest's width error at grasp time, and its mean (dev seeds 206-217 at
+  estimate_bias: -2.5          # e385fd1, 293 clusters): the cloud tends to miss an outermost berry, so it reads narrow
 
 detector:                      # `--detector yolo`: the learned detector (models/README.md says how it was made)
   weights: models/berry-yolo26n.onnx   # ONNX Runtime; the .pt beside it runs on PyTorch
