@@ -449,8 +449,9 @@ def test_a_signal_mid_capture_keeps_every_pose_taken_and_says_so_in_one_line(tmp
             break
         time.sleep(0.2)
     proc.send_signal(signum)
-    assert proc.wait(timeout=60) == code
-    lines = [line for line in proc.stderr.read().splitlines() if "stopped" in line]
+    rc, err = proc.wait(timeout=60), proc.stderr.read()
+    assert rc == code, err[-2000:]  # what the command said, where it ended otherwise
+    lines = [line for line in err.splitlines() if "stopped" in line]
     assert len(lines) == 1 and why in lines[0] and str(out) in lines[0]
     taken = yaml.safe_load(poses.read_text())["poses"]
     assert len(taken) >= 2 and all((poses.parent / p["image"]).is_file() for p in taken)
