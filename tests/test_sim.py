@@ -228,6 +228,31 @@ def test_trajectory_following_and_stop(robot, lab):
         arm.follow([0.0, 1.0], np.zeros((3, 6)))
 
 
+def test_the_arm_reads_as_moving_where_its_drives_would_report_a_speed(robot, lab):
+    """The host waits on what the controllers report (devices/hw/arm.py): a Dynamixel's
+    Present Velocity comes in units of 0.229 rev/min at the horn (ROBOTIS e-Manual), 0.48 mm/s
+    on the extension's 20 mm per radian of belt, 0.024 rad/s on a wrist joint; a stepper's
+    firmware reports its pulses. A joint ringing under half a unit reads as still; the same
+    speed on a stepper joint, whose pulses have stopped, is not read at all."""
+    w = SimWorld(robot, lab, seed=0)
+    names = [j.name for j in robot.model.joints]
+    unit = 0.229 * 2 * np.pi / 60
+    assert not w.moving()
+
+    def reads_moving(joint, speed):
+        k = names.index(joint)
+        w.data.qvel[:] = 0.0
+        w.data.qvel[w.dof_adr[k]] = speed * w.gain[k]
+        return w.moving()
+
+    assert not reads_moving("extension", 0.3 * unit * 0.02) and reads_moving("extension", 0.7 * unit * 0.02)
+    assert not reads_moving("wrist_pitch", 0.3 * unit) and reads_moving("wrist_pitch", 0.7 * unit)
+    assert not reads_moving("elevation", 0.05)
+    w.data.qvel[:] = 0.0
+    w.follow([0.0, 1.0], np.stack([w.joint_positions()] * 2))  # a stream still running
+    assert w.moving()
+
+
 def test_mjcf_export_matches_native_fk(robot, random_q):
     m = mujoco.MjModel.from_xml_string(robot_mjcf(robot.model))
     d = mujoco.MjData(m)

@@ -31,7 +31,7 @@ TRANSIT_RETRACTIONS = 4  # extensions a transit's swing is tried at: from the ne
 TRANSIT_TIE = 1.0  # occupied voxels' worth (planning/clearance.py) within which the quicker transit is taken
 LATE_FACTOR, LATE_S = 1.5, 2.0  # how long after its plan a move may still arrive
 ARRIVAL_TOL_RAD, ARRIVAL_TOL_M = 0.01, 0.002  # joint error at which a move counts as arrived
-WATCH_S = 0.02  # how often a watched move reads the joints' loads: each sample the stream sends
+READ_S = 0.02  # how often a move reads the joints (its loads when watched, its arrival): each sample the stream sends
 
 
 MoveObserver = Callable[[float, Trajectory, float, np.ndarray], None]
@@ -73,7 +73,7 @@ class ArmMover:
         give_up = start + LATE_FACTOR * traj.duration + LATE_S
         s = dev.arm.state()
         while s.moving and dev.clock.now() < give_up:
-            dev.clock.sleep_until(dev.clock.now() + 0.05)
+            dev.clock.sleep_until(dev.clock.now() + READ_S)
             s = dev.arm.state()
         if s.moving:
             # Too late: halt it here rather than leave it moving while the host renders or
@@ -86,7 +86,7 @@ class ArmMover:
     def _watch(self, dev, end: float) -> None:
         """Read the joints' loads until `end`; halt the arm at the first past its limit."""
         while dev.clock.now() < end:
-            dev.clock.sleep_until(min(end, dev.clock.now() + WATCH_S))
+            dev.clock.sleep_until(min(end, dev.clock.now() + READ_S))
             effort = dev.arm.state().effort
             if effort is None:
                 return  # a port that reads no loads: nothing to watch

@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 
 from ..devices.camera_model import load_camera_model
+from ..devices.hw.dynamixel_tables import RAD_S_PER_UNIT
 from ..robot import Robot
 from ..robot.actuator_profile import STREAM_HZ, ProfileFollower
 from ..site import Site
@@ -52,6 +53,7 @@ class SimWorld:
         self.arm = arm or exact_arm(robot)
         self.gain = self.arm.gain
         self._load_sensed = np.array([a.kind == "dynamixel" for a in self.robot.model.actuators])
+        self._speed_read = _speed_read(robot)
         self.field = field or generate_field(site, seed, stop)
         self.global_model = load_camera_model(site.global_camera.model)
         self.eye_model = load_camera_model(site.eye_in_hand_camera.model)
@@ -237,7 +239,13 @@ class SimWorld:
             self._servos_held = None
 
     def moving(self) -> bool:
-        return self._trajectory is not None or self.profile.moving or bool(np.abs(self.joint_velocities()).max() > 1e-3)
+        """Whether the arm's controllers would report it moving: a stream still running, a
+        profile still under way (the stepper firmware's pulses, a servo's profile), or a joint
+        whose drive reads a speed (devices/hw/arm.py asks the same). A ringing far below what
+        the drives can read is stepped on as physics, not waited for: a host could not see it."""
+        if self._trajectory is not None or self.profile.moving:
+            return True
+        return bool(np.any(np.abs(self.joint_velocities()) >= self._speed_read))
 
     def settle(self, timeout_s: float = 10.0) -> bool:
         end = self.time + timeout_s
@@ -330,3 +338,17 @@ class SimWorld:
         T[:3, :3] = self.data.cam_xmat[cam].reshape(3, 3) @ np.diag([1.0, -1.0, -1.0])
         T[:3, 3] = self.data.cam_xpos[cam]
         return T
+
+
+def _speed_read(robot: Robot) -> np.ndarray:
+    """Per joint, the least speed its drive reports as one: half a unit of a Dynamixel's Present
+    Velocity (0.229 rev/min at the horn, rounded), in the joint's units; a stepper's firmware
+    reports its pulses' rate, which the profile's own state gives, so its joint's physical speed
+    is never read (inf)."""
+    servos = {s.name: s for s in robot.model.bus.servos}
+    return np.array(
+        [
+            0.5 * RAD_S_PER_UNIT * abs(servos[j.name].scale) if a.kind == "dynamixel" else np.inf
+            for j, a in zip(robot.model.joints, robot.model.actuators)
+        ]
+    )

@@ -33,14 +33,13 @@ from .dynamixel_tables import (
     ITEMS,
     LOAD_UNIT,
     MODEL_BY_NUMBER,
+    RAD_S_PER_UNIT,
     TICKS_PER_REV,
-    VELOCITY_UNIT_RPM,
     Model,
     hardware_errors,
 )
 
 RAD_PER_TICK = 2 * math.pi / TICKS_PER_REV
-RAD_S_PER_UNIT = VELOCITY_UNIT_RPM * 2 * math.pi / 60
 ALERT = 0x80
 READ_WAIT_S = 0.0005
 DRAIN_QUIET_S, DRAIN_LIMIT_S = 0.005, 0.1  # a line quiet for 5 ms (500 bytes at 1 Mbaud) is drained

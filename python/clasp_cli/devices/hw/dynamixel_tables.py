@@ -7,6 +7,7 @@ model accepts. XC430 and 2XC430 have no current sensing: address 126 is Present 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 from ...errors import ConfigError
@@ -63,6 +64,7 @@ BUS_WATCHDOG_TRIPPED = -1
 MODE_CURRENT, MODE_VELOCITY, MODE_POSITION, MODE_EXTENDED, MODE_CURRENT_POSITION, MODE_PWM = 0, 1, 3, 4, 5, 16
 TICKS_PER_REV = 4096
 VELOCITY_UNIT_RPM = 0.229
+RAD_S_PER_UNIT = VELOCITY_UNIT_RPM * 2 * math.pi / 60  # Present Velocity's unit at the horn
 ACCEL_UNIT_REV_MIN2 = 214.577  # Profile Acceleration: rev/min^2 per unit
 CURRENT_UNIT_A = 0.001  # XC330: 1 mA per unit
 LOAD_UNIT = 0.001  # XC430: 0.1 % of the maximum per unit
