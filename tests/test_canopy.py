@@ -372,6 +372,29 @@ def test_a_transit_swings_retracted_past_what_the_map_shows(robot, tifton, motio
     np.testing.assert_allclose(chosen.path[-1], q_to, atol=1e-9)
 
 
+def test_with_a_map_the_stages_blend_as_far_as_the_map_shows_clear(robot, tifton):
+    """Fast motion with the map judges a transit's blends on the map, not on the corridor
+    that stands in for it: from far out on one side to close in on the other, the corridor
+    admits only part of an overlap (the fully blended gripper would sweep sideways). On a map
+    clear of everything the transit takes the quickest move of all, the corridor's blend
+    slower; with a ball where that quickest move's tool passes, a move clear of the ball."""
+    mover = ArmMover(robot, "fast")
+    a, b = np.array([-0.6, 0.5, 0.39, 0.0, 0.0, 0.0]), np.array([0.6, 0.5, 0.05, 0.0, 0.0, 0.0])
+    cornered = mover.plan_large(a, b)  # the corridor's blend, no map
+    mover.transit = _transit_over(robot, tifton, _BlobMap(np.array([5.0, 5.0, 5.0]), 0.0))
+    quickest = mover.plan_transit(a, b)
+    assert quickest.duration < cornered.duration - 0.3
+    tool = robot.frame_origins(quickest.path)[:, -1]
+    # where the quickest move's tool strays farthest from the corridor's path
+    away = np.linalg.norm(tool[:, None] - robot.frame_origins(cornered.path)[None, :, -1], axis=2).min(axis=1)
+    ball = _BlobMap(tool[np.argmax(away)], 0.04)
+    assert away.max() > 0.1
+    mover.transit = _transit_over(robot, tifton, ball)
+    chosen = mover.plan_transit(a, b)
+    assert mover.transit.cost(chosen.path) == 0 and mover.transit.cost(quickest.path) > 0
+    np.testing.assert_allclose(chosen.path[-1], b, atol=1e-9)
+
+
 def test_a_path_sweeps_newly_only_what_its_start_does_not_already_meet(robot, tifton):
     """The side looks' check: standing still in an occupied ball sweeps nothing new; moving
     through one does."""

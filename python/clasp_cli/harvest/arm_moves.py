@@ -16,7 +16,7 @@ import numpy as np
 
 from ..errors import InputError
 from ..planning.clearance import TransitClearance
-from ..planning.fast_motion import Limits, fast_move, jerk_limited
+from ..planning.fast_motion import Limits, fast_move, fast_moves, jerk_limited
 from ..planning.motion import Trajectory, concatenate, staged_move, straight_move
 from ..robot import Robot
 
@@ -108,14 +108,18 @@ class ArmMover:
 
     def plan_transit(self, q_from, q_to) -> Trajectory:
         """The large move to run: against the map where there is one (`transit`), chosen
-        among the extensions the shoulder may swing at and, with fast motion, the stages
-        blended or in turn (a blend extends while the shoulder still swings: sideways)."""
+        among the extensions the shoulder may swing at and, with fast motion, every overlap
+        of the stages and the stages in turn, judged on the map alone (a blend extends while
+        the shoulder still swings: sideways; the corridor, which judges a blend where there is
+        no map, is the map's stand-in)."""
         if self.transit is None:
             return self.plan_large(q_from, q_to)
         nearer = min(q_from[2], q_to[2])
         retractions = np.unique(np.linspace(max(nearer, self.lo[2]), self.lo[2], TRANSIT_RETRACTIONS))[::-1]
-        blends = (True, False) if self.motion == "fast" else (True,)
-        moves = [self.plan_large(q_from, q_to, r, b) for r in retractions for b in blends]
+        if self.motion == "fast":
+            moves = [m.trajectory for r in retractions for m in fast_moves(self.robot, q_from, q_to, self.limits, r)]
+        else:
+            moves = [self.plan_large(q_from, q_to, r) for r in retractions]
         costs = [self.transit.cost(m.path) for m in moves]
         near_best = [m for m, c in zip(moves, costs) if c <= min(costs) + TRANSIT_TIE]
         return min(near_best, key=lambda m: m.duration)

@@ -229,15 +229,39 @@ def fast_move(robot, q_from, q_to, limits: Limits, retract: float | None = None,
     """SPEC 5.3's large move with its stages blended as far as the corridor allows (with
     `blend`; else in turn); the extension at `retract` (or the nearer end's) while the
     shoulder swings."""
+    staged, in_turn = _in_turn(robot, q_from, q_to, limits, retract)
+    if not blend or _one_stage(staged):
+        return in_turn
+    lower, upper = robot.limits
+    corridor = Corridor(robot, staged)
+    for move in _blends(staged, limits, lower, upper):
+        if corridor.admits(_executed(move.trajectory, limits, lower, upper)):
+            return move
+    return in_turn
+
+
+def fast_moves(robot, q_from, q_to, limits: Limits, retract: float | None = None) -> list[FastMove]:
+    """The large move at every overlap of OVERLAPS, the most first, and last with its stages
+    in turn (a move of one stage, having nothing to blend, once), none judged: `fast_move`
+    keeps the first its corridor admits, a planner with a map of the canopy judges them there."""
+    staged, in_turn = _in_turn(robot, q_from, q_to, limits, retract)
+    if _one_stage(staged):
+        return [in_turn]
+    return [*_blends(staged, limits, *robot.limits), in_turn]
+
+
+def _in_turn(robot, q_from, q_to, limits: Limits, retract: float | None) -> tuple[StagedProfiles, FastMove]:
     lower, upper = robot.limits
     q_from, q_to = check_move(q_from, q_to, lower, upper)
     staged = staged_profiles(q_from, q_to, limits, retract)
-    if not blend or sum(p.duration > 0 for p in staged.stages) < 2:
-        return FastMove(_sampled(staged, limits, lower, upper), staged, 0.0)  # one stage: nothing to blend
-    corridor = Corridor(robot, staged)
+    return staged, FastMove(_sampled(staged, limits, lower, upper), staged, 0.0)
+
+
+def _one_stage(staged: StagedProfiles) -> bool:
+    return sum(p.duration > 0 for p in staged.stages) < 2
+
+
+def _blends(staged: StagedProfiles, limits: Limits, lower, upper):
     for overlap in OVERLAPS:
         blended = staged.overlapped(overlap)
-        traj = _sampled(blended, limits, lower, upper)
-        if corridor.admits(_executed(traj, limits, lower, upper)):
-            return FastMove(traj, blended, overlap)
-    return FastMove(_sampled(staged, limits, lower, upper), staged, 0.0)
+        yield FastMove(_sampled(blended, limits, lower, upper), blended, overlap)
