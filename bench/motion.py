@@ -6,6 +6,8 @@ today's staged planner (SPEC 5.3's trapezoids in turn), on the same seeded moves
 
 Large moves: both ends uniform inside the joint limits. Short moves: a second end within
 0.15 rad (15 mm for the extension) of the first, as the approach and the side looks are.
+The map's candidates: the aware planner's transit (every blend at four extensions, unjudged),
+without the map's sweep, which is the canopy planner's own cost (bench/harvest.py).
 Reported per planner: the median and 90th percentile of the time to plan one move from Python
 (each move planned 5 times, the fastest kept), and the median planned duration of the move.
 """
@@ -18,7 +20,8 @@ import time
 
 import numpy as np
 
-from clasp_cli.planning.fast_motion import Limits, fast_move, jerk_limited
+from clasp_cli.harvest.arm_moves import swing_extensions
+from clasp_cli.planning.fast_motion import Limits, fast_move, fast_moves, jerk_limited
 from clasp_cli.planning.motion import staged_move, straight_move
 from clasp_cli.robot import load_robot
 
@@ -52,9 +55,18 @@ def main() -> None:
     for _ in range(args.moves):
         a = rng.uniform(lo, hi)
         short.append((a, np.clip(a + rng.uniform(-step, step), lo, hi)))
+
+    def map_candidates(a, b):
+        """The aware transit's candidates before the map judges them (harvest/arm_moves.py):
+        every blend and the stages in turn at each extension the swing is tried at; the
+        quickest returned."""
+        moves = [m for r in swing_extensions(a, b, lo[2]) for m in fast_moves(robot, a, b, lim, r)]
+        return min((m.trajectory for m in moves), key=lambda t: t.duration)
+
     planners = {
         "large, staged (SPEC 5.3 trapezoids)": (large, lambda a, b: staged_move(a, b, lim.v, lim.a, lo, hi)),
         "large, fast (Ruckig, blended, checked)": (large, lambda a, b: fast_move(robot, a, b, lim).trajectory),
+        "large, fast: the map's candidates": (large, map_candidates),
         "short, straight trapezoid": (short, lambda a, b: straight_move(a, b, lim.v, lim.a)),
         "short, Ruckig jerk-limited": (short, lambda a, b: jerk_limited(a, b, lim, lo, hi)),
     }

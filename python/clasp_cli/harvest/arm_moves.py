@@ -34,6 +34,13 @@ ARRIVAL_TOL_RAD, ARRIVAL_TOL_M = 0.01, 0.002  # joint error at which a move coun
 READ_S = 0.02  # how often a move reads the joints (its loads when watched, its arrival): each sample the stream sends
 
 
+def swing_extensions(q_from, q_to, fully_in: float) -> np.ndarray:
+    """The extensions a transit's swing is tried at: TRANSIT_RETRACTIONS from the nearer end's
+    (SPEC 5.3's) to fully retracted."""
+    nearer = min(q_from[2], q_to[2])
+    return np.unique(np.linspace(max(nearer, fully_in), fully_in, TRANSIT_RETRACTIONS))[::-1]
+
+
 MoveObserver = Callable[[float, Trajectory, float, np.ndarray], None]
 
 
@@ -114,8 +121,7 @@ class ArmMover:
         no map, is the map's stand-in)."""
         if self.transit is None:
             return self.plan_large(q_from, q_to)
-        nearer = min(q_from[2], q_to[2])
-        retractions = np.unique(np.linspace(max(nearer, self.lo[2]), self.lo[2], TRANSIT_RETRACTIONS))[::-1]
+        retractions = swing_extensions(q_from, q_to, self.lo[2])
         if self.motion == "fast":
             moves = [m.trajectory for r in retractions for m in fast_moves(self.robot, q_from, q_to, self.limits, r)]
         else:
