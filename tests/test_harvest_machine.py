@@ -34,11 +34,12 @@ def test_a_full_cluster_cycle_and_every_state_reachable():
             "inspected",
             "at scan pose",
             "none left",
+            "stowed",
             "no more stops",
         ]
     )
     assert m.finished
-    assert [s.target for s in m.steps][-3:] == [Phase.NEXT_CLUSTER, Phase.NEXT_STOP, Phase.DONE]
+    assert [s.target for s in m.steps][-4:] == [Phase.NEXT_CLUSTER, Phase.STOW, Phase.NEXT_STOP, Phase.DONE]
     assert all(s.cause for s in m.steps)  # every transition logged with its cause
     reachable = {Phase.GLOBAL_SCAN} | set(TABLE.values()) | {Phase.SAFE_STOP}
     assert reachable == set(Phase)
@@ -430,6 +431,31 @@ def test_a_blocked_transit_backs_out_and_tries_once_more_withdrawn(robot, tifton
         assert np.abs(arm.q - q_scan).max() < 1e-9
     elif arm_kind is HeldTowards:
         assert np.abs(arm.q - q_start).max() < 1e-9  # out of the bush for the next cluster
+
+
+@pytest.mark.parametrize("arm_kind", [LeanedOnArm, HookedOnce, HeldTowards])
+def test_the_arm_stows_before_the_platform_moves_and_a_caught_arm_is_a_fault(robot, tifton, arm_kind):
+    """After a stop's last cluster the arm goes to its stow (upright, the extension in: the
+    pose every simulated stop opens in), unhooking itself once as a transit does; an arm held
+    short of it whichever way it goes is a fault, for the platform must not drive with it out."""
+    from types import SimpleNamespace
+
+    from clasp_cli.harvest.flow import HarvestFlow, HarvestSettings
+
+    lo, hi = robot.limits
+    assert np.all(robot.stowed == np.zeros(6).clip(lo, hi)) and robot.stowed[2] == lo[2]
+    q_out = np.array([0.3, 1.2, 0.25, 0.0, -0.3, 0.0])
+    flow = HarvestFlow(robot, tifton, None, None, HarvestSettings(), [])
+    arm = arm_kind(q_out, 0.025 if arm_kind is not LeanedOnArm else 0.0)
+    arm.goal = robot.stowed
+    flow.dev = SimpleNamespace(arm=arm, clock=arm)
+    if arm_kind is HeldTowards:
+        with pytest.raises(ClaspError, match="held 25 mm short of its stow: free it before the platform moves"):
+            flow.stow()
+        return
+    outcome, cause = flow.stow()
+    assert outcome is Outcome.STOWED and cause.startswith("in ")
+    np.testing.assert_allclose(arm.q, robot.stowed, atol=1e-9)
 
 
 @pytest.mark.parametrize("stuck", [False, True])

@@ -94,6 +94,23 @@ def test_a_short_session_meets_a_bush_that_pushes_back(session):
     assert summary["collateral_lost_frac"] == pytest.approx(lost / on_presented)
 
 
+def test_a_stop_ends_with_the_arm_stowed_as_its_last_clusters_move_out(session):
+    """Before the platform moves on (or the session ends) the arm goes back to its stow: the
+    stop's last cluster's move out of the bush, as the retreat is the others', so its time
+    runs to the stow's end and the session's simulated time holds it."""
+    out, summary = session
+    data = read_session(out)
+    steps = data["transitions"]
+    into = [s for s in steps if s["target"] == "stow"]
+    out_of = [s for s in steps if s["source"] == "stow"]
+    assert len(into) == len(out_of) == 1 and out_of[0]["outcome"] == "stowed" and out_of[0]["target"] == "next_stop"
+    took = out_of[0]["t"] - into[0]["t"]
+    assert took > 1.0 and out_of[0]["cause"] == f"in {took:.1f} s"
+    last = max(data["clusters"], key=lambda c: c["t_start"])
+    assert last["t_end"] == pytest.approx(out_of[0]["t"]) and last["motion_s"] > took
+    assert summary["sim_seconds"] >= out_of[0]["t"] - 1e-9
+
+
 def test_report_re_renders_the_same_figures(session):
     out, summary = session
     for f in ("summary.json", "timeline.png"):
@@ -405,7 +422,8 @@ def test_fast_motion_goes_on_from_cluster_to_cluster_and_staged_returns_to_the_s
     assert going_on not in retreats(out)
     fast_retreats = retreats(fast_out)
     if len(fast_retreats) > 1:
-        assert all(c == going_on for c in fast_retreats[:-1]) and fast_retreats[-1] != going_on
+        assert all(c == going_on for c in fast_retreats[:-1])
+    assert fast_retreats[-1] == "on from the approach pose to the stow"
     for c in read_session(fast_out)["clusters"]:
         phases = c["perception_s"] + c["motion_s"] + c["gripping_s"]
         assert 0 < c["transit_s"] <= c["motion_s"] and phases <= c["t_end"] - c["t_start"] + 1e-6

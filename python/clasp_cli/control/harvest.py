@@ -30,6 +30,7 @@ class Phase(str, Enum):
     INSPECT = "inspect"
     RETREAT = "retreat"
     NEXT_CLUSTER = "next_cluster"
+    STOW = "stow"
     NEXT_STOP = "next_stop"
     DONE = "done"
     SAFE_STOP = "safe_stop"
@@ -63,6 +64,7 @@ class Outcome(str, Enum):
     INSPECTED = "inspected"
     SERVO_FAULT = "servo fault"  # a gripper servo shut down while a grip was held or let go, and was rebooted
     AT_SCAN_POSE = "at scan pose"
+    STOWED = "stowed"
     SAFE = "safe"
     FAULT = "fault"
     INTERRUPT = "interrupt"
@@ -77,8 +79,10 @@ TABLE: dict[tuple[Phase, Outcome], Phase] = {
     (Ph.SELECT, Out.SCAN_POSES): Ph.NEXT_CLUSTER,
     (Ph.SELECT, Out.NONE_FEASIBLE): Ph.NEXT_STOP,
     (Ph.NEXT_CLUSTER, Out.NEXT): Ph.MOVE_TO_SCAN,
-    (Ph.NEXT_CLUSTER, Out.NONE_LEFT): Ph.NEXT_STOP,
-    (Ph.NEXT_CLUSTER, Out.ENOUGH): Ph.DONE,
+    # the arm stowed before the platform moves on, or the session ends
+    (Ph.NEXT_CLUSTER, Out.NONE_LEFT): Ph.STOW,
+    (Ph.NEXT_CLUSTER, Out.ENOUGH): Ph.STOW,
+    (Ph.STOW, Out.STOWED): Ph.NEXT_STOP,
     (Ph.MOVE_TO_SCAN, Out.ARRIVED): Ph.LOCAL_SCAN,
     (Ph.MOVE_TO_SCAN, Out.BLOCKED): Ph.NEXT_CLUSTER,
     (Ph.LOCAL_SCAN, Out.SEEN): Ph.ESTIMATE,

@@ -211,6 +211,9 @@ class HarvestFlow:
         self.stops_done = 0
         self.interrupted: str | None = None
         self.servo_reboots: list[str] = []  # each recovered shutdown: the alert's line
+        # a stop's last cluster, ended but told to the listeners only once the arm has stowed:
+        # the stow is its move out of the bush, as the retreat is the others'
+        self.stowing: ClusterWork | None = None
         self.handlers = {
             Phase.GLOBAL_SCAN: self.global_scan,
             Phase.SELECT: self.select,
@@ -226,6 +229,7 @@ class HarvestFlow:
             Phase.HARVEST: self.harvest,
             Phase.INSPECT: self.inspect,
             Phase.RETREAT: self.retreat,
+            Phase.STOW: self.stow,
         }
 
     def _notify(self, event: str, *args) -> None:
@@ -241,7 +245,7 @@ class HarvestFlow:
         target = self.machine.report(self.dev.clock.now() if self.dev else 0.0, outcome, cause)
         self._notify("transition", self.machine.steps[-1])
         if self.work is not None and target == Phase.NEXT_CLUSTER:
-            self._end_cluster()
+            self._end_cluster(told=self._another_here())
         return target
 
     # -- the session ---------------------------------------------------------------------------
@@ -255,6 +259,7 @@ class HarvestFlow:
                     self._stop(stop)
                 except BaseException:
                     self._hold()  # while the devices are still open
+                    self._tell_stowed()  # a cluster ended before the fault is recorded
                     raise
                 finally:
                     self.sim_seconds += self.dev.clock.now()
@@ -332,12 +337,24 @@ class HarvestFlow:
         self.work = ClusterWork(sw.stop, k, region, sp.q, out)
         self._notify("cluster_started", self.work)
 
-    def _end_cluster(self) -> None:
+    def _end_cluster(self, told: bool = True) -> None:
+        """The cluster done with; the listeners told now, or (`told` False: the stop's last)
+        once the arm has stowed (_tell_stowed)."""
         work, self.work = self.work, None
         work.out.t_end = self.dev.clock.now()
         self.clusters.append(work.out)
         self.stop_work.served += 1
-        self._notify("cluster_ended", work)
+        if told:
+            self._notify("cluster_ended", work)
+        else:
+            self.stowing = work
+
+    def _tell_stowed(self) -> None:
+        """The stop's last cluster told to the listeners, its time running to now."""
+        work, self.stowing = self.stowing, None
+        if work is not None:
+            work.out.t_end = self.dev.clock.now()
+            self._notify("cluster_ended", work)
 
     def _move(self, q_to, straight: bool = False, withdrawn: bool = False) -> bool:
         """A staged (or straight, or withdrawn) move, its time on the served cluster's motion."""
@@ -692,16 +709,42 @@ class HarvestFlow:
 
     def retreat(self):
         """Back out along the approach, then to the scan pose; with fast motion, from the
-        approach pose straight on to the next cluster's scan pose when one follows here."""
+        approach pose straight on to the next cluster's scan pose when one follows here, or to
+        the stow when none does."""
         self._release()
         w, dev = self.work, self.dev
         moves, cause = [("short", w.plan.q_approach), ("large", w.q_scan)], ""
-        if self.settings.motion == "fast" and self._another_here():
-            moves, cause = moves[:1], "on from the approach pose to the next cluster's scan pose"
+        if self.settings.motion == "fast":
+            next_move = "the next cluster's scan pose" if self._another_here() else "the stow"
+            moves, cause = moves[:1], f"on from the approach pose to {next_move}"
         t0 = dev.clock.now()
         self.mover.through(dev, moves)
         w.out.motion_s += dev.clock.now() - t0
         return Outcome.AT_SCAN_POSE, cause
+
+    def stow(self):
+        """The arm stowed (Robot.stowed) before the platform moves on or the session ends: the
+        next stop's global frame needs the camera's view clear of it, and the platform must
+        not drive with the gripper in the bush. SPEC 5.3's large move, the extension in before
+        the shoulder swings (the aware planner's against the map); held short, it backs out
+        and tries once more fully withdrawn, as a transit does. Its time, contacts and berries
+        knocked off are the stop's last cluster's (its move out of the bush, as a retreat is).
+        Held short again, the arm is caught: a fault, for the platform must not move."""
+        dev, q = self.dev, self.robot.stowed
+        t0, q_from = dev.clock.now(), self.mover.here(dev)
+        self.mover.staged(dev, q)
+        if self._short_of(q) > POSE_TOL_M:
+            self.mover.staged(dev, q_from)
+            self.mover.withdrawn(dev, q)
+        took = dev.clock.now() - t0
+        if self.stowing is not None:
+            self.stowing.out.motion_s += took
+        self._tell_stowed()
+        short = self._short_of(q)
+        if short > POSE_TOL_M:
+            held = f"the arm was held {short * 1000:.0f} mm short of its stow"
+            raise ClaspError(f"{held}: free it before the platform moves")
+        return Outcome.STOWED, f"in {took:.1f} s"
 
     def _another_here(self) -> bool:
         """Whether the stop has another cluster to serve after this one."""

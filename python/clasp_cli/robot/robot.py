@@ -44,6 +44,12 @@ class Robot:
         """(lower, upper) joint limits, rad or m per joint."""
         return self._lo.copy(), self._hi.copy()
 
+    @property
+    def stowed(self) -> np.ndarray:
+        """The arm stowed: every joint at zero within its limits (upright, the extension in),
+        where it rides while the platform drives and stands while the global camera looks."""
+        return np.zeros(len(self.model.joints)).clip(self._lo, self._hi)
+
     def _q(self, q) -> np.ndarray:
         q = np.asarray(q, dtype=float)
         if q.shape != (6,):

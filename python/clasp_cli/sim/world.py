@@ -78,7 +78,7 @@ class SimWorld:
             [self.model.jnt_qposadr[self.model.joint(f"finger_{s}").id] for s in ("left", "right")]
         )
         lo, hi = robot.limits
-        q_start = np.clip(np.zeros(6) if q0 is None else q0, lo, hi)
+        q_start = robot.stowed if q0 is None else np.clip(q0, lo, hi)
         self.data.qpos[self.qpos_adr] = self.gain * q_start
         acts = robot.model.actuators
         self.profile = ProfileFollower(q_start, [a.max_speed for a in acts], [a.max_accel for a in acts], lo, hi)
