@@ -255,6 +255,46 @@ def test_interrupt_or_fault_mid_move_ends_in_a_safe_stop_with_records(robot, tmp
     assert steps[-2]["outcome"] == expected
 
 
+@pytest.mark.parametrize("exc, expected", [(KeyboardInterrupt(), "interrupt"), (ClaspError("bus silent"), "fault")])
+def test_an_interrupt_or_fault_while_the_arm_stows_keeps_the_stops_last_cluster(robot, tmp_path, exc, expected):
+    """The stow ends a stop's last cluster, whose row is written once the stow is done: a
+    Ctrl-C or a fault on the move to the stow still ends in the safe stop with the arm held,
+    and that cluster's row is recorded."""
+    site = load_site("tifton")
+    backend = Backend(robot, site, exc, at_move=10**6)
+    stowed = robot.stowed
+
+    def open_stop(stop, parent=backend.open_stop):
+        dev = parent(stop)
+        arm, follow = dev.arm, dev.arm.follow
+
+        def follow_to_the_stow(times, path):
+            follow(times, path)
+            if np.allclose(np.asarray(path)[-1], stowed):
+                raise exc
+
+        arm.follow = follow_to_the_stow
+        return dev
+
+    backend.open_stop = open_stop
+    records = SessionRecords(tmp_path / "session.db")
+    records.begin("t", "tifton", "sim", 1, {}, time.time())
+    settings = HarvestSettings(stops=1, clusters=1)
+    run = HarvestRun(robot, site, backend, camera_detectors("oracle", site, 1), records, settings)
+    if expected == "fault":
+        with pytest.raises(ClaspError, match="bus silent"):
+            run.run()
+    else:
+        run.run()
+    assert backend.arms[0].stopped_while_open
+    records.close()
+    data = read_session(tmp_path)
+    steps = data["transitions"]
+    assert [s["target"] for s in steps[-3:]] == ["stow", "safe_stop", "done"]
+    assert steps[-2]["outcome"] == expected
+    assert len(data["clusters"]) == 1 and data["clusters"][0]["t_end"] >= steps[-3]["t"]
+
+
 @pytest.mark.parametrize("seed", [1, 3])
 def test_a_session_on_emulated_devices(tmp_path, seed):
     """The same loop through the real drivers: the stepper firmware in simavr, the Dynamixel
