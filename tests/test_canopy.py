@@ -10,11 +10,12 @@ from xml.etree import ElementTree as ET
 import mujoco
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 
 from clasp_cli.harvest.arm_moves import ArmMover
 from clasp_cli.harvest.flow import APPROACH_STANDOFF_M, OWN_MARGIN_M
 from clasp_cli.harvest.scanning import MATCH_REGION_M, clear_scan_pose
-from clasp_cli.perception.canopy_map import FREE, OCCUPIED, CanopyMap, row_box
+from clasp_cli.perception.canopy_map import FREE, OCCUPIED, VOXEL_M, CanopyMap, row_box
 from clasp_cli.planning.clearance import ArmBody, OwnCluster, SweptClearance, TransitClearance
 from clasp_cli.planning.grasp import plan_grasp
 from clasp_cli.planning.scan import plan_scans
@@ -248,6 +249,48 @@ def test_the_wrist_ends_behind_the_palm_and_leaves_the_jaws_open(robot, tifton):
     assert max(e[2] for e in ends) + radius <= -robot.model.gripper.palm_back_m + 1e-9
 
 
+def _surface_points(model, data, g, rng, n=300) -> np.ndarray:
+    """Points spread over a capsule's, sphere's or box's surface, in the world frame."""
+    size, R, centre = model.geom_size[g], data.geom_xmat[g].reshape(3, 3), data.geom_xpos[g]
+    if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX:
+        p = rng.uniform(-1, 1, (n, 3)) * size
+        face = rng.integers(0, 3, n)
+        p[np.arange(n), face] = np.sign(p[np.arange(n), face]) * size[face]
+    else:
+        u = rng.normal(size=(n, 3))
+        p = size[0] * u / np.linalg.norm(u, axis=1, keepdims=True)
+        if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_CAPSULE:
+            p[:, 2] += rng.uniform(-size[1], size[1], n)
+    return centre + p @ R.T
+
+
+def test_the_planners_arm_body_covers_every_link_the_simulated_arm_can_strike_the_bush_with(robot, tifton):
+    """The map-checked planner sees the arm as ArmBody's samples; the simulator's arm is its
+    collision geoms. At arm configurations drawn across the joint range, 95% of each geom's
+    surface out in the bush (past the elevation joint: the shoulder stands on the platform,
+    off the row) lies within a voxel of a sample: a link the samples leave out (the wrist,
+    from its last joint to the palm, until stop 47) would sweep berries the planner cannot
+    see."""
+    world = SimWorld(robot, tifton, seed=1)
+    model, data = world.model, world.data
+    arm = model.body_rootid[model.geom_bodyid] == model.body("azimuth_link").id
+    names = [model.geom(g).name for g in range(model.ngeom)]
+    out_in_bush = [
+        g for g in np.flatnonzero(arm & (model.geom_contype > 0)) if names[g] not in ("azimuth_geom", "elevation_geom")
+    ]
+    assert {"extension_beam", "wrist_yaw_geom", "palm", "band_left", "band_right"} <= {names[g] for g in out_in_bush}
+    body = ArmBody(robot, tifton.eye_in_hand_camera.T, VOXEL_M)
+    rng, (lo, hi) = np.random.default_rng(3), robot.limits
+    arm_qpos = [model.jnt_qposadr[model.joint(j.name).id] for j in robot.model.joints]
+    for q in rng.uniform(lo, hi, (20, len(lo))):
+        data.qpos[arm_qpos] = q
+        mujoco.mj_kinematics(model, data)
+        tree = cKDTree(body.points(q))
+        for g in out_in_bush:
+            distance, _ = tree.query(_surface_points(model, data, g, rng))
+            assert np.percentile(distance, 95) < VOXEL_M, names[g]
+
+
 def test_the_aware_planner_goes_round_a_thick_cane_across_the_straight_approach(robot, tifton):
     """A cluster with a 24 mm cane standing on its straight approach line, behind the approach
     pose where the wrist and forearm pass: the map the global frame and a look build shows the
@@ -426,7 +469,7 @@ def test_a_scan_pose_whose_move_would_brush_a_neighbours_berries_is_turned_clear
 
     assert clear_scan_pose(robot, region, scan.q, berries_met) == (pytest.approx(scan.q), (0.0, 0.0), 0)
     T_scan = robot.fk(scan.q)
-    finger = T_scan[:3, 3] + 0.05 * T_scan[:3, 0]  # where a finger stands at the planned pose
+    finger = T_scan[:3, 3] + 0.06 * T_scan[:3, 0]  # a finger's outer face at the planned pose
     blob.berry_points = [finger + d * T_scan[:3, 1] for d in (-0.02, 0.0, 0.02)]
     assert berries_met(scan.q) == 3
     q, offset, met = clear_scan_pose(robot, region, scan.q, berries_met)

@@ -4,6 +4,7 @@
 The arm's body, sampled at the map's voxel size (ArmBody):
 - the gripper (fingers, palm and the open jaws between them);
 - the forearm, the extension's beam from where it leaves the elevation joint to the wrist;
+- the wrist, from its last joint to the palm's back (the link a transit swings widest);
 - the eye-in-hand camera.
 Two motions are measured on it:
 - SPEC 5.3's straight insertion (SweptClearance): the gripper swept along z_T from
@@ -29,11 +30,17 @@ PLANNERS = ("straight", "aware")
 UNKNOWN_COST = 0.25
 BEAM_START_M = 0.25  # the beam's near end past the elevation joint (sim/mjcf.py draws it so)
 BEAM_RADIUS_M = 0.03
+WRIST_RADIUS_M = 0.02  # the last wrist link's (sim/mjcf.py ARM_RADIUS_M)
 CAMERA_HALF_M = 0.03
 
 
 def _grid(*axes) -> np.ndarray:
     return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+
+
+def _span(low: float, high: float, step_m: float) -> np.ndarray:
+    """From `low` to `high`, both ends included, no more than `step_m` apart."""
+    return np.linspace(low, high, int(np.ceil((high - low) / step_m - 1e-9)) + 1)
 
 
 class ArmBody:
@@ -46,11 +53,11 @@ class ArmBody:
         half_x = g.opening_m / 2 + FINGER_THICKNESS_M  # the fingers' outer faces
         z_back = -(reach_back_m + g.palm_back_m)
         self._gripper = _grid(
-            np.arange(-half_x, half_x + 1e-9, step_m),
-            np.arange(-g.band_contact_length_m / 2, g.band_contact_length_m / 2 + 1e-9, step_m),
-            np.arange(z_back, g.finger_height_m / 2 + 1e-9, step_m),
+            _span(-half_x, half_x, step_m),
+            _span(-g.band_contact_length_m / 2, g.band_contact_length_m / 2, step_m),
+            _span(z_back, g.finger_height_m / 2, step_m),
         )
-        c = np.arange(-CAMERA_HALF_M, CAMERA_HALF_M + 1e-9, step_m)
+        c = _span(-CAMERA_HALF_M, CAMERA_HALF_M, step_m)
         self._camera = _grid(c, c, c)
 
     def points(self, q: np.ndarray) -> np.ndarray:
@@ -63,13 +70,16 @@ class ArmBody:
         gripper = np.einsum("sij,pj->spi", T[:, :3, :3], self._gripper) + T[:, None, :3, 3]
         T_cam = T @ self.T_tool_cam
         camera = np.einsum("sij,pj->spi", T_cam[:, :3, :3], self._camera) + T_cam[:, None, :3, 3]
-        return np.concatenate([gripper, self._beam(frames), camera], axis=1).reshape(-1, 3)
+        beam_start = frames[:, 2, :3, 3] + BEAM_START_M * frames[:, 2, :3, 2]
+        palm_back = T[:, :3, 3] - self.robot.model.gripper.palm_back_m * T[:, :3, 2]
+        beam = self._link(beam_start, frames[:, 5, :3, 3], BEAM_RADIUS_M)
+        wrist = self._link(frames[:, 5, :3, 3], palm_back, WRIST_RADIUS_M)
+        return np.concatenate([gripper, beam, wrist, camera], axis=1).reshape(-1, 3)
 
-    def _beam(self, frames: np.ndarray) -> np.ndarray:
-        """The beam's axis from BEAM_START_M past the elevation joint to the wrist, and six
-        lines round it at its radius, at the longest beam's spacing for every sample."""
-        start = frames[:, 2, :3, 3] + BEAM_START_M * frames[:, 2, :3, 2]
-        span = frames[:, 5, :3, 3] - start
+    def _link(self, start: np.ndarray, end: np.ndarray, radius: float) -> np.ndarray:
+        """A link's axis from `start` to `end` (S, 3) each, and six lines round it at its
+        radius, at the longest link's spacing for every sample."""
+        span = end - start
         length = np.linalg.norm(span, axis=1)
         n = max(2, int(length.max() / self.step_m) + 1)
         axis = start[:, None] + np.linspace(0.0, 1.0, n)[None, :, None] * span[:, None]
@@ -79,7 +89,7 @@ class ArmBody:
         a /= np.linalg.norm(a, axis=1, keepdims=True)
         b = np.cross(u, a)
         turns = np.linspace(0, 2 * np.pi, 6, endpoint=False)
-        ring = BEAM_RADIUS_M * (np.cos(turns)[None, :, None] * a[:, None] + np.sin(turns)[None, :, None] * b[:, None])
+        ring = radius * (np.cos(turns)[None, :, None] * a[:, None] + np.sin(turns)[None, :, None] * b[:, None])
         return np.concatenate([axis] + [axis + ring[:, k, None] for k in range(len(turns))], axis=1)
 
 
