@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from clasp_cli.devices.ports import CameraFrame, Intrinsics
-from clasp_cli.perception.canopy_map import FREE, OCCUPIED, UNKNOWN, CanopyMap, MapBox
+from clasp_cli.perception.canopy_map import BERRY, FREE, OCCUPIED, UNKNOWN, CanopyMap, MapBox
 
 
 def _wall_frame(depth_m: float, box=None) -> CameraFrame:
@@ -66,7 +66,7 @@ def test_a_detected_berry_is_an_obstacle_to_plan_round_though_not_canopy():
     m.integrate(_wall_frame(0.6), berry_boxes=[(70, 50, 89, 69)])
     at_berry = np.array([[0.6, 0.0, 0.0]])
     assert m.state_at(at_berry)[0] != OCCUPIED
-    assert m.obstacles_at(at_berry)[0] == OCCUPIED
+    assert m.obstacles_at(at_berry)[0] == BERRY
     assert m.obstacles_at(np.array([[0.605, 0.2, 0.0]]))[0] == OCCUPIED  # the wall beside it
     assert m.obstacles_at(np.array([[0.4, 0.1, 0.0]]))[0] == FREE  # the air before the wall
 
@@ -78,5 +78,5 @@ def test_the_berry_a_point_would_brush_is_named_and_a_spared_one_is_not():
     assert m.berry_met(points).tolist() == [0, 1, -1]
     spare_first = lambda b: np.abs(b[:, 1]) < 0.05  # noqa: E731
     assert m.berry_met(points, spare_first).tolist() == [-1, 1, -1]
-    assert m.obstacles_at(points, spare_first)[0] != OCCUPIED and m.obstacles_at(points, spare_first)[1] == OCCUPIED
+    assert m.obstacles_at(points, spare_first)[0] != BERRY and m.obstacles_at(points, spare_first)[1] == BERRY
     assert CanopyMap(m.box).berry_met(points).tolist() == [-1, -1, -1]  # no berries seen

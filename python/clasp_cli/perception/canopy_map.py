@@ -21,6 +21,7 @@ import numpy as np
 from ..devices.ports import CameraFrame
 
 UNKNOWN, FREE, OCCUPIED = 0, 1, 2
+BERRY = 3  # obstacles_at: near a detected berry (a planner weighs it apart: a brushed berry falls)
 VOXEL_M = 0.02  # a cane is 14-24 mm across, a berry 12-18 mm, a leaf 60 mm long
 TRUNC_VOXELS = 2.0  # the occupied band behind a surface, in voxels (Open3D's usual 2-3)
 MAX_DEPTH_M = 3.0  # depth beyond this is the next row or the sky, not this bush
@@ -143,11 +144,11 @@ class CanopyMap:
 
     def obstacles_at(self, points: np.ndarray, spared=None) -> np.ndarray:
         """state_at, with the voxels of the detected berries (and their neighbours: a berry is
-        most of a voxel across, its cluster more) occupied too: for a planner, a neighbouring
-        cluster is something to go round, since a brushed berry falls. `spared(points)` marks
-        berries that are no obstacle (the served cluster's own)."""
+        most of a voxel across, its cluster more) BERRY: for a planner, a neighbouring cluster
+        is something to go round, since a brushed berry falls. `spared(points)` marks berries
+        that are no obstacle (the served cluster's own)."""
         out = self.state_at(points)
-        out[self.berry_met(points, spared) >= 0] = OCCUPIED
+        out[self.berry_met(points, spared) >= 0] = BERRY
         return out
 
     def berry_met(self, points: np.ndarray, spared=None) -> np.ndarray:

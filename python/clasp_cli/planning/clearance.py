@@ -14,8 +14,9 @@ Two motions are measured on it:
   neighbours' berries, beside it in the jaws' way, count.
 - A large move's path (TransitClearance): the body at each sample, every voxel it passes
   through counted once.
-An occupied voxel (a cane, a leaf, a neighbouring cluster's berry: CanopyMap.obstacles_at)
-costs 1, an unknown one UNKNOWN_COST (it may hide a cane as well as air)."""
+An occupied voxel (a cane, a leaf: CanopyMap.obstacles_at) costs 1, one by a neighbouring
+cluster's detected berry BERRY_COST (a leaf bends aside and a cane pushes back, but a brushed
+berry falls), an unknown one UNKNOWN_COST (it may hide a cane as well as air)."""
 
 from __future__ import annotations
 
@@ -23,11 +24,12 @@ from typing import Callable
 
 import numpy as np
 
-from ..perception.canopy_map import OCCUPIED, UNKNOWN
+from ..perception.canopy_map import BERRY, OCCUPIED, UNKNOWN
 from ..robot.model import FINGER_THICKNESS_M
 
 PLANNERS = ("straight", "aware")
 UNKNOWN_COST = 0.25
+BERRY_COST = 25.0
 BEAM_START_M = 0.25  # the beam's near end past the elevation joint (sim/mjcf.py draws it so)
 BEAM_RADIUS_M = 0.03
 WRIST_RADIUS_M = 0.02  # the last wrist link's (sim/mjcf.py ARM_RADIUS_M)
@@ -94,7 +96,9 @@ class ArmBody:
 
 
 def _cost(states: np.ndarray) -> float:
-    return float(np.sum(states == OCCUPIED) + UNKNOWN_COST * np.sum(states == UNKNOWN))
+    return float(
+        np.sum(states == OCCUPIED) + BERRY_COST * np.sum(states == BERRY) + UNKNOWN_COST * np.sum(states == UNKNOWN)
+    )
 
 
 class OwnCluster:
@@ -167,7 +171,10 @@ class TransitClearance:
 
     def newly_occupied(self, path: np.ndarray) -> int:
         """Occupied voxels the path sweeps that the body at its start does not already meet."""
-        return int(np.sum(self.swept(path) == OCCUPIED) - np.sum(self.swept(path[:1]) == OCCUPIED))
+        def blocked(states):
+            return int(np.isin(states, (OCCUPIED, BERRY)).sum())
+
+        return blocked(self.swept(path)) - blocked(self.swept(path[:1]))
 
     def _samples(self, path: np.ndarray) -> np.ndarray:
         """The path thinned to about a voxel of tool travel between samples (and its ends)."""
