@@ -15,7 +15,7 @@ from scipy.spatial import cKDTree
 from clasp_cli.harvest.arm_moves import ArmMover
 from clasp_cli.harvest.flow import APPROACH_STANDOFF_M, OWN_MARGIN_M
 from clasp_cli.harvest.scanning import MATCH_REGION_M, clear_scan_pose
-from clasp_cli.perception.canopy_map import FREE, OCCUPIED, VOXEL_M, CanopyMap, row_box
+from clasp_cli.perception.canopy_map import BERRY, FREE, OCCUPIED, VOXEL_M, CanopyMap, row_box
 from clasp_cli.planning.clearance import ArmBody, OwnCluster, SweptClearance, TransitClearance
 from clasp_cli.planning.grasp import plan_grasp
 from clasp_cli.planning.scan import plan_scans
@@ -383,7 +383,9 @@ class _BlobMap:
         inside = np.linalg.norm(np.asarray(points) - self.centre, axis=1) <= self.radius_m
         return np.where(inside, OCCUPIED, FREE).astype(np.uint8)
 
+    state_at = states_at
     berry_met = CanopyMap.berry_met
+    obstacles_at = CanopyMap.obstacles_at
     berry_points: list = []
 
 
@@ -436,6 +438,26 @@ def test_with_a_map_the_stages_blend_as_far_as_the_map_shows_clear(robot, tifton
     chosen = mover.plan_transit(a, b)
     assert mover.transit.cost(chosen.path) == 0 and mover.transit.cost(quickest.path) > 0
     np.testing.assert_allclose(chosen.path[-1], b, atol=1e-9)
+
+
+def test_a_transit_by_one_detected_berry_costs_more_than_one_through_a_ball_of_leaves(robot, tifton):
+    """A leaf bends aside, a brushed berry falls: the same swing through an occupied ball of
+    leaves 8 cm across costs less than past one detected berry of another cluster, though
+    the ball fills more of the voxels swept than the berry's neighbourhood does."""
+    q_from, q_to = np.array([-0.2, 0.3, 0.25, 0.0, -0.3, 0.0]), np.array([0.2, 0.3, 0.25, 0.0, -0.3, 0.0])
+    path = ArmMover(robot, "fast").plan_large(q_from, q_to).path
+    mid = robot.fk(path[len(path) // 2])[:3, 3]
+    leaves, berry = _BlobMap(mid, 0.04), _BlobMap(mid, 0.0)
+    berry.berry_points = [mid]
+
+    def transit(blob):
+        body = ArmBody(robot, tifton.eye_in_hand_camera.T, blob.voxel_m)
+        return TransitClearance(body, blob.obstacles_at, blob.index, blob.centres, blob.berry_met)
+
+    leafy, by_berry = transit(leaves), transit(berry)
+    assert by_berry.berries_met(path) == 1
+    assert np.sum(leafy.swept(path) == OCCUPIED) > np.sum(by_berry.swept(path) == BERRY) > 0
+    assert by_berry.cost(path) > leafy.cost(path)
 
 
 def test_a_path_sweeps_newly_only_what_its_start_does_not_already_meet(robot, tifton):
