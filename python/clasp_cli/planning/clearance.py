@@ -171,6 +171,7 @@ class TransitClearance:
 
     def newly_occupied(self, path: np.ndarray) -> int:
         """Occupied voxels the path sweeps that the body at its start does not already meet."""
+
         def blocked(states):
             return int(np.isin(states, (OCCUPIED, BERRY)).sum())
 
