@@ -170,12 +170,10 @@ class TransitClearance:
         return self.states_at(self.centres_of(swept)) if len(swept) else np.zeros(0, np.uint8)
 
     def newly_occupied(self, path: np.ndarray) -> int:
-        """Occupied voxels the path sweeps that the body at its start does not already meet."""
-
-        def blocked(states):
-            return int(np.isin(states, (OCCUPIED, BERRY)).sum())
-
-        return blocked(self.swept(path)) - blocked(self.swept(path[:1]))
+        """Occupied voxels (a detected berry's too) the path sweeps that the body at its start
+        does not already meet."""
+        swept, at_start = self.swept(path), self.swept(path[:1])
+        return int(np.isin(swept, (OCCUPIED, BERRY)).sum() - np.isin(at_start, (OCCUPIED, BERRY)).sum())
 
     def _samples(self, path: np.ndarray) -> np.ndarray:
         """The path thinned to about a voxel of tool travel between samples (and its ends)."""
