@@ -58,6 +58,12 @@ def test_a_silent_box_and_a_bad_status_are_clear_errors(box, sensor):
         for _ in range(50):
             sensor.read()
     box.status = 0
+    for _ in range(5):  # a datagram the box sent before its status cleared may still be queued
+        try:
+            sensor.read()
+            break
+        except DeviceError:
+            continue
     box.silent = True
     with pytest.raises(DeviceError, match="sent nothing"):
         for _ in range(50):
