@@ -502,6 +502,48 @@ def test_a_scan_pose_whose_move_would_brush_a_neighbours_berries_is_turned_clear
     assert np.degrees(np.arccos(T[:3, 2] @ to_region / np.linalg.norm(to_region))) < 10
 
 
+def test_the_move_on_from_an_approach_pose_goes_back_out_by_the_scan_pose_where_that_brushes_fewer(robot, tifton):
+    """Fast motion's retreat leaves the arm at the served cluster's approach pose. Where the
+    move from there to the stow (or the next scan pose) brushes a detected berry that the way
+    back out by the cluster's scan pose does not, the arm goes by the scan pose; with nothing
+    in the way, or not at an approach pose, it goes straight on."""
+    from types import SimpleNamespace
+
+    from clasp_cli.devices.ports import JointState
+    from clasp_cli.harvest.flow import HarvestFlow, HarvestSettings
+
+    region = np.array([1.15, 0.0, 0.5])
+    (scan,), _, _ = plan_scans(robot, [region], np.array([0.0, 1.2, 0.1, 0.0, 0.0, 0.0]))
+    q_approach = scan.q + [0.0, 0.0, 0.12, 0.0, 0.0, 0.0]  # 120 mm further in along the boom
+    flow = HarvestFlow(robot, tifton, None, None, HarvestSettings(motion="fast"), [])
+    blob = _BlobMap(region, 0.0)
+    flow.mover.transit = transit = _transit_over(robot, tifton, blob)
+    at_approach = SimpleNamespace(state=lambda: JointState(0.0, q_approach, np.zeros(6), moving=False))
+    flow.dev = SimpleNamespace(arm=at_approach)
+    stow = robot.stowed
+
+    def met(q_from, q_to):
+        return transit.berries_met(flow.mover.plan_transit(q_from, q_to).path)
+
+    flow.came_by = scan.q
+    moves, said = flow._way_out(stow)
+    assert [q for _, q in moves] == [pytest.approx(stow)] and said == ""
+    # a detected berry where the tool passes on the straight way to the stow, but not on the
+    # way by the scan pose: the scene
+    for q in flow.mover.plan_transit(q_approach, stow).path[::5]:
+        blob.berry_points = [robot.fk(q)[:3, 3]]
+        if met(q_approach, stow) and not met(q_approach, scan.q) + met(scan.q, stow):
+            break
+    else:
+        pytest.fail("no point on the straight way that the way by the scan pose keeps clear of")
+    flow.came_by = scan.q
+    moves, said = flow._way_out(stow)
+    assert [q for _, q in moves] == [pytest.approx(scan.q), pytest.approx(stow)]
+    assert said == "out by the last cluster's scan pose: brushing 0 detected berries, not 1"
+    assert flow.came_by is None  # once: the next move starts at the stow
+    assert [q for _, q in flow._way_out(stow)[0]] == [pytest.approx(stow)]
+
+
 def test_the_wrist_search_looks_from_the_poses_that_brush_nothing_first(robot):
     """SPEC 5.1's wrist search with nothing in view: it looks from every pose the arm can
     take, those whose move is not clear last, each group in SPEC 5.1's order."""

@@ -214,6 +214,9 @@ class HarvestFlow:
         # a stop's last cluster, ended but told to the listeners only once the arm has stowed:
         # the stow is its move out of the bush, as the retreat is the others'
         self.stowing: ClusterWork | None = None
+        # where fast motion's retreat left the arm at a cluster's approach pose, that
+        # cluster's scan pose: the next move may go back out by it (_way_out)
+        self.came_by: np.ndarray | None = None
         self.handlers = {
             Phase.GLOBAL_SCAN: self.global_scan,
             Phase.SELECT: self.select,
@@ -364,6 +367,13 @@ class HarvestFlow:
         self.work.out.motion_s += self.dev.clock.now() - t0
         return ok
 
+    def _through(self, moves: list[tuple[str, np.ndarray]]) -> bool:
+        """Moves in turn (ArmMover.through), their time on the served cluster's motion."""
+        t0 = self.dev.clock.now()
+        ok = self.mover.through(self.dev, moves)
+        self.work.out.motion_s += self.dev.clock.now() - t0
+        return ok
+
     def _short_of(self, q_goal) -> float:
         """How far the TCP, where the arm stopped, is from where `q_goal` puts it."""
         return float(np.linalg.norm(self.robot.fk(self.dev.arm.state().q)[:3, 3] - self.robot.fk(q_goal)[:3, 3]))
@@ -422,9 +432,11 @@ class HarvestFlow:
     def move_to_scan(self):
         w = self.work
         t0 = self.dev.clock.now()
-        cause = turned = self._clear_scan_pose() if self.mover.transit is not None else ""
+        turned = self._clear_scan_pose() if self.mover.transit is not None else ""
         q_from = self.mover.here(self.dev)
-        self._move(w.q_scan)
+        moves, out_by = self._way_out(w.q_scan)
+        self._through(moves)
+        cause = ", ".join(filter(None, [turned, out_by]))
         short = self._short_of(w.q_scan)
         if short > POSE_TOL_M:
             cause = self._back_out(q_from)
@@ -459,12 +471,34 @@ class HarvestFlow:
             return f"scan approach turned {pitch:+.0f} deg pitch, {yaw:+.0f} deg yaw: brushing {met} detected berries"
         return f"brushing {met} detected berries of other clusters: no scan approach brushes fewer" if met else ""
 
-    def _berries_met(self, q) -> int:
+    def _way_out(self, q_to) -> tuple[list[tuple[str, np.ndarray]], str]:
+        """The large moves from here to q_to, and what to say of them: there directly, or, with
+        the aware planner where the arm stands at the last cluster's approach pose (fast
+        motion's retreat), back by that cluster's scan pose when the direct move brushes
+        detected berries of other clusters and that way brushes fewer (the way the arm came in
+        was planned clear of them)."""
+        via, self.came_by = self.came_by, None
+        direct = [("large", np.asarray(q_to, float))]
+        if via is None or self.mover.transit is None:
+            return direct, ""
+        straight_on = self._berries_met(q_to)
+        if not straight_on:
+            return direct, ""
+        by_scan = self._berries_met(via) + self._berries_met(q_to, q_from=via)
+        if by_scan >= straight_on:
+            return direct, ""
+        said = f"out by the last cluster's scan pose: brushing {by_scan} detected berries, not {straight_on}"
+        return [("large", via)] + direct, said
+
+    def _berries_met(self, q, q_from=None) -> int:
         """How many detected berries of other clusters than the served region's (within
-        MATCH_REGION_M of it: the gripper is to meet those) the large move from here to q brushes."""
-        region = self.work.region
-        path = self.mover.plan_transit(self.mover.here(self.dev), q).path
-        return self.mover.transit.berries_met(path, lambda p: np.linalg.norm(p - region, axis=1) <= MATCH_REGION_M)
+        MATCH_REGION_M of it: the gripper is to meet those; at the stow, the stop's last
+        cluster's) the large move from q_from (here) to q brushes."""
+        work = self.work or self.stowing
+        path = self.mover.plan_transit(self.mover.here(self.dev) if q_from is None else q_from, q).path
+        if work is None:
+            return self.mover.transit.berries_met(path)
+        return self.mover.transit.berries_met(path, lambda p: np.linalg.norm(p - work.region, axis=1) <= MATCH_REGION_M)
 
     def local_scan(self):
         w, dev = self.work, self.dev
@@ -717,6 +751,7 @@ class HarvestFlow:
         if self.settings.motion == "fast":
             next_move = "the next cluster's scan pose" if self._another_here() else "the stow"
             moves, cause = moves[:1], f"on from the approach pose to {next_move}"
+            self.came_by = w.q_scan
         t0 = dev.clock.now()
         self.mover.through(dev, moves)
         w.out.motion_s += dev.clock.now() - t0
@@ -732,7 +767,8 @@ class HarvestFlow:
         Held short again, the arm is caught: a fault, for the platform must not move."""
         dev, q = self.dev, self.robot.stowed
         t0, q_from = dev.clock.now(), self.mover.here(dev)
-        self.mover.staged(dev, q)
+        moves, out_by = self._way_out(q)
+        self.mover.through(dev, moves)
         if self._short_of(q) > POSE_TOL_M:
             self.mover.staged(dev, q_from)
             self.mover.withdrawn(dev, q)
@@ -744,7 +780,7 @@ class HarvestFlow:
         if short > POSE_TOL_M:
             held = f"the arm was held {short * 1000:.0f} mm short of its stow"
             raise ClaspError(f"{held}: free it before the platform moves")
-        return Outcome.STOWED, f"in {took:.1f} s"
+        return Outcome.STOWED, ", ".join(filter(None, [f"in {took:.1f} s", out_by]))
 
     def _another_here(self) -> bool:
         """Whether the stop has another cluster to serve after this one."""
